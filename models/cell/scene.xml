@@ -1,0 +1,3 @@
+<mujoco model="cell scene">
+  <include file="cell.xml"/>
+</mujoco>

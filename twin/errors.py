@@ -1,0 +1,21 @@
+"""Typed errors of the twin (each message names the valid choices)."""
+
+
+class TwinError(Exception):
+    """Base class for errors of the simulated cell."""
+
+
+class ModelNotFoundError(TwinError, FileNotFoundError):
+    """An MJCF model or part data file is missing."""
+
+
+class PileConfigError(TwinError, ValueError):
+    """A pile request is invalid (unknown part kind, count, seed)."""
+
+
+class CameraConfigError(TwinError, ValueError):
+    """A camera request is invalid (resolution over the framebuffer, unknown camera)."""
+
+
+class SimulationError(TwinError, RuntimeError):
+    """The physics went wrong (NaN state, solver warnings)."""

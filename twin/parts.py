@@ -38,6 +38,8 @@ class PartShape:
         height: strip height [m] along the part's normal (rect only).
         density: [kg/m^3].
         rgba: display colour.
+        data_origin: (3,) where the data file's origin (e.g. a ring's centre) lies in the
+            part frame [m].
     """
 
     name: str
@@ -47,6 +49,7 @@ class PartShape:
     height: float
     density: float
     rgba: tuple[float, float, float, float]
+    data_origin: npt.NDArray[np.float64]
 
     @property
     def length(self) -> float:
@@ -111,6 +114,7 @@ def load_shape(kind: str, parts_dir: Path = PARTS_DIR) -> PartShape:
         height=height,
         density=float(data["density_kg_m3"]),
         rgba=tuple(data.get("rgba", (0.8, 0.6, 0.3, 1.0))),
+        data_origin=-com,
     )
 
 

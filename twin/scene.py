@@ -20,7 +20,8 @@ from twin.parts import PartShape, load_shape, part_mjcf
 from twin.paths import CELL_XML, GRIPPER_XML, NEXTAGE_XML, require
 
 ARMS = ("larm", "rarm")
-PARKING_HEIGHT = 5.0  # m; parts not in play wait far above the cell
+PARKING_Z = 0.0005  # m; parts not in play lie on the floor (this high), 10 m from the cell
+PARKING_XY = (10.0, 10.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,13 +56,13 @@ def compose_cell(part_kinds: Sequence[str]) -> mjcf.RootElement:
         robot.find("site", f"{arm}_mount").attach(hand)
     arena.worldbody.attach(robot)
 
-    lifter = arena.worldbody.add("body", name="lifter", mocap=True, pos=[0, 0, PARKING_HEIGHT])
+    lifter = arena.worldbody.add("body", name="lifter", mocap=True, pos=[0, 0, 3.0])
     lifter.add("site", name="lifter", size=[0.005], group=4)
     shapes = {kind: load_shape(kind) for kind in set(part_kinds)}
     for i, kind in enumerate(part_kinds):
         part = part_mjcf(shapes[kind], f"part{i}")
         frame = arena.worldbody.attach(part)
-        frame.pos = [10.0 + 0.3 * i, 10.0, PARKING_HEIGHT]
+        frame.pos = [PARKING_XY[0] + 0.3 * i, PARKING_XY[1], PARKING_Z]
         frame.add("freejoint")
         # Weld the massive child body, not the massless attachment frame: MuJoCo sizes the
         # constraint's softness from the body's inverse weight, which is huge for a frame

@@ -11,7 +11,7 @@ import numpy.typing as npt
 
 from planner.nextage import JOINTS, POSE_ORDER, named_pose
 from twin.errors import SimulationError
-from twin.scene import ARMS, PARKING_HEIGHT, CellModel, build_cell, part_name
+from twin.scene import ARMS, PARKING_XY, PARKING_Z, CellModel, build_cell, part_name
 
 ROBOT_PREFIX = "nextage/"
 JOINT_NAMES: tuple[str, ...] = tuple(j.name for j in JOINTS)  # hrpsys names, table order
@@ -91,6 +91,8 @@ class TwinWorld:
         for p in self.parts:
             self._part_of_body[m.body_rootid == p.body] = p.index
         self.part_of_geom = self._part_of_body[m.geom_bodyid]
+        for p in self.parts:
+            self.park_part(p.index)
         self.set_robot_pose(dict(zip(POSE_ORDER, named_pose("off"), strict=True)))
         mujoco.mj_forward(m, self.data)
 
@@ -148,8 +150,9 @@ class TwinWorld:
         self.data.qvel[p.dof:p.dof + 6] = 0.0
 
     def park_part(self, i: int) -> None:
-        """Move part ``i`` out of play, far above the cell."""
-        self.set_part_pose(i, [10.0 + 0.3 * i, 10.0, PARKING_HEIGHT], [1, 0, 0, 0])
+        """Move part ``i`` out of play: lying flat on the floor, 10 m away from the cell."""
+        z = PARKING_Z + self.cell.part_shapes[i].thickness / 2
+        self.set_part_pose(i, [PARKING_XY[0] + 0.3 * i, PARKING_XY[1], z], [1, 0, 0, 0])
 
     def parts_in_bin(self, margin: float = 0.0) -> npt.NDArray[np.bool_]:
         """(N,) True for parts whose centre lies inside the bin interior (above its floor)."""

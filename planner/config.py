@@ -1,0 +1,237 @@
+"""Parameters of the grasp planner: frozen, keyword-only dataclasses, validated on construction.
+
+Every length is in metres and every angle in radians unless the name carries a unit suffix.
+Defaults follow /shared/spec/algorithm.md (Zhang et al. CASE 2021, Domae et al. ICRA 2014) and
+the twin cell (camera 1.0 m above the bin floor, Ø7 mm wire parts, SMC parallel gripper).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+Combine = Literal["product", "weighted_sum", "region_only"]
+
+
+def _positive(owner: object, **values: float) -> None:
+    for name, value in values.items():
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{type(owner).__name__}.{name} must be finite and > 0, got {value}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DepthConfig:
+    """Sanitizing the depth image and building the working image.
+
+    Attributes:
+        min_depth, max_depth: valid depth range [m]. Pixels outside are invalid; a frame whose
+            median valid depth lies outside is rejected as wrong units (e.g. millimetres).
+        pitch: working pixel pitch [m/px] at the bin floor. 1.5 mm/px keeps a Ø7 mm wire
+            ~5 px wide and an 8 mm finger ~5 px wide, while a 0.4 x 0.48 m bin stays ~260 x 320 px
+            (the paper's 250 x 250 image, but with square, ROI-independent pixels).
+        floor_percentile: the bin floor depth is this percentile of valid depth in the ROI.
+        empty_height: pile pixels are higher than this above the floor [m].
+        min_pile_area: a bin with less pile area than this [m^2] is empty.
+        max_pile_height: anything higher above the floor is wall/obstacle [m]: never a contact,
+            always a collision (the twin's walls are 0.12 m).
+        wall_band: pixels this close to an obstacle do not count for the empty test [m].
+        median_ksize: optional median filter on the working image (0 = off, 3 or 5 px).
+        min_valid_fraction: below this share of valid ROI pixels the frame is invalid.
+        nominal_px_per_mm: image scale at the floor for frames without intrinsics (plain PNGs);
+            the default is the twin camera at 1.0 m (f = 0.5 * 772 / tan(37.6 deg / 2) = 1134 px).
+    """
+
+    min_depth: float = 0.1
+    max_depth: float = 5.0
+    pitch: float = 0.0015
+    floor_percentile: float = 90.0
+    empty_height: float = 0.003
+    min_pile_area: float = 2.0e-5
+    max_pile_height: float = 0.09
+    wall_band: float = 0.03
+    median_ksize: Literal[0, 3, 5] = 0
+    min_valid_fraction: float = 0.05
+    nominal_px_per_mm: float = 1.134
+
+    def __post_init__(self) -> None:
+        _positive(self, min_depth=self.min_depth, pitch=self.pitch,
+                  empty_height=self.empty_height, min_pile_area=self.min_pile_area,
+                  max_pile_height=self.max_pile_height, nominal_px_per_mm=self.nominal_px_per_mm)
+        if not self.min_depth < self.max_depth:
+            raise ValueError(f"need min_depth < max_depth, got {self.min_depth}, {self.max_depth}")
+        if not 50.0 <= self.floor_percentile <= 100.0:
+            raise ValueError(f"floor_percentile must be in [50, 100], got {self.floor_percentile}")
+        if self.median_ksize not in (0, 3, 5):
+            raise ValueError(f"median_ksize must be 0, 3 or 5, got {self.median_ksize}")
+        if not 0.0 <= self.min_valid_fraction <= 1.0 or self.wall_band < 0:
+            raise ValueError("min_valid_fraction must be in [0, 1] and wall_band >= 0")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SegmentConfig:
+    """Edge segments and their 3-D lift.
+
+    Attributes:
+        detector: "contour" (Canny + edge chains + approxPolyDP, FLD-like) or "lsd".
+        edge_step: smallest height step taken as an edge [m] (sets the Canny thresholds).
+        approx_tolerance: largest distance of an edge pixel from its segment [m].
+        min_length: shortest kept segment [m] (the reference keeps >= 15 px of its 250 px image).
+        height_level: height per grey level of the image given to the line detector [m].
+        lift_size: side of the max filter that lifts endpoints to the local top height [m].
+        height_gain: factor on heights before the GLI. The reference mixes pixels (x, y) with
+            8-bit grey levels (z): with its default band (132.6 mm over 255 levels, 0.52 mm per
+            level) and its 250 px image of a 526 x 437 mm ROI (2.1 / 1.75 mm/px) a height is
+            exaggerated 3.4-4.0 times. T is invariant to uniform scale, so a gain of 4 reproduces
+            the reference's writhe on the same image.
+        max_segments: more segments than this are reported as a flood (parts with many edges,
+            where the method does not apply) and only the longest are kept.
+    """
+
+    detector: Literal["contour", "lsd"] = "contour"
+    edge_step: float = 0.004
+    approx_tolerance: float = 0.0015
+    min_length: float = 0.010
+    height_level: float = 0.0005
+    lift_size: float = 0.010
+    height_gain: float = 4.0
+    max_segments: int = 600
+
+    def __post_init__(self) -> None:
+        if self.detector not in ("contour", "lsd"):
+            raise ValueError(f"detector must be 'contour' or 'lsd', got {self.detector!r}")
+        _positive(self, edge_step=self.edge_step, approx_tolerance=self.approx_tolerance,
+                  min_length=self.min_length, height_level=self.height_level,
+                  lift_size=self.lift_size, height_gain=self.height_gain)
+        if self.max_segments < 2:
+            raise ValueError(f"max_segments must be >= 2, got {self.max_segments}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class TopologyConfig:
+    """Topology coordinates and the entanglement map (paper Eq. 4-5).
+
+    Attributes:
+        window, stride: sliding window side and stride [m]; the window must exceed one part
+            (S-hook ~100 mm, C-ring 80 mm).
+        sigma_w, sigma_d, sigma_c: weights of writhe, density and center mask.
+        w_tangle: below this global writhe the pile counts as untangled and the topology method
+            ranks by plain graspability. Calibrated on synthetic images: a single flat part gives
+            ~0, one crossing pair ~0.02-0.05, the benchmark's 10-part pile ~0.05.
+        center_width: width of the center mask drawn over the two center segments [m].
+    """
+
+    window: float = 0.12
+    stride: float = 0.02
+    sigma_w: float = 0.8
+    sigma_d: float = 0.15
+    sigma_c: float = 0.05
+    w_tangle: float = 0.005
+    center_width: float = 0.007
+
+    def __post_init__(self) -> None:
+        _positive(self, window=self.window, stride=self.stride, center_width=self.center_width)
+        weights = (self.sigma_w, self.sigma_d, self.sigma_c)
+        if min(weights) < 0 or abs(sum(weights) - 1.0) > 1e-9:
+            raise ValueError(f"sigma_w + sigma_d + sigma_c must be 1 with each >= 0, got {weights}")
+        if self.stride > self.window or self.w_tangle < 0:
+            raise ValueError("need stride <= window and w_tangle >= 0")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class HandConfig:
+    """Top-down parallel-jaw hand (defaults: the lab's SMC gripper).
+
+    Attributes:
+        finger_length: finger extent across the closing direction [m].
+        finger_width: finger thickness along the closing direction [m].
+        max_opening: gap between the open fingers [m]; the reported grasp width.
+        hand_depth: material must rise at least this much above the fingertips inside the
+            closing region for a contact [m].
+        collision_margin: finger footprints are grown by this on every side [m].
+        n_orientations: closing directions k * 180 / n deg (the paper: 4; 8 or 16 also work).
+    """
+
+    finger_length: float = 0.025
+    finger_width: float = 0.008
+    max_opening: float = 0.048
+    hand_depth: float = 0.003
+    collision_margin: float = 0.001
+    n_orientations: int = 4
+
+    def __post_init__(self) -> None:
+        _positive(self, finger_length=self.finger_length, finger_width=self.finger_width,
+                  max_opening=self.max_opening, hand_depth=self.hand_depth)
+        if self.collision_margin < 0 or not 1 <= self.n_orientations <= 64:
+            raise ValueError("need collision_margin >= 0 and 1 <= n_orientations <= 64")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class GraspabilityConfig:
+    """Graspability maps (Domae 2014).
+
+    Attributes:
+        height_step: spacing of the fingertip height levels [m].
+        floor_clearance: lowest fingertip height above the floor [m].
+        blur_sigma: Gaussian blur of the valid map [m] (reference: sigma 25 px at ~2 px/mm).
+    """
+
+    height_step: float = 0.001
+    floor_clearance: float = 0.001
+    blur_sigma: float = 0.010
+
+    def __post_init__(self) -> None:
+        _positive(self, height_step=self.height_step, blur_sigma=self.blur_sigma)
+        if self.floor_clearance < 0:
+            raise ValueError(f"floor_clearance must be >= 0, got {self.floor_clearance}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SelectConfig:
+    """Ranking grasps and combining them with the entanglement map (spec §7).
+
+    Attributes:
+        n_grasps: number of ranked grasps returned.
+        min_distance: minimum distance between returned grasp centres [m].
+        border_margin: grasp centres keep this distance from the ROI border [m].
+        invalid_margin: grasp centres keep this distance from invalid pixels [m].
+        k_regions: number of lowest-E windows searched at once.
+        combine: "product" G * (1 - E) (default), "weighted_sum" alpha G + (1 - alpha)(1 - E),
+            or "region_only" G inside the regions (the authors' 2023 variant).
+        alpha: weight of G for "weighted_sum".
+    """
+
+    n_grasps: int = 5
+    min_distance: float = 0.025
+    border_margin: float = 0.005
+    invalid_margin: float = 0.004
+    k_regions: int = 3
+    combine: Combine = "product"
+    alpha: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.n_grasps < 1 or self.k_regions < 1:
+            raise ValueError("n_grasps and k_regions must be >= 1")
+        if min(self.min_distance, self.border_margin, self.invalid_margin) < 0:
+            raise ValueError("distances must be >= 0")
+        if self.combine not in ("product", "weighted_sum", "region_only"):
+            raise ValueError(f"combine must be product, weighted_sum or region_only, "
+                             f"got {self.combine!r}")
+        if not 0.0 <= self.alpha <= 1.0:
+            raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class PlannerConfig:
+    """Root configuration of :func:`planner.plan.plan`."""
+
+    depth: DepthConfig = field(default_factory=DepthConfig)
+    segments: SegmentConfig = field(default_factory=SegmentConfig)
+    topology: TopologyConfig = field(default_factory=TopologyConfig)
+    hand: HandConfig = field(default_factory=HandConfig)
+    grasp: GraspabilityConfig = field(default_factory=GraspabilityConfig)
+    select: SelectConfig = field(default_factory=SelectConfig)
+
+    def __post_init__(self) -> None:
+        if self.topology.window < self.depth.pitch * 4:
+            raise ValueError("topology.window must span at least 4 working pixels")

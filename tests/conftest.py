@@ -1,0 +1,6 @@
+"""Test setup: headless rendering and explicit rerun recording, before anything imports MuJoCo."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # must be set before mujoco/dm_control are imported
+os.environ["RERUN"] = "on"  # RERUN=off would silently disable file recordings (sim-pitfalls 2.5)

@@ -20,7 +20,7 @@ import functools
 import logging
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -113,8 +113,8 @@ class IKSolution:
     position_error: float
     rotation_error: float
     iterations: int
-    flipped: bool = False
-    world_T_tcp: Transform = field(default_factory=lambda: np.eye(4))
+    flipped: bool
+    world_T_tcp: Transform
 
 
 def top_down_grasp_pose(position: npt.ArrayLike, yaw: float) -> Transform:
@@ -305,9 +305,12 @@ def solve_grasp_ik(
     target = np.asarray(world_T_tcp_target, dtype=np.float64)
     q_seed = np.asarray(q_seed, dtype=np.float64).copy()
     if target.shape != (4, 4) or q_seed.shape != (7,):
-        raise ValueError(f"need a (4, 4) target and a (7,) seed, got {target.shape}, {q_seed.shape}")
+        raise ValueError(f"need a (4, 4) target, (7,) seed; got {target.shape}, {q_seed.shape}")
     if not (np.all(np.isfinite(target)) and np.all(np.isfinite(q_seed))):
         raise ValueError("IK target or seed contains NaN or inf")
+    torso_lower, torso_upper = (float(v[0]) for v in _limits(arm, 0.0))
+    if not use_torso and not torso_lower <= q_seed[0] <= torso_upper:
+        raise ValueError(f"held torso angle {q_seed[0]:.4f} is outside its joint limits")
     offset = TCP_OFFSET[arm] if tcp_offset is None else float(tcp_offset)
     waist_target = waist_from_world(target)
     _check_reach(arm, waist_target[:3, 3], q_seed[0], use_torso, offset, target)
@@ -315,7 +318,7 @@ def solve_grasp_ik(
     yaws = (False, True) if config.allow_flip else (False,)
     total_iterations = 0
     best_miss = (math.inf, math.inf, math.inf)  # (score, position error, rotation error)
-    for seed in _restart_seeds(arm, q_seed, config):
+    for restart, seed in enumerate(_restart_seeds(arm, q_seed, config)):
         found: list[tuple[float, IKSolution]] = []
         for flipped in yaws:
             goal = waist_target @ _FLIP_ABOUT_TCP_Z if flipped else waist_target
@@ -332,11 +335,11 @@ def solve_grasp_ik(
             elif pos_err + config.rotation_length * rot_err < best_miss[0]:
                 best_miss = (pos_err + config.rotation_length * rot_err, pos_err, rot_err)
         if found:
+            if restart:
+                logger.debug("%s IK needed %d restarts", arm, restart)
             best = min(found, key=lambda item: item[0])[1]
-            return IKSolution(
-                q=best.q, position_error=best.position_error, rotation_error=best.rotation_error,
-                iterations=total_iterations, flipped=best.flipped, world_T_tcp=best.world_T_tcp,
-            )  # fmt: skip
+            return replace(best, iterations=total_iterations)
+    logger.debug("%s IK failed at world %s", arm, target[:3, 3])
     raise UnreachableError(
         f"no IK solution for {arm} at world {np.round(target[:3, 3], 4).tolist()} within joint "
         f"limits{'' if use_torso else ' (torso fixed)'}: best error {best_miss[1] * 1e3:.1f} mm, "
@@ -350,15 +353,16 @@ def _check_reach(
     arm: ArmName, waist_pos: FloatArray, q_torso: float, use_torso: bool, offset: float,
     world_target: Transform,
 ) -> None:  # fmt: skip
+    """Raise UnreachableError if the target is beyond a crude reach bound (cheap early out)."""
     shoulder = arm_chain(arm)[1].pos  # J0 origin in the chest frame
     if use_torso:  # the shoulder moves on a circle about the chest axis
         radial = math.hypot(waist_pos[0], waist_pos[1]) - math.hypot(shoulder[0], shoulder[1])
         distance = math.hypot(radial, waist_pos[2] - shoulder[2])
     else:
         c, s = math.cos(q_torso), math.sin(q_torso)
-        world_shoulder = np.array([c * shoulder[0] - s * shoulder[1],
+        waist_shoulder = np.array([c * shoulder[0] - s * shoulder[1],
                                    s * shoulder[0] + c * shoulder[1], shoulder[2]])  # fmt: skip
-        distance = float(np.linalg.norm(waist_pos - world_shoulder))
+        distance = float(np.linalg.norm(waist_pos - waist_shoulder))
     reach = _max_reach(arm, offset)
     if distance > reach:
         raise UnreachableError(

@@ -38,6 +38,7 @@ FloatArray = npt.NDArray[np.float64]
 CONTROL_PERIOD = 0.005  # [s] hrpsys control period (200 Hz)
 MAX_DURATION = 7e3  # [s] longest duration ruckig supports
 _LIMIT_TOLERANCE = 1e-9  # [rad] slack on position limit checks
+_SLOWDOWN_PASSES = 4  # Cartesian line attempts, slowed down by the joint-velocity excess
 
 
 def _frozen_array(values: npt.ArrayLike) -> FloatArray:
@@ -178,7 +179,7 @@ def _ruckig(
     trajectory = Trajectory(dof)
     try:
         result = Ruckig(dof, dt).calculate(inp, trajectory)
-    except RuckigError as exc:
+    except (RuckigError, ValueError) as exc:  # ValueError: a Result code the binding lacks
         raise PlanningError(f"ruckig rejected the input: {exc}") from exc
     if result != Result.Working:
         raise PlanningError(f"ruckig failed with {result}")
@@ -187,7 +188,10 @@ def _ruckig(
     return trajectory
 
 
-def _sample(trajectory: Trajectory, dt: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+def _sample(
+    trajectory: Trajectory, dt: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Sample t (N,), q, qd, qdd (N, dof) every dt up to the (cycle-aligned) duration."""
     count = round(trajectory.duration / dt)
     t = np.arange(count + 1) * dt
     states = np.array([trajectory.at_time(float(ti)) for ti in t])  # (N, 3, dof)
@@ -237,6 +241,9 @@ def plan_segment(
               limits.jerk * speed_scale**3)  # fmt: skip
     if np.any(np.abs(goal[1]) > bounds[0]):
         raise PlanningError(f"target velocity {goal[1]} exceeds the limits {bounds[0]}")
+    shortest = float(np.max(np.abs(goal[0] - start[0]) / bounds[0]))
+    if shortest > MAX_DURATION:
+        raise PlanningError(f"duration >= {shortest:.0f} s exceeds ruckig's {MAX_DURATION} s")
     trajectory = _ruckig(start, goal, bounds, dt)  # type: ignore[arg-type]
     for i, extremum in enumerate(trajectory.position_extrema):
         if extremum.min < limits.lower[i] - _LIMIT_TOLERANCE or (
@@ -302,7 +309,7 @@ def plan_cartesian_line(
         return Segment(joint_names=limits.joint_names, t=np.zeros(1), q=q_start[None],
                        qd=zero, qdd=zero, max_tcp_deviation=0.0)  # fmt: skip
     scale = 1.0
-    for _ in range(2):  # second pass: slowed down by the measured joint-velocity excess
+    for _ in range(_SLOWDOWN_PASSES):  # later passes: slowed by the measured excess
         bounds = [min(linear / max(length, 1e-12), angular / max(angle, 1e-12)) * scale**p
                   for p, (linear, angular) in enumerate(
                       [(line_limits.speed, line_limits.angular_speed),

@@ -15,26 +15,29 @@
             density="0" friction="0.8 0.005 0.0001"/>
       <site group="4" rgba="1 0 0 1" size="0.005"/>
       <!--
-        Gains: the real robot is stiffly position-servoed at 200 Hz (hrpsys write_command_angles).
-        kp is as high as the link + armature inertia allows at dt = 2 ms (omega*dt < 0.5), kv is
-        ~critical damping; the sim driver adds velocity feed-forward (ctrl = q + kv/kp * qd) and
-        gravcomp is on, so a ruckig trajectory is tracked within ~1 mrad (tests/test_tracking.py).
+        Gains: the real robot is stiffly position-servoed at 200 Hz (hrpsys write_command_angles)
+        through harmonic drives. armature models the reflected rotor inertia (J_rotor * N^2,
+        about 1e-5 kg m^2 * 120^2 = 0.14 kg m^2 for an 80 W motor; the VRML's rotorInertia 0.5
+        is a placeholder), which also keeps kp stable at dt = 2 ms (omega * dt < 0.5).
+        kv is about critical damping. The sim driver adds velocity and inertia feed-forward
+        (ctrl = q + (kv qd + M_ii qdd) / kp) and gravcomp is on, so a ruckig trajectory is
+        tracked within ~1 mrad (tests/test_sim_driver.py).
       -->
       <default class="torso">
-        <joint armature="0.3" damping="2"/>
-        <position kp="6000" kv="160" forcerange="-300 300"/>
+        <joint armature="0.5" damping="2"/>
+        <position kp="15000" kv="250" forcerange="-400 400"/>
       </default>
       <default class="head">
-        <joint armature="0.01"/>
-        <position kp="200" kv="4" forcerange="-50 50"/>
+        <joint armature="0.05"/>
+        <position kp="1500" kv="18" forcerange="-50 50"/>
       </default>
       <default class="arm_large">
-        <joint armature="0.1"/>
-        <position kp="4000" kv="80" forcerange="-300 300"/>
+        <joint armature="0.2"/>
+        <position kp="10000" kv="110" forcerange="-400 400"/>
       </default>
       <default class="arm_small">
-        <joint armature="0.02"/>
-        <position kp="800" kv="10" forcerange="-100 100"/>
+        <joint armature="0.1"/>
+        <position kp="5000" kv="45" forcerange="-200 200"/>
       </default>
       <default class="stand">
         <geom rgba="0.35 0.37 0.4 1"/>

@@ -1,0 +1,1 @@
+"""One driver interface for the robot, its grippers and its depth camera (sim and real)."""

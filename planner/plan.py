@@ -1,0 +1,127 @@
+"""Entry point: one depth frame in, ranked grasps and every intermediate out.
+
+Pipeline (spec §1): sanitize -> working image -> empty check -> graspability maps (both methods)
+-> [topology: segments -> T -> (w, d, c) -> entanglement map -> low-E regions] -> ranking.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import get_args
+
+import numpy as np
+import numpy.typing as npt
+
+from planner.config import PlannerConfig
+from planner.depth import WorkingImage, check_extrinsics, is_bin_empty, obstacle_mask, working_image
+from planner.entanglement import entanglement_map
+from planner.errors import InvalidDepthError
+from planner.graspability import GraspabilityMaps, graspability_maps, hand_model
+from planner.grasps import Grasp, Method, PlanResult, make_grasp
+from planner.segments import detect_segments, detector_image, lift_segments
+from planner.select import candidate_mask, choose_regions, combine, pick_grasps
+from planner.topology import topology_coordinates
+from planner.types import DepthFrame
+from planner.writhe import writhe_matrix
+
+logger = logging.getLogger(__name__)
+
+_DEFAULT = PlannerConfig()
+
+
+def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> PlanResult:
+    """Plan top-down parallel-jaw grasps on one depth frame.
+
+    Args:
+        frame: depth (H, W) [m] with 0/NaN/inf = invalid, optional intrinsics (nominal ones
+            from ``cfg.depth.nominal_px_per_mm`` when None), optional ``world_T_cam`` (4, 4) and
+            bin ROI (u0, v0, u1, v1) [px].
+        method: "topology" (entanglement map + graspability, Zhang et al. 2021) or
+            "graspability" (Domae et al. 2014 alone, the baseline).
+        cfg: planner configuration.
+
+    Returns:
+        The plan; ``grasps`` is empty with a ``reason`` when nothing can be grasped.
+
+    Raises:
+        InvalidDepthError: the frame is not a DepthFrame, or its depth has the wrong type,
+            shape, dtype or units, or its ROI, intrinsics or pose are malformed.
+        ValueError: unknown method.
+    """
+    if method not in get_args(Method):
+        raise ValueError(f"method must be one of {get_args(Method)}, got {method!r}")
+    if not isinstance(frame, DepthFrame):
+        raise InvalidDepthError(f"frame must be a planner.types.DepthFrame, got {type(frame)}")
+    timings: dict[str, float] = {}
+    clock = [time.perf_counter()]
+
+    def lap(name: str) -> None:
+        now = time.perf_counter()
+        timings[name] = (now - clock[0]) * 1e3
+        clock[0] = now
+
+    world_T_cam = check_extrinsics(frame.world_T_cam)  # noqa: N806
+    hand = hand_model(cfg.hand, cfg.depth.pitch)
+    work = working_image(frame, cfg.depth, hand.reach)
+    lap("sanitize")
+    if work is None:
+        return PlanResult(method=method, grasps=[], reason="invalid_frame", timings_ms=timings)
+    base = {"method": method, "working": work, "timings_ms": timings}
+    if is_bin_empty(work, cfg.depth):
+        return PlanResult(grasps=[], reason="bin_empty", **base)  # type: ignore[arg-type]
+    if hand.span_px > max(work.height.shape):
+        logger.warning("hand span %.0f px exceeds the working image %s", hand.span_px,
+                       work.height.shape)
+        return PlanResult(grasps=[], reason="hand_too_large", **base)  # type: ignore[arg-type]
+    obstacles = obstacle_mask(work, cfg.depth)
+    maps = graspability_maps(work, obstacles, hand, cfg.hand, cfg.grasp)
+    g_best, g_index = maps.best()
+    candidates = candidate_mask(work, cfg.select)
+    lap("graspability")
+    extra: dict[str, object] = {}
+    score, region, entangle = g_best, None, None
+    if method == "topology":
+        seg2d, flooded = detect_segments(detector_image(work, obstacles, cfg.segments), work,
+                                         cfg.segments)
+        seg3d = lift_segments(seg2d, work, cfg.segments)
+        lap("segments")
+        t = writhe_matrix(seg3d)
+        lap("writhe")
+        topo = topology_coordinates(t, seg2d, work.height.shape,
+                                    cfg.topology.center_width / work.pitch)
+        extra = {"segments_2d": seg2d, "segments_3d": seg3d, "writhe_matrix": t,
+                 "topology": topo, "segment_flood": flooded}
+        if seg2d.shape[0] < 2 or topo.writhe < cfg.topology.w_tangle:
+            extra["tangle_free"] = True
+        else:
+            emap = entanglement_map(t, seg2d, topo, work.roi, work.pitch, cfg.topology)
+            entangle = emap.E
+            pile = work.valid & (work.height > cfg.depth.empty_height) & ~obstacles
+            chosen = choose_regions(emap, pile, (g_best > 0) & candidates, cfg.select.k_regions)
+            extra["entanglement"] = emap
+            if chosen is None:
+                extra.update(fallback_used=True, fallback="global")
+            else:
+                region = chosen[0]
+                score = combine(g_best, entangle, cfg.select)
+                if chosen[2] > 0:
+                    extra.update(fallback_used=True, fallback="next_regions")
+            lap("entanglement")
+    allowed = candidates if region is None else candidates & region
+    picks = pick_grasps(score, allowed, cfg.select.min_distance / work.pitch, cfg.select.n_grasps)
+    grasps = [_grasp(work, maps, g_index, score, entangle, int(r), int(c), cfg, world_T_cam)
+              for r, c in picks]
+    lap("select")
+    return PlanResult(grasps=grasps, reason=None if grasps else "no_valid_grasp",  # type: ignore[arg-type]
+                      graspability=maps, region=region, **base, **extra)
+
+
+def _grasp(work: WorkingImage, maps: GraspabilityMaps, g_index: npt.NDArray[np.intp],
+           score: npt.NDArray[np.float32], entangle: npt.NDArray[np.float32] | None, row: int,
+           col: int, cfg: PlannerConfig, world_T_cam: npt.NDArray[np.float64] | None) -> Grasp:  # noqa: N803
+    k = int(g_index[row, col])
+    return make_grasp(work, row, col, float(maps.angles[k]), float(maps.tip_height[k, row, col]),
+                      cfg.hand.max_opening, float(score[row, col]), float(maps.G[k, row, col]),
+                      None if entangle is None else float(entangle[row, col]), world_T_cam)
+

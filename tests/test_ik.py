@@ -1,0 +1,147 @@
+"""Grasp IK: round trips over the bin, limits, the yaw flip, unreachable targets, speed."""
+
+import logging
+import math
+import time
+
+import numpy as np
+import pytest
+
+from planner.errors import UnreachableError
+from planner.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
+from planner.kinematics import tcp_pose, world_from_waist
+from planner.nextage import arm_chain, arm_pose
+
+logger = logging.getLogger(__name__)
+
+# Bin inner floor in the world (cell.md 5.1 [suggest] layout) and grasp heights.
+BIN_X, BIN_Y, GRASP_Z = (0.3325, 0.7275), (-0.179, 0.299), (0.92, 1.0)
+ARMS = ["larm", "rarm"]
+# Measured with 200 samples per arm (seed 0): ~90 % with the torso, ~40-47 % without. With the
+# torso the band x > ~0.69 m is out of reach; without it each arm reaches mostly its own half.
+MIN_RATE = {True: 0.85, False: 0.35}
+
+
+def _limits(arm: str) -> tuple[np.ndarray, np.ndarray]:
+    chain = arm_chain(arm)
+    return np.array([j.lower for j in chain]), np.array([j.upper for j in chain])
+
+
+def _pose_error(arm: str, q: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+    reached = world_from_waist(tcp_pose(arm, q[0], q[1:]))
+    pos = float(np.linalg.norm(reached[:3, 3] - target[:3, 3]))
+    cos = (np.trace(reached[:3, :3].T @ target[:3, :3]) - 1) / 2
+    return pos, math.acos(min(1.0, max(-1.0, cos)))
+
+
+def _random_bin_grasps(rng: np.random.Generator, count: int) -> list[np.ndarray]:
+    return [
+        top_down_grasp_pose(
+            (rng.uniform(*BIN_X), rng.uniform(*BIN_Y), rng.uniform(*GRASP_Z)),
+            rng.uniform(-math.pi, math.pi),
+        )
+        for _ in range(count)
+    ]
+
+
+@pytest.mark.parametrize("use_torso", [True, False])
+@pytest.mark.parametrize("arm", ARMS)
+def test_round_trip_over_the_bin(arm: str, use_torso: bool, record_property) -> None:
+    rng = np.random.default_rng(0)
+    lower, upper = _limits(arm)
+    seed = arm_pose("init", arm)
+    solved = 0
+    targets = _random_bin_grasps(rng, 200)
+    for target in targets:
+        try:
+            sol = solve_grasp_ik(arm, target, seed, use_torso)
+        except UnreachableError:
+            continue
+        solved += 1
+        assert np.all(sol.q >= lower) and np.all(sol.q <= upper)
+        if not use_torso:
+            assert sol.q[0] == seed[0]
+        pos, rot = _pose_error(arm, sol.q, sol.world_T_tcp)
+        assert pos < 1e-3 and rot < math.radians(1.0)
+        assert sol.position_error == pytest.approx(pos, abs=1e-9)
+        # The solved target is the requested one, or it turned by pi about the approach axis.
+        flip = np.diag([-1.0, -1.0, 1.0, 1.0]) if sol.flipped else np.eye(4)
+        np.testing.assert_allclose(sol.world_T_tcp, target @ flip, atol=1e-12)
+    rate = solved / len(targets)
+    record_property("ik_success_rate", rate)
+    logger.warning("IK success over the bin: %s torso=%s %.1f %%", arm, use_torso, 100 * rate)
+    assert rate >= MIN_RATE[use_torso], f"{arm} torso={use_torso}: success rate {rate:.2f}"
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_bin_centre_is_reachable_at_all_heights_and_yaws(arm: str) -> None:
+    for z in (0.92, 0.96, 1.0):
+        for yaw in np.linspace(-math.pi, math.pi, 8, endpoint=False):
+            target = top_down_grasp_pose((0.53, 0.06, z), yaw)
+            sol = solve_grasp_ik(arm, target, arm_pose("init", arm))
+            assert sol.position_error < 1e-3
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_far_target_raises_with_reason(arm: str) -> None:
+    target = top_down_grasp_pose((2.0, 0.0, 1.0), 0.0)
+    with pytest.raises(UnreachableError, match="maximum reach"):
+        solve_grasp_ik(arm, target, arm_pose("init", arm))
+
+
+def test_out_of_workspace_within_reach_bound_raises() -> None:
+    # Opposite bin side with the torso held still: inside the crude reach bound, no solution.
+    target = top_down_grasp_pose((0.55, -0.10, 0.92), 0.0)
+    with pytest.raises(UnreachableError, match="no IK solution"):
+        solve_grasp_ik("larm", target, arm_pose("init", "larm"), use_torso=False)
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_yaw_and_yaw_plus_pi_give_the_same_grasp(arm: str) -> None:
+    seed = arm_pose("init", arm)
+    first = solve_grasp_ik(arm, top_down_grasp_pose((0.5, 0.05, 0.95), 0.3), seed)
+    second = solve_grasp_ik(arm, top_down_grasp_pose((0.5, 0.05, 0.95), 0.3 + math.pi), seed)
+    np.testing.assert_allclose(first.q, second.q, atol=1e-6)
+    assert first.flipped != second.flipped
+
+
+def test_flip_prefers_the_solution_near_the_seed() -> None:
+    seed = arm_pose("init", "larm")
+    no_flip = IKConfig(allow_flip=False)
+    target = top_down_grasp_pose((0.45, 0.15, 0.95), 0.0)
+    both = solve_grasp_ik("larm", target, seed)
+    for flipped_target in (target, target @ np.diag([-1.0, -1.0, 1.0, 1.0])):
+        try:
+            single = solve_grasp_ik("larm", flipped_target, seed, config=no_flip)
+        except UnreachableError:
+            continue
+        assert np.linalg.norm(both.q - seed) <= np.linalg.norm(single.q - seed) + 0.5
+
+
+def test_deterministic() -> None:
+    target = top_down_grasp_pose((0.6, 0.2, 0.93), 1.0)
+    runs = [solve_grasp_ik("rarm", target, arm_pose("init", "rarm")).q for _ in range(2)]
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_bad_input() -> None:
+    target = top_down_grasp_pose((0.5, 0.0, 0.95), 0.0)
+    target[0, 3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        solve_grasp_ik("larm", target, arm_pose("init", "larm"))
+    with pytest.raises(ValueError, match="shape|need"):
+        solve_grasp_ik("larm", np.eye(4), np.zeros(6))
+
+
+def test_solve_time_median_under_5_ms() -> None:
+    rng = np.random.default_rng(1)
+    positions = np.column_stack([rng.uniform(0.4, 0.6, 30), rng.uniform(-0.1, 0.2, 30),
+                                 np.full(30, 0.95)])  # fmt: skip
+    targets = [top_down_grasp_pose(p, yaw) for p, yaw in zip(positions, rng.uniform(-3, 3, 30))]
+    seed = arm_pose("init", "larm")
+    durations = []
+    for target in targets:
+        start = time.perf_counter()
+        solve_grasp_ik("larm", target, seed)
+        durations.append(time.perf_counter() - start)
+    assert float(np.median(durations)) < 5e-3

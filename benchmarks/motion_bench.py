@@ -15,8 +15,9 @@ import numpy as np
 
 from planner.errors import UnreachableError
 from planner.ik import solve_grasp_ik, top_down_grasp_pose
-from planner.motion import arm_limits, plan_pick
+from planner.motion import arm_limits
 from planner.nextage import arm_pose
+from planner.pick import plan_pick
 
 BIN_X, BIN_Y = (0.3325, 0.7275), (-0.179, 0.299)  # bin inner floor in the world [m]
 HEIGHTS = (0.92, 0.94, 0.96, 0.98, 1.0)  # grasp heights in the world [m]
@@ -27,21 +28,22 @@ def _median_ms(durations: list[float]) -> float:
     return 1e3 * statistics.median(durations)
 
 
-def bench_ik(arm: str, runs: int, rng: np.random.Generator) -> tuple[float, float]:
-    """Median solve time [ms] and success rate over random top-down grasps in the bin."""
+def bench_ik(arm: str, runs: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """Median solve time [ms], success rate and largest |torso| [deg] over random bin grasps."""
     seed = arm_pose("init", arm)
-    durations, solved = [], 0
+    durations, solved, torso = [], 0, 0.0
     for _ in range(runs):
         position = (rng.uniform(*BIN_X), rng.uniform(*BIN_Y), rng.uniform(0.92, 1.0))
         target = top_down_grasp_pose(position, rng.uniform(-math.pi, math.pi))
         start = time.perf_counter()
         try:
-            solve_grasp_ik(arm, target, seed)
+            q = solve_grasp_ik(arm, target, seed).q
             solved += 1
+            torso = max(torso, abs(math.degrees(q[0])))
         except UnreachableError:
             pass
         durations.append(time.perf_counter() - start)
-    return _median_ms(durations), solved / runs
+    return _median_ms(durations), solved / runs, torso
 
 
 def bench_pick(arm: str, runs: int, rng: np.random.Generator) -> tuple[float, float, int]:
@@ -96,9 +98,10 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     for arm in ("larm", "rarm"):
-        ik_ms, rate = bench_ik(arm, max(args.runs, 200), rng)
+        ik_ms, rate, torso_deg = bench_ik(arm, max(args.runs, 200), rng)
         pick_ms, motion_s, failures = bench_pick(arm, args.runs, rng)
-        print(f"{arm}: IK median {ik_ms:.2f} ms (bin success {100 * rate:.1f} %), "
+        print(f"{arm}: IK median {ik_ms:.2f} ms (bin success {100 * rate:.1f} %, "
+              f"max |torso| {torso_deg:.0f} deg), "
               f"plan_pick median {pick_ms:.1f} ms over {args.runs - failures} plans "
               f"({failures} unreachable), motion {motion_s:.2f} s")  # fmt: skip
     for arm in ("larm", "rarm"):

@@ -11,7 +11,7 @@ moving setpoint within ~1 mrad, as the real robot's stiff geared servos do.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
@@ -35,7 +35,11 @@ GRIPPER_TIMEOUT = 0.6  # s of sim time to let a pneumatic stroke settle
 
 
 class SimDriver:
-    """CellDriver on a TwinWorld (the twin's physics and its top-down camera)."""
+    """CellDriver on a TwinWorld (the twin's physics and its top-down camera).
+
+    ``on_step``, if set, is called with the sim time after every physics step (telemetry
+    uses it to sample body poses while the robot moves).
+    """
 
     joint_names = JOINT_NAMES
 
@@ -54,6 +58,7 @@ class SimDriver:
         self._qacc = np.zeros(m.nv)
         self._tau = np.zeros(m.nv)
         self.intrinsics = None
+        self.on_step: Callable[[float], None] | None = None
 
     # ---- lifecycle ----------------------------------------------------------------------
     def connect(self) -> None:
@@ -147,6 +152,8 @@ class SimDriver:
             ff = (self._kv * qd_cmd[k] + self._inverse_dynamics(qdd_cmd[k])) / self._kp
             d.ctrl[act] = np.clip(setpoint + ff, self._lo, self._hi)
             mujoco.mj_step(m, d)
+            if self.on_step is not None:
+                self.on_step(d.time)
         d.ctrl[act] = np.clip(q_cmd[-1], self._lo, self._hi)
         w.check_health()
         err = np.abs(measured - q_cmd)[:, moving]
@@ -181,6 +188,8 @@ class SimDriver:
         steps = int(GRIPPER_TIMEOUT / w.model.opt.timestep)
         for i in range(steps):
             mujoco.mj_step(w.model, w.data)
+            if self.on_step is not None:
+                self.on_step(w.data.time)
             if i > 25 and abs(w.data.qvel[dof]) < 1e-4:
                 break
         return GripperState(arm=arm, command=command, width=w.finger_opening(arm), measured=True)

@@ -1,7 +1,7 @@
 """Parameters of the grasp planner: frozen, keyword-only dataclasses, validated on construction.
 
 Every length is in metres and every angle in radians unless the name carries a unit suffix.
-Defaults follow /shared/spec/algorithm.md (Zhang et al. CASE 2021, Domae et al. ICRA 2014) and
+Defaults follow the project's algorithm spec (Zhang et al. CASE 2021, Domae et al. ICRA 2014) and
 the twin cell (camera 1.0 m above the bin floor, Ø7 mm wire parts, SMC parallel gripper).
 """
 
@@ -25,8 +25,9 @@ class DepthConfig:
     """Sanitizing the depth image and building the working image.
 
     Attributes:
-        min_depth, max_depth: valid depth range [m]. Pixels outside are invalid; a frame whose
-            median valid depth lies outside is rejected as wrong units (e.g. millimetres).
+        min_depth, max_depth: valid depth range [m]. Pixels outside are invalid; a frame with
+            (almost) no depth in range whose median lies in [1000 min_depth, 1000 max_depth]
+            is rejected as millimetres.
         pitch: working pixel pitch [m/px] at the bin floor. 1.5 mm/px keeps a Ø7 mm wire
             ~5 px wide and an 8 mm finger ~5 px wide, while a 0.4 x 0.48 m bin stays ~260 x 320 px
             (the paper's 250 x 250 image, but with square, ROI-independent pixels).
@@ -95,7 +96,7 @@ class SegmentConfig:
     height_level: float = 0.0005
     lift_size: float = 0.010
     height_gain: float = 4.0
-    max_segments: int = 600
+    max_segments: int = 400
 
     def __post_init__(self) -> None:
         if self.detector not in ("contour", "lsd"):
@@ -116,8 +117,10 @@ class TopologyConfig:
             (S-hook ~100 mm, C-ring 80 mm).
         sigma_w, sigma_d, sigma_c: weights of writhe, density and center mask.
         w_tangle: below this global writhe the pile counts as untangled and the topology method
-            ranks by plain graspability. Calibrated on synthetic images: a single flat part gives
-            ~0, one crossing pair ~0.02-0.05, the benchmark's 10-part pile ~0.05.
+            ranks by plain graspability. Calibrated on synthetic images (planner.synthetic,
+            1.5 mm/px, height_gain 4): one part alone 0 (noise-free) to 0.01-0.04 (0.3-1 mm
+            depth noise); one crossing pair 0.07-0.12; a twisted pair 0.23-0.25; the benchmark's
+            10-part piles 0.17-0.21.
         center_width: width of the center mask drawn over the two center segments [m].
     """
 
@@ -126,7 +129,7 @@ class TopologyConfig:
     sigma_w: float = 0.8
     sigma_d: float = 0.15
     sigma_c: float = 0.05
-    w_tangle: float = 0.005
+    w_tangle: float = 0.05
     center_width: float = 0.007
 
     def __post_init__(self) -> None:
@@ -196,6 +199,8 @@ class SelectConfig:
         border_margin: grasp centres keep this distance from the ROI border [m].
         invalid_margin: grasp centres keep this distance from invalid pixels [m].
         k_regions: number of lowest-E windows searched at once.
+        e_tolerance: window E values closer than this rank equal; ties go to the window with
+            the most graspability.
         combine: "product" G * (1 - E) (default), "weighted_sum" alpha G + (1 - alpha)(1 - E),
             or "region_only" G inside the regions (the authors' 2023 variant).
         alpha: weight of G for "weighted_sum".
@@ -206,12 +211,15 @@ class SelectConfig:
     border_margin: float = 0.005
     invalid_margin: float = 0.004
     k_regions: int = 3
+    e_tolerance: float = 0.05
     combine: Combine = "product"
     alpha: float = 0.5
 
     def __post_init__(self) -> None:
         if self.n_grasps < 1 or self.k_regions < 1:
             raise ValueError("n_grasps and k_regions must be >= 1")
+        if not 0 < self.e_tolerance <= 1:
+            raise ValueError(f"e_tolerance must be in (0, 1], got {self.e_tolerance}")
         if min(self.min_distance, self.border_margin, self.invalid_margin) < 0:
             raise ValueError("distances must be >= 0")
         if self.combine not in ("product", "weighted_sum", "region_only"):

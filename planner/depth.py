@@ -137,7 +137,8 @@ def check_extrinsics(world_T_cam: object) -> npt.NDArray[np.float64] | None:
     return m
 
 
-def _pool_max(img: np.ndarray, k: tuple[int, int], rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+def _pool_max(img: np.ndarray, k: tuple[int, int], rows: np.ndarray,
+              cols: np.ndarray) -> np.ndarray:
     if k != (1, 1):
         img = cv2.dilate(img, np.ones(k, np.uint8))
     return img[rows[:, None], cols[None, :]]
@@ -161,7 +162,10 @@ def working_image(frame: DepthFrame, cfg: DepthConfig, margin: float) -> Working
         The working image, or None when the frame has (almost) no valid pixel in the ROI.
 
     Raises:
-        InvalidDepthError: bad array, ROI, intrinsics, or depth that is not in metres.
+        InvalidDepthError: bad array, ROI, intrinsics, or depth that is not in metres: almost
+            no positive depth (< ``min_valid_fraction``) is in range while the median lies in
+            [1000 min_depth, 1000 max_depth] (millimetres). A far-plane background (e.g. MuJoCo's
+            zfar) is only invalid pixels.
     """
     depth = normalize_depth(frame.depth)
     h_in, w_in = depth.shape
@@ -172,13 +176,13 @@ def working_image(frame: DepthFrame, cfg: DepthConfig, margin: float) -> Working
     positive = sample[np.isfinite(sample) & (sample > 0)]
     if positive.size == 0:
         return None
-    median = float(np.median(positive))
-    if not cfg.min_depth <= median <= cfg.max_depth:
-        hint = " (looks like millimetres)" if median > 100 * cfg.max_depth / 5 else ""
-        raise InvalidDepthError(
-            f"median depth {median:.4g} is outside [{cfg.min_depth}, {cfg.max_depth}] m{hint}; "
-            "depth must be in metres")
     good = positive[(positive >= cfg.min_depth) & (positive <= cfg.max_depth)]
+    median = float(np.median(positive))
+    if (good.size < cfg.min_valid_fraction * positive.size
+            and 1000 * cfg.min_depth <= median <= 1000 * cfg.max_depth):
+        raise InvalidDepthError(
+            f"median depth {median:.4g} m is outside [{cfg.min_depth}, {cfg.max_depth}] m and "
+            "looks like millimetres; depth must be in metres")
     if good.size < cfg.min_valid_fraction * sample.size or good.size < 4:
         return None
     floor = float(np.percentile(good, cfg.floor_percentile))
@@ -188,8 +192,7 @@ def working_image(frame: DepthFrame, cfg: DepthConfig, margin: float) -> Working
     mu, mv = math.ceil(margin / pitch_x), math.ceil(margin / pitch_y)
     cu0, cv0, cu1, cv1 = max(0, u0 - mu), max(0, v0 - mv), min(w_in, u1 + mu), min(h_in, v1 + mv)
     crop = depth[cv0:cv1, cu0:cu1]
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(crop) & (crop >= cfg.min_depth) & (crop <= cfg.max_depth)
+    valid = (crop >= cfg.min_depth) & (crop <= cfg.max_depth)  # False for NaN and inf
     height = np.where(valid, np.maximum(floor - crop, 0.0), 0.0).astype(np.float32)
     cols, kx = _sample_index(cu1 - cu0, sx)
     rows, ky = _sample_index(cv1 - cv0, sy)

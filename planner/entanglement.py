@@ -70,9 +70,10 @@ def window_grid(roi: tuple[int, int, int, int], size_px: int,
     return windows.astype(np.int64), (len(ys), len(xs))
 
 
-def window_sums(mask: npt.NDArray[np.generic], windows: npt.NDArray[np.int64]) -> np.ndarray:
-    """(k,) sums of a (h, w) image inside each window, from one integral image."""
-    integral = cv2.integral(np.ascontiguousarray(mask, dtype=np.uint8), sdepth=cv2.CV_64F)
+def window_sums(image: npt.NDArray[np.generic], windows: npt.NDArray[np.int64]) -> np.ndarray:
+    """(k,) sums of a (h, w) bool or float image inside each window, from one integral image."""
+    dtype = np.uint8 if image.dtype == np.bool_ else np.float32
+    integral = cv2.integral(np.ascontiguousarray(image, dtype=dtype), sdepth=cv2.CV_64F)
     u0, v0, u1, v1 = windows.T
     return integral[v1, u1] - integral[v0, u1] - integral[v1, u0] + integral[v0, u0]
 
@@ -107,8 +108,9 @@ def _interp_matrix(n_out: int, centers: np.ndarray) -> np.ndarray:
     i1 = np.minimum(i0 + 1, centers.size - 1)
     frac = pos - i0
     out = np.zeros((n_out, centers.size))
-    np.add.at(out, (np.arange(n_out), i0), 1.0 - frac)
-    np.add.at(out, (np.arange(n_out), i1), frac)
+    rows = np.arange(n_out)
+    out[rows, i0] = 1.0 - frac
+    out[rows, i1] += frac  # i1 == i0 only at the last centre, where frac == 0
     return out
 
 

@@ -14,9 +14,9 @@ Heights are quantised to 0.5 mm in uint8 for the filters (uint8 max filters are 
 float32; collision heights round up and contact heights round down, so quantisation only ever
 rejects grasps; heights above 127 mm saturate, which only walls reach). The blur runs on the
 valid map downsampled 2x (sigma >= 3 px there), which is 5x faster than at full resolution and
-differs from it by under 1 %. Invalid pixels and pixels outside the image count as infinitely tall for the fingers and as empty for the
-contact, so no finger ever lands on unknown depth; walls (``max_pile_height``) never count as
-contact.
+differs from it by under 1 %. Invalid pixels and pixels outside the image count as infinitely
+tall for the fingers and as empty for the contact, so no finger ever lands on unknown depth;
+walls (``max_pile_height``) never count as contact.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -103,12 +104,17 @@ def _footprint(angle: float, half: int,
     y, x = np.mgrid[-half:half + 1, -half:half + 1].astype(np.float64)
     mask = inside(x * c + y * s, -x * s + y * c)
     rows, cols = np.nonzero(mask)
-    kernel = mask[rows.min():rows.max() + 1, cols.min():cols.max() + 1].astype(np.uint8)
-    return np.ascontiguousarray(kernel), (half - int(cols.min()), half - int(rows.min()))
+    kernel = np.ascontiguousarray(mask[rows.min():rows.max() + 1, cols.min():cols.max() + 1],
+                                  dtype=np.uint8)
+    kernel.setflags(write=False)
+    return kernel, (half - int(cols.min()), half - int(rows.min()))
 
 
+@lru_cache(maxsize=8)
 def hand_model(cfg: HandConfig, pitch: float) -> HandModel:
     """Rasterise the hand at the working pitch (pixel centres inside the rotated rectangles).
+
+    Pure and cached per (config, pitch); the kernels are read-only.
 
     Args:
         cfg: hand dimensions [m].
@@ -188,8 +194,15 @@ def graspability_maps(work: WorkingImage, obstacles: npt.NDArray[np.bool_], hand
     valid = np.empty((r, *shape), bool)
     blurred = np.empty((r, *shape), np.float32)
     tip = np.empty((r, *shape), np.float32)
+    # per-level logic as 256-entry lookup tables over Mf: the fingertip level h* and the
+    # contact threshold h* + hand_depth (255 = never valid, e.g. under unknown depth)
     clearance, step = round(cfg.floor_clearance / _Q), max(1, round(cfg.height_step / _Q))
-    depth_q = round(hand_cfg.hand_depth / _Q)
+    levels = np.arange(256)
+    h_star = clearance + np.ceil((np.maximum(levels, clearance) - clearance) / step) * step
+    need = h_star + round(hand_cfg.hand_depth / _Q)
+    need[_UNKNOWN] = _UNKNOWN
+    lut_need = np.minimum(need, _UNKNOWN).astype(np.uint8)
+    lut_tip = np.minimum(h_star, _UNKNOWN).astype(np.uint8)
     p = hand.half
     collide = cv2.copyMakeBorder(collide, p, p, p, p, cv2.BORDER_CONSTANT, value=_UNKNOWN)
     contact = cv2.copyMakeBorder(contact, p, p, p, p, cv2.BORDER_CONSTANT, value=0)
@@ -197,11 +210,9 @@ def graspability_maps(work: WorkingImage, obstacles: npt.NDArray[np.bool_], hand
         left, right = hand.fingers[k]
         mf = np.maximum(_max_under(collide, p, left, _UNKNOWN),
                         _max_under(collide, p, right, _UNKNOWN))
-        mc = _max_under(contact, p, hand.contact[k], 0).astype(np.int32)
-        lowest = np.maximum(mf.astype(np.int32), clearance) - clearance
-        h_star = clearance + (lowest + (step - 1)) // step * step
-        ok = (mf < _UNKNOWN) & (mc > h_star + depth_q)
+        mc = _max_under(contact, p, hand.contact[k], 0)
+        ok = mc > cv2.LUT(mf, lut_need)
         valid[k] = ok
-        np.multiply(h_star, _Q, out=tip[k], casting="unsafe")
+        np.multiply(cv2.LUT(mf, lut_tip), np.float32(_Q), out=tip[k])
         blurred[k] = _blur(ok, cfg.blur_sigma / work.pitch)
     return GraspabilityMaps(angles=hand.angles, valid=valid, G=blurred, tip_height=tip)

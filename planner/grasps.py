@@ -155,6 +155,9 @@ def make_grasp(work: WorkingImage, row: int, col: int, angle_work: float, tip_he
     u, v = work.to_input(col, row)
     sx, sy = work.scale
     angle = math.atan2(math.sin(angle_work) / sy, math.cos(angle_work) / sx) % math.pi
+    if angle > math.pi - 1e-9:  # -0 and -1e-17 wrap to pi
+        angle = 0.0
+    tip_height = round(tip_height, 6)  # levels are 0.5 mm apart; drop float32 noise
     depth = work.floor_depth - tip_height
     pose = grasp_pose(work.intrinsics, float(u), float(v), angle, depth)
     return Grasp(u=float(u), v=float(v), angle=angle, depth=depth, width=width, score=score,

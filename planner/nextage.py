@@ -125,8 +125,10 @@ POSE_ORDER: tuple[str, ...] = (
 )
 """Order of flat 15-vectors: [CHEST, HEAD0, HEAD1, RARM0..5, LARM0..5] (hrpsys setJointAngles)."""
 
-TCP_OFFSET: MappingProxyType[ArmName, float] = MappingProxyType({"larm": 0.158, "rarm": 0.191})
-"""Distance of the TCP along -x of ``*_JOINT5_Link`` [m]: left smc_rcc hand, right smc_ft hand."""
+# Per site: the twin mounts the same smc_rcc gripper model on both arms (0.158 m). The lab's
+# right hand is the smc_ft (0.191 m); a real-cell config must override the right value.
+TCP_OFFSET: MappingProxyType[ArmName, float] = MappingProxyType({"larm": 0.158, "rarm": 0.158})
+"""Distance of the TCP along -x of ``*_JOINT5_Link`` [m]: smc_rcc hand on both arms (twin)."""
 
 _POSES_DEG: dict[str, tuple[float, ...]] = {
     # torso, head0, head1, rarm J0..J5, larm J0..J5 [deg]
@@ -134,10 +136,18 @@ _POSES_DEG: dict[str, tuple[float, ...]] = {
     "factory": (0, 0, 0, 0, 0, -130, 0, 0, 0, 0, 0, -130, 0, 0, 0),
     "off": (0, 0, 0, 25, -140, -150, 45, 0, 0, -25, -140, -150, -45, 0, 0),
 }
+# The joint table is rounded to 5 decimals, so a pose exactly at a limit can land just outside
+# it: OffPose has *ARM_JOINT1 = -140 deg = -2.44346095 rad < -2.44346 rad. Each pose is clipped
+# to [lower, upper] of its joints (changes of < 1e-6 rad) so every named pose passes limit checks.
+_POSE_LOWER = np.array([JOINT_BY_NAME[n].lower for n in POSE_ORDER])
+_POSE_UPPER = np.array([JOINT_BY_NAME[n].upper for n in POSE_ORDER])
 NAMED_POSES: MappingProxyType[str, tuple[float, ...]] = MappingProxyType(
-    {name: tuple(float(v) for v in np.deg2rad(deg)) for name, deg in _POSES_DEG.items()}
+    {
+        name: tuple(float(v) for v in np.clip(np.deg2rad(deg), _POSE_LOWER, _POSE_UPPER))
+        for name, deg in _POSES_DEG.items()
+    }
 )
-"""Named poses as 15-vectors [rad] in ``POSE_ORDER``.
+"""Named poses as 15-vectors [rad] in ``POSE_ORDER``, clipped to the joint limits.
 
 ``init`` = hironx ``_InitialPose`` (goInitial default), ``factory`` = ``_InitialPose_Factory``
 (elbows -130 deg), ``off`` = NEXTAGE ``NextageClient.OffPose``.

@@ -6,6 +6,7 @@ Pipeline (spec §1): sanitize -> working image -> empty check -> graspability ma
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from typing import get_args
@@ -14,7 +15,8 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.config import PlannerConfig
-from planner.depth import WorkingImage, check_extrinsics, is_bin_empty, obstacle_mask, working_image
+from planner.depth import (WorkingImage, check_extrinsics, is_bin_empty, obstacle_mask,
+                           working_image)
 from planner.entanglement import entanglement_map
 from planner.errors import InvalidDepthError
 from planner.graspability import GraspabilityMaps, graspability_maps, hand_model
@@ -28,6 +30,17 @@ from planner.writhe import writhe_matrix
 logger = logging.getLogger(__name__)
 
 _DEFAULT = PlannerConfig()
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.laps: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.laps[name] = (now - self._last) * 1e3
+        self._last = now
 
 
 def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> PlanResult:
@@ -53,75 +66,80 @@ def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> Pl
         raise ValueError(f"method must be one of {get_args(Method)}, got {method!r}")
     if not isinstance(frame, DepthFrame):
         raise InvalidDepthError(f"frame must be a planner.types.DepthFrame, got {type(frame)}")
-    timings: dict[str, float] = {}
-    clock = [time.perf_counter()]
-
-    def lap(name: str) -> None:
-        now = time.perf_counter()
-        timings[name] = (now - clock[0]) * 1e3
-        clock[0] = now
-
+    clock = _Clock()
     world_T_cam = check_extrinsics(frame.world_T_cam)  # noqa: N806
     hand = hand_model(cfg.hand, cfg.depth.pitch)
     work = working_image(frame, cfg.depth, hand.reach)
-    lap("sanitize")
+    clock.lap("sanitize")
+    result = PlanResult(method=method, grasps=[], working=work, timings_ms=clock.laps)
     if work is None:
-        return PlanResult(method=method, grasps=[], reason="invalid_frame", timings_ms=timings)
-    base = {"method": method, "working": work, "timings_ms": timings}
+        return dataclasses.replace(result, reason="invalid_frame")
     if is_bin_empty(work, cfg.depth):
-        return PlanResult(grasps=[], reason="bin_empty", **base)  # type: ignore[arg-type]
+        return dataclasses.replace(result, reason="bin_empty")
     if hand.span_px > max(work.height.shape):
         logger.warning("hand span %.0f px exceeds the working image %s", hand.span_px,
                        work.height.shape)
-        return PlanResult(grasps=[], reason="hand_too_large", **base)  # type: ignore[arg-type]
+        return dataclasses.replace(result, reason="hand_too_large")
     obstacles = obstacle_mask(work, cfg.depth)
     maps = graspability_maps(work, obstacles, hand, cfg.hand, cfg.grasp)
     g_best, g_index = maps.best()
     candidates = candidate_mask(work, cfg.select)
-    lap("graspability")
-    extra: dict[str, object] = {}
-    score, region, entangle = g_best, None, None
+    result = dataclasses.replace(result, graspability=maps)
+    clock.lap("graspability")
+    score, entangle = g_best, None
     if method == "topology":
-        seg2d, flooded = detect_segments(detector_image(work, obstacles, cfg.segments), work,
-                                         cfg.segments)
-        seg3d = lift_segments(seg2d, work, cfg.segments)
-        lap("segments")
-        t = writhe_matrix(seg3d)
-        lap("writhe")
-        topo = topology_coordinates(t, seg2d, work.height.shape,
-                                    cfg.topology.center_width / work.pitch)
-        extra = {"segments_2d": seg2d, "segments_3d": seg3d, "writhe_matrix": t,
-                 "topology": topo, "segment_flood": flooded}
-        if seg2d.shape[0] < 2 or topo.writhe < cfg.topology.w_tangle:
-            extra["tangle_free"] = True
-        else:
-            emap = entanglement_map(t, seg2d, topo, work.roi, work.pitch, cfg.topology)
-            entangle = emap.E
-            pile = work.valid & (work.height > cfg.depth.empty_height) & ~obstacles
-            chosen = choose_regions(emap, pile, (g_best > 0) & candidates, cfg.select.k_regions)
-            extra["entanglement"] = emap
-            if chosen is None:
-                extra.update(fallback_used=True, fallback="global")
+        allowed = np.where(candidates, g_best, np.float32(0.0))
+        result = _topology(result, work, obstacles, allowed, cfg, clock)
+        if result.entanglement is not None:
+            entangle = result.entanglement.E
+            if result.region is None:  # no window has a valid grasp: plain graspability
+                result = dataclasses.replace(result, fallback_used=True, fallback="global")
             else:
-                region = chosen[0]
                 score = combine(g_best, entangle, cfg.select)
-                if chosen[2] > 0:
-                    extra.update(fallback_used=True, fallback="next_regions")
-            lap("entanglement")
-    allowed = candidates if region is None else candidates & region
-    picks = pick_grasps(score, allowed, cfg.select.min_distance / work.pitch, cfg.select.n_grasps)
+                candidates = candidates & result.region
+    picks = pick_grasps(score, candidates, cfg.select.min_distance / work.pitch,
+                        cfg.select.n_grasps)
     grasps = [_grasp(work, maps, g_index, score, entangle, int(r), int(c), cfg, world_T_cam)
               for r, c in picks]
-    lap("select")
-    return PlanResult(grasps=grasps, reason=None if grasps else "no_valid_grasp",  # type: ignore[arg-type]
-                      graspability=maps, region=region, **base, **extra)
+    clock.lap("select")
+    return dataclasses.replace(result, grasps=grasps,
+                               reason=None if grasps else "no_valid_grasp")
+
+
+def _topology(result: PlanResult, work: WorkingImage, obstacles: npt.NDArray[np.bool_],
+              allowed: npt.NDArray[np.float32], cfg: PlannerConfig, clock: _Clock) -> PlanResult:
+    """Segments, T, topology coordinates, E and the low-E search region.
+
+    ``allowed`` is the best valid graspability at allowed grasp centres (0 elsewhere).
+    """
+    grey = detector_image(work, obstacles, cfg.segments)
+    seg2d, flooded = detect_segments(grey, work, cfg.segments)
+    seg3d = lift_segments(seg2d, grey, work, cfg.segments)
+    clock.lap("segments")
+    t = writhe_matrix(seg3d)
+    clock.lap("writhe")
+    topo = topology_coordinates(t, seg2d, work.height.shape,
+                                cfg.topology.center_width / work.pitch)
+    result = dataclasses.replace(result, segments_2d=seg2d, segments_3d=seg3d, writhe_matrix=t,
+                                 topology=topo, segment_flood=flooded)
+    if seg2d.shape[0] < 2 or topo.writhe < cfg.topology.w_tangle:
+        return dataclasses.replace(result, tangle_free=True)
+    emap = entanglement_map(t, seg2d, topo, work.roi, work.pitch, cfg.topology)
+    pile = work.valid & (work.height > cfg.depth.empty_height) & ~obstacles
+    chosen = choose_regions(emap, pile, allowed, cfg.select)
+    clock.lap("entanglement")
+    if chosen is None:
+        return dataclasses.replace(result, entanglement=emap)
+    region, _, batch = chosen
+    return dataclasses.replace(result, entanglement=emap, region=region, fallback_used=batch > 0,
+                               fallback="next_regions" if batch > 0 else None)
 
 
 def _grasp(work: WorkingImage, maps: GraspabilityMaps, g_index: npt.NDArray[np.intp],
-           score: npt.NDArray[np.float32], entangle: npt.NDArray[np.float32] | None, row: int,
-           col: int, cfg: PlannerConfig, world_T_cam: npt.NDArray[np.float64] | None) -> Grasp:  # noqa: N803
+           score: npt.NDArray[np.float32], entangle: npt.NDArray[np.float32] | None,
+           row: int, col: int, cfg: PlannerConfig,
+           world_T_cam: npt.NDArray[np.float64] | None) -> Grasp:  # noqa: N803
     k = int(g_index[row, col])
     return make_grasp(work, row, col, float(maps.angles[k]), float(maps.tip_height[k, row, col]),
                       cfg.hand.max_opening, float(score[row, col]), float(maps.G[k, row, col]),
                       None if entangle is None else float(entangle[row, col]), world_T_cam)
-

@@ -111,13 +111,17 @@ def detect_segments(grey: npt.NDArray[np.uint8], work: WorkingImage,
     return np.ascontiguousarray(seg), flooded
 
 
-def lift_segments(segments: npt.NDArray[np.float32], work: WorkingImage,
-                  cfg: SegmentConfig) -> npt.NDArray[np.float64]:
+def lift_segments(segments: npt.NDArray[np.float32], grey: npt.NDArray[np.uint8],
+                  work: WorkingImage, cfg: SegmentConfig) -> npt.NDArray[np.float64]:
     """Lift 2-D segments to 3-D with the local top height.
+
+    Heights come from the detector image (walls flattened, small holes filled), so a part lying
+    against a wall is not lifted to the wall's top.
 
     Args:
         segments: (n, 4) (x1, y1, x2, y2) [working px].
-        work: working image with heights [m].
+        grey: (h, w) uint8 detector image, ``cfg.height_level`` metres per level.
+        work: working image (pitch).
         cfg: segment configuration (lift_size, height_gain).
 
     Returns:
@@ -128,12 +132,12 @@ def lift_segments(segments: npt.NDArray[np.float32], work: WorkingImage,
     if n == 0:
         return np.zeros((0, 2, 3))
     k = _odd(cfg.lift_size / work.pitch)
-    top = cv2.dilate(work.height, np.ones((k, k), np.uint8))
+    top = cv2.dilate(grey, np.ones((k, k), np.uint8))
     h, w = top.shape
     uv = segments.reshape(n, 2, 2).astype(np.float64)
     cols = np.clip(np.rint(uv[..., 0]).astype(np.intp), 0, w - 1)
     rows = np.clip(np.rint(uv[..., 1]).astype(np.intp), 0, h - 1)
     out = np.empty((n, 2, 3))
     out[..., :2] = uv * work.pitch
-    out[..., 2] = -cfg.height_gain * top[rows, cols].astype(np.float64)
+    out[..., 2] = -cfg.height_gain * cfg.height_level * top[rows, cols].astype(np.float64)
     return out

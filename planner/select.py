@@ -37,24 +37,29 @@ def candidate_mask(work: WorkingImage, cfg: SelectConfig) -> npt.NDArray[np.bool
 
 
 def choose_regions(emap: EntanglementMap, pile: npt.NDArray[np.bool_],
-                   graspable: npt.NDArray[np.bool_],
-                   k: int) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.intp], int] | None:
-    """Pick the lowest-E windows that hold pile and at least one valid grasp.
+                   graspability: npt.NDArray[np.float32], cfg: SelectConfig,
+                   ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.intp], int] | None:
+    """Pick the lowest-E windows that hold pile, batch by batch, until one has a valid grasp.
+
+    Windows are ordered by E_s rounded to ``cfg.e_tolerance`` and then by their summed
+    graspability, so among equally untangled windows (many hold only the tip of a part and
+    have E_s = 0) the one holding the most graspable material comes first.
 
     Args:
         emap: entanglement map (windows and E_s).
         pile: (h, w) bool pile pixels; windows without any are skipped.
-        graspable: (h, w) bool pixels with a valid grasp in some orientation.
-        k: windows per batch.
+        graspability: (h, w) best valid graspability of allowed centres (0 elsewhere).
+        cfg: ``k_regions`` windows per batch, ``e_tolerance``.
 
     Returns:
         (region mask (h, w), chosen window indices, batch number: 0 = the K lowest, > 0 = a
         fallback to later batches), or None when no window has a valid grasp.
     """
-    windows = emap.windows
-    order = np.argsort(emap.E_s.ravel(), kind="stable")
+    windows, k = emap.windows, cfg.k_regions
+    g_sum = window_sums(graspability, windows)
+    order = np.lexsort((-g_sum, np.round(emap.E_s.ravel() / cfg.e_tolerance)))
     order = order[window_sums(pile, windows)[order] > 0]
-    has_grasp = window_sums(graspable, windows)[order] > 0
+    has_grasp = g_sum[order] > 0
     if not has_grasp.any():
         return None
     batch = int(np.flatnonzero(has_grasp)[0]) // k

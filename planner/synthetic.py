@@ -71,9 +71,9 @@ def place(points: npt.ArrayLike, x: float, y: float, angle: float) -> npt.NDArra
     return p @ np.array([[c, s], [-s, c]]) + np.array([x, y])
 
 
-def c_ring(x: float, y: float, angle: float) -> Wire:
-    """A C-ring placed at (x, y) [mm] rotated by ``angle`` [rad]."""
-    return Wire(place(c_ring_centreline(), x, y, angle), width=2.0, thickness=10.0)
+def c_ring(x: float, y: float, angle: float, width: float = 2.0, thickness: float = 10.0) -> Wire:
+    """A C-ring placed at (x, y) [mm] rotated by ``angle`` [rad] (default: 2 x 10 mm strip)."""
+    return Wire(place(c_ring_centreline(), x, y, angle), width=width, thickness=thickness)
 
 
 def s_hook(x: float, y: float, angle: float) -> Wire:
@@ -158,7 +158,8 @@ def to_frame(heights: npt.NDArray[np.float32], intrinsics: Intrinsics | None = N
 
 
 def random_pile(n_parts: int, rng: np.random.Generator, area_mm: tuple[float, float],
-                origin_mm: tuple[float, float] = (0.0, 0.0), spread: float = 0.5) -> list[Wire]:
+                origin_mm: tuple[float, float] = (0.0, 0.0), spread: float = 0.5,
+                ring_wire: float | None = None) -> list[Wire]:
     """A random pile of C-rings and S-hooks, concentrated around the centre of an area.
 
     Args:
@@ -167,6 +168,7 @@ def random_pile(n_parts: int, rng: np.random.Generator, area_mm: tuple[float, fl
         area_mm: (width, height) of the area [mm].
         origin_mm: top-left corner of the area [mm].
         spread: standard deviation of part centres as a fraction of the area size.
+        ring_wire: draw the C-rings as round wire of this diameter [mm] instead of the strip.
     """
     wires = []
     cx, cy = origin_mm[0] + area_mm[0] / 2, origin_mm[1] + area_mm[1] / 2
@@ -176,5 +178,10 @@ def random_pile(n_parts: int, rng: np.random.Generator, area_mm: tuple[float, fl
         y = float(np.clip(rng.normal(cy, spread * area_mm[1] / 2), origin_mm[1] + 50,
                           origin_mm[1] + area_mm[1] - 50))
         angle = float(rng.uniform(0, 2 * np.pi))
-        wires.append(c_ring(x, y, angle) if k % 2 == 0 else s_hook(x, y, angle))
+        if k % 2:
+            wires.append(s_hook(x, y, angle))
+        elif ring_wire is None:
+            wires.append(c_ring(x, y, angle))
+        else:
+            wires.append(c_ring(x, y, angle, width=ring_wire, thickness=ring_wire))
     return wires

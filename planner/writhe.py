@@ -17,18 +17,45 @@ import numpy as np
 import numpy.typing as npt
 
 _EPS = 1e-12  # relative tolerance for vanishing cross and triple products
+_CHUNK = 4096  # pairs per vectorised batch in writhe_matrix
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty_like(a)
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
+Vec = tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y, z components, each (...,)
 
 
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+def _sub(a: Vec, b: Vec) -> Vec:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _cross(a: Vec, b: Vec) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot(a: Vec, b: Vec) -> np.ndarray:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _gli(p1: Vec, p2: Vec, p3: Vec, p4: Vec, signed: bool) -> np.ndarray:
+    r13, r14, r23, r24 = _sub(p3, p1), _sub(p4, p1), _sub(p3, p2), _sub(p4, p2)
+    scale = np.maximum(np.maximum(_dot(r13, r13), _dot(r14, r14)),
+                       np.maximum(_dot(r23, r23), _dot(r24, r24)))
+    r12, r34 = _sub(p2, p1), _sub(p4, p3)
+    triple = _dot(_cross(r34, r12), r13)
+    degenerate = ~(np.abs(triple) > _EPS * np.sqrt(_dot(r34, r34) * _dot(r12, r12)
+                                                    * _dot(r13, r13)))
+    units = []
+    for n in (_cross(r13, r14), _cross(r14, r24), _cross(r24, r23), _cross(r23, r13)):
+        norm = np.sqrt(_dot(n, n))
+        small = ~(norm > _EPS * scale)
+        degenerate |= small
+        inv = 1.0 / np.where(small, 1.0, norm)
+        units.append((n[0] * inv, n[1] * inv, n[2] * inv))
+    omega = np.zeros(triple.shape)
+    for a, b in zip(units, units[1:] + units[:1], strict=True):
+        omega += np.arcsin(np.clip(_dot(a, b), -1.0, 1.0))
+    value = omega * (1.0 / (4.0 * np.pi))
+    value = value * np.sign(triple) if signed else np.abs(value)
+    return np.where(degenerate | ~np.isfinite(value), 0.0, value)
 
 
 def gli(p1: npt.ArrayLike, p2: npt.ArrayLike, p3: npt.ArrayLike, p4: npt.ArrayLike, *,
@@ -43,26 +70,9 @@ def gli(p1: npt.ArrayLike, p2: npt.ArrayLike, p3: npt.ArrayLike, p4: npt.ArrayLi
     Returns:
         (...,) float64 linking integral; 0 for degenerate pairs, never NaN.
     """
-    p1, p2, p3, p4 = np.broadcast_arrays(*(np.asarray(p, dtype=np.float64) for p in (p1, p2, p3, p4)))
-    r13, r14, r23, r24 = p3 - p1, p4 - p1, p3 - p2, p4 - p2
-    normals = [_cross(r13, r14), _cross(r14, r24), _cross(r24, r23), _cross(r23, r13)]
-    scale = np.maximum.reduce([_dot(r, r) for r in (r13, r14, r23, r24)])
-    degenerate = np.zeros(scale.shape, bool)
-    units = []
-    for n in normals:
-        norm = np.sqrt(_dot(n, n))
-        degenerate |= ~(norm > _EPS * scale)
-        units.append(n / np.where(norm > 0, norm, 1.0)[..., None])
-    omega = np.zeros(scale.shape)
-    for a, b in zip(units, units[1:] + units[:1], strict=True):
-        omega += np.arcsin(np.clip(_dot(a, b), -1.0, 1.0))
-    r12, r34 = p2 - p1, p4 - p3
-    triple = _dot(_cross(r34, r12), r13)
-    lengths = np.sqrt(_dot(r34, r34) * _dot(r12, r12) * _dot(r13, r13))
-    degenerate |= ~(np.abs(triple) > _EPS * lengths)
-    value = omega / (4.0 * np.pi)
-    value = value * np.sign(triple) if signed else np.abs(value)
-    return np.where(degenerate | ~np.isfinite(value), 0.0, value)
+    pts = np.broadcast_arrays(*(np.asarray(p, dtype=np.float64) for p in (p1, p2, p3, p4)))
+    comps = [(p[..., 0], p[..., 1], p[..., 2]) for p in pts]
+    return _gli(*comps, signed=signed)
 
 
 def writhe_matrix(segments: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -83,5 +93,14 @@ def writhe_matrix(segments: npt.ArrayLike) -> npt.NDArray[np.float64]:
     if n < 2:
         return out
     i, j = np.triu_indices(n, k=1)
-    out[i, j] = gli(seg[i, 0], seg[i, 1], seg[j, 0], seg[j, 1])
+    a, b = seg[:, 0].T.copy(), seg[:, 1].T.copy()  # (3, n) components, contiguous
+
+    def take(c: np.ndarray, idx: np.ndarray) -> Vec:
+        return (c[0][idx], c[1][idx], c[2][idx])
+
+    values = np.empty(i.size)
+    for s in range(0, i.size, _CHUNK):  # chunks keep the ~60 temporaries in cache
+        ii, jj = i[s:s + _CHUNK], j[s:s + _CHUNK]
+        values[s:s + _CHUNK] = _gli(take(a, ii), take(b, ii), take(a, jj), take(b, jj), False)
+    out[i, j] = values
     return out

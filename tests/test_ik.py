@@ -17,9 +17,14 @@ logger = logging.getLogger(__name__)
 # Bin inner floor in the world (cell.md 5.1 [suggest] layout) and grasp heights.
 BIN_X, BIN_Y, GRASP_Z = (0.3325, 0.7275), (-0.179, 0.299), (0.92, 1.0)
 ARMS = ["larm", "rarm"]
-# Measured with 200 samples per arm (seed 0): ~90 % with the torso, ~40-47 % without. With the
-# torso the band x > ~0.69 m is out of reach; without it each arm reaches mostly its own half.
-MIN_RATE = {True: 0.85, False: 0.35}
+TORSO_RANGE = IKConfig().torso_range
+CHEST = arm_chain("larm")[0]
+# Measured with 200 samples per arm (seed 0), TCP 0.158 m on both arms: with the torso in the
+# default torso_range of +-1 rad larm 83 %, rarm 77 % (90 % and 90.5 % when the chest could turn
+# through its full +-163 deg: every target lost needed 59-105 deg); without the torso 46.5 % and
+# 36.5 %. The band x > ~0.69 m is out of reach; without the torso each arm reaches mostly its
+# own half.
+MIN_RATE = {True: 0.72, False: 0.33}
 
 
 def _limits(arm: str) -> tuple[np.ndarray, np.ndarray]:
@@ -59,7 +64,9 @@ def test_round_trip_over_the_bin(arm: str, use_torso: bool, record_property) -> 
             continue
         solved += 1
         assert np.all(sol.q >= lower) and np.all(sol.q <= upper)
-        if not use_torso:
+        if use_torso:
+            assert TORSO_RANGE[0] <= sol.q[0] <= TORSO_RANGE[1]
+        else:
             assert sol.q[0] == seed[0]
         pos, rot = _pose_error(arm, sol.q, sol.world_T_tcp)
         assert pos < 1e-3 and rot < math.radians(1.0)
@@ -119,7 +126,7 @@ def test_flip_prefers_the_solution_near_the_seed() -> None:
 
 
 def test_deterministic() -> None:
-    target = top_down_grasp_pose((0.6, 0.2, 0.93), 1.0)
+    target = top_down_grasp_pose((0.6, 0.0, 0.93), 1.0)  # y = 0.2 needs > 1 rad of torso
     runs = [solve_grasp_ik("rarm", target, arm_pose("init", "rarm")).q for _ in range(2)]
     np.testing.assert_array_equal(runs[0], runs[1])
 
@@ -145,3 +152,54 @@ def test_solve_time_median_under_5_ms() -> None:
         solve_grasp_ik("larm", target, seed)
         durations.append(time.perf_counter() - start)
     assert float(np.median(durations)) < 5e-3
+
+
+def test_default_torso_range() -> None:
+    assert IKConfig().torso_range == (-1.0, 1.0)
+
+
+@pytest.mark.parametrize(
+    "torso_range", [(0.5, 0.5), (1.0, -1.0), (-3.0, 1.0), (-1.0, 3.0), (math.nan, 1.0)]
+)
+def test_torso_range_is_validated(torso_range: tuple[float, float]) -> None:
+    with pytest.raises(ValueError, match="torso_range"):
+        IKConfig(torso_range=torso_range)
+    IKConfig(torso_range=(CHEST.lower, CHEST.upper))  # the full chest range is allowed
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_torso_never_turns_beyond_its_range(arm: str) -> None:
+    # Far, opposite-side targets: with the full chest range the IK turns it by 60-105 deg.
+    full = IKConfig(torso_range=(CHEST.lower, CHEST.upper))
+    narrow = IKConfig(torso_range=(-0.3, 0.2))
+    seed = arm_pose("init", arm)
+    side = 1.0 if arm == "larm" else -1.0
+    turned = 0
+    for x in (0.45, 0.55, 0.65):
+        for y in (-0.15, 0.0, 0.15, 0.25):
+            target = top_down_grasp_pose((x, -side * y, 0.94), 0.5)
+            try:
+                turned += abs(solve_grasp_ik(arm, target, seed, config=full).q[0]) > 1.0
+            except UnreachableError:
+                pass
+            for config in (IKConfig(), narrow):
+                lower, upper = config.torso_range
+                for torso in (0.0, -1.5, 1.5):  # seeds inside and outside the range
+                    try:
+                        sol = solve_grasp_ik(arm, target, np.r_[torso, seed[1:]], config=config)
+                    except UnreachableError:
+                        continue
+                    assert lower <= sol.q[0] <= upper
+                    assert _pose_error(arm, sol.q, sol.world_T_tcp)[0] < 1e-3
+    assert turned > 0, "no target needed the chest beyond 1 rad: the test lost its point"
+
+
+def test_held_torso_may_lie_outside_the_range() -> None:
+    # use_torso=False holds the torso where it is; the range only bounds a free torso.
+    seed = arm_pose("init", "larm")
+    config = IKConfig(torso_range=(0.2, 0.5))
+    target = top_down_grasp_pose((0.45, 0.15, 0.95), 0.0)
+    sol = solve_grasp_ik("larm", target, seed, use_torso=False, config=config)
+    assert sol.q[0] == seed[0] == 0.0
+    free = solve_grasp_ik("larm", target, seed, config=config)
+    assert 0.2 <= free.q[0] <= 0.5

@@ -100,15 +100,36 @@ def test_groups_and_pose_order() -> None:
 
 @pytest.mark.parametrize("name", sorted(POSES_DEG))
 def test_named_poses(name: str) -> None:
-    np.testing.assert_allclose(nextage.named_pose(name), np.radians(POSES_DEG[name]), atol=1e-12)
-    np.testing.assert_allclose(nextage.named_pose(name, "larm"), np.radians(POSES_DEG[name][9:]))
-    np.testing.assert_allclose(nextage.named_pose(name, "rarm"), np.radians(POSES_DEG[name][3:9]))
+    # atol 1e-6: poses are clipped to the 5-decimal limit table (off: -140 deg -> -2.44346 rad).
+    expected = np.radians(POSES_DEG[name])
+    np.testing.assert_allclose(nextage.named_pose(name), expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(nextage.named_pose(name, "larm"), expected[9:], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(nextage.named_pose(name, "rarm"), expected[3:9], rtol=0, atol=1e-6)
     with pytest.raises(KeyError, match="valid"):
         nextage.named_pose("nope")
 
 
+@pytest.mark.parametrize("name", sorted(POSES_DEG))
+def test_named_poses_are_within_the_joint_limits(name: str) -> None:
+    pose = nextage.named_pose(name)
+    for joint_name, value in zip(nextage.POSE_ORDER, pose, strict=True):
+        joint = nextage.JOINT_BY_NAME[joint_name]
+        assert joint.lower <= value <= joint.upper, f"{name}: {joint_name}={value!r}"
+    for arm in ("larm", "rarm"):  # the 7-DoF chains the planner checks against
+        chain = nextage.arm_chain(arm)
+        q = nextage.arm_pose(name, arm)
+        assert np.all(q >= [j.lower for j in chain]) and np.all(q <= [j.upper for j in chain])
+
+
+def test_off_pose_is_clipped_onto_the_shoulder_limit() -> None:
+    off = dict(zip(nextage.POSE_ORDER, nextage.named_pose("off"), strict=True))
+    for joint_name in ("LARM_JOINT1", "RARM_JOINT1"):  # -140 deg = -2.44346095 rad < -2.44346
+        assert off[joint_name] == nextage.JOINT_BY_NAME[joint_name].lower
+
+
 def test_tcp_offsets() -> None:
-    assert nextage.TCP_OFFSET == {"larm": 0.158, "rarm": 0.191}
+    # The twin's smc_rcc hand on both arms; the lab's right smc_ft (0.191 m) is a site value.
+    assert nextage.TCP_OFFSET == {"larm": 0.158, "rarm": 0.158}
 
 
 @pytest.mark.parametrize(("pose", "arm", "origin", "quat", "tip199", "tip158"), FK_VECTORS)
@@ -122,7 +143,7 @@ def test_fk_vectors(pose, arm, origin, quat, tip199, tip158) -> None:
     for distance, expected in ((0.199, tip199), (0.158, tip158)):
         if expected is not None:
             np.testing.assert_allclose(waist_T_j5[:3, 3] + distance * approach, expected, atol=1e-3)
-    if tip158 is not None and arm == "larm":  # the left TCP is the smc_rcc point at 0.158 m
+    if tip158 is not None:  # the TCP is the smc_rcc point at 0.158 m (both arms in the twin)
         np.testing.assert_allclose(tcp_pose(arm, q_torso, q_arm)[:3, 3], tip158, atol=1e-3)
 
 
@@ -192,7 +213,8 @@ def test_so3_log_exp_round_trip_including_pi() -> None:
 
 def test_kinematics_and_ik_are_pure() -> None:
     code = (
-        "import sys, planner.kinematics, planner.ik, planner.nextage; "
+        "import sys, planner.kinematics, planner.ik, planner.ik_lm, planner.ik_seeds, "
+        "planner.nextage; "
         "bad = [m for m in ('mujoco', 'mink', 'rerun', 'ruckig') if m in sys.modules]; "
         "assert not bad, bad"
     )

@@ -1,6 +1,11 @@
-"""Ruckig segments, Cartesian lines, chaining, full picks (reliability.md M1, M3, M4, M9, M10)."""
+"""Ruckig segments, Cartesian lines, chaining, full picks (reliability.md M1, M3, M4, M9, M10).
 
+Covers planner.motion, planner.cartesian and planner.pick.
+"""
+
+import ast
 import math
+import pathlib
 import socket
 
 import numpy as np
@@ -8,21 +13,13 @@ import pytest
 import ruckig
 
 from planner import motion
+from planner.cartesian import CartesianLimits, plan_cartesian_line
 from planner.errors import PlanningError, UnreachableError
-from planner.ik import solve_grasp_ik, top_down_grasp_pose
+from planner.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
 from planner.kinematics import tcp_poses, waist_from_world
-from planner.motion import (
-    PICK_PHASES,
-    CartesianLimits,
-    JointLimits,
-    arm_limits,
-    chain,
-    plan_cartesian_line,
-    plan_pick,
-    plan_segment,
-    split_groups,
-)
+from planner.motion import JointLimits, arm_limits, chain, plan_segment, split_groups
 from planner.nextage import arm_pose
+from planner.pick import PICK_PHASES, plan_pick
 
 ARMS = ["larm", "rarm"]
 DT = 0.005
@@ -299,3 +296,28 @@ def test_pick_with_torso_held_still(homes) -> None:
     plan = plan_pick("larm", homes["larm"], grasp, drop, arm_limits("larm"), use_torso=False)
     for segment in plan.phases.values():
         np.testing.assert_allclose(segment.q[:, 0], homes["larm"][0], atol=1e-12)
+
+
+def test_only_motion_imports_ruckig() -> None:
+    package = pathlib.Path(motion.__file__).parent
+    importers = set()
+    for path in package.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            if any(name.split(".")[0] == "ruckig" for name in names):
+                importers.add(path.name)
+    assert importers == {"motion.py"}
+
+
+def test_pick_keeps_the_torso_in_the_ik_range(homes) -> None:
+    grasp, drop = _pick_targets("rarm")  # needs ~0.72 rad of torso with the default range
+    config = IKConfig(torso_range=(-0.2, 0.5))
+    plan = plan_pick("rarm", homes["rarm"], grasp, drop, arm_limits("rarm"), ik_config=config)
+    for segment in plan.phases.values():
+        assert np.all((segment.q[:, 0] >= -0.2) & (segment.q[:, 0] <= 0.5))
+    assert plan.ik["grasp"].q[0] == pytest.approx(0.5, abs=1e-2)  # pinned at the range edge

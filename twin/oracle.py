@@ -106,3 +106,24 @@ def weld_lift(world: TwinWorld, i: int, height: float = 0.15, duration: float = 
     report = lift_report(world, z0, arm=None)
     d.eq_active[eq] = 0
     return report
+
+
+class OracleVerifier:
+    """The pick cycle's Verifier on the twin: counts lifted parts with ground truth."""
+
+    def __init__(self, world: TwinWorld) -> None:
+        self.world = world
+        self._z_before: npt.NDArray[np.float64] | None = None
+
+    def before_pick(self) -> None:
+        """Remember every part's height before the hand enters the pile."""
+        self._z_before = self.world.part_positions()[:, 2].copy()
+
+    def after_lift(self, arm: str, width: float):  # -> twin.cycle.LiftVerdict
+        """Count the parts that rose with the hand and those held between the fingers."""
+        from twin.cycle import LiftVerdict
+
+        if self._z_before is None:
+            raise RuntimeError("after_lift() before before_pick()")
+        report = lift_report(self.world, self._z_before, arm)
+        return LiftVerdict(n_lifted=report.n_lifted, held=len(report.held), lifted=report.lifted)

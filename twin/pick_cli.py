@@ -1,0 +1,141 @@
+"""``twin pick``: pick cycles on the twin (default) or a real cell, each recorded for rerun."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from tqdm import tqdm
+
+from drivers.registry import DEFAULT_DRIVER, DRIVERS, make_driver
+from twin.camera import CameraConfig
+from twin.collision import CellCollisionChecker
+from twin.cycle import CycleConfig, CycleResult, PickCycle
+from twin.noise import DepthNoiseConfig
+from twin.oracle import OracleVerifier
+from twin.pile import PileConfig, new_pile
+from twin.poses import drop_pose, observe_pose, observe_pose_full
+from twin.run import RunSummary, move_to, run_picks
+from twin.telemetry import CycleRecorder
+
+log = logging.getLogger(__name__)
+ARMS = {"left": "larm", "right": "rarm"}
+
+
+def add_parser(sub: argparse._SubParsersAction, add_pile_args: Callable) -> None:
+    """Register ``twin pick``."""
+    p = sub.add_parser("pick", help="run pick cycles (the main job)")
+    add_pile_args(p)
+    p.add_argument("--cycles", type=int, default=20, help="maximum cycles (default 20)")
+    p.add_argument("--method", default="topology", choices=["topology", "graspability"])
+    p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
+    p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
+    p.add_argument("--max-failures", type=int, default=3, help="stop after K failed in a row")
+    p.add_argument("--view", action="store_true", help="also stream to a live rerun viewer")
+    p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
+    p.set_defaults(run=run)
+
+
+def print_summary(summary: RunSummary, header: str) -> None:
+    """The end-of-run table."""
+    print(f"\n{header}")
+    print(f"{'outcome':14} {'cycles':>6}")
+    for outcome, n in summary.counts.items():
+        print(f"{outcome:14} {n:6d}")
+    print(f"{'picks':14} {summary.picks:6d}")
+    print(f"success rate   {summary.success_rate:6.0%}  (exactly one part / picks executed)")
+    print(f"median plan    {summary.median('plan_ms'):6.1f} ms   motion planning "
+          f"{summary.median('motion_ms'):6.1f} ms   capture {summary.median('capture_ms'):6.1f} ms")
+    print(f"median cycle   {summary.median('cycle_s'):6.2f} s wall")
+    print(f"stopped: {summary.stop_reason}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the cell, run the cycles, print the summary; exit code 0 unless a fault."""
+    if args.cycles < 1:
+        raise ValueError(f"--cycles must be >= 1, got {args.cycles}")
+    arm = ARMS[args.arm]
+    pile_cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
+    cycle_cfg = CycleConfig(method=args.method, arm=arm)
+    if args.driver != "sim":
+        raise ValueError(f"driver {args.driver!r} has no pick runner here")
+    t0 = time.perf_counter()
+    world, pile = new_pile(pile_cfg)
+    log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", args.parts, args.count, args.seed,
+             pile.in_bin, time.perf_counter() - t0)
+    noise = DepthNoiseConfig() if args.noise else None
+    driver = make_driver("sim", world=world, camera=CameraConfig(noise=noise,
+                                                                 noise_seed=args.seed))
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_id = f"{stamp}_{args.driver}_{args.parts}_{args.method}_s{args.seed}"
+    run_dir = args.logs / run_id
+    if args.view:
+        import rerun as rr
+
+        rr.spawn(connect=False)
+    with driver:
+        move_to(driver, observe_pose_full())
+        cycle = PickCycle(driver, OracleVerifier(world), cycle_cfg, observe_pose(arm),
+                          drop_pose(arm))
+        cycle.check_motion = CellCollisionChecker(world).check
+        recorder: list[CycleRecorder] = []
+        successes = 0
+        bar = tqdm(total=args.cycles, unit="cycle", desc=f"pick {args.parts}/{args.method}")
+
+        def start(i: int) -> None:
+            rec = CycleRecorder(run_dir, run_id, i, world, arm, view=args.view)
+            recorder[:] = [rec]
+            driver.on_step = rec.sample_bodies
+            cycle.on_plan = lambda res, frame, chosen, ms: (rec.log_frame(frame),
+                                                            rec.log_plan(res, frame, chosen, ms))
+            cycle.on_event = rec.log_event
+            cycle.on_trajectory = lambda phase, rep: _log_report(rec, world, phase, rep)
+
+        def result(r: CycleResult) -> None:
+            nonlocal successes
+            successes += r.outcome == "success"
+            done = summary_so_far(r)
+            recorder[0].finish(r.outcome + (f" ({r.reason})" if r.reason else ""),
+                               done, r.cycle_s)
+            driver.on_step = None
+            bar.update(1)
+            bar.set_postfix(last=r.outcome, ok=f"{successes}/{r.cycle + 1}")
+
+        picks: list[int] = []
+
+        def summary_so_far(r: CycleResult) -> float:
+            picks.append(int(r.outcome in ("success", "multi_pick", "empty_grasp")))
+            return successes / max(sum(picks), 1)
+
+        summary = run_picks(cycle, args.cycles, args.max_failures, start, result)
+        bar.close()
+    print_summary(summary, f"twin pick --parts {args.parts} --count {args.count} --method "
+                           f"{args.method} --seed {args.seed} --arm {args.arm}"
+                           f"{' --noise' if args.noise else ''}")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "summary.json").write_text(json.dumps({
+        "counts": summary.counts, "success_rate": summary.success_rate,
+        "stop_reason": summary.stop_reason,
+        "cycles": [{k: getattr(r, k) for k in ("cycle", "outcome", "reason", "n_lifted",
+                                               "grasp_rank", "capture_ms", "plan_ms",
+                                               "motion_ms", "execute_s", "sim_s", "cycle_s")}
+                   for r in summary.results]}, indent=1, default=float))
+    print(f"recordings: {run_dir}/cycle_*.rrd  (open: rerun {run_dir}/*.rrd)")
+    return 1 if any(r.outcome == "fault" for r in summary.results) else 0
+
+
+def _log_report(rec: CycleRecorder, world, phase: str, report) -> None:
+    """Planned and executed joint curves of one phase, on sim time."""
+    from planner.nextage import JOINT_NAMES
+
+    t_end = float(world.data.time)
+    t = t_end - report.duration + report.t
+    rec.log_trajectory("plan/q", JOINT_NAMES, t, report.q_commanded)
+    rec.log_trajectory("exec/q", JOINT_NAMES, t, report.q_measured)
+    rec.log_event(f"{phase}: {report.duration:.2f} s, tracking error "
+                  f"{report.max_tracking_error * 1000:.2f} mrad")

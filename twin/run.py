@@ -1,0 +1,93 @@
+"""A pick run: move to the observe pose, then cycles until the bin is empty or a stop rule."""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.base import CellDriver
+from planner.motion import arm_limits, plan_segment, split_groups
+from twin.cycle import OUTCOMES, CycleResult, PickCycle, arm_q7
+
+log = logging.getLogger(__name__)
+
+PICK_OUTCOMES = ("success", "multi_pick", "empty_grasp")  # cycles where a pick was executed
+
+
+@dataclass(frozen=True, slots=True)
+class RunSummary:
+    """Outcome counts and timings of a run.
+
+    Attributes:
+        results: every cycle, in order.
+        stop_reason: why the run ended.
+    """
+
+    results: tuple[CycleResult, ...]
+    stop_reason: str
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Cycles per outcome (all outcomes listed, zeros included)."""
+        c = Counter(r.outcome for r in self.results)
+        return {o: c.get(o, 0) for o in OUTCOMES}
+
+    @property
+    def picks(self) -> int:
+        """Cycles in which the robot actually picked."""
+        return sum(self.counts[o] for o in PICK_OUTCOMES)
+
+    @property
+    def success_rate(self) -> float:
+        """Exactly-one-part picks over executed picks."""
+        return self.counts["success"] / self.picks if self.picks else 0.0
+
+    def median(self, attr: str) -> float:
+        """Median of a CycleResult timing field over cycles that planned (NaN if none)."""
+        vals = [getattr(r, attr) for r in self.results if r.plan is not None or attr == "cycle_s"]
+        return float(np.median(vals)) if vals else float("nan")
+
+
+def move_to(driver: CellDriver, q_target: np.ndarray, arms: Iterable[str] = ("larm", "rarm"),
+            speed_scale: float = 0.5) -> None:
+    """Joint-space move of each arm (torso included) to its entry of ``q_target`` (15,)."""
+    from planner.nextage import GROUPS, JOINT_NAMES
+
+    for arm in arms:
+        names = GROUPS["torso"] + GROUPS[arm]
+        goal = np.array([q_target[JOINT_NAMES.index(n)] for n in names])
+        start = arm_q7(driver.read_joints(), arm)
+        segment = plan_segment(start, goal, arm_limits(arm), speed_scale=speed_scale)
+        driver.execute(list(split_groups(segment, arm).values()))
+
+
+def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3,
+              on_start: Callable[[int], None] | None = None,
+              on_result: Callable[[CycleResult], None] | None = None) -> RunSummary:
+    """Run cycles until the bin is empty, ``max_cycles`` ran, ``max_failures`` failed in a row,
+    or a fault (no automatic resume after a fault)."""
+    results: list[CycleResult] = []
+    failures = 0
+    stop = f"{max_cycles} cycles done"
+    for i in range(max_cycles):
+        if on_start is not None:
+            on_start(i)
+        r = cycle.run_once(i)
+        results.append(r)
+        if on_result is not None:
+            on_result(r)
+        if r.outcome == "fault":
+            stop = f"fault in cycle {i}: {r.reason} (no automatic resume)"
+            break
+        if r.outcome == "no_grasp" and r.reason == "bin_empty":
+            stop = "bin empty"
+            break
+        failures = 0 if r.outcome == "success" else failures + 1
+        if failures >= max_failures:
+            stop = f"{failures} failed cycles in a row"
+            break
+    return RunSummary(results=tuple(results), stop_reason=stop)

@@ -153,18 +153,30 @@ class HandConfig:
             closing region for a contact [m].
         collision_margin: finger footprints are grown by this on every side [m].
         n_orientations: closing directions k * 180 / n deg (the paper: 4; 8 or 16 also work).
+        finger_height: finger extent along the approach axis, fingertips to the hand body [m].
+        body_width: hand body extent along the closing direction [m].
+        body_depth: hand body extent across it [m] (covers the 60 mm mount cylinder too).
+
+    hand_depth 4.5 mm puts the fingertips below the centreline of a 7 mm wire lying on the
+    floor, so the closing fingers squeeze it from below its equator instead of popping it out
+    (3 mm let wires slip out of the grip in the twin).
     """
 
     finger_length: float = 0.025
     finger_width: float = 0.008
     max_opening: float = 0.048
-    hand_depth: float = 0.003
+    hand_depth: float = 0.0045
     collision_margin: float = 0.001
     n_orientations: int = 4
+    finger_height: float = 0.066
+    body_width: float = 0.084
+    body_depth: float = 0.060
 
     def __post_init__(self) -> None:
         _positive(self, finger_length=self.finger_length, finger_width=self.finger_width,
-                  max_opening=self.max_opening, hand_depth=self.hand_depth)
+                  max_opening=self.max_opening, hand_depth=self.hand_depth,
+                  finger_height=self.finger_height, body_width=self.body_width,
+                  body_depth=self.body_depth)
         if self.collision_margin < 0 or not 1 <= self.n_orientations <= 64:
             raise ValueError("need collision_margin >= 0 and 1 <= n_orientations <= 64")
 
@@ -176,17 +188,21 @@ class GraspabilityConfig:
     Attributes:
         height_step: spacing of the fingertip height levels [m].
         floor_clearance: lowest fingertip height above the floor [m].
+        tip_clearance: fingertips stop this far above the highest point under the finger
+            footprints [m] (arm accuracy; the camera cannot see the rounded undersides).
         blur_sigma: Gaussian blur of the valid map [m] (reference: sigma 25 px at ~2 px/mm).
     """
 
     height_step: float = 0.001
     floor_clearance: float = 0.001
+    tip_clearance: float = 0.0015
     blur_sigma: float = 0.010
 
     def __post_init__(self) -> None:
         _positive(self, height_step=self.height_step, blur_sigma=self.blur_sigma)
-        if self.floor_clearance < 0:
-            raise ValueError(f"floor_clearance must be >= 0, got {self.floor_clearance}")
+        if self.floor_clearance < 0 or self.tip_clearance < 0:
+            raise ValueError("floor_clearance and tip_clearance must be >= 0, got "
+                             f"{self.floor_clearance}, {self.tip_clearance}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -5,9 +5,11 @@ footprints) give, per pixel, the highest point under the two fingers (Mf, collis
 and inside the closing region (Mc, contact region H_t). With the fingertips at level h:
 ``collision_ok = Mf <= h`` and ``contact_ok = Mc > h + hand_depth``. The levels form a grid
 ``floor_clearance + k * height_step``; the deepest collision-free level is
-``h* = level_ceil(max(Mf, floor_clearance))``, so the per-level test of the paper reduces to one
-comparison ``Mc > h* + hand_depth`` for all levels at once, and h* is the fingertip height of
-the grasp. ``G_r = GaussianBlur(valid_r)`` is the graspability (reference: blur of the per-level
+``h* = level_ceil(max(Mf + tip_clearance, floor_clearance))``, so the per-level test of the
+paper reduces to one comparison ``Mc > h* + hand_depth`` for all levels at once, and h* is the
+fingertip height of the grasp. A third max filter over the hand body's footprint (Mb) adds
+``Mb <= h* + finger_height``: the body above the fingers must clear tall neighbours and the
+bin walls too (the paper's hand model has fingers only; in the twin the body hit parts). ``G_r = GaussianBlur(valid_r)`` is the graspability (reference: blur of the per-level
 maps; here of their union, since the hand adapts its depth per pixel).
 
 Heights are quantised to 0.5 mm in uint8 for the filters (uint8 max filters are ~4x faster than
@@ -23,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
@@ -53,6 +55,7 @@ class HandModel:
         angles: (R,) closing directions [rad] in the working image (from +u towards +v).
         fingers: per orientation, the two finger footprints (grown by the collision margin).
         contact: per orientation, the closing region between the fingers.
+        body: per orientation, the hand body's footprint (grown by the collision margin).
         half: half side of the square that holds every footprint [px].
         span_px: extent of the open hand along the closing direction [px].
         reach: distance from the hand centre to the farthest footprint pixel [m].
@@ -61,6 +64,7 @@ class HandModel:
     angles: npt.NDArray[np.float64]
     fingers: tuple[tuple[Footprint, Footprint], ...]
     contact: tuple[Footprint, ...]
+    body: tuple[Footprint, ...]
     half: int
     span_px: float
     reach: float
@@ -126,7 +130,8 @@ def hand_model(cfg: HandConfig, pitch: float) -> HandModel:
     half_open, m = cfg.max_opening / 2 / pitch, cfg.collision_margin / pitch
     fw, half_len = cfg.finger_width / pitch, cfg.finger_length / 2 / pitch
     outer = half_open + fw + m
-    half = math.ceil(math.hypot(outer, half_len + m)) + 1
+    body_a, body_b = cfg.body_width / 2 / pitch + m, cfg.body_depth / 2 / pitch + m
+    half = math.ceil(max(math.hypot(outer, half_len + m), math.hypot(body_a, body_b))) + 1
     eps = 1e-9
 
     def finger(sign: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
@@ -139,8 +144,12 @@ def hand_model(cfg: HandConfig, pitch: float) -> HandModel:
     angles = np.arange(cfg.n_orientations) * (math.pi / cfg.n_orientations)
     fingers = tuple((_footprint(t, half, finger(1.0)), _footprint(t, half, finger(-1.0)))
                     for t in angles)
+    def body(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return (np.abs(a) <= body_a + eps) & (np.abs(b) <= body_b + eps)
+
     contact = tuple(_footprint(t, half, closing) for t in angles)
-    return HandModel(angles=angles, fingers=fingers, contact=contact, half=half,
+    bodies = tuple(_footprint(t, half, body) for t in angles)
+    return HandModel(angles=angles, fingers=fingers, contact=contact, body=bodies, half=half,
                      span_px=2 * outer,
                      reach=math.hypot(outer, half_len + m) * pitch)
 
@@ -156,6 +165,28 @@ def _max_under(padded: np.ndarray, pad: int, footprint: Footprint, border: int) 
                      borderValue=border)
     h, w = padded.shape[0] - 2 * pad, padded.shape[1] - 2 * pad
     return out[pad - ay:pad - ay + h, pad - ax:pad - ax + w]
+
+
+def _body_max_filters(collide: np.ndarray, hand_cfg: HandConfig, pitch: float,
+                      n: int) -> list[np.ndarray]:
+    """Per orientation, the max height level under the hand body footprint, at every pixel.
+
+    The body is large (84 x 60 mm) and its test is coarse, so it runs at half resolution: a
+    2x2 max-pool, then the body footprint grown by one coarse pixel (so the result can only
+    over-estimate), then nearest upsampling. About 4x cheaper than at full resolution.
+    """
+    h, w = collide.shape
+    pooled = cv2.dilate(collide, np.ones((2, 2), np.uint8), anchor=(0, 0),
+                        borderType=cv2.BORDER_CONSTANT, borderValue=_UNKNOWN)[::2, ::2]
+    coarse = hand_model(replace(hand_cfg, collision_margin=hand_cfg.collision_margin + 2 * pitch),
+                        2 * pitch)
+    p = coarse.half
+    padded = cv2.copyMakeBorder(pooled, p, p, p, p, cv2.BORDER_CONSTANT, value=_UNKNOWN)
+    out = []
+    for k in range(n):
+        small = _max_under(padded, p, coarse.body[k], _UNKNOWN)
+        out.append(np.repeat(np.repeat(small, 2, axis=0), 2, axis=1)[:h, :w])
+    return out
 
 
 def _blur(mask: np.ndarray, sigma_px: float) -> np.ndarray:
@@ -197,12 +228,17 @@ def graspability_maps(work: WorkingImage, obstacles: npt.NDArray[np.bool_], hand
     # per-level logic as 256-entry lookup tables over Mf: the fingertip level h* and the
     # contact threshold h* + hand_depth (255 = never valid, e.g. under unknown depth)
     clearance, step = round(cfg.floor_clearance / _Q), max(1, round(cfg.height_step / _Q))
+    tip_gap = math.ceil(cfg.tip_clearance / _Q - 1e-9)
     levels = np.arange(256)
-    h_star = clearance + np.ceil((np.maximum(levels, clearance) - clearance) / step) * step
+    h_star = clearance + np.ceil((np.maximum(levels + tip_gap, clearance) - clearance) / step) * step
     need = h_star + round(hand_cfg.hand_depth / _Q)
     need[_UNKNOWN] = _UNKNOWN
     lut_need = np.minimum(need, _UNKNOWN).astype(np.uint8)
     lut_tip = np.minimum(h_star, _UNKNOWN).astype(np.uint8)
+    # the body clears what lies below tip + finger_height; capped at 254 so that unknown
+    # depth (255) under the body never counts as clear
+    lut_body = np.minimum(h_star + math.floor(hand_cfg.finger_height / _Q), 254).astype(np.uint8)
+    body_max = _body_max_filters(collide, hand_cfg, work.pitch, r)
     p = hand.half
     collide = cv2.copyMakeBorder(collide, p, p, p, p, cv2.BORDER_CONSTANT, value=_UNKNOWN)
     contact = cv2.copyMakeBorder(contact, p, p, p, p, cv2.BORDER_CONSTANT, value=0)
@@ -211,7 +247,7 @@ def graspability_maps(work: WorkingImage, obstacles: npt.NDArray[np.bool_], hand
         mf = np.maximum(_max_under(collide, p, left, _UNKNOWN),
                         _max_under(collide, p, right, _UNKNOWN))
         mc = _max_under(contact, p, hand.contact[k], 0)
-        ok = mc > cv2.LUT(mf, lut_need)
+        ok = (mc > cv2.LUT(mf, lut_need)) & (body_max[k] <= cv2.LUT(mf, lut_body))
         valid[k] = ok
         np.multiply(cv2.LUT(mf, lut_tip), np.float32(_Q), out=tip[k])
         blurred[k] = _blur(ok, cfg.blur_sigma / work.pitch)

@@ -1,4 +1,5 @@
-"""Command line: ``twin pick`` (the main job), ``twin plan``, ``twin pile``, ``twin tangle``."""
+"""Command line: ``twin pick`` (the main job), ``twin plan``, ``twin bench``, ``twin pile``,
+``twin tangle``."""
 
 from __future__ import annotations
 
@@ -35,10 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    from twin import pick_cli, pile_cli, plan_cli
+    from twin import bench_cli, pick_cli, pile_cli, plan_cli
 
     pick_cli.add_parser(sub, _add_pile_args)
     plan_cli.add_parser(sub)
+    bench_cli.add_parser(sub)
     pile_cli.add_parser(sub, _add_pile_args, _seed_range)
     return parser
 

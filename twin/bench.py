@@ -1,0 +1,151 @@
+"""The paper's Table I protocol in the twin: piles x methods x trials x picks.
+
+Every (pile, trial) gets one seed, shared by all methods, so methods start from the same piles.
+After each pick the lifted parts go back into the bin (``twin.redrop``), so the pile keeps its
+size. Trials are independent processes (``workers``); results do not depend on their number.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing as mp
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from planner.grasps import Method
+from twin.camera import CameraConfig
+from twin.cycle import CycleConfig, PickCycle
+from twin.noise import DepthNoiseConfig
+from twin.oracle import OracleVerifier
+from twin.pile import PileConfig, new_pile
+from twin.poses import drop_pose, observe_pose, observe_pose_full
+from twin.redrop import redrop_parts
+
+log = logging.getLogger(__name__)
+
+PAPER_TABLE = {  # Zhang et al. CASE 2021, Table I: exactly-one-part picks out of 20
+    "c": {"graspability": 11, "cnn": 14, "topology": 15},
+    "s": {"graspability": 6, "cnn": 8, "topology": 10},
+    "mixed": {"graspability": 8, "cnn": 10, "topology": 14},
+}
+PAPER_DECISION_S = {"graspability": 2.1, "cnn": 2.7, "topology": 7.8}
+
+
+@dataclass(frozen=True, slots=True)
+class Trial:
+    """One trial: a pile, a method, a seed, a number of picks."""
+
+    pile: str
+    method: Method
+    trial: int
+    seed: int
+    picks: int
+    noise: bool = False
+    count: int = 10
+    arm: str = "larm"
+
+
+@dataclass(frozen=True, slots=True)
+class PickRow:
+    """One benchmark pick (a CSV row)."""
+
+    seed: int
+    pile: str
+    method: str
+    trial: int
+    pick: int
+    outcome: str
+    n_lifted: int
+    plan_ms: float
+    motion_ms: float
+    cycle_s: float
+    reason: str
+
+
+def run_trial(trial: Trial) -> list[PickRow]:
+    """Run one trial in this process (builds its own world, driver and renderer)."""
+    from drivers.sim import SimDriver
+    from twin.collision import CellCollisionChecker
+    from twin.run import move_to
+
+    world, _ = new_pile(PileConfig(kind=trial.pile, count=trial.count, seed=trial.seed))
+    noise = DepthNoiseConfig() if trial.noise else None
+    driver = SimDriver(world, CameraConfig(noise=noise, noise_seed=trial.seed))
+    rng = np.random.default_rng([trial.seed, 7])
+    rows: list[PickRow] = []
+    with driver:
+        move_to(driver, observe_pose_full())
+        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method=trial.method,
+                                                                      arm=trial.arm),
+                          observe_pose(trial.arm), drop_pose(trial.arm))
+        cycle.check_motion = CellCollisionChecker(world).check
+        for k in range(trial.picks):
+            r = cycle.run_once(k)
+            rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
+                                trial=trial.trial, pick=k, outcome=r.outcome,
+                                n_lifted=r.n_lifted or 0, plan_ms=round(r.plan_ms, 3),
+                                motion_ms=round(r.motion_ms, 3), cycle_s=round(r.cycle_s, 3),
+                                reason=(r.reason or "").replace("\n", " ")[:200]))
+            if r.outcome == "fault":  # the operator clears the fault and resets the arm
+                world.set_robot_pose(observe_pose_full())
+                world.step(10)
+            redrop_parts(world, rng)
+    return rows
+
+
+def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
+               seed0: int, noise: bool = False, count: int = 10) -> list[Trial]:
+    """All trials; seeds depend on pile and trial only (shared by methods)."""
+    out = []
+    for p_i, pile in enumerate(piles):
+        for t in range(n_trials):
+            seed = seed0 + 1000 * p_i + t
+            out.extend(Trial(pile=pile, method=m, trial=t, seed=seed, picks=picks, noise=noise,
+                             count=count) for m in methods)
+    return out
+
+
+def run_trials(trials: Iterable[Trial], workers: int = 1,
+               on_trial: Callable[[list[PickRow]], None] | None = None) -> list[PickRow]:
+    """Run trials serially or in ``workers`` processes; rows in trial order either way."""
+    trials = list(trials)
+    rows_by_trial: list[list[PickRow]] = [[] for _ in trials]
+    if workers <= 1:
+        for i, t in enumerate(trials):
+            rows_by_trial[i] = run_trial(t)
+            if on_trial:
+                on_trial(rows_by_trial[i])
+    else:
+        ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or MuJoCo state
+        with ctx.Pool(workers) as pool:
+            for i, rows in pool.imap_unordered(_indexed_trial, list(enumerate(trials))):
+                rows_by_trial[i] = rows
+                if on_trial:
+                    on_trial(rows)
+    return [r for rows in rows_by_trial for r in rows]
+
+
+def _indexed_trial(item: tuple[int, Trial]) -> tuple[int, list[PickRow]]:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    return item[0], run_trial(item[1])
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score 95 % interval of a rate k/n."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def as_dict(row: PickRow) -> dict[str, object]:
+    """CSV dict of a row."""
+    return asdict(row)

@@ -1,0 +1,64 @@
+"""``twin bench``: Table I in the twin (CSV, markdown with Wilson intervals, bar chart)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from twin.bench import run_trials, trials_for
+from twin.bench_report import bar_chart, markdown_table, rates, write_csv
+from twin.pile import PILE_KINDS
+
+log = logging.getLogger(__name__)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``twin bench``."""
+    p = sub.add_parser("bench", help="the paper's Table I protocol in the twin")
+    p.add_argument("--piles", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS)
+    p.add_argument("--methods", nargs="+", default=["graspability", "topology"],
+                   choices=["graspability", "topology"])
+    p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
+    p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")
+    p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="first seed (tuning used 500+)")
+    p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes")
+    p.add_argument("--out", type=Path, default=Path("logs/bench"), help="results folder")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark and write its results folder."""
+    if args.trials < 1 or args.picks < 1 or args.workers < 1:
+        raise ValueError("--trials, --picks and --workers must be >= 1")
+    trials = trials_for(args.piles, args.methods, args.trials, args.picks, args.seed,
+                        noise=args.noise, count=args.count)
+    total = len(trials) * args.picks
+    done: list = []
+    bar = tqdm(total=total, unit="pick", desc="bench")
+    t0 = time.perf_counter()
+
+    def progress(rows: list) -> None:
+        done.extend(rows)
+        bar.update(len(rows))
+        bar.set_postfix({m[:5]: f"{rates(done, None, m)[0]}/{rates(done, None, m)[1]}"
+                         for m in args.methods})
+
+    rows = run_trials(trials, args.workers, progress)
+    bar.close()
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, args.out / "picks.csv")
+    title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
+             f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}")
+    table = markdown_table(rows, args.piles, args.methods, title)
+    (args.out / "table.md").write_text(table)
+    bar_chart(rows, args.piles, args.methods, args.out / "success.png")
+    print(table)
+    print(f"{len(rows)} picks in {time.perf_counter() - t0:.0f} s; wrote {args.out}/picks.csv, "
+          f"table.md, success.png")
+    return 0

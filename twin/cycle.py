@@ -197,15 +197,7 @@ class PickCycle:
     def run_once(self, cycle: int) -> CycleResult:
         """One full cycle; never raises for robot or planning trouble (typed outcome instead)."""
         t_cycle = time.perf_counter()
-        timings = {"capture_ms": 0.0, "plan_ms": 0.0, "motion_ms": 0.0, "execute_s": 0.0}
-
-        def done(outcome: Outcome, reason: str | None = None, n: int | None = None,
-                 rank: int | None = None, tried: int = 0, sim_s: float = 0.0,
-                 result: PlanResult | None = None) -> CycleResult:
-            return CycleResult(cycle=cycle, outcome=outcome, reason=reason, n_lifted=n,
-                               grasp_rank=rank, candidates_tried=tried, sim_s=sim_s,
-                               cycle_s=time.perf_counter() - t_cycle, plan=result, **timings)
-
+        timings = {"capture_ms": 0.0, "plan_ms": 0.0}
         try:
             t0 = time.perf_counter()
             frame = self.driver.capture()
@@ -214,22 +206,45 @@ class PickCycle:
             result = plan(frame, self.cfg.method, self.cfg.planner)
             timings["plan_ms"] = (time.perf_counter() - t0) * 1e3
         except PlannerError as e:
-            return done("no_grasp", f"invalid_frame: {e}")
+            return self._result(cycle, t_cycle, timings, "no_grasp", f"invalid_frame: {e}")
         except DriverError as e:
-            return done("fault", f"capture failed: {e}")
+            return self._result(cycle, t_cycle, timings, "fault", f"capture failed: {e}")
+        return self.pick_from(result, cycle, frame=frame, t_cycle=t_cycle, timings=timings)
+
+    def _result(self, cycle: int, t_cycle: float, timings: dict[str, float], outcome: Outcome,
+                reason: str | None = None, n: int | None = None, rank: int | None = None,
+                tried: int = 0, sim_s: float = 0.0, result: PlanResult | None = None
+                ) -> CycleResult:
+        full = {"capture_ms": 0.0, "plan_ms": 0.0, "motion_ms": 0.0, "execute_s": 0.0, **timings}
+        return CycleResult(cycle=cycle, outcome=outcome, reason=reason, n_lifted=n,
+                           grasp_rank=rank, candidates_tried=tried, sim_s=sim_s,
+                           cycle_s=time.perf_counter() - t_cycle, plan=result, **full)
+
+    def pick_from(self, result: PlanResult, cycle: int = 0, *, frame: object = None,
+                  t_cycle: float | None = None, timings: dict[str, float] | None = None
+                  ) -> CycleResult:
+        """Pick the first reachable grasp of ``result`` (ranked), execute it and judge it."""
+        t_cycle = time.perf_counter() if t_cycle is None else t_cycle
+        timings = dict(timings or {})
+
+        def done(outcome: Outcome, reason: str | None = None, n: int | None = None,
+                 rank: int | None = None, tried: int = 0, sim_s: float = 0.0) -> CycleResult:
+            return self._result(cycle, t_cycle, timings, outcome, reason, n, rank, tried, sim_s,
+                                result)
+
         if not result.grasps:
             if self.on_plan is not None:
-                self.on_plan(result, frame, None, timings["plan_ms"])
-            return done("no_grasp", result.reason, result=result)
+                self.on_plan(result, frame, None, timings.get("plan_ms", 0.0))
+            return done("no_grasp", result.reason)
         try:
             state = self.driver.read_joints()
         except DriverError as e:
-            return done("fault", f"joint state: {e}", result=result)
+            return done("fault", f"joint state: {e}")
         rank, pick, tried, timings["motion_ms"], why = self._choose(result, state)
         if self.on_plan is not None:
-            self.on_plan(result, frame, rank, timings["plan_ms"])
+            self.on_plan(result, frame, rank, timings.get("plan_ms", 0.0))
         if pick is None:
-            return done("unreachable", why, tried=tried, result=result)
+            return done("unreachable", why, tried=tried)
         t0 = time.perf_counter()
         sim_s = 0.0
         try:
@@ -240,13 +255,11 @@ class PickCycle:
             width = self.driver.gripper(self.cfg.arm, "close").width
             sim_s += self._execute(pick, "lift")
             verdict = self.verifier.after_lift(self.cfg.arm, width)
+            if "raise" in pick.phases:
+                sim_s += self._execute(pick, "raise")
             if width < EMPTY_WIDTH:
-                if "raise" in pick.phases:
-                    sim_s += self._execute(pick, "raise")
                 sim_s += self._return_home()
             else:
-                if "raise" in pick.phases:
-                    sim_s += self._execute(pick, "raise")
                 sim_s += self._execute(pick, "transfer")
                 self.driver.gripper(self.cfg.arm, "open")
                 sim_s += self._execute(pick, "retreat")
@@ -256,12 +269,11 @@ class PickCycle:
                 self.driver.stop()
             except DriverError:
                 pass
-            return done("fault", f"{type(e).__name__}: {e}", rank=rank, tried=tried, sim_s=sim_s,
-                        result=result)
+            return done("fault", f"{type(e).__name__}: {e}", rank=rank, tried=tried, sim_s=sim_s)
         timings["execute_s"] = time.perf_counter() - t0
         outcome, reason = judge(verdict, width)
         self._event(f"cycle {cycle}: {outcome} ({reason})")
-        return done(outcome, reason, verdict.n_lifted, rank, tried, sim_s, result)
+        return done(outcome, reason, verdict.n_lifted, rank, tried, sim_s)
 
     def _return_home(self) -> float:
         """Empty hand after the lift: go straight back to the observe pose."""

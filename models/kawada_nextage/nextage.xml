@@ -1,8 +1,11 @@
 <!--
   Kawada NEXTAGE OPEN (NX01C), written by hand from the joint table of Kawada's OpenHRP model
   (main.wrl; offsets equal tork-a/rtmros_nextage NextageOpen.urdf). See README.md in this folder.
-  Geometry: boxes sized from the axis-aligned bounding boxes of the Kawada meshes in each link
-  frame. Kawada's meshes are not used or converted (licence forbids derivatives).
+  Geometry: primitives sized from the axis-aligned bounding boxes of the Kawada meshes in each
+  link frame (cell.md 1.5): boxes for the body, head and flange; for the arm links, capsules
+  along the box's long (z) axis with the radius of its narrower half-width and the box's full
+  length, since boxes around rounded links made the elbow "hit" the bin wall in poses the real
+  robot reaches. Kawada's meshes are not used or converted (licence forbids derivatives).
   Frame: WAIST at (0, 0, 0.97) above the floor, x forward, y to the robot's left, z up.
 -->
 <mujoco model="nextage">
@@ -74,27 +77,27 @@
           <inertial pos="-0.00226388 -0.00521383 0.0156081" mass="1.32626"
                     fullinertia="0.00207537 0.00240295 0.00141912 0.00011276 8.927e-05 -4.57e-05"/>
           <joint name="LARM_JOINT0" class="arm_large" axis="0 0 1" range="-1.53589 1.53589"/>
-          <geom name="LARM_shoulder" pos="-0.00135 0.0074 0.0166" size="0.04335 0.0469 0.078"/>
+          <geom name="LARM_shoulder" type="capsule" size="0.04335" fromto="-0.00135 0.0074 -0.01805 -0.00135 0.0074 0.05125"/>
           <body name="LARM_JOINT1_Link" gravcomp="1">
             <inertial pos="-5.236e-05 0.0583134 -0.107061" mass="1.14898"
                       fullinertia="0.0154168 0.0147117 0.00126575 9.7e-07 3.52e-06 0.00213705"/>
             <joint name="LARM_JOINT1" class="arm_large" axis="0 1 0" range="-2.44346 1.0472"/>
-            <geom name="LARM_upperarm" pos="-0.02235 0.11475 -0.1245" size="0.05865 0.07475 0.1605"/>
+            <geom name="LARM_upperarm" type="capsule" size="0.05865" fromto="-0.02235 0.11475 -0.22635 -0.02235 0.11475 -0.02265"/>
             <body name="LARM_JOINT2_Link" pos="0 0.095 -0.25" gravcomp="1">
               <inertial pos="-2.254e-05 0.00167107 -0.0715116" mass="0.577518"
                         fullinertia="0.00143966 0.00141763 0.0001972 -3e-07 1.2e-06 -7.596e-05"/>
               <joint name="LARM_JOINT2" class="arm_large" axis="0 1 0" range="-2.75762 0"/>
-              <geom name="LARM_elbow" pos="-0.017 0.0214 -0.05915" size="0.0519 0.0624 0.09385"/>
+              <geom name="LARM_elbow" type="capsule" size="0.0519" fromto="-0.017 0.0214 -0.1011 -0.017 0.0214 -0.0172"/>
               <body name="LARM_JOINT3_Link" pos="-0.03 0 0" gravcomp="1">
                 <inertial pos="-1.788e-05 -0.00395812 -0.202731" mass="0.457418"
                           fullinertia="0.00069205 0.00068903 0.00013509 3e-08 5.2e-07 -1.915e-05"/>
                 <joint name="LARM_JOINT3" class="arm_small" axis="0 0 1" range="-1.8326 2.87979"/>
-                <geom name="LARM_forearm" pos="-5e-05 0.01325 -0.1991" size="0.03595 0.04975 0.0591"/>
+                <geom name="LARM_forearm" type="capsule" size="0.03595" fromto="-5e-05 0.01325 -0.22225 -5e-05 0.01325 -0.17595"/>
                 <body name="LARM_JOINT4_Link" pos="0 0 -0.235" gravcomp="1">
                   <inertial pos="0.00243131 0.00379733 -0.0577036" mass="0.418434"
                             fullinertia="0.00052016 0.00050569 0.00014004 1.69e-06 7.9e-06 -5.377e-05"/>
                   <joint name="LARM_JOINT4" class="arm_small" axis="0 1 0" range="-1.74533 1.74533"/>
-                  <geom name="LARM_wrist" pos="-0.00375 0.0224 -0.0459" size="0.03725 0.0489 0.0703"/>
+                  <geom name="LARM_wrist" type="capsule" size="0.03725" fromto="-0.00375 0.0224 -0.07895 -0.00375 0.0224 -0.01285"/>
                   <body name="LARM_JOINT5_Link" pos="-0.047 0 -0.09" gravcomp="1">
                     <inertial pos="-0.048476 -3.2e-06 -0.0388988" mass="1.05156"
                               fullinertia="0.00194072 0.00209392 0.00035788 1.1e-07 -0.00042482 1.2e-07"/>
@@ -114,27 +117,27 @@
           <inertial pos="-0.00226388 0.00521383 0.0156081" mass="1.32626"
                     fullinertia="0.00207537 0.00240295 0.00141912 -0.00011276 8.927e-05 4.57e-05"/>
           <joint name="RARM_JOINT0" class="arm_large" axis="0 0 1" range="-1.53589 1.53589"/>
-          <geom name="RARM_shoulder" pos="-0.00135 -0.0074 0.0166" size="0.04335 0.0469 0.078"/>
+          <geom name="RARM_shoulder" type="capsule" size="0.04335" fromto="-0.00135 -0.0074 -0.01805 -0.00135 -0.0074 0.05125"/>
           <body name="RARM_JOINT1_Link" gravcomp="1">
             <inertial pos="-5.236e-05 -0.0583134 -0.107061" mass="1.14898"
                       fullinertia="0.0154168 0.0147117 0.00126575 -9.7e-07 3.52e-06 -0.00213705"/>
             <joint name="RARM_JOINT1" class="arm_large" axis="0 1 0" range="-2.44346 1.0472"/>
-            <geom name="RARM_upperarm" pos="-0.02235 -0.11475 -0.1245" size="0.05865 0.07475 0.1605"/>
+            <geom name="RARM_upperarm" type="capsule" size="0.05865" fromto="-0.02235 -0.11475 -0.22635 -0.02235 -0.11475 -0.02265"/>
             <body name="RARM_JOINT2_Link" pos="0 -0.095 -0.25" gravcomp="1">
               <inertial pos="-2.254e-05 -0.00167107 -0.0715116" mass="0.577518"
                         fullinertia="0.00143966 0.00141763 0.0001972 3e-07 1.2e-06 7.596e-05"/>
               <joint name="RARM_JOINT2" class="arm_large" axis="0 1 0" range="-2.75762 0"/>
-              <geom name="RARM_elbow" pos="-0.017 -0.0214 -0.05915" size="0.0519 0.0624 0.09385"/>
+              <geom name="RARM_elbow" type="capsule" size="0.0519" fromto="-0.017 -0.0214 -0.1011 -0.017 -0.0214 -0.0172"/>
               <body name="RARM_JOINT3_Link" pos="-0.03 0 0" gravcomp="1">
                 <inertial pos="-1.788e-05 0.00395812 -0.202731" mass="0.457418"
                           fullinertia="0.00069205 0.00068903 0.00013509 -3e-08 5.2e-07 1.915e-05"/>
                 <joint name="RARM_JOINT3" class="arm_small" axis="0 0 1" range="-2.87979 1.8326"/>
-                <geom name="RARM_forearm" pos="-5e-05 -0.01325 -0.1991" size="0.03595 0.04975 0.0591"/>
+                <geom name="RARM_forearm" type="capsule" size="0.03595" fromto="-5e-05 -0.01325 -0.22225 -5e-05 -0.01325 -0.17595"/>
                 <body name="RARM_JOINT4_Link" pos="0 0 -0.235" gravcomp="1">
                   <inertial pos="0.00243131 -0.00379733 -0.0577036" mass="0.418434"
                             fullinertia="0.00052016 0.00050569 0.00014004 -1.69e-06 7.9e-06 5.377e-05"/>
                   <joint name="RARM_JOINT4" class="arm_small" axis="0 1 0" range="-1.74533 1.74533"/>
-                  <geom name="RARM_wrist" pos="-0.00375 -0.0224 -0.0459" size="0.03725 0.0489 0.0703"/>
+                  <geom name="RARM_wrist" type="capsule" size="0.03725" fromto="-0.00375 -0.0224 -0.07895 -0.00375 -0.0224 -0.01285"/>
                   <body name="RARM_JOINT5_Link" pos="-0.047 0 -0.09" gravcomp="1">
                     <inertial pos="-0.048476 3.2e-06 -0.0388988" mass="1.05156"
                               fullinertia="0.00194072 0.00209392 0.00035788 -1.1e-07 -0.00042482 -1.2e-07"/>

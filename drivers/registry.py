@@ -16,8 +16,19 @@ def _make_sim(**kwargs: Any) -> CellDriver:
     return SimDriver(kwargs["world"]) if camera is None else SimDriver(kwargs["world"], camera)
 
 
-DRIVERS: dict[str, Callable[..., CellDriver]] = {"sim": _make_sim}
-DEFAULT_DRIVER = "sim"
+def _make_nextage(**kwargs: Any) -> CellDriver:
+    """Real NEXTAGE on ``config=`` (drivers.nextage_config.NextageConfig) or ``host=``/``port=``,
+    optional ``camera=`` (a drivers.nextage.DepthSource). Building it opens no socket."""
+    from drivers.nextage import NextageConfig, NextageDriver
+
+    config = kwargs.get("config")
+    if config is None:
+        config = NextageConfig(host=kwargs["host"], port=int(kwargs.get("port", 9090)))
+    return NextageDriver(config, camera=kwargs.get("camera"))
+
+
+DRIVERS: dict[str, Callable[..., CellDriver]] = {"sim": _make_sim, "nextage": _make_nextage}
+DEFAULT_DRIVER = "sim"  # the real robot is never the default
 
 
 def make_driver(name: str, **kwargs: Any) -> CellDriver:

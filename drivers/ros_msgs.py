@@ -42,19 +42,19 @@ def ros_time(t: float) -> dict[str, int]:
     return {"secs": secs, "nsecs": nsecs}
 
 
-def _int(value: Any, what: str) -> int:
+def as_int(value: Any, what: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ValueError(f"{what} must be an integer, got {value!r}")
     return value
 
 
-def _str(value: Any, what: str) -> str:
+def as_str(value: Any, what: str) -> str:
     if not isinstance(value, str):
         raise ValueError(f"{what} must be a string, got {value!r}")
     return value
 
 
-def _dict(value: Any, what: str) -> dict[str, Any]:
+def as_dict(value: Any, what: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ValueError(f"{what} must be an object, got {value!r}")
     return value
@@ -62,8 +62,8 @@ def _dict(value: Any, what: str) -> dict[str, Any]:
 
 def parse_time(value: Any) -> float:
     """ROS 1 ``{"secs", "nsecs"}`` -> seconds (ValueError for anything else)."""
-    d = _dict(value, "time")
-    return _int(d.get("secs"), "secs") + _int(d.get("nsecs"), "nsecs") * 1e-9
+    d = as_dict(value, "time")
+    return as_int(d.get("secs"), "secs") + as_int(d.get("nsecs"), "nsecs") * 1e-9
 
 
 def header(frame_id: str = "") -> dict[str, Any]:
@@ -71,7 +71,7 @@ def header(frame_id: str = "") -> dict[str, Any]:
     return {"seq": 0, "stamp": dict(ZERO_TIME), "frame_id": frame_id}
 
 
-def _floats(values: Any, n: int, what: str) -> npt.NDArray[np.float64]:
+def as_floats(values: Any, n: int, what: str) -> npt.NDArray[np.float64]:
     if not isinstance(values, list) or len(values) != n or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         raise ValueError(f"{what} must be a list of {n} numbers")
@@ -89,9 +89,9 @@ def parse_joint_state(msg: dict[str, Any]) -> tuple[list[str], npt.NDArray[np.fl
         raise ValueError("JointState.name must be a list of strings")
     if len(set(names)) != len(names):
         raise ValueError("JointState.name has duplicates")
-    pos = _floats(msg.get("position"), len(names), "JointState.position")
+    pos = as_floats(msg.get("position"), len(names), "JointState.position")
     vel_raw = msg.get("velocity")
-    vel = _floats(vel_raw, len(names), "JointState.velocity") if vel_raw else None
+    vel = as_floats(vel_raw, len(names), "JointState.velocity") if vel_raw else None
     return names, pos, vel
 
 
@@ -139,12 +139,12 @@ class GoalStatus:
 
 
 def _goal_status(value: Any) -> GoalStatus:
-    d = _dict(value, "GoalStatus")
-    gid = _str(_dict(d.get("goal_id"), "goal_id").get("id"), "goal_id.id")
-    status = _int(d.get("status"), "GoalStatus.status")
+    d = as_dict(value, "GoalStatus")
+    gid = as_str(as_dict(d.get("goal_id"), "goal_id").get("id"), "goal_id.id")
+    status = as_int(d.get("status"), "GoalStatus.status")
     if not 0 <= status < len(STATUS_NAMES):
         raise ValueError(f"GoalStatus.status {status} out of range")
-    return GoalStatus(gid, status, _str(d.get("text", ""), "GoalStatus.text"))
+    return GoalStatus(gid, status, as_str(d.get("text", ""), "GoalStatus.text"))
 
 
 def parse_status_array(msg: dict[str, Any]) -> list[GoalStatus]:
@@ -158,10 +158,10 @@ def parse_status_array(msg: dict[str, Any]) -> list[GoalStatus]:
 def parse_result(msg: dict[str, Any]) -> GoalStatus:
     """FollowJointTrajectoryActionResult -> status with the result's error code."""
     st = _goal_status(msg.get("status"))
-    res = _dict(msg.get("result", {}), "result")
-    code = _int(res.get("error_code", 0), "error_code")
+    res = as_dict(msg.get("result", {}), "result")
+    code = as_int(res.get("error_code", 0), "error_code")
     return GoalStatus(st.goal_id, st.status, st.text, code,
-                      _str(res.get("error_string", ""), "error_string"))
+                      as_str(res.get("error_string", ""), "error_string"))
 
 
 def parse_feedback_id(msg: dict[str, Any]) -> str:

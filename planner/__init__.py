@@ -1,5 +1,5 @@
 """Pure planning core: depth image in, ranked grasps and joint trajectories out.
 
-This package must not import MuJoCo or rerun (tests/test_purity.py checks it), so the same
+This package must not import MuJoCo or rerun (tests/test_planner_purity.py checks it), so the same
 code runs against the twin and against a real camera.
 """

@@ -87,6 +87,9 @@ class SegmentConfig:
             the reference's writhe on the same image.
         max_segments: more segments than this are reported as a flood (parts with many edges,
             where the method does not apply) and only the longest are kept.
+        wall_band: no edges within this distance of a wall [m]. Seen from 1 m, the inner wall
+            faces of a 120 mm bin ramp up over ~25 mm of image; their edges are not parts but
+            filled T with bogus writhe along the bin border (seen in the twin).
     """
 
     detector: Literal["contour", "lsd"] = "contour"
@@ -97,8 +100,11 @@ class SegmentConfig:
     lift_size: float = 0.010
     height_gain: float = 4.0
     max_segments: int = 400
+    wall_band: float = 0.03
 
     def __post_init__(self) -> None:
+        if self.wall_band < 0:
+            raise ValueError(f"wall_band must be >= 0, got {self.wall_band}")
         if self.detector not in ("contour", "lsd"):
             raise ValueError(f"detector must be 'contour' or 'lsd', got {self.detector!r}")
         _positive(self, edge_step=self.edge_step, approx_tolerance=self.approx_tolerance,
@@ -220,6 +226,11 @@ class SelectConfig:
         combine: "product" G * (1 - E) (default), "weighted_sum" alpha G + (1 - alpha)(1 - E),
             or "region_only" G inside the regions (the authors' 2023 variant).
         alpha: weight of G for "weighted_sum".
+        min_relative_graspability: the topology method only takes grasps whose graspability is
+            at least this share of the image's best; a low-E window whose grasps are all worse
+            counts as having none, and the search moves to the next windows (spec §7). Without
+            it the method picked barely graspable wire tips in untangled corners, and the
+            fingers closed on nothing (seen in the twin).
     """
 
     n_grasps: int = 5
@@ -230,8 +241,12 @@ class SelectConfig:
     e_tolerance: float = 0.05
     combine: Combine = "product"
     alpha: float = 0.5
+    min_relative_graspability: float = 0.6
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.min_relative_graspability <= 1.0:
+            raise ValueError("min_relative_graspability must be in [0, 1], got "
+                             f"{self.min_relative_graspability}")
         if self.n_grasps < 1 or self.k_regions < 1:
             raise ValueError("n_grasps and k_regions must be >= 1")
         if not 0 < self.e_tolerance <= 1:

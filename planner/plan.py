@@ -88,7 +88,8 @@ def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> Pl
     clock.lap("graspability")
     score, entangle = g_best, None
     if method == "topology":
-        allowed = np.where(candidates, g_best, np.float32(0.0))
+        good = g_best >= cfg.select.min_relative_graspability * float(g_best.max(initial=0.0))
+        allowed = np.where(candidates & good, g_best, np.float32(0.0))
         result = _topology(result, work, obstacles, allowed, cfg, clock)
         if result.entanglement is not None:
             entangle = result.entanglement.E
@@ -96,7 +97,7 @@ def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> Pl
                 result = dataclasses.replace(result, fallback_used=True, fallback="global")
             else:
                 score = combine(g_best, entangle, cfg.select)
-                candidates = candidates & result.region
+                candidates = candidates & result.region & good
     picks = pick_grasps(score, candidates, cfg.select.min_distance / work.pitch,
                         cfg.select.n_grasps)
     grasps = [_grasp(work, maps, g_index, score, entangle, int(r), int(c), cfg, world_T_cam)

@@ -44,7 +44,13 @@ def detector_image(work: WorkingImage, obstacles: npt.NDArray[np.bool_],
     grey = np.zeros(height.shape, np.uint8)
     u0, v0, u1, v1 = work.roi
     roi = height[v0:v1, u0:u1] * (1.0 / cfg.height_level)
-    roi[obstacles[v0:v1, u0:u1]] = 0.0
+    band = math.ceil(cfg.wall_band / work.pitch)
+    walls = obstacles.view(np.uint8)
+    if band > 0 and walls.any():
+        walls = cv2.dilate(walls, np.ones((2 * band + 1, 2 * band + 1), np.uint8))
+    # a flat 0 (not a step down to 0) so that the cut-off makes no edge of its own: set the
+    # band to the floor level, and leave the detector's edges to the pile
+    roi[walls[v0:v1, u0:u1].astype(bool)] = 0.0
     grey[v0:v1, u0:u1] = np.clip(roi, 0, 255).astype(np.uint8)
     return grey
 

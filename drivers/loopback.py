@@ -1,0 +1,382 @@
+"""A loopback robot PC: a rosbridge v2 server on 127.0.0.1 that plays a NEXTAGE.
+
+It speaks the subset the real driver uses, the way rosbridge + hrpsys_ros_bridge do: actionlib
+topics per group (goals played by interpolating their points from the current position,
+status at 10 Hz, feedback, result), ``/joint_states`` at ~100 Hz in joint-id order (CHEST,
+HEAD, RARM, LARM), the digital-output service (recording dout/mask), and optionally a depth
+image + camera_info pair. A goal lacking joints of its group stays ACTIVE for ever, as on the
+real bridge. ``faults`` injects what a real link does wrong (see ``LoopbackFaults``).
+
+Used by the tests and for a dry run of ``twin pick --driver nextage`` without a robot::
+
+    python -m drivers.loopback --port 9090 --time-scale 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import logging
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from drivers import ros_msgs as rm
+from drivers.nextage_config import DIO_SERVICE
+from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER, named_pose
+from planner.types import DepthFrame
+
+log = logging.getLogger(__name__)
+ACTION = "/{group}_controller/follow_joint_trajectory_action"
+
+
+@dataclass
+class LoopbackFaults:
+    """Fault injection switches (set them at any time from the test thread).
+
+    Attributes:
+        drop_after_goal: abruptly close every connection this long [s] after a goal arrives.
+        mute: send nothing at all (a network partition: the socket stays open).
+        joint_states: False stops the joint-state stream (stale state).
+        result_delay: extra seconds before a finished goal reports SUCCEEDED (slow reply).
+        hang_goals: goals stay ACTIVE for ever; ignore_goals: goals are never acknowledged.
+        abort_after: abort goals this long [s] after they start (controller error).
+        service_delay: seconds before a service answers; service_mode: "ok", "false"
+            (operation_return false), "fail" (result false), "wrong_id", "duplicate",
+            "wrong_service", "wrong_type" (values not an object), "none" (never answers).
+    """
+
+    drop_after_goal: float | None = None
+    mute: bool = False
+    joint_states: bool = True
+    result_delay: float = 0.0
+    hang_goals: bool = False
+    ignore_goals: bool = False
+    abort_after: float | None = None
+    service_delay: float = 0.0
+    service_mode: str = "ok"
+
+
+@dataclass
+class _Motion:
+    goal_id: str
+    cols: npt.NDArray[np.intp]
+    times: npt.NDArray[np.float64]
+    points: npt.NDArray[np.float64]
+    start: float
+    hang: bool = False
+
+
+@dataclass
+class _Conn:
+    ws: Any
+    subs: set[str] = field(default_factory=set)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+def off_pose() -> npt.NDArray[np.float64]:
+    """(15,) the NEXTAGE "off" pose in JOINT_NAMES order [rad] (where the twin starts)."""
+    pose = dict(zip(POSE_ORDER, named_pose("off"), strict=True))
+    return np.array([pose[n] for n in JOINT_NAMES])
+
+
+class LoopbackRosbridge:
+    """The server; ``start()`` returns the ephemeral port. Records everything it receives."""
+
+    def __init__(self, q0: npt.ArrayLike | None = None, *, rate: float = 100.0,
+                 time_scale: float = 1.0, port: int = 0, camera_frames: Sequence[DepthFrame] = (),
+                 camera_topic: str = "/camera/depth/image", encoding: str = "32FC1",
+                 camera_rate: float = 10.0) -> None:
+        self.q = off_pose() if q0 is None else np.array(q0, dtype=np.float64)
+        self.rate, self.time_scale, self._port = rate, time_scale, port
+        self.faults = LoopbackFaults()
+        self.goals: list[dict[str, Any]] = []  # received goals: t, group, id, names, final
+        self.cancels: list[tuple[float, str, str]] = []  # (monotonic t, group, goal id)
+        self.dio: list[tuple[list[int], list[int]]] = []
+        self.connections = 0
+        self.camera_frames, self.camera_topic, self.encoding = list(camera_frames), camera_topic, \
+            encoding
+        self.camera_period = 1.0 / camera_rate
+        self._conns: list[_Conn] = []
+        self._lock = threading.RLock()
+        self._motions: dict[str, _Motion] = {}
+        self._status: dict[str, dict[str, tuple[int, float]]] = {g: {} for g in GROUPS}
+        self._quit = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._server: Any = None
+        self._t0_wall, self._t0 = time.time(), time.monotonic()
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    def start(self) -> int:
+        """Listen on 127.0.0.1 and start the 100 Hz robot thread; returns the port."""
+        from websockets.sync.server import serve
+
+        self._server = serve(self._handler, "127.0.0.1", self._port, compression=None,
+                             max_size=64 * 2**20)
+        self.port = int(self._server.socket.getsockname()[1])
+        for target in (self._server.serve_forever, self._tick_loop):
+            th = threading.Thread(target=target, daemon=True, name="loopback")
+            th.start()
+            self._threads.append(th)
+        return self.port
+
+    def stop(self) -> None:
+        """Close every connection and stop the threads."""
+        self._quit.set()
+        if self._server is not None:
+            self._server.shutdown()
+        self.drop()
+        for th in self._threads:
+            th.join(timeout=2.0)
+
+    def __enter__(self) -> LoopbackRosbridge:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def drop(self) -> None:
+        """Abruptly close every connection (no close frame), like a crashed bridge."""
+        with self._lock:
+            conns, self._conns = list(self._conns), []
+        for c in conns:
+            try:
+                import socket
+
+                c.ws.socket.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+
+    def inject(self, raw: str | bytes) -> None:
+        """Send a raw frame (garbage, binary, wrong types) to every client."""
+        with self._lock:
+            conns = list(self._conns)
+        for c in conns:
+            with c.lock:
+                c.ws.send(raw)
+
+    # ---- sending ------------------------------------------------------------------------
+    def _stamp(self) -> dict[str, int]:
+        return rm.ros_time(self._t0_wall + time.monotonic() - self._t0)
+
+    def _send(self, conn: _Conn, msg: dict[str, Any]) -> None:
+        if self.faults.mute:
+            return
+        try:
+            with conn.lock:
+                conn.ws.send(json.dumps(msg))
+        except Exception:  # noqa: BLE001 (a closed client)
+            log.debug("loopback: send failed", exc_info=True)
+
+    def publish(self, topic: str, msg: dict[str, Any]) -> None:
+        """Publish to every client subscribed to ``topic``."""
+        with self._lock:
+            conns = [c for c in self._conns if topic in c.subs]
+        for c in conns:
+            self._send(c, {"op": "publish", "topic": topic, "msg": msg})
+
+    # ---- receiving ----------------------------------------------------------------------
+    def _handler(self, ws: Any) -> None:
+        conn = _Conn(ws)
+        with self._lock:
+            self._conns.append(conn)
+            self.connections += 1
+        try:
+            for raw in ws:
+                try:
+                    self._handle(conn, json.loads(raw))
+                except (ValueError, KeyError, TypeError, IndexError) as e:
+                    log.warning("loopback: bad message %.100r: %s", raw, e)
+        except Exception:  # noqa: BLE001 (connection closed)
+            pass
+        finally:
+            with self._lock:
+                if conn in self._conns:
+                    self._conns.remove(conn)
+
+    def _handle(self, conn: _Conn, msg: dict[str, Any]) -> None:
+        op = msg["op"]
+        if op == "subscribe":
+            conn.subs.add(msg["topic"])
+        elif op == "unsubscribe":
+            conn.subs.discard(msg["topic"])
+        elif op == "publish":
+            topic = msg["topic"]
+            for g in GROUPS:
+                ns = ACTION.format(group=g)
+                if topic == f"{ns}/goal":
+                    self._on_goal(g, msg["msg"])
+                elif topic == f"{ns}/cancel":
+                    self._on_cancel(g, rm.as_str(msg["msg"].get("id", ""), "id"))
+        elif op == "call_service":
+            th = threading.Thread(target=self._answer, args=(conn, msg), daemon=True)
+            th.start()
+
+    def _answer(self, conn: _Conn, msg: dict[str, Any]) -> None:
+        f = self.faults
+        service, call_id = msg["service"], msg.get("id")
+        if service != DIO_SERVICE:
+            self._send(conn, {"op": "service_response", "id": call_id, "service": service,
+                              "values": f"Service {service} does not exist", "result": False})
+            return
+        args = msg["args"]
+        decode = (lambda v: list(base64.b64decode(v)) if isinstance(v, str) else list(v))
+        self.dio.append((decode(args["dout"]), decode(args["mask"])))
+        time.sleep(f.service_delay)
+        reply = {"op": "service_response", "id": call_id, "service": service,
+                 "values": {"operation_return": f.service_mode != "false"},
+                 "result": f.service_mode != "fail"}
+        mode = f.service_mode
+        if mode == "none":
+            return
+        if mode == "wrong_id":
+            reply["id"] = f"{call_id}-other"
+        elif mode == "wrong_service":
+            reply["service"] = "/other/service"
+        elif mode == "wrong_type":
+            reply["values"] = [1, 2, 3]
+        for _ in range(2 if mode == "duplicate" else 1):
+            self._send(conn, reply)
+
+    def _on_goal(self, group: str, msg: dict[str, Any]) -> None:
+        gid = rm.as_str(msg["goal_id"]["id"], "goal id")
+        traj = msg["goal"]["trajectory"]
+        names = list(traj["joint_names"])
+        times = [rm.parse_time(p["time_from_start"]) for p in traj["points"]]
+        pos = np.array([p["positions"] for p in traj["points"]], dtype=np.float64)
+        now = time.monotonic()
+        self.goals.append({"t": now, "group": group, "id": gid, "names": names,
+                           "points": len(times), "final": pos[-1].tolist() if len(pos) else []})
+        if self.faults.drop_after_goal is not None:
+            threading.Timer(self.faults.drop_after_goal, self.drop).start()
+        if self.faults.ignore_goals:
+            return
+        with self._lock:
+            old = self._motions.pop(group, None)
+            if old is not None:
+                self._finish(group, old.goal_id, rm.PREEMPTED, "preempted by a new goal")
+            cols = np.array([JOINT_NAMES.index(n) for n in GROUPS[group]])
+            complete = sorted(names) == sorted(GROUPS[group]) and len(times) > 0
+            if complete:  # map by name, durations clamped to >= 1 ms as the bridge does
+                pos = pos[:, [names.index(n) for n in GROUPS[group]]]
+                t = np.maximum.accumulate(np.maximum(np.array(times), 1e-3))
+            else:
+                log.error("loopback: %s goal lacks joints of the group; it stays ACTIVE", group)
+                pos, t = np.empty((0, len(cols))), np.empty(0)
+            self._motions[group] = _Motion(gid, cols, np.r_[0.0, t],
+                                           np.vstack([self.q[cols], pos]), now,
+                                           hang=not complete or self.faults.hang_goals)
+            self._status[group][gid] = (rm.ACTIVE, 0.0)
+
+    def _on_cancel(self, group: str, gid: str) -> None:
+        with self._lock:
+            self.cancels.append((time.monotonic(), group, gid))
+            m = self._motions.get(group)
+            if m is not None and gid in ("", m.goal_id):
+                del self._motions[group]
+                self._finish(group, m.goal_id, rm.PREEMPTED, "canceled")
+
+    def _finish(self, group: str, gid: str, status: int, text: str, code: int = 0) -> None:
+        self._status[group][gid] = (status, time.monotonic())
+        self.publish(f"{ACTION.format(group=group)}/result", {
+            "header": {"seq": 0, "stamp": self._stamp(), "frame_id": ""},
+            "status": {"goal_id": {"stamp": rm.ZERO_TIME, "id": gid}, "status": status,
+                       "text": text},
+            "result": {"error_code": code, "error_string": text if code else ""}})
+
+    # ---- the robot ----------------------------------------------------------------------
+    def _tick_loop(self) -> None:
+        period, k, next_t = 1.0 / self.rate, 0, time.monotonic()
+        last_cam = -np.inf
+        while not self._quit.is_set():
+            next_t += period
+            self._quit.wait(max(0.0, next_t - time.monotonic()))
+            now = time.monotonic()
+            q_prev = self.q.copy()
+            with self._lock:
+                self._advance(now)
+            if self.faults.joint_states:
+                order = [JOINT_NAMES.index(n) for n in POSE_ORDER]
+                self.publish("/joint_states", {
+                    "header": {"seq": k, "stamp": self._stamp(), "frame_id": ""},
+                    "name": list(POSE_ORDER), "position": self.q[order].tolist(),
+                    "velocity": ((self.q - q_prev)[order] / period).tolist(), "effort": []})
+            if k % max(1, round(self.rate / 10)) == 0:
+                self._publish_status(now)
+            if self.camera_frames and now - last_cam >= self.camera_period:
+                last_cam = now
+                self._publish_camera(k)
+            k += 1
+
+    def _advance(self, now: float) -> None:
+        for group, m in list(self._motions.items()):
+            if m.hang and len(m.times) == 1:
+                continue
+            tau = (now - m.start) * self.time_scale
+            self.q[m.cols] = [np.interp(tau, m.times, m.points[:, j]) for j in range(len(m.cols))]
+            f = self.faults
+            if f.abort_after is not None and now - m.start >= f.abort_after:
+                del self._motions[group]
+                self._finish(group, m.goal_id, rm.ABORTED, "servo off (injected)", code=-1)
+            elif not m.hang and now >= m.start + m.times[-1] / self.time_scale + f.result_delay:
+                del self._motions[group]
+                self._finish(group, m.goal_id, rm.SUCCEEDED, "")
+
+    def _publish_status(self, now: float) -> None:
+        with self._lock:
+            for group, goals in self._status.items():
+                for gid in [g for g, (_, t) in goals.items() if t and now - t > 5.0]:
+                    del goals[gid]
+                items = [{"goal_id": {"stamp": rm.ZERO_TIME, "id": gid}, "status": s, "text": ""}
+                         for gid, (s, _) in goals.items()]
+                ns = ACTION.format(group=group)
+                self.publish(f"{ns}/status", {"header": {"seq": 0, "stamp": self._stamp(),
+                                                         "frame_id": ""}, "status_list": items})
+                m = self._motions.get(group)
+                if m is not None:
+                    self.publish(f"{ns}/feedback", {"status": {
+                        "goal_id": {"stamp": rm.ZERO_TIME, "id": m.goal_id}, "status": 1}})
+
+    def _publish_camera(self, k: int) -> None:
+        frame = self.camera_frames[k % len(self.camera_frames)]
+        h, w = frame.depth.shape
+        if self.encoding == "16UC1":
+            data, bpp = np.round(frame.depth * 1000).astype("<u2").tobytes(), 2
+        else:
+            data, bpp = frame.depth.astype("<f4").tobytes(), 4
+        hdr = {"seq": k, "stamp": self._stamp(), "frame_id": "camera_optical"}
+        self.publish(self.camera_topic, {"header": hdr, "height": h, "width": w,
+                                         "encoding": self.encoding, "is_bigendian": 0,
+                                         "step": w * bpp, "data": base64.b64encode(data).decode()})
+        i = frame.intrinsics
+        if i is not None:
+            info = self.camera_topic.rsplit("/", 1)[0] + "/camera_info"
+            self.publish(info, {"header": hdr, "height": h, "width": w, "distortion_model": "",
+                                "D": [], "K": [i.fx, 0, i.cx, 0, i.fy, i.cy, 0, 0, 1]})
+
+
+def main() -> None:
+    """Serve a loopback robot PC until Ctrl-C (a dry run for ``twin pick --driver nextage``)."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--port", type=int, default=9090)
+    p.add_argument("--time-scale", type=float, default=1.0, help="play motions N x faster")
+    args = p.parse_args()
+    logging.basicConfig(level=logging.INFO)
+    with LoopbackRosbridge(port=args.port, time_scale=args.time_scale) as srv:
+        print(f"loopback rosbridge on ws://127.0.0.1:{srv.port} (Ctrl-C to stop)")
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+
+
+if __name__ == "__main__":
+    main()

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import argparse
 import base64
+import contextlib
 import json
 import logging
+import socket
 import threading
 import time
 from collections.abc import Sequence
@@ -28,7 +30,9 @@ import numpy as np
 import numpy.typing as npt
 
 from drivers import ros_msgs as rm
+from drivers.loopback_robot import Finished, LoopbackRobot
 from drivers.nextage_config import DIO_SERVICE
+from drivers.ros_camera import encode_depth
 from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER, named_pose
 from planner.types import DepthFrame
 
@@ -64,20 +68,15 @@ class LoopbackFaults:
 
 
 @dataclass
-class _Motion:
-    goal_id: str
-    cols: npt.NDArray[np.intp]
-    times: npt.NDArray[np.float64]
-    points: npt.NDArray[np.float64]
-    start: float
-    hang: bool = False
-
-
-@dataclass
 class _Conn:
     ws: Any
     subs: set[str] = field(default_factory=set)
     lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+def _bytes(value: Any) -> list[int]:
+    """uint8[] as rosbridge accepts it: a base64 string or a list of ints."""
+    return list(base64.b64decode(value)) if isinstance(value, str) else [int(v) for v in value]
 
 
 def off_pose() -> npt.NDArray[np.float64]:
@@ -93,20 +92,19 @@ class LoopbackRosbridge:
                  time_scale: float = 1.0, port: int = 0, camera_frames: Sequence[DepthFrame] = (),
                  camera_topic: str = "/camera/depth/image", encoding: str = "32FC1",
                  camera_rate: float = 10.0) -> None:
-        self.q = off_pose() if q0 is None else np.array(q0, dtype=np.float64)
-        self.rate, self.time_scale, self._port = rate, time_scale, port
+        self.robot = LoopbackRobot(off_pose() if q0 is None else np.asarray(q0), time_scale)
+        self.rate, self._port = rate, port
         self.faults = LoopbackFaults()
         self.goals: list[dict[str, Any]] = []  # received goals: t, group, id, names, final
         self.cancels: list[tuple[float, str, str]] = []  # (monotonic t, group, goal id)
-        self.dio: list[tuple[list[int], list[int]]] = []
+        self.dio: list[tuple[list[int], list[int]]] = []  # (dout, mask) bytes per call
+        self.dio_times: list[float] = []  # monotonic time of each call
         self.connections = 0
-        self.camera_frames, self.camera_topic, self.encoding = list(camera_frames), camera_topic, \
-            encoding
+        self.camera_frames = list(camera_frames)
+        self.camera_topic, self.encoding = camera_topic, encoding
         self.camera_period = 1.0 / camera_rate
         self._conns: list[_Conn] = []
         self._lock = threading.RLock()
-        self._motions: dict[str, _Motion] = {}
-        self._status: dict[str, dict[str, tuple[int, float]]] = {g: {} for g in GROUPS}
         self._quit = threading.Event()
         self._threads: list[threading.Thread] = []
         self._server: Any = None
@@ -147,12 +145,8 @@ class LoopbackRosbridge:
         with self._lock:
             conns, self._conns = list(self._conns), []
         for c in conns:
-            try:
-                import socket
-
+            with contextlib.suppress(OSError):
                 c.ws.socket.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
 
     def inject(self, raw: str | bytes) -> None:
         """Send a raw frame (garbage, binary, wrong types) to every client."""
@@ -227,8 +221,8 @@ class LoopbackRosbridge:
                               "values": f"Service {service} does not exist", "result": False})
             return
         args = msg["args"]
-        decode = (lambda v: list(base64.b64decode(v)) if isinstance(v, str) else list(v))
-        self.dio.append((decode(args["dout"]), decode(args["mask"])))
+        self.dio.append((_bytes(args["dout"]), _bytes(args["mask"])))
+        self.dio_times.append(time.monotonic())
         time.sleep(f.service_delay)
         reply = {"op": "service_response", "id": call_id, "service": service,
                  "values": {"operation_return": f.service_mode != "false"},
@@ -245,69 +239,66 @@ class LoopbackRosbridge:
         for _ in range(2 if mode == "duplicate" else 1):
             self._send(conn, reply)
 
+    @property
+    def q(self) -> npt.NDArray[np.float64]:
+        """(15,) current joint positions [rad], JOINT_NAMES order."""
+        return self.robot.q.copy()
+
     def _on_goal(self, group: str, msg: dict[str, Any]) -> None:
-        gid = rm.as_str(msg["goal_id"]["id"], "goal id")
-        traj = msg["goal"]["trajectory"]
-        names = list(traj["joint_names"])
-        times = [rm.parse_time(p["time_from_start"]) for p in traj["points"]]
-        pos = np.array([p["positions"] for p in traj["points"]], dtype=np.float64)
         now = time.monotonic()
-        self.goals.append({"t": now, "group": group, "id": gid, "names": names,
-                           "points": len(times), "final": pos[-1].tolist() if len(pos) else []})
+        points = msg["goal"]["trajectory"]["points"]
+        t = np.array([0.0] + [rm.parse_time(p["time_from_start"]) for p in points])
+        q = np.array([p["positions"] for p in points], dtype=np.float64)
+        speed = np.abs(np.diff(q, axis=0) / np.diff(t[1:])[:, None]).max(axis=0) \
+            if len(points) > 1 else np.zeros(q.shape[1:])
+        self.goals.append({"t": now, "group": group, "id": msg["goal_id"]["id"],
+                           "names": list(msg["goal"]["trajectory"]["joint_names"]),
+                           "points": len(points), "duration": float(t[-1]),
+                           "max_velocity": speed.tolist(),  # rad/s per joint, goal time
+                           "final": q[-1].tolist() if len(points) else []})
         if self.faults.drop_after_goal is not None:
             threading.Timer(self.faults.drop_after_goal, self.drop).start()
         if self.faults.ignore_goals:
             return
         with self._lock:
-            old = self._motions.pop(group, None)
-            if old is not None:
-                self._finish(group, old.goal_id, rm.PREEMPTED, "preempted by a new goal")
-            cols = np.array([JOINT_NAMES.index(n) for n in GROUPS[group]])
-            complete = sorted(names) == sorted(GROUPS[group]) and len(times) > 0
-            if complete:  # map by name, durations clamped to >= 1 ms as the bridge does
-                pos = pos[:, [names.index(n) for n in GROUPS[group]]]
-                t = np.maximum.accumulate(np.maximum(np.array(times), 1e-3))
-            else:
-                log.error("loopback: %s goal lacks joints of the group; it stays ACTIVE", group)
-                pos, t = np.empty((0, len(cols))), np.empty(0)
-            self._motions[group] = _Motion(gid, cols, np.r_[0.0, t],
-                                           np.vstack([self.q[cols], pos]), now,
-                                           hang=not complete or self.faults.hang_goals)
-            self._status[group][gid] = (rm.ACTIVE, 0.0)
+            self._results(self.robot.on_goal(group, msg, now, hang=self.faults.hang_goals))
 
     def _on_cancel(self, group: str, gid: str) -> None:
+        now = time.monotonic()
         with self._lock:
-            self.cancels.append((time.monotonic(), group, gid))
-            m = self._motions.get(group)
-            if m is not None and gid in ("", m.goal_id):
-                del self._motions[group]
-                self._finish(group, m.goal_id, rm.PREEMPTED, "canceled")
+            self.cancels.append((now, group, gid))
+            self._results(self.robot.on_cancel(group, gid, now))
 
-    def _finish(self, group: str, gid: str, status: int, text: str, code: int = 0) -> None:
-        self._status[group][gid] = (status, time.monotonic())
-        self.publish(f"{ACTION.format(group=group)}/result", {
-            "header": {"seq": 0, "stamp": self._stamp(), "frame_id": ""},
-            "status": {"goal_id": {"stamp": rm.ZERO_TIME, "id": gid}, "status": status,
-                       "text": text},
-            "result": {"error_code": code, "error_string": text if code else ""}})
+    def _results(self, finished: list[Finished]) -> None:
+        for group, gid, status, text, code in finished:
+            self.publish(f"{ACTION.format(group=group)}/result", {
+                "header": self._header(),
+                "status": {"goal_id": {"stamp": rm.ZERO_TIME, "id": gid}, "status": status,
+                           "text": text},
+                "result": {"error_code": code, "error_string": text if code else ""}})
 
-    # ---- the robot ----------------------------------------------------------------------
+    def _header(self, seq: int = 0, frame_id: str = "") -> dict[str, Any]:
+        return {"seq": seq, "stamp": self._stamp(), "frame_id": frame_id}
+
+    # ---- the 100 Hz loop ----------------------------------------------------------------
     def _tick_loop(self) -> None:
         period, k, next_t = 1.0 / self.rate, 0, time.monotonic()
         last_cam = -np.inf
+        order = [JOINT_NAMES.index(n) for n in POSE_ORDER]  # joint-id order, as the robot
         while not self._quit.is_set():
             next_t += period
             self._quit.wait(max(0.0, next_t - time.monotonic()))
             now = time.monotonic()
-            q_prev = self.q.copy()
+            f = self.faults
             with self._lock:
-                self._advance(now)
-            if self.faults.joint_states:
-                order = [JOINT_NAMES.index(n) for n in POSE_ORDER]
+                q_prev = self.robot.q.copy()
+                self._results(self.robot.advance(now, f.result_delay, f.abort_after))
+                q = self.robot.q.copy()
+            if f.joint_states:
                 self.publish("/joint_states", {
-                    "header": {"seq": k, "stamp": self._stamp(), "frame_id": ""},
-                    "name": list(POSE_ORDER), "position": self.q[order].tolist(),
-                    "velocity": ((self.q - q_prev)[order] / period).tolist(), "effort": []})
+                    "header": self._header(k), "name": list(POSE_ORDER),
+                    "position": q[order].tolist(),
+                    "velocity": ((q - q_prev)[order] / period).tolist(), "effort": []})
             if k % max(1, round(self.rate / 10)) == 0:
                 self._publish_status(now)
             if self.camera_frames and now - last_cam >= self.camera_period:
@@ -315,51 +306,27 @@ class LoopbackRosbridge:
                 self._publish_camera(k)
             k += 1
 
-    def _advance(self, now: float) -> None:
-        for group, m in list(self._motions.items()):
-            if m.hang and len(m.times) == 1:
-                continue
-            tau = (now - m.start) * self.time_scale
-            self.q[m.cols] = [np.interp(tau, m.times, m.points[:, j]) for j in range(len(m.cols))]
-            f = self.faults
-            if f.abort_after is not None and now - m.start >= f.abort_after:
-                del self._motions[group]
-                self._finish(group, m.goal_id, rm.ABORTED, "servo off (injected)", code=-1)
-            elif not m.hang and now >= m.start + m.times[-1] / self.time_scale + f.result_delay:
-                del self._motions[group]
-                self._finish(group, m.goal_id, rm.SUCCEEDED, "")
-
     def _publish_status(self, now: float) -> None:
         with self._lock:
-            for group, goals in self._status.items():
-                for gid in [g for g, (_, t) in goals.items() if t and now - t > 5.0]:
-                    del goals[gid]
-                items = [{"goal_id": {"stamp": rm.ZERO_TIME, "id": gid}, "status": s, "text": ""}
-                         for gid, (s, _) in goals.items()]
+            for group in GROUPS:
                 ns = ACTION.format(group=group)
-                self.publish(f"{ns}/status", {"header": {"seq": 0, "stamp": self._stamp(),
-                                                         "frame_id": ""}, "status_list": items})
-                m = self._motions.get(group)
+                self.publish(f"{ns}/status", {"header": self._header(),
+                                              "status_list": self.robot.status_list(group, now)})
+                m = self.robot.motions.get(group)
                 if m is not None:
-                    self.publish(f"{ns}/feedback", {"status": {
+                    self.publish(f"{ns}/feedback", {"header": self._header(), "status": {
                         "goal_id": {"stamp": rm.ZERO_TIME, "id": m.goal_id}, "status": 1}})
 
     def _publish_camera(self, k: int) -> None:
         frame = self.camera_frames[k % len(self.camera_frames)]
-        h, w = frame.depth.shape
-        if self.encoding == "16UC1":
-            data, bpp = np.round(frame.depth * 1000).astype("<u2").tobytes(), 2
-        else:
-            data, bpp = frame.depth.astype("<f4").tobytes(), 4
-        hdr = {"seq": k, "stamp": self._stamp(), "frame_id": "camera_optical"}
-        self.publish(self.camera_topic, {"header": hdr, "height": h, "width": w,
-                                         "encoding": self.encoding, "is_bigendian": 0,
-                                         "step": w * bpp, "data": base64.b64encode(data).decode()})
+        hdr = self._header(k, "camera_optical")
+        self.publish(self.camera_topic, encode_depth(frame.depth, self.encoding, hdr))
         i = frame.intrinsics
         if i is not None:
-            info = self.camera_topic.rsplit("/", 1)[0] + "/camera_info"
-            self.publish(info, {"header": hdr, "height": h, "width": w, "distortion_model": "",
-                                "D": [], "K": [i.fx, 0, i.cx, 0, i.fy, i.cy, 0, 0, 1]})
+            h, w = frame.depth.shape
+            self.publish(self.camera_topic.rsplit("/", 1)[0] + "/camera_info", {
+                "header": hdr, "height": h, "width": w, "distortion_model": "", "D": [],
+                "K": [i.fx, 0.0, i.cx, 0.0, i.fy, i.cy, 0.0, 0.0, 1.0]})
 
 
 def main() -> None:
@@ -370,7 +337,7 @@ def main() -> None:
     args = p.parse_args()
     logging.basicConfig(level=logging.INFO)
     with LoopbackRosbridge(port=args.port, time_scale=args.time_scale) as srv:
-        print(f"loopback rosbridge on ws://127.0.0.1:{srv.port} (Ctrl-C to stop)")
+        print(f"loopback rosbridge on ws://127.0.0.1:{srv.port} (Ctrl-C to stop)")  # noqa: T201
         try:
             while True:
                 time.sleep(1.0)

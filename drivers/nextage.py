@@ -28,10 +28,21 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from drivers import ros_msgs as rm
-from drivers.base import Arm, ExecutionReport, GripperCommand, GripperState, JointState, \
-    validate_trajectories
-from drivers.errors import ConnectionFailedError, DriverError, ExecutionFault, \
-    NotConnectedError, TrajectoryRejectedError
+from drivers.base import (
+    Arm,
+    ExecutionReport,
+    GripperCommand,
+    GripperState,
+    JointState,
+    validate_trajectories,
+)
+from drivers.errors import (
+    ConnectionFailedError,
+    DriverError,
+    ExecutionFault,
+    NotConnectedError,
+    TrajectoryRejectedError,
+)
 from drivers.nextage_config import HandConfig, NextageConfig
 from drivers.nextage_link import Goal, NextageLink, execution_report, resample
 from drivers.rosbridge import BridgeClosedError, RosbridgeClient, ServiceCallError
@@ -85,6 +96,8 @@ class NextageDriver:
         self._cond = threading.Condition(threading.RLock())
         self._fault: str | None = None
         self._fault_event = threading.Event()
+        self._stopped = threading.Event()  # set once the stop after a fault was issued
+        self._stopped.set()
         self._watchdog: threading.Thread | None = None
         self._quit = threading.Event()
 
@@ -181,11 +194,20 @@ class NextageDriver:
         with self._cond:
             if self._fault is not None:
                 return
+            self._stopped.clear()
             self._fault = reason
             self._fault_event.set()
             self._cond.notify_all()
         log.error("FAULT: %s; stopping", reason)
-        self.stop()
+        try:
+            self.stop()
+        finally:
+            self._stopped.set()
+
+    def _raise_fault(self) -> None:
+        """Raise the latched fault once its stop has been issued (by whichever thread)."""
+        self._stopped.wait(timeout=2.0)
+        raise ExecutionFault(self._fault or "fault")
 
     def _watch(self, link: NextageLink) -> None:
         c = self.config
@@ -232,6 +254,7 @@ class NextageDriver:
             t_end = self._wait(link, goals, t0, planned)
         except BridgeClosedError as e:
             self._trip(f"goal could not be sent: {e}")
+            self._stopped.wait(timeout=2.0)
             raise ExecutionFault(self._fault or str(e)) from e
         except BaseException as e:  # Ctrl-C or a bug while goals run: stop before unwinding
             if not isinstance(e, ExecutionFault):
@@ -254,7 +277,7 @@ class NextageDriver:
                           and (g.final.status != rm.SUCCEEDED or g.final.error_code)]
                 done = all(g.final is not None for g in goals)
             if self._fault is not None:
-                raise ExecutionFault(self._fault)
+                self._raise_fault()
             reason = None
             if failed:
                 f = failed[0].final
@@ -303,7 +326,7 @@ class NextageDriver:
             self._trip(reason)
             raise GripperFault(reason) from e
         if self._fault_event.wait(hand.settle):
-            raise ExecutionFault(self._fault or "fault while the hand moved")
+            self._raise_fault()
         width = hand.open_width if command == "open" else hand.closed_width
         return GripperState(arm=arm, command=command, width=width, measured=False)
 

@@ -17,8 +17,10 @@ def _make_sim(**kwargs: Any) -> CellDriver:
 
 
 def _make_nextage(**kwargs: Any) -> CellDriver:
-    """Real NEXTAGE on ``config=`` (drivers.nextage_config.NextageConfig) or ``host=``/``port=``,
-    optional ``camera=`` (a drivers.nextage.DepthSource). Building it opens no socket."""
+    """Real NEXTAGE on ``config=`` (a NextageConfig) or ``host=``/``port=``; opens no socket.
+
+    ``camera=`` is an optional drivers.nextage.DepthSource (FileCamera, RosDepthCamera).
+    """
     from drivers.nextage import NextageConfig, NextageDriver
 
     config = kwargs.get("config")

@@ -43,18 +43,21 @@ def ros_time(t: float) -> dict[str, int]:
 
 
 def as_int(value: Any, what: str) -> int:
+    """``value`` if it is a JSON integer (not a bool), else ValueError naming ``what``."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise ValueError(f"{what} must be an integer, got {value!r}")
     return value
 
 
 def as_str(value: Any, what: str) -> str:
+    """``value`` if it is a string, else ValueError."""
     if not isinstance(value, str):
         raise ValueError(f"{what} must be a string, got {value!r}")
     return value
 
 
 def as_dict(value: Any, what: str) -> dict[str, Any]:
+    """``value`` if it is a JSON object, else ValueError."""
     if not isinstance(value, dict):
         raise ValueError(f"{what} must be an object, got {value!r}")
     return value
@@ -72,6 +75,7 @@ def header(frame_id: str = "") -> dict[str, Any]:
 
 
 def as_floats(values: Any, n: int, what: str) -> npt.NDArray[np.float64]:
+    """(n,) finite float64 from a JSON list of n numbers, else ValueError."""
     if not isinstance(values, list) or len(values) != n or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         raise ValueError(f"{what} must be a list of {n} numbers")

@@ -25,6 +25,7 @@ import ``websockets`` (that happens in ``connect``).
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import json
 import logging
@@ -91,7 +92,6 @@ class RosbridgeClient:
         self._subs: dict[str, list[Callback]] = {}
         self._pending: dict[str, _Pending] = {}
         self._ids = itertools.count(1)
-        self._on_close: list[Callable[[str], None]] = []
         self.closed.set()
 
     # ---- lifecycle ----------------------------------------------------------------------
@@ -109,10 +109,14 @@ class RosbridgeClient:
         except ImportError as e:  # the ``real`` extra is missing
             raise ConnectionFailedError(
                 "the real-robot driver needs websockets: pip install 'tangle-twin[real]'") from e
+        # No keepalive pings (the joint-state watchdog is the heartbeat); ``legacy`` (17.1+)
+        # returns the connection itself, as older releases do.
+        known = inspect.signature(connect).parameters
+        extra = {k: v for k, v in (("ping_interval", None), ("legacy", True)) if k in known}
         try:
             ws = connect(self.url, open_timeout=self.connect_timeout,
                          close_timeout=self.close_timeout, max_size=self.max_size,
-                         ping_interval=None, compression=None)
+                         compression=None, **extra)
         except Exception as e:  # noqa: BLE001 (OSError, TimeoutError, InvalidHandshake, ...)
             raise ConnectionFailedError(f"cannot reach rosbridge at {self.url}: "
                                         f"{type(e).__name__}: {e}") from e
@@ -140,10 +144,6 @@ class RosbridgeClient:
         with self._lock:
             self._subs.clear()
 
-    def on_close(self, callback: Callable[[str], None]) -> None:
-        """Call ``callback(reason)`` (from the reader thread) when the connection goes down."""
-        self._on_close.append(callback)
-
     def _mark_closed(self, reason: str) -> None:
         with self._lock:
             if self.closed.is_set():
@@ -155,11 +155,6 @@ class RosbridgeClient:
         for p in pending:
             p.error = f"connection closed: {reason}"
             p.done.set()
-        for cb in list(self._on_close):
-            try:
-                cb(reason)
-            except Exception:  # noqa: BLE001 (a callback must not kill the reader)
-                log.exception("on_close callback failed")
 
     # ---- sending ------------------------------------------------------------------------
     def send(self, message: Message) -> None:

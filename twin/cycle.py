@@ -23,7 +23,7 @@ from planner.motion import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_NAMES
 from planner.pick import PickPlan, plan_pick
 from planner.plan import plan
-from planner.types import Transform
+from planner.types import DepthFrame, Transform
 
 log = logging.getLogger(__name__)
 
@@ -241,6 +241,20 @@ class PickCycle:
         except DriverError as e:
             return done("fault", f"joint state: {e}")
         rank, pick, tried, timings["motion_ms"], why = self._choose(result, state)
+        if pick is None and result.method == "topology" and isinstance(frame, DepthFrame):
+            # Spec 7's last fallback, extended to reach: when no low-entanglement grasp can be
+            # reached (or would hit the cell), rank by plain graspability over the whole bin.
+            t0 = time.perf_counter()
+            fallback = plan(frame, "graspability", self.cfg.planner)
+            timings["plan_ms"] = timings.get("plan_ms", 0.0) + (time.perf_counter() - t0) * 1e3
+            rank2, pick, tried2, ms, why2 = self._choose(fallback, state)
+            timings["motion_ms"] += ms
+            tried += tried2
+            if pick is not None:
+                self._event(f"no reachable low-E grasp ({why}); fell back to global graspability")
+                result, rank, why = fallback, rank2, None
+            else:
+                why = why2 or why
         if self.on_plan is not None:
             self.on_plan(result, frame, rank, timings.get("plan_ms", 0.0))
         if pick is None:

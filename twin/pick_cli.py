@@ -38,6 +38,9 @@ def add_parser(sub: argparse._SubParsersAction, add_pile_args: Callable) -> None
     p.add_argument("--max-failures", type=int, default=3, help="stop after K failed in a row")
     p.add_argument("--view", action="store_true", help="also stream to a live rerun viewer")
     p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
+    from twin.real_pick import add_real_args
+
+    add_real_args(p)
     p.set_defaults(run=run)
 
 
@@ -62,6 +65,10 @@ def run(args: argparse.Namespace) -> int:
     arm = ARMS[args.arm]
     pile_cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
     cycle_cfg = CycleConfig(method=args.method, arm=arm)
+    if args.driver == "nextage":
+        from twin.real_pick import run_real
+
+        return run_real(args)
     if args.driver != "sim":
         raise ValueError(f"driver {args.driver!r} has no pick runner here")
     t0 = time.perf_counter()

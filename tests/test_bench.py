@@ -1,0 +1,72 @@
+"""Benchmark: smoke run of the Table I protocol, Wilson intervals, redrop keeps the pile size."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from twin.bench import run_trials, trials_for, wilson
+from twin.bench_report import markdown_table
+from twin.cli import main
+from twin.pile import PileConfig, new_pile
+from twin.redrop import redrop_parts
+from twin.world import TRAY_CENTER
+
+pytestmark = pytest.mark.slow
+
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson(39, 60)  # the paper's entanglement-map total
+    assert lo == pytest.approx(0.5235, abs=1e-3) and hi == pytest.approx(0.7597, abs=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+def test_redrop_puts_parts_from_the_tray_back_into_the_bin():
+    world, _ = new_pile(PileConfig(kind="s", count=5, seed=1, settle_time=1.0))
+    for i in (0, 1):
+        world.set_part_pose(i, TRAY_CENTER["larm"] + [0.03 * i, 0, 0.01], [1, 0, 0, 0])
+    world.step(300)
+    assert world.parts_in_bin().sum() == 3
+    dropped = redrop_parts(world, np.random.default_rng(0))
+    assert sorted(dropped) == [0, 1]
+    assert world.parts_in_bin().sum() == 5
+    world.check_health()
+
+
+def test_same_seeds_for_every_method():
+    trials = trials_for(["c", "mixed"], ["graspability", "topology"], 2, 3, seed0=10)
+    seeds = {(t.pile, t.trial): set() for t in trials}
+    for t in trials:
+        seeds[(t.pile, t.trial)].add(t.seed)
+    assert all(len(s) == 1 for s in seeds.values())
+    assert len({next(iter(s)) for s in seeds.values()}) == 4
+
+
+def test_bench_smoke_writes_a_wellformed_table_and_csv(tmp_path, capsys):
+    out = tmp_path / "bench"
+    code = main(["bench", "--piles", "mixed", "--trials", "1", "--picks", "2", "--count", "6",
+                 "--out", str(out)])
+    assert code == 0
+    rows = list(csv.DictReader((out / "picks.csv").open()))
+    assert len(rows) == 4
+    assert {r["method"] for r in rows} == {"graspability", "topology"}
+    assert set(rows[0]) >= {"seed", "pile", "method", "outcome", "n_lifted", "plan_ms",
+                            "cycle_s"}
+    table = (out / "table.md").read_text()
+    assert "| mixed |" in table and "**total**" in table and "median decision time" in table
+    assert (out / "success.png").stat().st_size > 1000
+
+
+def test_results_do_not_depend_on_the_number_of_workers():
+    trials = trials_for(["c"], ["graspability"], 2, 1, seed0=40, count=5)
+    serial = run_trials(trials, workers=1)
+    parallel = run_trials(trials, workers=2)
+    key = lambda r: (r.pile, r.method, r.trial, r.pick, r.outcome, r.n_lifted)  # noqa: E731
+    assert [key(r) for r in serial] == [key(r) for r in parallel]
+
+
+def test_table_marks_paper_columns():
+    rows = run_trials(trials_for(["s"], ["topology"], 1, 1, seed0=60, count=5))
+    table = markdown_table(rows, ["s"], ["topology"], "t")
+    assert "topology (paper)" in table and "10/20 (50%)" in table

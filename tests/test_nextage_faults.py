@@ -1,0 +1,348 @@
+"""Fault handling of the real driver against the loopback robot PC (reliability.md D1-D10, M8).
+
+Each test asserts the safe outcome: a typed error, a stop (cancel + hold) sent when the link
+still works, a latched fault, and no further motion command until reset_fault().
+"""
+
+import json
+import pickle
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.errors import ConnectionFailedError, ExecutionFault, NotConnectedError
+from drivers.loopback import LoopbackRosbridge
+from drivers.nextage import GripperFault, HandConfig, NextageConfig, NextageDriver
+from drivers.rosbridge import RosbridgeClient, ServiceCallError
+from planner.motion import arm_limits, plan_segment, split_groups
+from twin.cycle import arm_q7
+
+ARM = "larm"
+
+
+def config(port: int, **kw) -> NextageConfig:
+    """Real defaults for the safety limits (0.5 s staleness, 1.1 x + 0.5 s), short waits."""
+    base = {"host": "127.0.0.1", "port": port, "connect_timeout": 1.0,
+            "first_state_timeout": 1.0, "service_timeout": 0.3, "goal_accept_timeout": 0.5,
+            "speed_scale": 1.0, "hand": HandConfig(settle=0.01)}
+    return NextageConfig(**{**base, **kw})
+
+
+@pytest.fixture
+def server():
+    with LoopbackRosbridge() as srv:
+        yield srv
+
+
+@pytest.fixture
+def driver(server):
+    drv = NextageDriver(config(server.port))
+    drv.connect()
+    yield drv
+    drv.disconnect()
+
+
+def move(driver, delta: float = 0.2):
+    """A rest-to-rest torso + left-arm move (0.2 rad: 0.53 s at full speed)."""
+    q7 = arm_q7(driver.read_joints(), ARM)
+    seg = plan_segment(q7, q7 + np.r_[0.0, delta, delta, 0.0, 0.0, delta, 0.0],
+                       arm_limits(ARM), speed_scale=driver.config.speed_scale)
+    return list(split_groups(seg, ARM).values())
+
+
+def assert_latched(driver, server) -> None:
+    """No automatic resume: every motion command raises and nothing reaches the robot."""
+    goals, dio = len(server.goals), len(server.dio)
+    assert driver.fault is not None
+    with pytest.raises(ExecutionFault, match="latched"):
+        driver.execute(move(driver))
+    with pytest.raises(ExecutionFault, match="latched"):
+        driver.gripper(ARM, "open")
+    time.sleep(0.05)
+    assert len(server.goals) == goals and len(server.dio) == dio
+
+
+def wait_for(condition, timeout: float = 1.0) -> bool:
+    """Poll ``condition`` (messages cross a socket to the server's own thread)."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+def assert_stopped(server, since: float, groups=("larm", "torso")) -> None:
+    """A cancel reached the robot after ``since`` and each moving group got a 1-point hold."""
+    def holds():
+        return [g for g in server.goals if "-hold-" in g["id"] and g["t"] >= since]
+
+    assert wait_for(lambda: len(holds()) == len(groups))
+    assert any(t >= since for t, _, _ in server.cancels)
+    assert sorted(g["group"] for g in holds()) == sorted(groups)
+    assert all(g["points"] == 1 for g in holds())
+
+
+# ---- D1 connection refused ------------------------------------------------------------------
+def test_d1_refused_connection_is_typed_and_leaves_nothing_behind():
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    threads = set(threading.enumerate())
+    drv = NextageDriver(config(port))
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionFailedError, match="cannot reach rosbridge"):
+        drv.connect()
+    assert time.monotonic() - t0 < 1.5
+    assert not drv.connected and drv.client is None
+    with pytest.raises(NotConnectedError):
+        drv.read_joints()
+    assert set(threading.enumerate()) <= threads
+    drv.disconnect()
+
+
+def test_d1_bridge_without_robot_fails_connect_and_closes_the_socket(server):
+    server.faults.joint_states = False
+    drv = NextageDriver(config(server.port, first_state_timeout=0.3))
+    with pytest.raises(ConnectionFailedError, match="/joint_states"):
+        drv.connect()
+    assert drv.client is None
+    time.sleep(0.1)
+    assert server.connections == 1 and not server._conns  # it connected, then hung up
+
+
+# ---- D2 drop mid-trajectory ----------------------------------------------------------------
+def test_d2_drop_mid_trajectory_faults_and_never_resumes(server, driver):
+    server.faults.drop_after_goal = 0.15
+    trajs = move(driver)
+    t0 = time.monotonic()
+    with pytest.raises(ExecutionFault, match="connection"):
+        driver.execute(trajs)
+    assert time.monotonic() - t0 < 0.15 + 0.2  # the drop is seen at once, not after 0.5 s
+    assert driver.stops and not driver.stops[-1].sent  # stop tried; the link is gone
+    server.faults.drop_after_goal = None
+    driver.connect()  # reconnecting is allowed, resuming is not
+    assert driver.connected
+    assert_latched(driver, server)
+    driver.reset_fault()  # the explicit, human-facing path
+    driver.execute(move(driver, 0.05))
+
+
+# ---- D3 slow replies -----------------------------------------------------------------------
+def test_d3_result_slower_than_the_deadline_stops_and_faults(server, driver):
+    server.faults.result_delay = 5.0
+    trajs = move(driver)
+    t0 = time.monotonic()
+    with pytest.raises(ExecutionFault, match="overrun"):
+        driver.execute(trajs)
+    assert_stopped(server, t0)
+    assert_latched(driver, server)
+
+
+def test_d3_slow_gripper_service_times_out_and_faults(server, driver):
+    server.faults.service_delay = 1.0
+    t0 = time.monotonic()
+    with pytest.raises(GripperFault, match="no response"):
+        driver.gripper(ARM, "close")
+    assert 0.3 <= time.monotonic() - t0 < 0.6
+    assert_latched(driver, server)
+
+
+def test_d3_goal_never_acknowledged_is_a_fault(server, driver):
+    server.faults.ignore_goals = True
+    t0 = time.monotonic()
+    with pytest.raises(ExecutionFault, match="not acknowledged"):
+        driver.execute(move(driver))
+    assert 0.5 <= time.monotonic() - t0 < 0.8
+    assert wait_for(lambda: any(t >= t0 for t, _, _ in server.cancels))
+    assert_latched(driver, server)
+
+
+# ---- D4 response ids -----------------------------------------------------------------------
+@pytest.mark.parametrize("mode", ["wrong_id", "wrong_service"])
+def test_d4_mismatched_response_ids_are_rejected(server, driver, mode):
+    server.faults.service_mode = mode
+    with pytest.raises(GripperFault, match="no response"):
+        driver.gripper(ARM, "close")
+    assert driver.client.stats.unmatched >= 1
+    assert_latched(driver, server)
+
+
+def test_d4_duplicate_response_is_rejected_and_the_first_one_used(server, driver):
+    server.faults.service_mode = "duplicate"
+    state = driver.gripper(ARM, "close")
+    time.sleep(0.05)
+    assert state.command == "close" and driver.fault is None
+    assert driver.client.stats.unmatched == 1
+
+
+def test_d4_out_of_order_responses_reach_their_own_callers(server):
+    client = RosbridgeClient("127.0.0.1", server.port)
+    client.connect()
+    try:
+        server.faults.service_delay = 0.3  # the DIO call answers last
+        out = {}
+
+        def slow() -> None:
+            out["dio"] = client.call_service(HandConfig().service,
+                                             {"dout": [0] * 4, "mask": [0] * 4}, 2.0)
+
+        th = threading.Thread(target=slow)
+        th.start()
+        time.sleep(0.05)
+        with pytest.raises(ServiceCallError, match="does not exist"):
+            client.call_service("/no/such/service", {}, 2.0)  # answered first
+        th.join()
+        assert out["dio"] == {"operation_return": True}
+        server.inject(json.dumps({"op": "service_response", "id": "call:999:/x",
+                                  "values": {}, "result": True}))  # never asked
+        time.sleep(0.05)
+        assert client.stats.unmatched == 1
+    finally:
+        client.close()
+
+
+# ---- D5 malformed messages -----------------------------------------------------------------
+def test_d5_malformed_and_unsafe_payloads_are_rejected(server, driver, tmp_path):
+    marker = tmp_path / "pwned"
+
+    class Evil:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    bad_state = {"op": "publish", "topic": "/joint_states"}
+    payloads = [
+        "not json", "[1, 2, 3]", json.dumps({"op": 5}), json.dumps({"op": "no_such_op"}),
+        json.dumps({**bad_state, "msg": "a string"}),
+        json.dumps({**bad_state, "msg": {"name": ["CHEST_JOINT0"], "position": ["zero"]}}),
+        json.dumps({**bad_state, "msg": {"name": ["CHEST_JOINT0"], "position": [0.1]}}),
+        '{"op": "publish", "topic": "/joint_states", "msg": {"name": ["CHEST_JOINT0"], '
+        '"position": [NaN]}}',
+        json.dumps({"op": "publish", "topic": "/larm_controller/follow_joint_trajectory_action/"
+                    "status", "msg": {"status_list": [{"goal_id": 3, "status": "done"}]}}),
+        pickle.dumps(Evil()),  # binary frame
+        f"!!python/object/apply:builtins.open ['{marker}', 'w']",  # YAML
+        "{" * 100_000,  # deeply nested
+    ]
+    q_before = driver.read_joints().position
+    for raw in payloads:
+        server.inject(raw)
+    time.sleep(0.1)
+    stats = driver.client.stats
+    assert stats.rejected >= len(payloads)
+    assert not marker.exists()
+    assert driver.fault is None and driver.connected
+    assert np.allclose(driver.read_joints().position, q_before)
+    driver.execute(move(driver, 0.05))  # still fully usable
+
+
+# ---- D6 controller abort -------------------------------------------------------------------
+def test_d6_aborted_goal_faults_stops_and_refuses_more(server, driver):
+    server.faults.abort_after = 0.1
+    t0 = time.monotonic()
+    with pytest.raises(ExecutionFault, match="ABORTED"):
+        driver.execute(move(driver))
+    server.faults.abort_after = None
+    assert_stopped(server, t0)
+    assert_latched(driver, server)
+
+
+# ---- D7 gripper failure --------------------------------------------------------------------
+@pytest.mark.parametrize("mode", ["false", "fail", "wrong_type"])
+def test_d7_gripper_service_failure_is_a_latched_fault(server, driver, mode):
+    server.faults.service_mode = mode
+    with pytest.raises(GripperFault):
+        driver.gripper(ARM, "close")
+    assert_latched(driver, server)
+
+
+# ---- D8 import opens no socket -------------------------------------------------------------
+def test_d8_importing_and_building_the_real_driver_opens_no_socket():
+    code = """
+import socket
+def refuse(*a, **k):
+    raise AssertionError("socket opened")
+socket.socket.connect = refuse
+socket.create_connection = refuse
+import drivers.nextage, drivers.rosbridge, drivers.ros_camera, drivers.loopback, twin.real_pick
+from drivers.registry import make_driver
+d = make_driver("nextage", host="robot-pc")
+assert not d.connected
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, cwd=Path(__file__).parents[1])
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+
+
+# ---- D9 heartbeat loss ---------------------------------------------------------------------
+def test_d9_stale_joint_states_stop_the_arm_within_half_a_second(server, driver):
+    trajs = move(driver, 0.6)  # about 1 s
+    lost = {}
+
+    def cut() -> None:
+        server.faults.joint_states = False
+        lost["t"] = time.monotonic()
+
+    threading.Timer(0.2, cut).start()
+    t0 = time.monotonic()
+    with pytest.raises(ExecutionFault, match="stale"):
+        driver.execute(trajs)
+    t_lost = lost["t"]
+    assert wait_for(lambda: any(t >= t0 for t, _, _ in server.cancels))
+    first_cancel = min(t for t, _, _ in server.cancels if t >= t0)
+    latency = first_cancel - t_lost
+    assert 0.45 <= latency <= 0.5 + 0.2, latency  # measured: ~0.52 s
+    assert_stopped(server, t0)
+    server.faults.joint_states = True
+    time.sleep(0.05)
+    assert_latched(driver, server)
+
+
+def test_d9_stale_state_while_idle_latches_a_fault(server, driver):
+    server.faults.joint_states = False
+    time.sleep(0.7)
+    assert "stale" in (driver.fault or "")
+    server.faults.joint_states = True
+    time.sleep(0.05)
+    assert_latched(driver, server)
+
+
+# ---- D10 monotonic clocks ------------------------------------------------------------------
+def test_d10_wall_clock_jumps_neither_trigger_nor_skip_timeouts(server, driver, monkeypatch):
+    real = time.time
+    jumps = iter(np.tile([1e6, -1e6, 3600.0, -86400.0], 10_000))
+    monkeypatch.setattr(time, "time", lambda: real() + next(jumps))
+    report = driver.execute(move(driver, 0.05))  # no false overrun, no false staleness
+    assert driver.fault is None and report.duration < 1.0
+    monkeypatch.setattr(time, "time", lambda: 0.0)  # a frozen wall clock ...
+    server.faults.joint_states = False
+    time.sleep(0.7)
+    assert "stale" in (driver.fault or "")  # ... does not hide a lost heartbeat
+
+
+def test_d10_driver_code_never_reads_the_wall_clock():
+    root = Path(__file__).parents[1] / "drivers"
+    for name in ("nextage.py", "nextage_link.py", "rosbridge.py", "ros_camera.py",
+                 "file_camera.py"):
+        assert "time.time(" not in (root / name).read_text(), name
+
+
+# ---- M8 overrun ----------------------------------------------------------------------------
+def test_m8_overrun_beyond_1_1_planned_plus_half_a_second_is_a_fault(server, driver):
+    server.faults.hang_goals = True  # the bridge never finishes (an invalid goal on hrpsys)
+    trajs = move(driver)
+    deadline = 1.1 * trajs[0].duration + 0.5
+    t0 = time.monotonic()
+    with pytest.raises(ExecutionFault, match="overrun"):
+        driver.execute(trajs)
+    assert deadline <= time.monotonic() - t0 < deadline + 0.3
+    assert_stopped(server, t0)
+    assert_latched(driver, server)

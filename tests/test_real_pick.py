@@ -1,0 +1,117 @@
+"""``twin pick --driver nextage`` end to end on the loopback robot PC, with twin depth frames."""
+
+import json
+import logging
+import socket
+
+import numpy as np
+import pytest
+
+from drivers.loopback import LoopbackRosbridge
+from drivers.nextage import HandConfig, NextageConfig, NextageDriver
+from planner.nextage import JOINT_BY_NAME
+from twin.camera import CameraConfig, SimDepthCamera
+from twin.cli import build_parser, main
+from twin.cycle import judge
+from twin.pile import PileConfig, new_pile
+from twin.pile_cli import save_depth_frame
+from twin.real_pick import CONFIRM_FLAG, WidthVerifier, move_to_observe
+
+TYPED = {"success", "empty_grasp", "unreachable", "no_grasp"}
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    """Two depth frames of a twin pile, written as ``twin pile`` writes them."""
+    folder = tmp_path_factory.mktemp("camera")
+    world, _ = new_pile(PileConfig(kind="c", count=6, seed=1))
+    with SimDepthCamera(world, CameraConfig()) as cam:
+        for i in range(2):
+            save_depth_frame(cam.capture(), folder / f"pile_c_{i:04d}")
+    return folder
+
+
+@pytest.fixture
+def server():
+    with LoopbackRosbridge(time_scale=20.0) as srv:  # plays motions 20x faster than planned
+        yield srv
+
+
+def pick_args(port, frames, tmp_path, *extra):
+    return ["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port", str(port),
+            "--camera-dir", str(frames), "--logs", str(tmp_path), "--gripper-settle", "0.02",
+            *extra]
+
+
+def test_d8_sim_is_the_default_driver_and_nextage_is_offered():
+    args = build_parser().parse_args(["pick"])
+    assert args.driver == "sim" and args.speed_scale == 0.25 and not args.confirm_real
+    assert build_parser().parse_args(["pick", "--driver", "nextage"]).driver == "nextage"
+
+
+def test_d8_nextage_without_confirmation_refuses_and_connects_to_nothing(server, frames,
+                                                                         tmp_path, caplog):
+    with caplog.at_level(logging.ERROR):
+        assert main(pick_args(server.port, frames, tmp_path)) == 2
+    assert CONFIRM_FLAG in caplog.text and "REAL robot" in caplog.text
+    assert server.connections == 0 and not server.goals
+
+
+def test_unreachable_robot_pc_is_a_clear_error(frames, tmp_path, caplog):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with caplog.at_level(logging.ERROR):
+        assert main(pick_args(port, frames, tmp_path, CONFIRM_FLAG)) == 2
+    assert "cannot reach rosbridge" in caplog.text
+
+
+def test_pick_cycles_run_end_to_end_on_the_loopback_robot(server, frames, tmp_path):
+    rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "2"))
+    assert rc == 0
+    (run,) = tmp_path.iterdir()
+    summary = json.loads((run / "summary.json").read_text())
+    cycles = summary["cycles"]
+    assert len(cycles) == 2 and {c["outcome"] for c in cycles} <= TYPED
+    assert any(c["outcome"] == "success" and "count not verified" in c["reason"]
+               for c in cycles)
+    assert sorted(p.name for p in run.glob("cycle_*.rrd")) == ["cycle_0000.rrd",
+                                                               "cycle_0001.rrd"]
+    # Every goal respected the reduced speed (0.25 x the real limits) and the hand moved.
+    for goal in server.goals:
+        vmax = np.array([JOINT_BY_NAME[n].velocity for n in goal["names"]]) * 0.25
+        assert np.all(np.array(goal["max_velocity"]) <= vmax * (1 + 1e-6) + 1e-9), goal["id"]
+    assert ([0, 0, 0x40, 0], [0, 0, 0xC0, 0]) in server.dio  # left hand closed (DO23)
+    assert ([0, 0, 0x80, 0], [0, 0, 0xC0, 0]) in server.dio  # and opened (DO24)
+
+
+def test_a_gripper_fault_ends_the_run_without_resuming(server, frames, tmp_path):
+    server.faults.service_mode = "false"  # the DIO service answers operation_return false
+    rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "3"))
+    assert rc == 1
+    (run,) = tmp_path.iterdir()
+    summary = json.loads((run / "summary.json").read_text())
+    assert [c["outcome"] for c in summary["cycles"]] == ["fault"]
+    assert "no automatic resume" in summary["stop_reason"]
+    assert len(server.dio) == 1  # the first hand command failed; nothing was tried after it
+    t_fault = server.dio_times[0]
+    assert all(g["t"] < t_fault for g in server.goals if "-hold-" not in g["id"])
+
+
+def test_d7_the_width_verifier_trusts_the_hand_only_when_it_closed_on_something():
+    verdict = WidthVerifier().after_lift("larm", 0.0)
+    assert verdict.n_lifted is None
+    assert judge(verdict, 0.0)[0] == "empty_grasp"  # fingers closed on nothing
+    outcome, reason = judge(verdict, 0.002)
+    assert outcome == "success" and "count not verified" in reason
+
+
+def test_the_move_to_the_observe_pose_is_collision_checked_before_sending(server):
+    class Blocked:
+        def check(self, pick):
+            return "larm_hand would hit table"
+
+    cfg = NextageConfig(host="127.0.0.1", port=server.port, hand=HandConfig(settle=0.0))
+    with NextageDriver(cfg) as drv:
+        problem = move_to_observe(drv, Blocked(), lambda: None, 0.25)
+    assert "table" in problem and not server.goals

@@ -1,0 +1,316 @@
+"""Training data for the learned ranker: oracle-labelled picks of graspability candidates.
+
+Pile i has kind ``kinds[i % len(kinds)]`` (c, s, mixed in turn) and seed ``seed + i``. For
+each pick: plan graspability, choose one of the top-N candidates uniformly (seeded, so the data
+covers the whole ranking), store its patch (:mod:`planner.patches`) and features, execute only
+that grasp (``PickCycle.pick_from``) and label it 1 iff the oracle saw exactly one part lifted.
+Unreachable, no-grasp and faulted picks are skipped, not labelled. After each pick the operator
+redrop puts the lifted parts back, so the pile keeps its size.
+
+One ``pile_<seed>.npz`` shard per pile, written byte-for-byte reproducibly by whichever
+process ran the pile; ``manifest.json`` is rebuilt from the shards. So the data does not depend
+on ``workers``, and a rerun skips the shards already written (resume).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import logging
+import multiprocessing as mp
+import os
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from planner.config import PlannerConfig, SelectConfig
+from planner.grasps import PlanResult
+from planner.patches import FEATURES, PatchSpec, grasp_patch
+from twin.cycle import CycleResult, PickCycle
+from twin.errors import TwinError
+from twin.pile import PILE_KINDS
+
+log = logging.getLogger(__name__)
+
+FORMAT = "tangle-twin-grasp-dataset"
+SCHEMA_VERSION = 1
+MANIFEST = "manifest.json"
+SKIPPED = ("unreachable", "no_grasp", "fault")  # outcomes that give no label
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed member timestamps: identical bytes for a seed
+
+
+class DatasetError(TwinError, ValueError):
+    """A dataset folder is missing, damaged, or was made with other settings."""
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class DatasetConfig:
+    """What ``twin dataset`` generates.
+
+    Attributes:
+        piles: number of piles; pile i has seed ``seed + i``.
+        seed: first pile seed (>= 10000 stays clear of the benchmark's seeds 0-3000).
+        picks: pick attempts per pile (skipped ones included).
+        count: parts per pile.
+        top_n: the executed grasp is uniform among the planner's best ``top_n`` candidates.
+        kinds: pile kinds, in turn.
+        noise: sensor noise on the depth frames.
+        arm: picking arm.
+        patch: patch size and pitch.
+    """
+
+    piles: int
+    seed: int = 10000
+    picks: int = 10
+    count: int = 10
+    top_n: int = 5
+    kinds: tuple[str, ...] = PILE_KINDS
+    noise: bool = False
+    arm: str = "larm"
+    patch: PatchSpec = field(default_factory=PatchSpec)
+
+    def __post_init__(self) -> None:
+        if min(self.piles, self.picks, self.count, self.top_n) < 1 or self.seed < 0:
+            raise ValueError("piles, picks, count and top_n must be >= 1 and seed >= 0")
+        if not self.kinds or any(k not in PILE_KINDS for k in self.kinds):
+            raise ValueError(f"kinds must be among {PILE_KINDS}, got {self.kinds}")
+
+    def pile(self, i: int) -> tuple[int, str]:
+        """(seed, kind) of pile ``i``."""
+        return self.seed + i, self.kinds[i % len(self.kinds)]
+
+    def shard_meta(self, i: int) -> dict[str, object]:
+        """Settings that fix the content of pile ``i``'s shard (checked on resume)."""
+        seed, kind = self.pile(i)
+        return {"format": FORMAT, "schema_version": SCHEMA_VERSION, "pile_seed": seed,
+                "kind": kind, "picks": self.picks, "count": self.count, "top_n": self.top_n,
+                "noise": self.noise, "arm": self.arm, "patch": self.patch.as_dict(),
+                "features": list(FEATURES)}
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """One labelled pick."""
+
+    patch: npt.NDArray[np.float32]  # (S, S) heights relative to the fingertips [m]
+    label: int  # 1 = exactly one part lifted
+    outcome: str
+    n_lifted: int
+    rank: int  # of the executed grasp among the candidates (0 = best graspability)
+    n_candidates: int
+    graspability: float
+    score: float
+    height: float  # fingertip height above the floor [m]
+    width: float
+    u: float
+    v: float
+    angle: float
+
+
+def pick_sample(cycle: PickCycle, result: PlanResult, index: int, spec: PatchSpec,
+                k: int = 0) -> tuple[Sample | None, CycleResult]:
+    """Execute ``result.grasps[index]`` alone and label it; None when the pick was skipped."""
+    g = result.grasps[index]
+    if result.working is None:
+        raise ValueError("plan result without a working image")
+    patch = grasp_patch(result.working, g.u, g.v, g.angle, g.height, spec)
+    r = cycle.pick_from(dataclasses.replace(result, grasps=[g]), k)
+    if r.outcome in SKIPPED:
+        return None, r
+    return Sample(patch=patch, label=int(r.outcome == "success"), outcome=r.outcome,
+                  n_lifted=r.n_lifted or 0, rank=index, n_candidates=len(result.grasps),
+                  graspability=g.graspability, score=g.score, height=g.height, width=g.width,
+                  u=g.u, v=g.v, angle=g.angle), r
+
+
+def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
+    """Generate pile ``i``'s samples in this process; returns the shard's arrays."""
+    from drivers.sim import SimDriver
+    from planner.plan import plan
+    from twin.camera import CameraConfig
+    from twin.collision import CellCollisionChecker
+    from twin.cycle import CycleConfig
+    from twin.noise import DepthNoiseConfig
+    from twin.oracle import OracleVerifier
+    from twin.pile import PileConfig, new_pile
+    from twin.poses import drop_pose, observe_pose, observe_pose_full
+    from twin.redrop import redrop_parts
+    from twin.run import move_to
+
+    seed, kind = cfg.pile(i)
+    planner = PlannerConfig(select=SelectConfig(n_grasps=cfg.top_n))
+    world, _ = new_pile(PileConfig(kind=kind, count=cfg.count, seed=seed))  # type: ignore[arg-type]
+    noise = DepthNoiseConfig() if cfg.noise else None
+    driver = SimDriver(world, CameraConfig(noise=noise, noise_seed=seed))
+    choose, drop = np.random.default_rng([seed, 11]), np.random.default_rng([seed, 7])
+    samples: list[Sample] = []
+    skipped = dict.fromkeys(SKIPPED, 0)
+    with driver:
+        move_to(driver, observe_pose_full())
+        cycle = PickCycle(driver, OracleVerifier(world),
+                          CycleConfig(method="graspability", arm=cfg.arm, planner=planner),  # type: ignore[arg-type]
+                          observe_pose(cfg.arm), drop_pose(cfg.arm))
+        cycle.check_motion = CellCollisionChecker(world).check
+        for k in range(cfg.picks):
+            result = plan(driver.capture(), "graspability", planner)
+            if not result.grasps:  # nothing changes until something moves: end the pile
+                skipped["no_grasp"] += cfg.picks - k
+                break
+            index = int(choose.integers(min(cfg.top_n, len(result.grasps))))
+            sample, r = pick_sample(cycle, result, index, cfg.patch, k)
+            if sample is None:
+                skipped[r.outcome] += 1
+            else:
+                samples.append(sample)
+            if r.outcome == "fault":  # the operator clears the fault and resets the arm
+                world.set_robot_pose(observe_pose_full())
+                world.step(10)
+            redrop_parts(world, drop)
+    return _arrays(cfg, i, samples, skipped)
+
+
+def _arrays(cfg: DatasetConfig, i: int, samples: list[Sample],
+            skipped: dict[str, int]) -> dict[str, np.ndarray]:
+    s = cfg.patch.size_px
+    col = {f.name: [getattr(x, f.name) for x in samples] for f in dataclasses.fields(Sample)}
+    f32 = {k: np.array(col[k], np.float32) for k in
+           ("graspability", "score", "height", "width", "u", "v", "angle")}
+    return {"patch": np.array(col["patch"], np.float16).reshape(-1, s, s),
+            "label": np.array(col["label"], np.uint8), "outcome": np.array(col["outcome"], "<U12"),
+            "n_lifted": np.array(col["n_lifted"], np.int8),
+            "rank": np.array(col["rank"], np.int16),
+            "n_candidates": np.array(col["n_candidates"], np.int16), **f32,
+            "skipped": np.array([skipped[k] for k in SKIPPED], np.int32),
+            "meta": np.array(json.dumps(cfg.shard_meta(i), sort_keys=True))}
+
+
+def write_shard(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write a ``.npz`` (readable by ``np.load``) with fixed timestamps, atomically."""
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for name in sorted(arrays):
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asanyarray(arrays[name]), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            z.writestr(info, buf.getvalue())
+    os.replace(tmp, path)
+
+
+def read_shard(path: Path, expect: dict[str, object] | None = None) -> dict[str, np.ndarray]:
+    """Load a shard; with ``expect``, check it was made with those settings."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays["meta"]))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as e:
+        raise DatasetError(f"damaged shard {path}: {e}; delete it to regenerate") from e
+    if expect is not None and meta != json.loads(json.dumps(expect)):
+        diff = sorted(k for k in set(meta) | set(expect) if meta.get(k) != expect.get(k))
+        raise DatasetError(f"{path} was made with other settings ({', '.join(diff)}); "
+                           "use another --out folder or the same settings")
+    return arrays
+
+
+def shard_path(out: Path, cfg: DatasetConfig, i: int) -> Path:
+    """Where pile ``i``'s shard goes."""
+    return out / f"pile_{cfg.pile(i)[0]:06d}.npz"
+
+
+def _job(item: tuple[DatasetConfig, int, str]) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")  # spawn workers: set before mujoco is imported
+    cfg, i, out = item
+    write_shard(shard_path(Path(out), cfg, i), run_pile(cfg, i))
+    return i
+
+
+def generate(cfg: DatasetConfig, out: Path, workers: int = 1,
+             on_pile: Callable[[int, dict[str, np.ndarray], bool], None] | None = None
+             ) -> dict[str, object]:
+    """Generate the missing shards in ``workers`` processes, then write the manifest.
+
+    ``on_pile(i, arrays, fresh)`` is called for every pile, existing ones (``fresh`` False)
+    first. Returns the manifest.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    todo = []
+    for i in range(cfg.piles):
+        path = shard_path(out, cfg, i)
+        if path.exists():
+            arrays = read_shard(path, cfg.shard_meta(i))
+            if on_pile:
+                on_pile(i, arrays, False)
+        else:
+            todo.append(i)
+    if todo:
+        log.info("%d of %d piles to generate in %s", len(todo), cfg.piles, out)
+    if workers <= 1:
+        done = map(_job, [(cfg, i, str(out)) for i in todo])
+        _collect(done, out, cfg, on_pile)
+    else:
+        ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or MuJoCo state
+        with ctx.Pool(min(workers, max(1, len(todo)))) as pool:
+            _collect(pool.imap_unordered(_job, [(cfg, i, str(out)) for i in todo]), out, cfg,
+                     on_pile)
+    return write_manifest(cfg, out)
+
+
+def _collect(done: object, out: Path, cfg: DatasetConfig,
+             on_pile: Callable[[int, dict[str, np.ndarray], bool], None] | None) -> None:
+    for i in done:  # type: ignore[attr-defined]
+        if on_pile:
+            on_pile(i, read_shard(shard_path(out, cfg, i)), True)
+
+
+def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, object]:
+    """Rebuild ``manifest.json`` from the shards of ``cfg`` (deterministic: no timestamps)."""
+    piles, outcomes = [], {"success": 0, "multi_pick": 0, "empty_grasp": 0}
+    skipped = dict.fromkeys(SKIPPED, 0)
+    for i in range(cfg.piles):
+        path = shard_path(out, cfg, i)
+        a = read_shard(path, cfg.shard_meta(i))
+        seed, kind = cfg.pile(i)
+        for o in a["outcome"]:
+            outcomes[str(o)] = outcomes.get(str(o), 0) + 1
+        for k, n in zip(SKIPPED, a["skipped"].tolist(), strict=True):
+            skipped[k] += n
+        piles.append({"seed": seed, "kind": kind, "shard": path.name,
+                      "samples": int(a["label"].size), "positive": int(a["label"].sum()),
+                      "skipped": dict(zip(SKIPPED, a["skipped"].tolist(), strict=True))})
+    n = sum(p["samples"] for p in piles)
+    pos = sum(p["positive"] for p in piles)
+    manifest = {
+        "format": FORMAT, "schema_version": SCHEMA_VERSION,
+        "patch": cfg.patch.as_dict(), "pitch": cfg.patch.pitch, "features": list(FEATURES),
+        "config": {"piles": cfg.piles, "seed": cfg.seed, "picks": cfg.picks, "count": cfg.count,
+                   "top_n": cfg.top_n, "kinds": list(cfg.kinds), "noise": cfg.noise,
+                   "arm": cfg.arm},
+        "seeds": [p["seed"] for p in piles],
+        "counts": {"samples": n, "positive": pos, "negative": n - pos, "outcomes": outcomes,
+                   "skipped": skipped},
+        "label_balance": round(pos / n, 6) if n else None,
+        "piles": piles,
+    }
+    (out / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
+    return manifest
+
+
+def load_dataset(folder: Path) -> tuple[dict[str, object], dict[str, np.ndarray]]:
+    """(manifest, arrays) of a dataset folder; arrays gain ``pile_seed`` per sample."""
+    path = folder / MANIFEST
+    if not path.is_file():
+        raise DatasetError(f"no {MANIFEST} in {folder}; make one with `twin dataset`")
+    manifest = json.loads(path.read_text())
+    if manifest.get("format") != FORMAT or manifest.get("schema_version") != SCHEMA_VERSION:
+        raise DatasetError(f"{path} is not a {FORMAT} of schema version {SCHEMA_VERSION}")
+    parts = [read_shard(folder / p["shard"]) for p in manifest["piles"]]
+    keys = ("patch", "label", "graspability", "height", "rank", "outcome")
+    arrays = {k: np.concatenate([a[k] for a in parts]) for k in keys}
+    arrays["pile_seed"] = np.concatenate([np.full(a["label"].size, p["seed"], np.int64)
+                                          for a, p in zip(parts, manifest["piles"], strict=True)])
+    return manifest, arrays

@@ -17,8 +17,8 @@ pytestmark = pytest.mark.slow
 
 def test_wilson_interval_matches_known_values():
     lo, hi = wilson(39, 60)  # the paper's entanglement-map total
-    assert lo == pytest.approx(0.5235, abs=1e-3) and hi == pytest.approx(0.7597, abs=1e-3)
-    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+    assert lo == pytest.approx(0.5236, abs=1e-3) and hi == pytest.approx(0.7583, abs=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == pytest.approx(1.0)
     assert wilson(0, 0) == (0.0, 1.0)
 
 

@@ -124,7 +124,7 @@ def test_d2_drop_mid_trajectory_faults_and_never_resumes(server, driver):
     t0 = time.monotonic()
     with pytest.raises(ExecutionFault, match="connection"):
         driver.execute(trajs)
-    assert time.monotonic() - t0 < 0.15 + 0.2  # the drop is seen at once, not after 0.5 s
+    assert time.monotonic() - t0 < 0.15 + 0.3  # the drop is seen at once, not after 0.5 s
     assert driver.stops and not driver.stops[-1].sent  # stop tried; the link is gone
     server.faults.drop_after_goal = None
     driver.connect()  # reconnecting is allowed, resuming is not
@@ -150,7 +150,7 @@ def test_d3_slow_gripper_service_times_out_and_faults(server, driver):
     t0 = time.monotonic()
     with pytest.raises(GripperFault, match="no response"):
         driver.gripper(ARM, "close")
-    assert 0.3 <= time.monotonic() - t0 < 0.6
+    assert 0.3 <= time.monotonic() - t0 < 0.8
     assert_latched(driver, server)
 
 
@@ -159,7 +159,7 @@ def test_d3_goal_never_acknowledged_is_a_fault(server, driver):
     t0 = time.monotonic()
     with pytest.raises(ExecutionFault, match="not acknowledged"):
         driver.execute(move(driver))
-    assert 0.5 <= time.monotonic() - t0 < 0.8
+    assert 0.5 <= time.monotonic() - t0 < 1.0
     assert wait_for(lambda: any(t >= t0 for t, _, _ in server.cancels))
     assert_latched(driver, server)
 

@@ -155,7 +155,7 @@ def train(data: Path, out: Path, cfg: TrainConfig = TrainConfig(),
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += float(loss) * len(idx)
+            total += loss.item() * len(idx)
         model.eval()
         prob = ranker.predict_patches(a["patch"][is_val], feats[is_val])
         row = {"epoch": epoch + 1, "loss": total / max(1, len(y)),

@@ -14,16 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.errors import DriverError
+from drivers.depth_source import CameraError
 from planner.errors import InvalidDepthError
 from planner.io import depth_files, load_depth
 from planner.types import DepthFrame, Intrinsics, Transform
 
 log = logging.getLogger(__name__)
-
-
-class CameraError(DriverError):
-    """No usable depth frame (missing, stale, malformed, or without intrinsics)."""
 
 
 def replay_files(folder: Path) -> list[Path]:

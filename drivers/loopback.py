@@ -15,7 +15,6 @@ Used by the tests and for a dry run of ``twin pick --driver nextage`` without a 
 from __future__ import annotations
 
 import argparse
-import base64
 import contextlib
 import json
 import logging
@@ -30,10 +29,10 @@ import numpy as np
 import numpy.typing as npt
 
 from drivers import ros_msgs as rm
-from drivers.loopback_robot import Finished, LoopbackRobot
+from drivers.loopback_robot import Finished, LoopbackFaults, LoopbackRobot, dio_bytes, off_pose
 from drivers.nextage_config import DIO_SERVICE
 from drivers.ros_camera import encode_depth
-from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER, named_pose
+from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER
 from planner.types import DepthFrame
 
 log = logging.getLogger(__name__)
@@ -41,48 +40,10 @@ ACTION = "/{group}_controller/follow_joint_trajectory_action"
 
 
 @dataclass
-class LoopbackFaults:
-    """Fault injection switches (set them at any time from the test thread).
-
-    Attributes:
-        drop_after_goal: abruptly close every connection this long [s] after a goal arrives.
-        mute: send nothing at all (a network partition: the socket stays open).
-        joint_states: False stops the joint-state stream (stale state).
-        result_delay: extra seconds before a finished goal reports SUCCEEDED (slow reply).
-        hang_goals: goals stay ACTIVE for ever; ignore_goals: goals are never acknowledged.
-        abort_after: abort goals this long [s] after they start (controller error).
-        service_delay: seconds before a service answers; service_mode: "ok", "false"
-            (operation_return false), "fail" (result false), "wrong_id", "duplicate",
-            "wrong_service", "wrong_type" (values not an object), "none" (never answers).
-    """
-
-    drop_after_goal: float | None = None
-    mute: bool = False
-    joint_states: bool = True
-    result_delay: float = 0.0
-    hang_goals: bool = False
-    ignore_goals: bool = False
-    abort_after: float | None = None
-    service_delay: float = 0.0
-    service_mode: str = "ok"
-
-
-@dataclass
 class _Conn:
     ws: Any
     subs: set[str] = field(default_factory=set)
     lock: threading.Lock = field(default_factory=threading.Lock)
-
-
-def _bytes(value: Any) -> list[int]:
-    """uint8[] as rosbridge accepts it: a base64 string or a list of ints."""
-    return list(base64.b64decode(value)) if isinstance(value, str) else [int(v) for v in value]
-
-
-def off_pose() -> npt.NDArray[np.float64]:
-    """(15,) the NEXTAGE "off" pose in JOINT_NAMES order [rad] (where the twin starts)."""
-    pose = dict(zip(POSE_ORDER, named_pose("off"), strict=True))
-    return np.array([pose[n] for n in JOINT_NAMES])
 
 
 class LoopbackRosbridge:
@@ -221,7 +182,7 @@ class LoopbackRosbridge:
                               "values": f"Service {service} does not exist", "result": False})
             return
         args = msg["args"]
-        self.dio.append((_bytes(args["dout"]), _bytes(args["mask"])))
+        self.dio.append((dio_bytes(args["dout"]), dio_bytes(args["mask"])))
         self.dio_times.append(time.monotonic())
         time.sleep(f.service_delay)
         reply = {"op": "service_response", "id": call_id, "service": service,
@@ -257,7 +218,9 @@ class LoopbackRosbridge:
                            "max_velocity": speed.tolist(),  # rad/s per joint, goal time
                            "final": q[-1].tolist() if len(points) else []})
         if self.faults.drop_after_goal is not None:
-            threading.Timer(self.faults.drop_after_goal, self.drop).start()
+            timer = threading.Timer(self.faults.drop_after_goal, self.drop)
+            timer.daemon = True
+            timer.start()
         if self.faults.ignore_goals:
             return
         with self._lock:

@@ -9,6 +9,7 @@ goal preempts the group's current one; a cancel stops the group where it is.
 
 from __future__ import annotations
 
+import base64
 import logging
 from dataclasses import dataclass
 from typing import Any
@@ -17,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from drivers import ros_msgs as rm
-from planner.nextage import GROUPS, JOINT_NAMES
+from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER, named_pose
 
 log = logging.getLogger(__name__)
 Finished = tuple[str, str, int, str, int]  # group, goal id, status, text, error_code
@@ -34,6 +35,44 @@ class Motion:
     points: npt.NDArray[np.float64]
     start: float
     hang: bool = False
+
+
+@dataclass
+class LoopbackFaults:
+    """Fault injection switches (set them at any time from the test thread).
+
+    Attributes:
+        drop_after_goal: abruptly close every connection this long [s] after a goal arrives.
+        mute: send nothing at all (a network partition: the socket stays open).
+        joint_states: False stops the joint-state stream (stale state).
+        result_delay: extra seconds before a finished goal reports SUCCEEDED (slow reply).
+        hang_goals: goals stay ACTIVE for ever; ignore_goals: goals are never acknowledged.
+        abort_after: abort goals this long [s] after they start (controller error).
+        service_delay: seconds before a service answers; service_mode: "ok", "false"
+            (operation_return false), "fail" (result false), "wrong_id", "duplicate",
+            "wrong_service", "wrong_type" (values not an object), "none" (never answers).
+    """
+
+    drop_after_goal: float | None = None
+    mute: bool = False
+    joint_states: bool = True
+    result_delay: float = 0.0
+    hang_goals: bool = False
+    ignore_goals: bool = False
+    abort_after: float | None = None
+    service_delay: float = 0.0
+    service_mode: str = "ok"
+
+
+def dio_bytes(value: Any) -> list[int]:
+    """uint8[] as rosbridge accepts it: a base64 string or a list of ints."""
+    return list(base64.b64decode(value)) if isinstance(value, str) else [int(v) for v in value]
+
+
+def off_pose() -> npt.NDArray[np.float64]:
+    """(15,) the NEXTAGE "off" pose in JOINT_NAMES order [rad] (where the twin starts)."""
+    pose = dict(zip(POSE_ORDER, named_pose("off"), strict=True))
+    return np.array([pose[n] for n in JOINT_NAMES])
 
 
 class LoopbackRobot:

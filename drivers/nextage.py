@@ -24,8 +24,6 @@ import logging
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Protocol
 
 from drivers import ros_msgs as rm
 from drivers.base import (
@@ -36,6 +34,7 @@ from drivers.base import (
     JointState,
     validate_trajectories,
 )
+from drivers.depth_source import DepthSource
 from drivers.errors import (
     ConnectionFailedError,
     DriverError,
@@ -44,42 +43,18 @@ from drivers.errors import (
     TrajectoryRejectedError,
 )
 from drivers.nextage_config import HandConfig, NextageConfig
-from drivers.nextage_link import Goal, NextageLink, execution_report, resample
+from drivers.nextage_link import Goal, NextageLink, StopRecord, execution_report, resample
 from drivers.rosbridge import BridgeClosedError, RosbridgeClient, ServiceCallError
 from planner.nextage import JOINT_NAMES
 from planner.types import DepthFrame, Intrinsics, JointTrajectory
 
 log = logging.getLogger(__name__)
-__all__ = ["DepthSource", "GripperFault", "HandConfig", "NextageConfig", "NextageDriver"]
+__all__ = ["DepthSource", "GripperFault", "HandConfig", "NextageConfig", "NextageDriver",
+           "StopRecord"]
 
 
 class GripperFault(ExecutionFault):
     """The hand's digital-output service failed, timed out or answered false."""
-
-
-class DepthSource(Protocol):
-    """A depth camera the driver owns: opened on connect (with the bridge), closed after."""
-
-    intrinsics: Intrinsics | None
-
-    def open(self, client: RosbridgeClient | None) -> None:
-        """Start (subscribe, open files); raise DriverError if impossible."""
-
-    def close(self) -> None:
-        """Stop (idempotent)."""
-
-    def capture(self) -> DepthFrame:
-        """One fresh frame."""
-
-
-@dataclass(frozen=True, slots=True)
-class StopRecord:
-    """What one stop() did: monotonic time, goals cancelled, groups held, reached the robot."""
-
-    t: float
-    cancelled: tuple[str, ...]
-    held: tuple[str, ...]
-    sent: bool
 
 
 class NextageDriver:
@@ -298,16 +273,13 @@ class NextageDriver:
     def stop(self) -> None:
         """Cancel every goal (ours by id, then cancel-all per group); hold what was moving."""
         link = self._link
-        cancelled: tuple[str, ...] = ()
-        held: tuple[str, ...] = ()
-        sent = False
+        record = StopRecord(time.monotonic(), (), (), sent=False)
         if link is not None and link.client.connected:
             try:
-                cancelled, held = link.cancel_and_hold()
-                sent = True
+                record = link.cancel_and_hold()
             except BridgeClosedError as e:
                 log.error("stop could not reach the robot: %s", e)
-        self.stops.append(StopRecord(time.monotonic(), cancelled, held, sent))
+        self.stops.append(record)
 
     # ---- gripper ------------------------------------------------------------------------
     def gripper(self, arm: Arm, command: GripperCommand) -> GripperState:

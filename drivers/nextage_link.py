@@ -38,6 +38,17 @@ class Goal:
     sent: float
     accepted: bool = False
     final: rm.GoalStatus | None = None
+    cancelled: bool = False  # a stop already cancelled it and held its group
+
+
+@dataclass(frozen=True, slots=True)
+class StopRecord:
+    """What one stop did: monotonic time, goals cancelled, groups held, reached the robot."""
+
+    t: float
+    cancelled: tuple[str, ...]
+    held: tuple[str, ...]
+    sent: bool
 
 
 class NextageLink:
@@ -179,18 +190,22 @@ class NextageLink:
                 self.goals.pop(g.goal_id, None)
         return samples
 
-    def cancel_and_hold(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    def cancel_and_hold(self) -> StopRecord:
         """Cancel our goals by id and every goal per group; 1-point hold where we moved.
 
+        Goals a previous stop already handled are not cancelled or held again.
+
         Returns:
-            (cancelled goal ids, held groups).
+            What was sent.
 
         Raises:
             BridgeClosedError: nothing could be sent.
         """
         c, client = self.config, self.client
         with self.cond:
-            active = list(self.goals.values())
+            active = [g for g in self.goals.values() if not g.cancelled]
+            for g in active:
+                g.cancelled = True
             q = None if self.q is None else self.q.copy()
         held = tuple(sorted({g.group for g in active})) if q is not None else ()
         for g in active:
@@ -202,7 +217,7 @@ class NextageLink:
             row = q[[INDEX[n] for n in GROUPS[group]]][None, :]
             client.publish(f"{c.action(group)}/goal", rm.goal_message(
                 self.new_id(group, "-hold"), GROUPS[group], np.array([0.0]), row, c.hold_time))
-        return tuple(g.goal_id for g in active), held
+        return StopRecord(time.monotonic(), tuple(g.goal_id for g in active), held, sent=True)
 
 
 def resample(traj: JointTrajectory, period: float) -> tuple[npt.NDArray[np.float64],

@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from drivers import ros_msgs as rm
-from drivers.file_camera import CameraError
+from drivers.depth_source import CameraError
 from drivers.rosbridge import RosbridgeClient
 from planner.types import DepthFrame, Intrinsics, Transform
 
@@ -114,9 +114,9 @@ class RosDepthCamera:
         self._last_stamp = -np.inf
         self._frame_id = 0
 
-    def open(self, client: RosbridgeClient | None) -> None:
-        """Subscribe to the image and camera_info topics."""
-        if client is None:
+    def open(self, client: object | None) -> None:
+        """Subscribe to the image and camera_info topics on the driver's bridge client."""
+        if not isinstance(client, RosbridgeClient):
             raise CameraError("a ROS camera needs the rosbridge connection")
         self._client = client
         client.subscribe(self.cfg.camera_info, INFO_TYPE, self._on_info, throttle_rate=1000)

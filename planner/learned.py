@@ -155,6 +155,7 @@ class CnnRanker:
 
     def __init__(self, model: Any, cfg: CnnConfig, spec: PatchSpec,
                  meta: dict[str, object] | None = None) -> None:
+        """Wrap a network built by :func:`build_model` (use :meth:`load` for a file)."""
         self.model = model.eval()
         self.cfg = cfg
         self.spec = spec

@@ -79,7 +79,8 @@ def grasp_patch(work: WorkingImage, u: float, v: float, angle: float, tip_height
 
     Args:
         work: the working image the grasp was planned on.
-        u, v: grasp centre [px] in the INPUT image (``Grasp.u``, ``Grasp.v``).
+        u: grasp centre column [px] in the INPUT image (``Grasp.u``).
+        v: grasp centre row [px] in the INPUT image (``Grasp.v``).
         angle: closing direction [rad] in the input image (``Grasp.angle``).
         tip_height: fingertip height above the bin floor [m] (``Grasp.height``).
         spec: patch size and pitch.
@@ -113,6 +114,8 @@ def grasp_patches(work: WorkingImage, grasps: Sequence[Grasp],
 
 
 def grasp_features(grasps: Sequence[Grasp]) -> npt.NDArray[np.float32]:
-    """(n, 2) float32 scalar features per grasp (``FEATURES``): graspability G in [0, 1] and
-    fingertip height above the floor [m]."""
+    """(n, 2) float32 scalar features per grasp, in ``FEATURES`` order.
+
+    The features are graspability G in [0, 1] and the fingertip height above the floor [m].
+    """
     return np.array([[g.graspability, g.height] for g in grasps], np.float32).reshape(-1, 2)

@@ -59,8 +59,8 @@ def test_dataset_writes_labelled_shards_and_a_manifest(tiny_data):
     assert np.all(a["patch"].min(axis=(1, 2)) < 0)
 
 
-def test_same_seed_same_bytes_and_a_rerun_resumes(tiny_data, tmp_path):
-    _cli("dataset", *TINY, "--out", tmp_path)
+def test_same_seed_same_bytes_with_any_workers_and_a_rerun_resumes(tiny_data, tmp_path):
+    _cli("dataset", *TINY, "--out", tmp_path, "--workers", "2")  # the fixture ran serially
     for name in ("pile_010000.npz", "pile_010001.npz", "manifest.json"):
         assert (tmp_path / name).read_bytes() == (tiny_data / name).read_bytes(), name
     fresh = []

@@ -69,8 +69,9 @@ def test_roc_auc_matches_the_pairwise_definition_with_ties():
     rng = np.random.default_rng(3)
     y = rng.integers(0, 2, 40)
     s = rng.integers(0, 5, 40).astype(float)  # many ties
+    both = list(zip(s, y, strict=True))
     pairs = [(1.0 if sp > sn else 0.5 if sp == sn else 0.0)
-             for (sp, yp), (sn, yn) in itertools.product(zip(s, y), zip(s, y)) if yp and not yn]
+             for (sp, yp), (sn, yn) in itertools.product(both, both) if yp and not yn]
     assert roc_auc(y, s) == pytest.approx(np.mean(pairs))
     assert roc_auc([0, 0, 1, 1], [0.1, 0.2, 0.3, 0.4]) == 1.0
     assert roc_auc([1, 1, 0, 0], [0.1, 0.2, 0.3, 0.4]) == 0.0

@@ -11,8 +11,15 @@ import pytest
 
 from planner import synthetic as syn
 from planner.config import PlannerConfig, SelectConfig
-from planner.learned import (CnnConfig, CnnRanker, LearnedRankerError, ModelFileError,
-                             ModelNotFoundError, TorchMissingError, build_model, save_model)
+from planner.learned import (
+    CnnConfig,
+    CnnRanker,
+    LearnedRankerError,
+    ModelFileError,
+    ModelNotFoundError,
+    build_model,
+    save_model,
+)
 from planner.patches import PatchSpec
 from planner.plan import plan
 from planner.types import DepthFrame, Intrinsics

@@ -11,7 +11,8 @@ import pytest
 
 from drivers import ros_msgs as rm
 from drivers.errors import ExecutionFault, TrajectoryRejectedError
-from drivers.file_camera import CameraError, FileCamera, replay_files
+from drivers.depth_source import CameraError
+from drivers.file_camera import FileCamera, replay_files
 from drivers.handeye import HandEyeError, load_handeye
 from drivers.loopback import LoopbackRosbridge
 from drivers.nextage import HandConfig, NextageConfig, NextageDriver
@@ -128,7 +129,9 @@ def test_stop_cancels_and_holds_at_the_measured_position(server):
         threading.Thread(target=stop_soon).start()
         with pytest.raises(ExecutionFault, match="PREEMPTED"):
             drv.execute(trajs)
-        assert wait_for(lambda: len([g for g in server.goals if "-hold-" in g["id"]]) == 2)
+        assert wait_for(lambda: len([g for g in server.goals if "-hold-" in g["id"]]) >= 2)
+        time.sleep(0.1)
+        assert len([g for g in server.goals if "-hold-" in g["id"]]) == 2  # held once
         hold = next(g for g in server.goals if "-hold-" in g["id"] and g["group"] == "larm")
         record = drv.stops[0]
         assert hold["points"] == 1 and record.held == ("larm", "torso") and record.sent

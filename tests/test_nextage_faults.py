@@ -58,14 +58,17 @@ def move(driver, delta: float = 0.2):
 
 def assert_latched(driver, server) -> None:
     """No automatic resume: every motion command raises and nothing reaches the robot."""
-    goals, dio = len(server.goals), len(server.dio)
+    def motions():  # goals other than the stop's own hold goals
+        return [g for g in server.goals if "-hold-" not in g["id"]]
+
+    goals, dio = len(motions()), len(server.dio)
     assert driver.fault is not None
     with pytest.raises(ExecutionFault, match="latched"):
         driver.execute(move(driver))
     with pytest.raises(ExecutionFault, match="latched"):
         driver.gripper(ARM, "open")
     time.sleep(0.05)
-    assert len(server.goals) == goals and len(server.dio) == dio
+    assert len(motions()) == goals and len(server.dio) == dio
 
 
 def wait_for(condition, timeout: float = 1.0) -> bool:
@@ -113,8 +116,12 @@ def test_d1_bridge_without_robot_fails_connect_and_closes_the_socket(server):
     with pytest.raises(ConnectionFailedError, match="/joint_states"):
         drv.connect()
     assert drv.client is None
-    time.sleep(0.1)
-    assert server.connections == 1 and not server._conns  # it connected, then hung up
+    assert wait_for(lambda: not server._conns)  # it connected, then hung up
+    assert server.connections == 1
+    server.faults.joint_states = True  # the robot comes up: the same driver object connects
+    drv.connect()
+    assert drv.connected and drv.fault is None
+    drv.disconnect()
 
 
 # ---- D2 drop mid-trajectory ----------------------------------------------------------------

@@ -15,7 +15,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from planner.grasps import Method
 from twin.camera import CameraConfig
 from twin.cycle import CycleConfig, PickCycle
 from twin.noise import DepthNoiseConfig
@@ -39,13 +38,14 @@ class Trial:
     """One trial: a pile, a method, a seed, a number of picks."""
 
     pile: str
-    method: Method
+    method: str  # "graspability", "topology" or "cnn"
     trial: int
     seed: int
     picks: int
     noise: bool = False
     count: int = 10
     arm: str = "larm"
+    model: str | None = None  # trained ranker for method "cnn"
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,10 +78,14 @@ def run_trial(trial: Trial) -> list[PickRow]:
     rows: list[PickRow] = []
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method=trial.method,
-                                                                      arm=trial.arm),
+        method = "graspability" if trial.method == "cnn" else trial.method
+        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method=method, arm=trial.arm),
                           observe_pose(trial.arm), drop_pose(trial.arm))
         cycle.check_motion = CellCollisionChecker(world).check
+        if trial.method == "cnn":
+            from planner.learned import CnnRanker
+
+            cycle.rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
         for k in range(trial.picks):
             r = cycle.run_once(k)
             rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
@@ -97,14 +101,15 @@ def run_trial(trial: Trial) -> list[PickRow]:
 
 
 def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
-               seed0: int, noise: bool = False, count: int = 10) -> list[Trial]:
+               seed0: int, noise: bool = False, count: int = 10, model: str | None = None
+               ) -> list[Trial]:
     """All trials; seeds depend on pile and trial only (shared by methods)."""
     out = []
     for p_i, pile in enumerate(piles):
         for t in range(n_trials):
             seed = seed0 + 1000 * p_i + t
             out.extend(Trial(pile=pile, method=m, trial=t, seed=seed, picks=picks, noise=noise,
-                             count=count) for m in methods)
+                             count=count, model=model) for m in methods)
     return out
 
 

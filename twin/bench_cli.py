@@ -21,7 +21,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="the paper's Table I protocol in the twin")
     p.add_argument("--piles", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS)
     p.add_argument("--methods", nargs="+", default=["graspability", "topology"],
-                   choices=["graspability", "topology"])
+                   choices=["graspability", "topology", "cnn"])
+    p.add_argument("--model", type=Path, default=None, help="trained model for method cnn")
     p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
     p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")
     p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
@@ -36,8 +37,13 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark and write its results folder."""
     if args.trials < 1 or args.picks < 1 or args.workers < 1:
         raise ValueError("--trials, --picks and --workers must be >= 1")
+    if "cnn" in args.methods:
+        from twin.plan_cli import load_ranker
+
+        load_ranker("cnn", args.model)  # a bad model fails here, before any worker starts
     trials = trials_for(args.piles, args.methods, args.trials, args.picks, args.seed,
-                        noise=args.noise, count=args.count)
+                        noise=args.noise, count=args.count,
+                        model=str(args.model) if args.model else None)
     total = len(trials) * args.picks
     done: list = []
     bar = tqdm(total=total, unit="pick", desc="bench")

@@ -1,5 +1,5 @@
 """Command line: ``twin pick`` (the main job), ``twin plan``, ``twin bench``, ``twin pile``,
-``twin tangle``."""
+``twin tangle``, ``twin dataset``, ``twin train``."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ import logging
 import sys
 from collections.abc import Sequence
 
+from drivers.errors import DriverError
+from planner.errors import PlannerError
 from twin.errors import TwinError
 
 log = logging.getLogger("twin")
@@ -36,12 +38,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    from twin import bench_cli, pick_cli, pile_cli, plan_cli
+    from twin import bench_cli, dataset_cli, pick_cli, pile_cli, plan_cli, train_cli
 
     pick_cli.add_parser(sub, _add_pile_args)
     plan_cli.add_parser(sub)
     bench_cli.add_parser(sub)
     pile_cli.add_parser(sub, _add_pile_args, _seed_range)
+    dataset_cli.add_parser(sub)
+    train_cli.add_parser(sub)
     return parser
 
 
@@ -53,7 +57,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.run(args) or 0)
-    except (TwinError, ValueError, KeyError, FileNotFoundError) as e:
+    except (TwinError, PlannerError, DriverError, ValueError, KeyError, FileNotFoundError,
+            ImportError) as e:
         log.error("%s", e)
         return 2
 

@@ -149,6 +149,8 @@ class PickCycle:
         self.on_trajectory: Callable[[str, object], None] | None = None
         self.on_event: Callable[[str], None] | None = None
         self.check_motion: Callable[[PickPlan], str | None] | None = None
+        # re-ranks the planner's candidates (the learned ranker of --method cnn)
+        self.rerank: Callable[[DepthFrame, PlanResult], PlanResult] | None = None
 
     def _event(self, text: str) -> None:
         log.debug(text)
@@ -204,6 +206,8 @@ class PickCycle:
             timings["capture_ms"] = (time.perf_counter() - t0) * 1e3
             t0 = time.perf_counter()
             result = plan(frame, self.cfg.method, self.cfg.planner)
+            if self.rerank is not None:
+                result = self.rerank(frame, result)
             timings["plan_ms"] = (time.perf_counter() - t0) * 1e3
         except PlannerError as e:
             return self._result(cycle, t_cycle, timings, "no_grasp", f"invalid_frame: {e}")

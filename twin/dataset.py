@@ -249,14 +249,13 @@ def generate(cfg: DatasetConfig, out: Path, workers: int = 1,
             todo.append(i)
     if todo:
         log.info("%d of %d piles to generate in %s", len(todo), cfg.piles, out)
-    if workers <= 1:
-        done = map(_job, [(cfg, i, str(out)) for i in todo])
-        _collect(done, out, cfg, on_pile)
+    jobs = [(cfg, i, str(out)) for i in todo]
+    if workers <= 1 or len(jobs) <= 1:
+        _collect(map(_job, jobs), out, cfg, on_pile)
     else:
         ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or MuJoCo state
-        with ctx.Pool(min(workers, max(1, len(todo)))) as pool:
-            _collect(pool.imap_unordered(_job, [(cfg, i, str(out)) for i in todo]), out, cfg,
-                     on_pile)
+        with ctx.Pool(min(workers, len(jobs))) as pool:
+            _collect(pool.imap_unordered(_job, jobs), out, cfg, on_pile)
     return write_manifest(cfg, out)
 
 

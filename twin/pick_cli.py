@@ -18,6 +18,7 @@ from twin.cycle import CycleConfig, CycleResult, PickCycle
 from twin.noise import DepthNoiseConfig
 from twin.oracle import OracleVerifier
 from twin.pile import PileConfig, new_pile
+from twin.plan_cli import load_ranker
 from twin.poses import drop_pose, observe_pose, observe_pose_full
 from twin.run import RunSummary, move_to, run_picks
 from twin.telemetry import CycleRecorder
@@ -31,7 +32,8 @@ def add_parser(sub: argparse._SubParsersAction, add_pile_args: Callable) -> None
     p = sub.add_parser("pick", help="run pick cycles (the main job)")
     add_pile_args(p)
     p.add_argument("--cycles", type=int, default=20, help="maximum cycles (default 20)")
-    p.add_argument("--method", default="topology", choices=["topology", "graspability"])
+    p.add_argument("--method", default="topology", choices=["topology", "graspability", "cnn"])
+    p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
     p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
     p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
@@ -64,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--cycles must be >= 1, got {args.cycles}")
     arm = ARMS[args.arm]
     pile_cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
-    cycle_cfg = CycleConfig(method=args.method, arm=arm)
+    cycle_cfg = CycleConfig(method="graspability" if args.method == "cnn" else args.method,
+                            arm=arm)
+    ranker = load_ranker(args.method, args.model)
     if args.driver == "nextage":
         from twin.real_pick import run_real
 
@@ -90,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
         cycle = PickCycle(driver, OracleVerifier(world), cycle_cfg, observe_pose(arm),
                           drop_pose(arm))
         cycle.check_motion = CellCollisionChecker(world).check
+        if ranker is not None:
+            cycle.rerank = ranker.rank  # same graspability candidates, learned order
         recorder: list[CycleRecorder] = []
         successes = 0
         bar = tqdm(total=args.cycles, unit="cycle", desc=f"pick {args.parts}/{args.method}")

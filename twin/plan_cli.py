@@ -1,4 +1,4 @@
-"""``twin plan DEPTH_FILE... [--method topology|graspability] [--out DIR]``.
+"""``twin plan DEPTH_FILE... [--method topology|graspability|cnn] [--model M] [--out DIR]``.
 
 Plans grasps on depth files (``.npy`` metres, 16-bit PNG millimetres, 8-bit grey PNG heights;
 see planner.io) or folders of them. Writes one PNG panel per image (depth with segments, writhe
@@ -45,14 +45,28 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
                               description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("inputs", nargs="+", metavar="DEPTH_FILE", type=Path,
                    help="depth files (.npy, .png) or folders of them")
-    p.add_argument("--method", choices=("topology", "graspability"), default="topology")
+    p.add_argument("--method", choices=("topology", "graspability", "cnn"), default="topology")
+    p.add_argument("--model", type=Path, default=None,
+                   help="trained model for --method cnn (from twin train)")
     p.add_argument("--out", type=Path, default=Path("out/plan"), help="output folder")
     p.add_argument("--px-per-mm", type=_positive, default=None,
                    help="image scale at the bin floor for files without intrinsics "
                         f"(default {PlannerConfig().depth.nominal_px_per_mm}, the twin camera)")
     p.add_argument("--height-range-mm", type=_positive, default=None,
                    help=f"height of grey 255 in 8-bit images (default {DEFAULT_HEIGHT_RANGE_MM})")
-    p.set_defaults(func=run)
+    p.set_defaults(run=run)
+
+
+def load_ranker(method: str, model: Path | None):  # -> planner.learned.CnnRanker | None
+    """The learned ranker for ``--method cnn`` (None for the other methods)."""
+    if method != "cnn":
+        return None
+    if model is None:
+        raise ValueError("--method cnn needs --model PATH (train one with twin dataset + twin "
+                         "train)")
+    from planner.learned import CnnRanker
+
+    return CnnRanker.load(model)
 
 
 def _config(loaded_has_intrinsics: bool, px_per_mm: float | None) -> PlannerConfig:
@@ -167,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     range_mm = args.height_range_mm or DEFAULT_HEIGHT_RANGE_MM
+    ranker = load_ranker(args.method, args.model)  # model errors stop the run, before any file
     entries, status, names = [], 0, set()
     for path in files:
         try:
@@ -176,7 +191,9 @@ def run(args: argparse.Namespace) -> int:
                                "%.1f mm for grey 255", path, DEFAULT_HEIGHT_RANGE_MM)
             cfg = _config(loaded.frame.intrinsics is not None, args.px_per_mm)
             t0 = time.perf_counter()
-            result = plan(loaded.frame, args.method, cfg)
+            result = plan(loaded.frame, "graspability" if ranker else args.method, cfg)
+            if ranker is not None:
+                result = ranker.rank(loaded.frame, result)
             ms = (time.perf_counter() - t0) * 1e3
         except (OSError, InvalidDepthError) as exc:
             logger.error("%s: %s", path, exc)

@@ -158,6 +158,10 @@ def run_real(args: argparse.Namespace) -> int:
 
     run_id = f"{time.strftime('%Y%m%d-%H%M%S')}_nextage_{args.method}"
     run_dir = args.logs / run_id
+    if args.view:
+        import rerun as rr
+
+        rr.spawn(connect=False)
     try:
         driver.connect()
     except DriverError as e:

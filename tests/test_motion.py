@@ -232,8 +232,11 @@ def _pick_targets(arm: str) -> tuple[np.ndarray, np.ndarray]:
 def test_both_arms_plan_a_full_pick_with_the_same_code(arm: str, homes) -> None:
     limits = arm_limits(arm)
     grasp, drop = _pick_targets(arm)
-    plan = plan_pick(arm, homes[arm], grasp, drop, limits)
-    assert tuple(plan.phases) == PICK_PHASES
+    lift_top_z = grasp[2, 3] + 0.15
+    plan = plan_pick(arm, homes[arm], grasp, drop, limits, transfer_height=lift_top_z + 0.05)
+    assert tuple(plan.phases) == PICK_PHASES  # with a raise phase up to the transfer height
+    no_raise = plan_pick(arm, homes[arm], grasp, drop, limits)
+    assert tuple(no_raise.phases) == tuple(p for p in PICK_PHASES if p != "raise")
     for phase in PICK_PHASES:
         segment = plan.phases[phase]
         if phase in ("approach", "transfer", "retreat"):  # ruckig phases: v, a, j limits
@@ -246,7 +249,7 @@ def test_both_arms_plan_a_full_pick_with_the_same_code(arm: str, homes) -> None:
     assert full.duration == pytest.approx(plan.duration)
     np.testing.assert_allclose(full.q[0], homes[arm], atol=1e-12)
     np.testing.assert_allclose(full.q[-1], homes[arm], atol=1e-8)
-    for phase in ("descend", "lift"):
+    for phase in ("descend", "lift", "raise"):
         assert plan.phases[phase].max_tcp_deviation < 2e-3
     at_grasp = tcp_poses(arm, plan.phases["descend"].q[-1])[0]
     np.testing.assert_allclose(at_grasp[:3, 3], waist_from_world(grasp)[:3, 3], atol=1e-3)

@@ -34,7 +34,7 @@ def test_plan_cli_on_a_folder(tmp_path, capsys, caplog):
     out = tmp_path / "out"
     args = parse(["plan", str(src), "--out", str(out)])
     with caplog.at_level("WARNING"):
-        code = args.func(args)
+        code = args.run(args)
     assert code == 0
     assert "--px-per-mm" in caplog.text or "px/mm" in caplog.text  # default scale is announced
     assert "height-range-mm" in caplog.text

@@ -255,13 +255,17 @@ class LoopbackRosbridge:
             f = self.faults
             with self._lock:
                 q_prev = self.robot.q.copy()
-                self._results(self.robot.advance(now, f.result_delay, f.abort_after))
+                finished = self.robot.advance(now, f.result_delay, f.abort_after)
                 q = self.robot.q.copy()
+            # the state that reached the goal goes out before the goal's result, as on the robot
+            # (the bridge reports success once the SequencePlayer queue is empty)
             if f.joint_states:
                 self.publish("/joint_states", {
                     "header": self._header(k), "name": list(POSE_ORDER),
                     "position": q[order].tolist(),
                     "velocity": ((q - q_prev)[order] / period).tolist(), "effort": []})
+            with self._lock:
+                self._results(finished)
             if k % max(1, round(self.rate / 10)) == 0:
                 self._publish_status(now)
             if self.camera_frames and now - last_cam >= self.camera_period:

@@ -40,20 +40,25 @@ def add_parser(sub: argparse._SubParsersAction, add_pile_args: Callable, seed_ra
 
 
 def save_depth_frame(frame, path_stem: Path) -> list[Path]:  # frame: DepthFrame
-    """Write ``<stem>.npy`` (metres), ``<stem>.json`` (intrinsics) and ``<stem>_mm.png``."""
+    """Write ``<stem>.npy`` (metres) and ``<stem>_mm.png`` (16-bit mm), each with its sidecar
+    ``.json`` (intrinsics, bin ROI, world_T_cam), so ``twin plan`` reads either with its
+    calibration."""
     path_stem.parent.mkdir(parents=True, exist_ok=True)
     npy, meta, png = (path_stem.with_suffix(".npy"), path_stem.with_suffix(".json"),
                       path_stem.parent / f"{path_stem.name}_mm.png")
     np.save(npy, frame.depth)
     k = frame.intrinsics
-    meta.write_text(json.dumps({
+    meta_text = json.dumps({
         "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "width": k.width, "height": k.height,
         "roi": list(frame.roi) if frame.roi else None,
         "world_T_cam": frame.world_T_cam.tolist() if frame.world_T_cam is not None else None,
         "units": "depth metres, 0 = invalid; intrinsics px; world_T_cam metres (OpenCV frame)",
-    }, indent=1))
+    }, indent=1)
+    meta.write_text(meta_text)
+    png_meta = png.with_suffix(".json")
+    png_meta.write_text(meta_text)
     cv2.imwrite(str(png), np.round(frame.depth * 1000).astype(np.uint16))
-    return [npy, meta, png]
+    return [npy, meta, png, png_meta]
 
 
 def run_pile(args: argparse.Namespace) -> int:
@@ -69,7 +74,7 @@ def run_pile(args: argparse.Namespace) -> int:
     with mujoco.Renderer(world.model, height=600, width=800) as r:
         r.update_scene(world.data, camera="overview")
         rgb = r.render()
-    picture = args.out / f"{stem.name}_cell.png"
+    picture = args.out / f"{stem.name}_cell.jpg"  # not a depth file: twin plan skips it
     cv2.imwrite(str(picture), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     print(f"pile {args.parts} x{args.count} seed {args.seed}: {report.in_bin} parts in the bin, "
           f"lost {len(report.lost)}, settled in {report.settle_wall_s:.2f} s wall")

@@ -41,6 +41,12 @@ class DepthConfig:
         min_valid_fraction: below this share of valid ROI pixels the frame is invalid.
         nominal_px_per_mm: image scale at the floor for frames without intrinsics (plain PNGs);
             the default is the twin camera at 1.0 m (f = 0.5 * 772 / tan(37.6 deg / 2) = 1134 px).
+        fill_max_width: thin invalid structures (specks, dropout bands along depth edges) up to
+            about this width [m] are filled with the highest valid height around them
+            (conservative: they can only look taller); thicker blobs stay invalid in full, i.e.
+            infinitely tall for the fingers. Structured-light sensors drop pixels along every
+            depth edge; without filling, the twin's PhoXi-like noise left no collision-free
+            finger placement anywhere (0 grasps on 360 noisy frames).
     """
 
     min_depth: float = 0.1
@@ -54,8 +60,11 @@ class DepthConfig:
     median_ksize: Literal[0, 3, 5] = 0
     min_valid_fraction: float = 0.05
     nominal_px_per_mm: float = 1.134
+    fill_max_width: float = 0.006
 
     def __post_init__(self) -> None:
+        if self.fill_max_width < 0:
+            raise ValueError(f"fill_max_width must be >= 0, got {self.fill_max_width}")
         _positive(self, min_depth=self.min_depth, pitch=self.pitch,
                   empty_height=self.empty_height, min_pile_area=self.min_pile_area,
                   max_pile_height=self.max_pile_height, nominal_px_per_mm=self.nominal_px_per_mm)

@@ -198,6 +198,9 @@ def working_image(frame: DepthFrame, cfg: DepthConfig, margin: float) -> Working
     rows, ky = _sample_index(cv1 - cv0, sy)
     height_w = _pool_max(height, (ky, kx), rows, cols)
     valid_w = _pool_max((~valid).view(np.uint8), (ky, kx), rows, cols) == 0
+    radius = round(cfg.fill_max_width / 2 / cfg.pitch)
+    if radius > 0 and not valid_w.all():
+        height_w, valid_w = fill_thin_holes(height_w, valid_w, radius)
     if cfg.median_ksize:
         height_w = cv2.medianBlur(height_w, cfg.median_ksize)
         height_w[~valid_w] = 0.0
@@ -208,6 +211,41 @@ def working_image(frame: DepthFrame, cfg: DepthConfig, margin: float) -> Working
     return WorkingImage(height=np.ascontiguousarray(height_w), valid=valid_w, pitch=cfg.pitch,
                         origin_px=(cu0, cv0), scale=(sx, sy), roi=roi_w, floor_depth=floor,
                         intrinsics=intr, intrinsics_assumed=assumed)
+
+
+def fill_thin_holes(height: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_],
+                    radius: int) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
+    """Fill thin invalid structures with the max of their valid neighbours.
+
+    Thin = removed by a morphological opening of the invalid mask with a (2 radius + 1) square:
+    specks and bands narrower than that. What survives the opening (a real hole, a blob)
+    stays invalid in full.
+
+    Args:
+        height: (h, w) float32 heights [m], 0 where invalid.
+        valid: (h, w) bool.
+        radius: half width [px] of the opening.
+
+    Returns:
+        New (height, valid).
+    """
+    invalid = (~valid).view(np.uint8)
+    kernel = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)
+    thick = cv2.dilate(cv2.erode(invalid, kernel, borderValue=1), kernel) > 0
+    todo = ~valid & ~thick
+    if not todo.any():
+        return height, valid
+    filled, known = height.copy(), valid.copy()
+    ring_kernel = np.ones((3, 3), np.uint8)
+    while todo.any():  # grow the valid heights inwards, one pixel ring at a time
+        grown = cv2.dilate(np.where(known, filled, np.float32(0)), ring_kernel)
+        ring = todo & (cv2.dilate(known.view(np.uint8), ring_kernel) > 0)
+        if not ring.any():
+            break
+        filled[ring] = grown[ring]
+        known |= ring
+        todo &= ~ring
+    return filled, known
 
 
 def roi_mask(work: WorkingImage) -> npt.NDArray[np.bool_]:

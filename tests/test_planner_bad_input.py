@@ -82,13 +82,19 @@ def assert_clear_of_invalid(result, invalid):
 
 @pytest.mark.parametrize("share", [0.05, 0.30])
 def test_random_nan_pixels(share):
+    """Scattered invalid pixels are filled with the highest height around them (a sensor drops
+    pixels along every edge), so no grasp may collide with what is really there."""
     heights = pile_heights()
     depth = 1.0 - heights
     invalid = np.random.default_rng(1).random(depth.shape) < share
     depth[invalid] = np.nan
     for method in ("topology", "graspability"):
         result = plan(frame(depth), method)
-        assert_clear_of_invalid(result, invalid)
+        for g in result.grasps:
+            under = heights[finger_pixels(g, heights.shape)]
+            assert under.max(initial=0.0) <= g.height + 1e-3, g  # fingers clear the true pile
+        if share <= 0.05:
+            assert result.grasps, result.reason  # sparse dropouts do not blind the planner
 
 
 def test_nan_blobs_on_the_top_part():

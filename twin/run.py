@@ -69,7 +69,8 @@ def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3,
               on_start: Callable[[int], None] | None = None,
               on_result: Callable[[CycleResult], None] | None = None) -> RunSummary:
     """Run cycles until the bin is empty, ``max_cycles`` ran, ``max_failures`` failed in a row,
-    or a fault (no automatic resume after a fault)."""
+    a fault (no automatic resume after a fault), or no grasp is found (nothing moved, so the
+    next cycle would see the same scene)."""
     results: list[CycleResult] = []
     failures = 0
     stop = f"{max_cycles} cycles done"
@@ -85,6 +86,9 @@ def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3,
             break
         if r.outcome == "no_grasp" and r.reason == "bin_empty":
             stop = "bin empty"
+            break
+        if r.outcome == "no_grasp":  # nothing moved, so the next frame would say the same
+            stop = f"no grasp ({r.reason}): the scene needs an operator (parts may remain)"
             break
         failures = 0 if r.outcome == "success" else failures + 1
         if failures >= max_failures:

@@ -172,15 +172,17 @@ class HandConfig:
         body_width: hand body extent along the closing direction [m].
         body_depth: hand body extent across it [m] (covers the 60 mm mount cylinder too).
 
-    hand_depth 4.5 mm puts the fingertips below the centreline of a 7 mm wire lying on the
-    floor, so the closing fingers squeeze it from below its equator instead of popping it out
-    (3 mm let wires slip out of the grip in the twin).
+    hand_depth 4 mm, with the fingertips 2 mm above the floor (floor and tip clearance), puts
+    them below the centreline of a 7 mm wire lying on the floor, so the closing fingers squeeze
+    it from below its equator instead of popping it out (3 mm let wires slip out of the grip
+    in the twin). 4.5 mm was one height level too deep: a lone S part on the floor, whose
+    rendered top reads 6.99 mm, had no valid grasp at all.
     """
 
     finger_length: float = 0.025
     finger_width: float = 0.008
     max_opening: float = 0.048
-    hand_depth: float = 0.0045
+    hand_depth: float = 0.004
     collision_margin: float = 0.001
     n_orientations: int = 4
     finger_height: float = 0.066

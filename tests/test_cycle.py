@@ -188,3 +188,18 @@ os.kill(os.getpid(), signal.SIGKILL)
     verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify",
                              str(first)], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stderr
+
+
+@pytest.mark.parametrize("kind", ["s", "c"])
+def test_an_isolated_part_on_the_floor_is_picked_alone(kind):
+    from twin.fixtures import isolated_part
+
+    world = TwinWorld([kind, "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
+    settle(world, 0.5)
+    drv, cycle = _cell(world)
+    r = cycle.run_once(0)
+    drv.disconnect()
+    assert r.outcome == "success", r
+    assert r.n_lifted == 1
+    assert world.parts_in_tray("larm")[0]

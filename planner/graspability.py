@@ -9,8 +9,9 @@ and inside the closing region (Mc, contact region H_t). With the fingertips at l
 paper reduces to one comparison ``Mc > h* + hand_depth`` for all levels at once, and h* is the
 fingertip height of the grasp. A third max filter over the hand body's footprint (Mb) adds
 ``Mb <= h* + finger_height``: the body above the fingers must clear tall neighbours and the
-bin walls too (the paper's hand model has fingers only; in the twin the body hit parts). ``G_r = GaussianBlur(valid_r)`` is the graspability (reference: blur of the per-level
-maps; here of their union, since the hand adapts its depth per pixel).
+bin walls too (the paper's hand model has fingers only; in the twin the body hit parts).
+``G_r = GaussianBlur(valid_r)`` is the graspability (reference: blur of the per-level maps;
+here of their union, since the hand adapts its depth per pixel).
 
 Heights are quantised to 0.5 mm in uint8 for the filters (uint8 max filters are ~4x faster than
 float32; collision heights round up and contact heights round down, so quantisation only ever

@@ -15,8 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.config import PlannerConfig
-from planner.depth import (WorkingImage, check_extrinsics, is_bin_empty, obstacle_mask,
-                           working_image)
+from planner.depth import WorkingImage, check_extrinsics, is_bin_empty, obstacle_mask, working_image
 from planner.entanglement import entanglement_map
 from planner.errors import InvalidDepthError
 from planner.graspability import GraspabilityMaps, graspability_maps, hand_model

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from twin.errors import PileConfigError
-from twin.pile import PileConfig, _penetrates, new_pile, part_kinds_for, spawn_pile
+from twin.pile import PileConfig, new_pile, part_kinds_for, penetrates, spawn_pile
 from twin.world import BIN_FLOOR_Z, TwinWorld
 
 
@@ -25,7 +25,7 @@ def test_spawn_poses_do_not_interpenetrate():
     world = TwinWorld(part_kinds_for("mixed", 10, 0))
     spawn_pile(world, PileConfig(kind="mixed", count=10, seed=0), np.random.default_rng(0))
     for p in world.parts:
-        assert not _penetrates(world, p.index)
+        assert not penetrates(world, p.index)
 
 
 def test_settled_pile_keeps_every_part_in_the_bin(mixed_pile):

@@ -1,10 +1,10 @@
 """Bad input (reliability.md §P): typed errors or "no grasp" with a reason, never a crash."""
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
+from hand_geometry import finger_pixels as _finger_pixels
 
 from planner import synthetic as syn
 from planner.config import DepthConfig, HandConfig, PlannerConfig, SelectConfig, TopologyConfig
@@ -65,13 +65,7 @@ def test_one_part_in_a_bin_is_not_empty():
 
 
 def finger_pixels(grasp, shape):
-    c, s = math.cos(grasp.angle), math.sin(grasp.angle)
-    half_open = HAND.max_opening / 2 * 1000 * PX_PER_MM
-    fw, fl = (x * 1000 * PX_PER_MM for x in (HAND.finger_width, HAND.finger_length))
-    v, u = np.mgrid[0:shape[0], 0:shape[1]].astype(float)
-    a = (u - grasp.u) * c + (v - grasp.v) * s
-    b = -(u - grasp.u) * s + (v - grasp.v) * c
-    return (np.abs(a) >= half_open) & (np.abs(a) <= half_open + fw) & (np.abs(b) <= fl / 2)
+    return _finger_pixels(grasp, shape, PX_PER_MM)
 
 
 def assert_clear_of_invalid(result, invalid):

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from hand_geometry import finger_pixels as _finger_pixels
 
 from planner import synthetic as syn
 from planner.config import PlannerConfig
@@ -34,15 +35,7 @@ def wire(p0, p1, width=7.0, n=100):
 
 
 def finger_pixels(grasp, shape):
-    """(rows, cols) of input pixels whose centres lie inside the two finger rectangles."""
-    c, s = math.cos(grasp.angle), math.sin(grasp.angle)
-    half_open = HAND.max_opening / 2 * 1000 * PX_PER_MM
-    fw, fl = (x * 1000 * PX_PER_MM for x in (HAND.finger_width, HAND.finger_length))
-    v, u = np.mgrid[0:shape[0], 0:shape[1]].astype(float)
-    a = (u - grasp.u) * c + (v - grasp.v) * s
-    b = -(u - grasp.u) * s + (v - grasp.v) * c
-    inside = (np.abs(a) >= half_open) & (np.abs(a) <= half_open + fw) & (np.abs(b) <= fl / 2)
-    return np.nonzero(inside)
+    return _finger_pixels(grasp, shape, PX_PER_MM)
 
 
 def assert_collision_free(result, heights):

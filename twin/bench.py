@@ -134,9 +134,7 @@ def run_trials(trials: Iterable[Trial], workers: int = 1,
 
 
 def _indexed_trial(item: tuple[int, Trial]) -> tuple[int, list[PickRow]]:
-    import os
-
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    # importing twin (to unpickle this function) already set MUJOCO_GL in the worker
     return item[0], run_trial(item[1])
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import time
 from collections.abc import Callable
@@ -20,7 +19,7 @@ from twin.oracle import OracleVerifier
 from twin.pile import PileConfig, new_pile
 from twin.plan_cli import load_ranker
 from twin.poses import drop_pose, observe_pose, observe_pose_full
-from twin.run import RunSummary, move_to, run_picks
+from twin.run import RunSummary, move_to, run_picks, success_rate, write_summary
 from twin.telemetry import CycleRecorder
 
 log = logging.getLogger(__name__)
@@ -97,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         if ranker is not None:
             cycle.rerank = ranker.rank  # same graspability candidates, learned order
         recorder: list[CycleRecorder] = []
-        successes = 0
+        done: list[CycleResult] = []
         bar = tqdm(total=args.cycles, unit="cycle", desc=f"pick {args.parts}/{args.method}")
 
         def start(i: int) -> None:
@@ -110,34 +109,20 @@ def run(args: argparse.Namespace) -> int:
             cycle.on_trajectory = lambda phase, rep: _log_report(rec, world, phase, rep)
 
         def result(r: CycleResult) -> None:
-            nonlocal successes
-            successes += r.outcome == "success"
-            done = summary_so_far(r)
+            done.append(r)
             recorder[0].finish(r.outcome + (f" ({r.reason})" if r.reason else ""),
-                               done, r.cycle_s)
+                               success_rate(done), r.cycle_s)
             driver.on_step = None
             bar.update(1)
-            bar.set_postfix(last=r.outcome, ok=f"{successes}/{r.cycle + 1}")
-
-        picks: list[int] = []
-
-        def summary_so_far(r: CycleResult) -> float:
-            picks.append(int(r.outcome in ("success", "multi_pick", "empty_grasp")))
-            return successes / max(sum(picks), 1)
+            successes = sum(d.outcome == "success" for d in done)
+            bar.set_postfix(last=r.outcome, ok=f"{successes}/{len(done)}")
 
         summary = run_picks(cycle, args.cycles, args.max_failures, start, result)
         bar.close()
     print_summary(summary, f"twin pick --parts {args.parts} --count {args.count} --method "
                            f"{args.method} --seed {args.seed} --arm {args.arm}"
                            f"{' --noise' if args.noise else ''}")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "summary.json").write_text(json.dumps({
-        "counts": summary.counts, "success_rate": summary.success_rate,
-        "stop_reason": summary.stop_reason,
-        "cycles": [{k: getattr(r, k) for k in ("cycle", "outcome", "reason", "n_lifted",
-                                               "grasp_rank", "capture_ms", "plan_ms",
-                                               "motion_ms", "execute_s", "sim_s", "cycle_s")}
-                   for r in summary.results]}, indent=1, default=float))
+    write_summary(run_dir, summary, driver="sim")
     print(f"recordings: {run_dir}/cycle_*.rrd  (open: rerun {run_dir}/*.rrd)")
     return 1 if any(r.outcome == "fault" for r in summary.results) else 0
 

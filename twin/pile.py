@@ -101,7 +101,7 @@ def random_quaternion(rng: np.random.Generator) -> npt.NDArray[np.float64]:
                      b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)])  # fmt: skip
 
 
-def _penetrates(world: TwinWorld, i: int) -> bool:
+def penetrates(world: TwinWorld, i: int) -> bool:
     """True if part ``i`` overlaps anything (contact distance < 0) at the current qpos."""
     m, d = world.model, world.data
     mujoco.mj_fwdPosition(m, d)
@@ -134,7 +134,7 @@ def spawn_pile(world: TwinWorld, cfg: PileConfig, rng: np.random.Generator) -> i
                 else:
                     xy = BIN_CENTER_XY + rng.uniform(-1, 1, 2) * half
                 world.set_part_pose(p.index, [*xy, z], random_quaternion(rng))
-                if not _penetrates(world, p.index):
+                if not penetrates(world, p.index):
                     placed = True
                     break
             else:

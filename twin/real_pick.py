@@ -14,7 +14,6 @@ beyond the limits, stops on stale joint states or a lost connection, and latches
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import time
 from collections.abc import Callable
@@ -32,7 +31,7 @@ from planner.pick import PickPlan
 from twin.collision import CellCollisionChecker
 from twin.cycle import CycleConfig, CycleResult, LiftVerdict, PickCycle, arm_q7
 from twin.poses import drop_pose, observe_pose, observe_pose_full
-from twin.run import run_picks
+from twin.run import RunSummary, run_picks, success_rate, write_summary
 from twin.telemetry import CycleRecorder
 from twin.world import TwinWorld
 
@@ -193,15 +192,14 @@ def run_real(args: argparse.Namespace) -> int:
             cycle.on_event = lambda text: (_set_time(world, t_run), rec.log_event(text))
             cycle.on_trajectory = lambda phase, rep: _log_report(rec, world, t_run, phase, rep)
 
-        picks = [0, 0]  # closed on something, executed picks
+        done: list[CycleResult] = []
 
         def result(r: CycleResult) -> None:
             sync()
-            picks[0] += r.outcome == "success"
-            picks[1] += r.outcome in ("success", "multi_pick", "empty_grasp")
+            done.append(r)
             log.info("cycle %d: %s (%s)", r.cycle, r.outcome, r.reason)
             recs[0].finish(r.outcome + (f" ({r.reason})" if r.reason else ""),
-                           picks[0] / max(picks[1], 1), r.cycle_s)
+                           success_rate(done), r.cycle_s)
 
         summary = run_picks(cycle, args.cycles, args.max_failures, start, result)
     except DriverError as e:  # the move to the observe pose failed: already stopped
@@ -257,12 +255,6 @@ def _log_report(rec: CycleRecorder, world: TwinWorld, t_run: float, phase: str, 
                   f" tracking error {report.max_tracking_error * 1000:.1f} mrad")
 
 
-def _write_summary(run_dir: Path, summary) -> None:
-    run_dir.mkdir(parents=True, exist_ok=True)
-    keys = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "capture_ms", "plan_ms",
-            "motion_ms", "execute_s", "sim_s", "cycle_s")
-    (run_dir / "summary.json").write_text(json.dumps({
-        "driver": "nextage", "counts": summary.counts, "stop_reason": summary.stop_reason,
-        "cycles": [{k: getattr(r, k) for k in keys} for r in summary.results]},
-        indent=1, default=float))
+def _write_summary(run_dir: Path, summary: RunSummary) -> None:
+    write_summary(run_dir, summary, driver="nextage")
     print(f"recordings: {run_dir}/cycle_*.rrd  (open: rerun {run_dir}/*.rrd)")  # noqa: T201

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.pile import _penetrates, random_quaternion, settle
+from twin.pile import penetrates, random_quaternion, settle
 from twin.world import BIN_CENTER_XY, BIN_INNER_HALF, TwinWorld
 
 
@@ -47,7 +47,7 @@ def redrop_parts(world: TwinWorld, rng: np.random.Generator, settle_time: float 
                 xy = np.clip(centre + rng.normal(0.0, scatter, 2), BIN_CENTER_XY - half,
                              BIN_CENTER_XY + half)
                 world.set_part_pose(i, [*xy, z], random_quaternion(rng))
-                if not _penetrates(world, i):
+                if not penetrates(world, i):
                     placed = True
                     break
             else:

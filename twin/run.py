@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -44,12 +46,34 @@ class RunSummary:
     @property
     def success_rate(self) -> float:
         """Exactly-one-part picks over executed picks."""
-        return self.counts["success"] / self.picks if self.picks else 0.0
+        return success_rate(self.results)
 
     def median(self, attr: str) -> float:
         """Median of a CycleResult timing field over cycles that planned (NaN if none)."""
         vals = [getattr(r, attr) for r in self.results if r.plan is not None or attr == "cycle_s"]
         return float(np.median(vals)) if vals else float("nan")
+
+
+def success_rate(results: Iterable[CycleResult]) -> float:
+    """Exactly-one-part picks over executed picks (0 when no pick was executed)."""
+    picks = [r for r in results if r.outcome in PICK_OUTCOMES]
+    return sum(r.outcome == "success" for r in picks) / len(picks) if picks else 0.0
+
+
+SUMMARY_FIELDS = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "capture_ms",
+                  "plan_ms", "motion_ms", "execute_s", "sim_s", "cycle_s")
+
+
+def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
+    """Write ``<run_dir>/summary.json``: counts, success rate, stop reason, every cycle."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / "summary.json"
+    path.write_text(json.dumps({
+        **extra, "counts": summary.counts, "success_rate": summary.success_rate,
+        "stop_reason": summary.stop_reason,
+        "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},
+        indent=1, default=float))
+    return path
 
 
 def move_to(driver: CellDriver, q_target: np.ndarray, arms: Iterable[str] = ("larm", "rarm"),

@@ -105,8 +105,8 @@ def _geom_archetype(m: mujoco.MjModel, geoms: list[int]) -> list[rr.AsComponents
     if caps:
         ln, r, c, q, col = zip(*caps)
         # rerun capsules run along +z from the translation; MuJoCo's are centred on pos.
-        starts = [np.asarray(p) - rot[:, 2] * L / 2 for p, L, rot in
-                  ((p, L, _rot(qq)) for p, L, qq in zip(c, ln, q))]
+        starts = [np.asarray(p) - _rot(qq)[:, 2] * length / 2
+                  for p, length, qq in zip(c, ln, q, strict=True)]
         out.append(rr.Capsules3D(lengths=ln, radii=r, translations=starts, quaternions=q,
                                  colors=col))
     if cyls:

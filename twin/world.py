@@ -167,11 +167,6 @@ class TwinWorld:
         inside = np.all(np.abs(pos[:, :2] - c[:2]) <= TRAY_INNER_HALF + 0.01, axis=1)
         return inside & (pos[:, 2] > c[2] - 0.005) & (pos[:, 2] < c[2] + 0.15)
 
-    def geom_lowest_z(self, geoms: Sequence[int]) -> float:
-        """Lowest world z [m] of the given geoms' centres minus their smallest half-size."""
-        d, m = self.data, self.model
-        return float(min(d.geom_xpos[g, 2] - m.geom_size[g, :2].min() for g in geoms))
-
     # ---- stepping ----------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         """Advance the physics by ``n`` steps of ``model.opt.timestep``."""

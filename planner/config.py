@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 Combine = Literal["product", "weighted_sum", "region_only"]
+Search = Literal["regions", "candidates"]
 
 
 def _positive(owner: object, **values: float) -> None:
@@ -242,6 +243,11 @@ class SelectConfig:
             counts as having none, and the search moves to the next windows (spec §7). Without
             it the method picked barely graspable wire tips in untangled corners, and the
             fingers closed on nothing (seen in the twin).
+        search: where the topology method looks. "regions" (the paper's): the best grasps
+            inside the ``k_regions`` lowest-E windows. "candidates": graspability's own best
+            ``n_grasps`` grasps over the whole bin, re-ranked by G * (1 - E) with E at each
+            grasp centre; on the same twin pile states this picked one part more often
+            (README, "selection study").
     """
 
     n_grasps: int = 5
@@ -253,6 +259,7 @@ class SelectConfig:
     combine: Combine = "product"
     alpha: float = 0.5
     min_relative_graspability: float = 0.6
+    search: Search = "regions"
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.min_relative_graspability <= 1.0:
@@ -269,6 +276,8 @@ class SelectConfig:
                              f"got {self.combine!r}")
         if not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {self.alpha}")
+        if self.search not in ("regions", "candidates"):
+            raise ValueError(f"search must be regions or candidates, got {self.search!r}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -90,6 +90,9 @@ def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> Pl
         good = g_best >= cfg.select.min_relative_graspability * float(g_best.max(initial=0.0))
         allowed = np.where(candidates & good, g_best, np.float32(0.0))
         result = _topology(result, work, obstacles, allowed, cfg, clock)
+        if result.entanglement is not None and cfg.select.search == "candidates":
+            return _rerank_candidates(result, work, maps, g_index, g_best, candidates,
+                                      result.entanglement.E, cfg, world_T_cam, clock)
         if result.entanglement is not None:
             entangle = result.entanglement.E
             if result.region is None:  # no window has a valid grasp: plain graspability
@@ -104,6 +107,23 @@ def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> Pl
     clock.lap("select")
     return dataclasses.replace(result, grasps=grasps,
                                reason=None if grasps else "no_valid_grasp")
+
+
+def _rerank_candidates(result: PlanResult, work: WorkingImage, maps: GraspabilityMaps,
+                       g_index: npt.NDArray[np.intp], g_best: npt.NDArray[np.float32],
+                       candidates: npt.NDArray[np.bool_], entangle: npt.NDArray[np.float32],
+                       cfg: PlannerConfig, world_T_cam: npt.NDArray[np.float64] | None,  # noqa: N803
+                       clock: _Clock) -> PlanResult:
+    """search="candidates": graspability's best grasps re-ranked by G * (1 - E)."""
+    picks = pick_grasps(g_best, candidates, cfg.select.min_distance / work.pitch,
+                        cfg.select.n_grasps)
+    score = combine(g_best, entangle, dataclasses.replace(cfg.select, combine="product"))
+    order = np.argsort(-score[picks[:, 0], picks[:, 1]], kind="stable")
+    grasps = [_grasp(work, maps, g_index, score, entangle, int(r), int(c), cfg, world_T_cam)
+              for r, c in picks[order]]
+    clock.lap("select")
+    return dataclasses.replace(result, grasps=grasps, region=None, fallback_used=False,
+                               fallback=None, reason=None if grasps else "no_valid_grasp")
 
 
 def _topology(result: PlanResult, work: WorkingImage, obstacles: npt.NDArray[np.bool_],

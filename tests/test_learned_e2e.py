@@ -22,7 +22,8 @@ from twin.run import move_to
 from twin.world import BIN_FLOOR_Z, TwinWorld
 
 pytestmark = pytest.mark.slow
-TINY = ["--piles", "2", "--picks", "2", "--count", "4", "--seed", "10000"]  # c pile, s pile
+TINY = ["--piles", "2", "--picks", "2", "--count", "4", "--seed", "10000",
+        "--top-n", "2"]  # c pile, s pile; 2 states each, every candidate tried
 
 
 def _cli(*argv):
@@ -43,20 +44,50 @@ def tiny_data(tmp_path_factory):
 
 def test_dataset_writes_labelled_shards_and_a_manifest(tiny_data):
     manifest = json.loads((tiny_data / "manifest.json").read_text())
-    assert manifest["schema_version"] == 1 and manifest["seeds"] == [10000, 10001]
+    assert manifest["schema_version"] == 2 and manifest["seeds"] == [10000, 10001]
     assert [p["kind"] for p in manifest["piles"]] == ["c", "s"]
     assert manifest["patch"]["size_px"] == 64 and manifest["pitch"] == 0.0015
     counts = manifest["counts"]
-    assert counts["samples"] + sum(counts["skipped"].values()) == 4  # 2 piles x 2 picks
-    assert counts["samples"] >= 2
     assert counts["positive"] == counts["outcomes"]["success"]
     _, a = load_dataset(tiny_data)
     n = counts["samples"]
     assert a["patch"].shape == (n, 64, 64) and a["patch"].dtype == np.float16
     assert np.array_equal(a["label"] == 1, a["outcome"] == "success")
-    assert np.all(a["rank"] < 5) and np.all((a["graspability"] > 0) & (a["graspability"] <= 1))
+    assert np.array_equal(a["label"] == 1, a["n_lifted"] == 1)
+    assert np.all((a["rank"] >= -1) & (a["rank"] < 2))
+    assert np.all((a["graspability"] > 0) & (a["graspability"] <= 1))
     # heights are relative to the fingertips, which sit above the floor (negative values)
     assert np.all(a["patch"].min(axis=(1, 2)) < 0)
+    # per state: at most one real pick, at most one topology-best grasp, distinct ranks
+    for seed in manifest["seeds"]:
+        for k in range(2):
+            here = (a["pile_seed"] == seed) & (a["state"] == k)
+            assert (a["probe"][here] == 0).sum() <= 1
+            assert a["topology_top"][here].sum() <= 1
+            assert len(set(a["rank"][here].tolist())) == here.sum()
+    # 2 piles x 2 states x (2 candidates + topology's best unless it is one of them)
+    tries = n + sum(counts["skipped"].values())
+    assert 8 <= tries <= 12 and (a["probe"] == 0).sum() >= 2 and (a["probe"] == 1).sum() >= 4
+    e = a["entanglement"]
+    assert np.all(np.isnan(e) | ((e >= 0) & (e <= 1)))
+
+
+def test_a_probe_is_undone_exactly_by_the_snapshot():
+    world, _ = new_pile(PileConfig(kind="s", count=4, seed=10003))
+    with SimDriver(world) as driver:
+        move_to(driver, observe_pose_full())
+        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method="graspability"),
+                          observe_pose("larm"), drop_pose("larm"))
+        result = plan(driver.capture(), "graspability")
+        state = world.snapshot()
+        q0, t0 = world.data.qpos.copy(), world.data.time
+        r = cycle.pick_from(result, probe=True)
+        assert r.outcome in ("success", "multi_pick", "empty_grasp"), r
+        assert world.data.time > t0 + 1.0  # the arm really went down and up
+        world.restore(state)
+        assert world.data.time == t0 and np.array_equal(world.data.qpos, q0)
+        again = cycle.pick_from(result, probe=True)  # the same try, step for step
+    assert (again.outcome, again.n_lifted, again.sim_s) == (r.outcome, r.n_lifted, r.sim_s)
 
 
 def test_same_seed_same_bytes_with_any_workers_and_a_rerun_resumes(tiny_data, tmp_path):
@@ -64,7 +95,7 @@ def test_same_seed_same_bytes_with_any_workers_and_a_rerun_resumes(tiny_data, tm
     for name in ("pile_010000.npz", "pile_010001.npz", "manifest.json"):
         assert (tmp_path / name).read_bytes() == (tiny_data / name).read_bytes(), name
     fresh = []
-    cfg = DatasetConfig(piles=2, picks=2, count=4, seed=10000)
+    cfg = DatasetConfig(piles=2, picks=2, count=4, seed=10000, top_n=2)
     generate(cfg, tmp_path, on_pile=lambda i, a, new: fresh.append(new))
     assert fresh == [False, False]  # nothing regenerated
 

@@ -204,3 +204,25 @@ def test_combination_rules(rule):
                 "weighted_sum": 0.5 * g.graspability + 0.5 * (1 - g.entanglement),
                 "region_only": g.graspability}[rule]
     assert g.score == pytest.approx(expected, rel=1e-5)
+
+
+def test_candidate_search_reranks_graspabilitys_own_grasps_by_entanglement():
+    pile = syn.random_pile(8, np.random.default_rng(4), (260.0, 260.0), spread=0.25)
+    frame = frame_of(syn.render_heights(pile, (300, 300), PX_PER_MM))
+    cfg = PlannerConfig(select=dataclasses.replace(PlannerConfig().select, search="candidates"))
+    plain = plan(frame, "graspability", cfg)
+    result = plan(frame, "topology", cfg)
+    assert result.entanglement is not None and result.region is None
+    key = lambda g: (round(g.u, 3), round(g.v, 3), round(g.angle, 6))  # noqa: E731
+    assert sorted(map(key, result.grasps)) == sorted(map(key, plain.grasps))
+    scores = [g.score for g in result.grasps]
+    assert scores == sorted(scores, reverse=True)
+    for g in result.grasps:
+        assert g.score == pytest.approx(g.graspability * (1 - g.entanglement), rel=1e-5)
+    # the re-ranking is real on this pile: some grasp moves away from its graspability rank
+    assert [key(g) for g in result.grasps] != [key(g) for g in plain.grasps]
+
+
+def test_unknown_search_is_refused():
+    with pytest.raises(ValueError, match="search"):
+        dataclasses.replace(PlannerConfig().select, search="everywhere")

@@ -17,6 +17,7 @@ import numpy as np
 
 from twin.camera import CameraConfig
 from twin.cycle import CycleConfig, PickCycle
+from twin.methods import method_setup
 from twin.noise import DepthNoiseConfig
 from twin.oracle import OracleVerifier
 from twin.pile import PileConfig, new_pile
@@ -38,7 +39,7 @@ class Trial:
     """One trial: a pile, a method, a seed, a number of picks."""
 
     pile: str
-    method: str  # "graspability", "topology" or "cnn"
+    method: str  # one of twin.methods.METHODS
     trial: int
     seed: int
     picks: int
@@ -78,8 +79,9 @@ def run_trial(trial: Trial) -> list[PickRow]:
     rows: list[PickRow] = []
     with driver:
         move_to(driver, observe_pose_full())
-        method = "graspability" if trial.method == "cnn" else trial.method
-        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method=method, arm=trial.arm),
+        method, planner = method_setup(trial.method)
+        cycle = PickCycle(driver, OracleVerifier(world),
+                          CycleConfig(method=method, arm=trial.arm, planner=planner),  # type: ignore[arg-type]
                           observe_pose(trial.arm), drop_pose(trial.arm))
         cycle.check_motion = CellCollisionChecker(world).check
         if trial.method == "cnn":

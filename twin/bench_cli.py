@@ -11,6 +11,7 @@ from tqdm import tqdm
 
 from twin.bench import run_trials, trials_for
 from twin.bench_report import bar_chart, markdown_table, rates, write_csv
+from twin.methods import METHODS
 from twin.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -21,7 +22,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="the paper's Table I protocol in the twin")
     p.add_argument("--piles", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS)
     p.add_argument("--methods", nargs="+", default=["graspability", "topology"],
-                   choices=["graspability", "topology", "cnn"])
+                   choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for method cnn")
     p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
     p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")

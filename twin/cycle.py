@@ -225,9 +225,13 @@ class PickCycle:
                            cycle_s=time.perf_counter() - t_cycle, plan=result, **full)
 
     def pick_from(self, result: PlanResult, cycle: int = 0, *, frame: object = None,
-                  t_cycle: float | None = None, timings: dict[str, float] | None = None
-                  ) -> CycleResult:
-        """Pick the first reachable grasp of ``result`` (ranked), execute it and judge it."""
+                  t_cycle: float | None = None, timings: dict[str, float] | None = None,
+                  probe: bool = False) -> CycleResult:
+        """Pick the first reachable grasp of ``result`` (ranked), execute it and judge it.
+
+        ``probe`` stops right after the judged lift, parts still in the hand: for the twin,
+        which then restores its snapshot (``twin dataset``); never on a real cell.
+        """
         t_cycle = time.perf_counter() if t_cycle is None else t_cycle
         timings = dict(timings or {})
 
@@ -273,14 +277,8 @@ class PickCycle:
             width = self.driver.gripper(self.cfg.arm, "close").width
             sim_s += self._execute(pick, "lift")
             verdict = self.verifier.after_lift(self.cfg.arm, width)
-            if "raise" in pick.phases:
-                sim_s += self._execute(pick, "raise")
-            if width < EMPTY_WIDTH:
-                sim_s += self._return_home()
-            else:
-                sim_s += self._execute(pick, "transfer")
-                self.driver.gripper(self.cfg.arm, "open")
-                sim_s += self._execute(pick, "retreat")
+            if not probe:
+                sim_s += self._finish(pick, width)
         except (ExecutionFault, TrajectoryRejectedError, DriverError) as e:
             timings["execute_s"] = time.perf_counter() - t0
             try:
@@ -292,6 +290,15 @@ class PickCycle:
         outcome, reason = judge(verdict, width)
         self._event(f"cycle {cycle}: {outcome} ({reason})")
         return done(outcome, reason, verdict.n_lifted, rank, tried, sim_s)
+
+    def _finish(self, pick: PickPlan, width: float) -> float:
+        """After the judged lift: to the tray and back, or straight home with an empty hand."""
+        sim_s = self._execute(pick, "raise") if "raise" in pick.phases else 0.0
+        if width < EMPTY_WIDTH:
+            return sim_s + self._return_home()
+        sim_s += self._execute(pick, "transfer")
+        self.driver.gripper(self.cfg.arm, "open")
+        return sim_s + self._execute(pick, "retreat")
 
     def _return_home(self) -> float:
         """Empty hand after the lift: go straight back to the observe pose."""

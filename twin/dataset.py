@@ -1,11 +1,14 @@
 """Training data for the learned ranker: oracle-labelled picks of graspability candidates.
 
-Pile i has kind ``kinds[i % len(kinds)]`` (c, s, mixed in turn) and seed ``seed + i``. For
-each pick: plan graspability, choose one of the top-N candidates uniformly (seeded, so the data
-covers the whole ranking), store its patch (:mod:`planner.patches`) and features, execute only
-that grasp (``PickCycle.pick_from``) and label it 1 iff the oracle saw exactly one part lifted.
-Unreachable, no-grasp and faulted picks are skipped, not labelled. After each pick the operator
-redrop puts the lifted parts back, so the pile keeps its size.
+Pile i has kind ``kinds[i % len(kinds)]`` (c, s, mixed in turn) and seed ``seed + i``. In each
+pile state (one per pick) the planner's best ``top_n`` graspability candidates and the topology
+method's best grasp are each tried from a snapshot of the state (``probe``: approach, descend,
+close, lift, oracle verdict, then the twin restores the snapshot exactly). One of the
+graspability candidates, drawn uniformly (seeded), is then picked for real (to the tray), and
+the operator redrop puts the lifted parts back, so the pile keeps its size and re-tangles.
+Each try is labelled 1 iff the oracle saw exactly one part lifted; unreachable, no-grasp and
+faulted tries are skipped, not labelled. Every sample also stores E at its grasp (from the
+same frame's entanglement map), so the methods can be compared on the very same states.
 
 One ``pile_<seed>.npz`` shard per pile, written byte-for-byte reproducibly by whichever
 process ran the pile; ``manifest.json`` is rebuilt from the shards. So the data does not depend
@@ -18,6 +21,7 @@ import dataclasses
 import io
 import json
 import logging
+import math
 import multiprocessing as mp
 import os
 import zipfile
@@ -29,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.config import PlannerConfig, SelectConfig
-from planner.grasps import PlanResult
+from planner.grasps import Grasp, PlanResult
 from planner.patches import FEATURES, PatchSpec, grasp_patch
 from twin.cycle import CycleResult, PickCycle
 from twin.errors import TwinError
@@ -38,7 +42,7 @@ from twin.pile import PILE_KINDS
 log = logging.getLogger(__name__)
 
 FORMAT = "tangle-twin-grasp-dataset"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: probes of every candidate per state, source/state/E per sample
 MANIFEST = "manifest.json"
 SKIPPED = ("unreachable", "no_grasp", "fault")  # outcomes that give no label
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed member timestamps: identical bytes for a seed
@@ -57,7 +61,9 @@ class DatasetConfig:
         seed: first pile seed (>= 10000 stays clear of the benchmark's seeds 0-3000).
         picks: pick attempts per pile (skipped ones included).
         count: parts per pile.
-        top_n: the executed grasp is uniform among the planner's best ``top_n`` candidates.
+        top_n: graspability candidates per state; the one picked for real is uniform among
+            them.
+        probe: also try the other candidates and topology's best grasp from a snapshot.
         kinds: pile kinds, in turn.
         noise: sensor noise on the depth frames.
         arm: picking arm.
@@ -69,6 +75,7 @@ class DatasetConfig:
     picks: int = 10
     count: int = 10
     top_n: int = 5
+    probe: bool = True
     kinds: tuple[str, ...] = PILE_KINDS
     noise: bool = False
     arm: str = "larm"
@@ -89,8 +96,8 @@ class DatasetConfig:
         seed, kind = self.pile(i)
         return {"format": FORMAT, "schema_version": SCHEMA_VERSION, "pile_seed": seed,
                 "kind": kind, "picks": self.picks, "count": self.count, "top_n": self.top_n,
-                "noise": self.noise, "arm": self.arm, "patch": self.patch.as_dict(),
-                "features": list(FEATURES)}
+                "probe": self.probe, "noise": self.noise, "arm": self.arm,
+                "patch": self.patch.as_dict(), "features": list(FEATURES)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,8 +108,12 @@ class Sample:
     label: int  # 1 = exactly one part lifted
     outcome: str
     n_lifted: int
-    rank: int  # of the executed grasp among the candidates (0 = best graspability)
+    rank: int  # among the graspability candidates (0 = best); -1 = topology's grasp only
     n_candidates: int
+    state: int  # pick index within the pile: samples of one state share it
+    probe: bool  # tried from a snapshot (True) or picked for real (False)
+    topology_top: bool  # the topology method's best grasp in this state
+    entanglement: float  # E at the grasp centre in [0, 1]; NaN when the frame had no E map
     graspability: float
     score: float
     height: float  # fingertip height above the floor [m]
@@ -113,19 +124,41 @@ class Sample:
 
 
 def pick_sample(cycle: PickCycle, result: PlanResult, index: int, spec: PatchSpec,
-                k: int = 0) -> tuple[Sample | None, CycleResult]:
-    """Execute ``result.grasps[index]`` alone and label it; None when the pick was skipped."""
+                k: int = 0, *, probe: bool = False, rank: int | None = None,
+                topology_top: bool = False, entanglement: float = math.nan
+                ) -> tuple[Sample | None, CycleResult]:
+    """Execute ``result.grasps[index]`` alone and label it; None when the pick was skipped.
+
+    ``probe`` stops after the judged lift (the caller restores the twin's snapshot).
+    """
     g = result.grasps[index]
     if result.working is None:
         raise ValueError("plan result without a working image")
     patch = grasp_patch(result.working, g.u, g.v, g.angle, g.height, spec)
-    r = cycle.pick_from(dataclasses.replace(result, grasps=[g]), k)
+    r = cycle.pick_from(dataclasses.replace(result, grasps=[g]), k, probe=probe)
     if r.outcome in SKIPPED:
         return None, r
     return Sample(patch=patch, label=int(r.outcome == "success"), outcome=r.outcome,
-                  n_lifted=r.n_lifted or 0, rank=index, n_candidates=len(result.grasps),
+                  n_lifted=r.n_lifted or 0, rank=index if rank is None else rank,
+                  n_candidates=len(result.grasps), state=k, probe=probe,
+                  topology_top=topology_top, entanglement=entanglement,
                   graspability=g.graspability, score=g.score, height=g.height, width=g.width,
                   u=g.u, v=g.v, angle=g.angle), r
+
+
+def entanglement_at(result: PlanResult, g: Grasp) -> float:
+    """E of topology plan ``result`` at grasp ``g``'s centre; NaN without an E map."""
+    if result.entanglement is None or result.working is None:
+        return math.nan
+    u, v = result.working.to_working(g.u, g.v)
+    e = result.entanglement.E
+    row = int(np.clip(np.rint(v), 0, e.shape[0] - 1))
+    col = int(np.clip(np.rint(u), 0, e.shape[1] - 1))
+    return float(e[row, col])
+
+
+def _same_grasp(a: Grasp, b: Grasp) -> bool:
+    return abs(a.u - b.u) < 0.5 and abs(a.v - b.v) < 0.5 and abs(a.angle - b.angle) < 1e-6
 
 
 def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
@@ -150,6 +183,13 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
     choose, drop = np.random.default_rng([seed, 11]), np.random.default_rng([seed, 7])
     samples: list[Sample] = []
     skipped = dict.fromkeys(SKIPPED, 0)
+
+    def keep(sample: Sample | None, r: CycleResult) -> None:
+        if sample is None:
+            skipped[r.outcome] += 1
+        else:
+            samples.append(sample)
+
     with driver:
         move_to(driver, observe_pose_full())
         cycle = PickCycle(driver, OracleVerifier(world),
@@ -157,16 +197,29 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
                           observe_pose(cfg.arm), drop_pose(cfg.arm))
         cycle.check_motion = CellCollisionChecker(world).check
         for k in range(cfg.picks):
-            result = plan(driver.capture(), "graspability", planner)
+            frame = driver.capture()
+            result = plan(frame, "graspability", planner)
             if not result.grasps:  # nothing changes until something moves: end the pile
                 skipped["no_grasp"] += cfg.picks - k
                 break
+            topo = plan(frame, "topology", planner)
+            best = topo.grasps[0] if topo.grasps else None
             index = int(choose.integers(min(cfg.top_n, len(result.grasps))))
-            sample, r = pick_sample(cycle, result, index, cfg.patch, k)
-            if sample is None:
-                skipped[r.outcome] += 1
-            else:
-                samples.append(sample)
+            e = [entanglement_at(topo, g) for g in result.grasps]
+            is_top = [best is not None and _same_grasp(g, best) for g in result.grasps]
+            if cfg.probe:
+                tries = [(result, j, j, is_top[j], e[j]) for j in range(len(result.grasps))
+                         if j != index]
+                if best is not None and not any(is_top):
+                    tries.append((topo, 0, -1, True, entanglement_at(topo, best)))
+                for res, j, rank, top, ej in tries:
+                    state = world.snapshot()
+                    keep(*pick_sample(cycle, res, j, cfg.patch, k, probe=True, rank=rank,
+                                      topology_top=top, entanglement=ej))
+                    world.restore(state)
+            sample, r = pick_sample(cycle, result, index, cfg.patch, k,
+                                    topology_top=is_top[index], entanglement=e[index])
+            keep(sample, r)
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
@@ -179,12 +232,14 @@ def _arrays(cfg: DatasetConfig, i: int, samples: list[Sample],
     s = cfg.patch.size_px
     col = {f.name: [getattr(x, f.name) for x in samples] for f in dataclasses.fields(Sample)}
     f32 = {k: np.array(col[k], np.float32) for k in
-           ("graspability", "score", "height", "width", "u", "v", "angle")}
+           ("graspability", "score", "height", "width", "u", "v", "angle", "entanglement")}
     return {"patch": np.array(col["patch"], np.float16).reshape(-1, s, s),
             "label": np.array(col["label"], np.uint8), "outcome": np.array(col["outcome"], "<U12"),
             "n_lifted": np.array(col["n_lifted"], np.int8),
             "rank": np.array(col["rank"], np.int16),
-            "n_candidates": np.array(col["n_candidates"], np.int16), **f32,
+            "n_candidates": np.array(col["n_candidates"], np.int16),
+            "state": np.array(col["state"], np.int16), "probe": np.array(col["probe"], np.uint8),
+            "topology_top": np.array(col["topology_top"], np.uint8), **f32,
             "skipped": np.array([skipped[k] for k in SKIPPED], np.int32),
             "meta": np.array(json.dumps(cfg.shard_meta(i), sort_keys=True))}
 
@@ -287,8 +342,8 @@ def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, object]:
         "format": FORMAT, "schema_version": SCHEMA_VERSION,
         "patch": cfg.patch.as_dict(), "pitch": cfg.patch.pitch, "features": list(FEATURES),
         "config": {"piles": cfg.piles, "seed": cfg.seed, "picks": cfg.picks, "count": cfg.count,
-                   "top_n": cfg.top_n, "kinds": list(cfg.kinds), "noise": cfg.noise,
-                   "arm": cfg.arm},
+                   "top_n": cfg.top_n, "probe": cfg.probe, "kinds": list(cfg.kinds),
+                   "noise": cfg.noise, "arm": cfg.arm},
         "seeds": [p["seed"] for p in piles],
         "counts": {"samples": n, "positive": pos, "negative": n - pos, "outcomes": outcomes,
                    "skipped": skipped},
@@ -308,7 +363,8 @@ def load_dataset(folder: Path) -> tuple[dict[str, object], dict[str, np.ndarray]
     if manifest.get("format") != FORMAT or manifest.get("schema_version") != SCHEMA_VERSION:
         raise DatasetError(f"{path} is not a {FORMAT} of schema version {SCHEMA_VERSION}")
     parts = [read_shard(folder / p["shard"]) for p in manifest["piles"]]
-    keys = ("patch", "label", "graspability", "height", "rank", "outcome")
+    keys = ("patch", "label", "graspability", "height", "rank", "outcome", "state", "probe",
+            "topology_top", "entanglement", "n_lifted")
     arrays = {k: np.concatenate([a[k] for a in parts]) for k in keys}
     arrays["pile_seed"] = np.concatenate([np.full(a["label"].size, p["seed"], np.int64)
                                           for a, p in zip(parts, manifest["piles"], strict=True)])

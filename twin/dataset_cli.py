@@ -26,7 +26,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-ar
     p.add_argument("--picks", type=int, default=10, help="pick attempts per pile (default 10)")
     p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
     p.add_argument("--top-n", type=int, default=5,
-                   help="execute a grasp drawn uniformly from the best N candidates (default 5)")
+                   help="graspability candidates per pile state; one drawn uniformly is picked "
+                        "for real (default 5)")
+    p.add_argument("--no-probe", dest="probe", action="store_false",
+                   help="label only the real pick, not every candidate from a snapshot")
     p.add_argument("--kinds", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS,
                    help="pile kinds, in turn (default c s mixed)")
     p.add_argument("--patch-px", type=int, default=PatchSpec().size_px,
@@ -42,8 +45,8 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks, count=args.count,
-                        top_n=args.top_n, kinds=tuple(args.kinds), noise=args.noise,
-                        patch=PatchSpec(size_px=args.patch_px))
+                        top_n=args.top_n, probe=args.probe, kinds=tuple(args.kinds),
+                        noise=args.noise, patch=PatchSpec(size_px=args.patch_px))
     bar = tqdm(total=cfg.piles, unit="pile", desc="dataset")
     totals = {"samples": 0, "positive": 0, "fresh": 0}
     t0 = time.perf_counter()

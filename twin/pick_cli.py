@@ -14,6 +14,7 @@ from drivers.registry import DEFAULT_DRIVER, DRIVERS, make_driver
 from twin.camera import CameraConfig
 from twin.collision import CellCollisionChecker
 from twin.cycle import CycleConfig, CycleResult, PickCycle
+from twin.methods import METHODS, method_setup
 from twin.noise import DepthNoiseConfig
 from twin.oracle import OracleVerifier
 from twin.pile import PileConfig, new_pile
@@ -31,7 +32,7 @@ def add_parser(sub: argparse._SubParsersAction, add_pile_args: Callable) -> None
     p = sub.add_parser("pick", help="run pick cycles (the main job)")
     add_pile_args(p)
     p.add_argument("--cycles", type=int, default=20, help="maximum cycles (default 20)")
-    p.add_argument("--method", default="topology", choices=["topology", "graspability", "cnn"])
+    p.add_argument("--method", default="topology", choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
     p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
@@ -65,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--cycles must be >= 1, got {args.cycles}")
     arm = ARMS[args.arm]
     pile_cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
-    cycle_cfg = CycleConfig(method="graspability" if args.method == "cnn" else args.method,
-                            arm=arm)
+    method, planner = method_setup(args.method)
+    cycle_cfg = CycleConfig(method=method, arm=arm, planner=planner)  # type: ignore[arg-type]
     ranker = load_ranker(args.method, args.model)
     if args.driver == "nextage":
         from twin.real_pick import run_real

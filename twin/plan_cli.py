@@ -1,4 +1,4 @@
-"""``twin plan DEPTH_FILE... [--method topology|graspability|cnn] [--model M] [--out DIR]``.
+"""``twin plan DEPTH_FILE... [--method METHOD] [--model M] [--out DIR]``.
 
 Plans grasps on depth files (``.npy`` metres, 16-bit PNG millimetres, 8-bit grey PNG heights;
 see planner.io) or folders of them. Writes one PNG panel per image (depth with segments, writhe
@@ -25,6 +25,7 @@ from planner.errors import InvalidDepthError
 from planner.grasps import PlanResult
 from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
 from planner.plan import plan
+from twin.methods import METHODS, method_setup
 
 logger = logging.getLogger(__name__)
 
@@ -45,7 +46,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[
                               description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("inputs", nargs="+", metavar="DEPTH_FILE", type=Path,
                    help="depth files (.npy, .png) or folders of them")
-    p.add_argument("--method", choices=("topology", "graspability", "cnn"), default="topology")
+    p.add_argument("--method", choices=METHODS, default="topology")
     p.add_argument("--model", type=Path, default=None,
                    help="trained model for --method cnn (from twin train)")
     p.add_argument("--out", type=Path, default=Path("out/plan"), help="output folder")
@@ -191,7 +192,8 @@ def run(args: argparse.Namespace) -> int:
                                "%.1f mm for grey 255", path, DEFAULT_HEIGHT_RANGE_MM)
             cfg = _config(loaded.frame.intrinsics is not None, args.px_per_mm)
             t0 = time.perf_counter()
-            result = plan(loaded.frame, "graspability" if ranker else args.method, cfg)
+            method, cfg = method_setup(args.method, cfg)
+            result = plan(loaded.frame, method, cfg)
             if ranker is not None:
                 result = ranker.rank(loaded.frame, result)
             ms = (time.perf_counter() - t0) * 1e3

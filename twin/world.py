@@ -167,6 +167,23 @@ class TwinWorld:
         inside = np.all(np.abs(pos[:, :2] - c[:2]) <= TRAY_INNER_HALF + 0.01, axis=1)
         return inside & (pos[:, 2] > c[2] - 0.005) & (pos[:, 2] < c[2] + 0.15)
 
+    # ---- state -------------------------------------------------------------------------
+    def snapshot(self) -> npt.NDArray[np.float64]:
+        """The full integration state (time, qpos, qvel, ctrl, mocap, active welds, warmstart).
+
+        With :meth:`restore`, try a pick and undo it exactly (``twin dataset`` labels several
+        candidates of one pile state this way). The sim driver keeps no state of its own.
+        """
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def restore(self, state: npt.NDArray[np.float64]) -> None:
+        """Return to a :meth:`snapshot` (bit-exact: the next steps repeat what followed it)."""
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+
     # ---- stepping ----------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         """Advance the physics by ``n`` steps of ``model.opt.timestep``."""

@@ -249,9 +249,11 @@ class PickCycle:
         except DriverError as e:
             return done("fault", f"joint state: {e}")
         rank, pick, tried, timings["motion_ms"], why = self._choose(result, state)
-        if pick is None and result.method == "topology" and isinstance(frame, DepthFrame):
+        if (pick is None and result.method == "topology" and isinstance(frame, DepthFrame)
+                and self.cfg.planner.select.search == "regions"):
             # Spec 7's last fallback, extended to reach: when no low-entanglement grasp can be
             # reached (or would hit the cell), rank by plain graspability over the whole bin.
+            # (search="candidates" already ranks graspability's own grasps: nothing to add.)
             t0 = time.perf_counter()
             fallback = plan(frame, "graspability", self.cfg.planner)
             timings["plan_ms"] = timings.get("plan_ms", 0.0) + (time.perf_counter() - t0) * 1e3

@@ -8,6 +8,7 @@ import pytest
 from twin.bench import run_trials, trials_for, wilson
 from twin.bench_report import markdown_table
 from twin.cli import main
+from twin.methods import method_setup
 from twin.pile import PileConfig, new_pile
 from twin.redrop import redrop_parts
 from twin.world import TRAY_CENTER
@@ -46,15 +47,16 @@ def test_same_seeds_for_every_method():
 def test_bench_smoke_writes_a_wellformed_table_and_csv(tmp_path, capsys):
     out = tmp_path / "bench"
     code = main(["bench", "--piles", "mixed", "--trials", "1", "--picks", "2", "--count", "6",
-                 "--out", str(out)])
+                 "--methods", "graspability", "topology", "topology-rerank", "--out", str(out)])
     assert code == 0
     rows = list(csv.DictReader((out / "picks.csv").open()))
-    assert len(rows) == 4
-    assert {r["method"] for r in rows} == {"graspability", "topology"}
+    assert len(rows) == 6
+    assert {r["method"] for r in rows} == {"graspability", "topology", "topology-rerank"}
     assert set(rows[0]) >= {"seed", "pile", "method", "outcome", "n_lifted", "plan_ms",
                             "cycle_s"}
     table = (out / "table.md").read_text()
     assert "| mixed |" in table and "**total**" in table and "median decision time" in table
+    assert "topology-rerank (twin)" in table and "topology-rerank (paper)" not in table
     assert (out / "success.png").stat().st_size > 1000
 
 
@@ -70,3 +72,14 @@ def test_table_marks_paper_columns():
     rows = run_trials(trials_for(["s"], ["topology"], 1, 1, seed0=60, count=5))
     table = markdown_table(rows, ["s"], ["topology"], "t")
     assert "topology (paper)" in table and "10/20 (50%)" in table
+
+
+def test_method_names_map_to_planner_settings():
+    assert method_setup("graspability")[0] == "graspability"
+    assert method_setup("cnn")[0] == "graspability"  # the CNN re-orders graspability's grasps
+    method, cfg = method_setup("topology")
+    assert method == "topology" and cfg.select.search == "regions"
+    method, cfg = method_setup("topology-rerank")
+    assert method == "topology" and cfg.select.search == "candidates"
+    with pytest.raises(ValueError, match="method must be one of"):
+        method_setup("tangle-magic")

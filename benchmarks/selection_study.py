@@ -7,10 +7,12 @@ pile-to-pile noise:
 
     python benchmarks/selection_study.py /path/to/dataset [--model model.pt]
 
-Rules: graspability's best (rank 0), topology's best, a uniform choice among the candidates,
+Rules: graspability's best labelled candidate, topology's best (its grasp only: states where
+it was unreachable do not count for it), a uniform choice among the candidates,
 the lowest E among candidates with G >= f * G_max, and (with ``--model``) the CNN's best.
 "Oracle" is the best any candidate could do (an upper bound). Only states in which the rule's
-choice was labelled count for that rule (unreachable tries have no label).
+choice was labelled count for that rule; the candidate rules, like the pick cycle, skip
+unlabelled (unreachable) candidates.
 """
 
 from __future__ import annotations
@@ -39,13 +41,10 @@ def _states(a: dict[str, np.ndarray], kinds: dict[int, str]) -> list[tuple[str, 
     return out
 
 
-def _by_rank(s: State, rank: int) -> int | None:
-    hit = np.flatnonzero(s["rank"] == rank)
-    return int(hit[0]) if hit.size else None
-
-
 def rule_graspability(s: State) -> int | None:
-    return _by_rank(s, 0)
+    """Graspability's best labelled candidate (the cycle skips unreachable ones too)."""
+    cand = np.flatnonzero(s["rank"] >= 0)
+    return int(cand[np.argmin(s["rank"][cand])]) if cand.size else None
 
 
 def rule_topology(s: State) -> int | None:

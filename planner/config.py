@@ -246,8 +246,8 @@ class SelectConfig:
         search: where the topology method looks. "regions" (the paper's): the best grasps
             inside the ``k_regions`` lowest-E windows. "candidates": graspability's own best
             ``n_grasps`` grasps over the whole bin, re-ranked by G * (1 - E) with E at each
-            grasp centre; on the same twin pile states this picked one part more often
-            (README, "selection study").
+            grasp centre (always the product: ``combine`` and ``alpha`` apply to "regions");
+            on the same twin pile states this picked one part more often (README).
     """
 
     n_grasps: int = 5

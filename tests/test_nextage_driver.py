@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from drivers import ros_msgs as rm
-from drivers.errors import ExecutionFault, TrajectoryRejectedError
 from drivers.depth_source import CameraError
+from drivers.errors import ExecutionFault, TrajectoryRejectedError
 from drivers.file_camera import FileCamera, replay_files
 from drivers.handeye import HandEyeError, load_handeye
 from drivers.loopback import LoopbackRosbridge

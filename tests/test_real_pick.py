@@ -85,6 +85,15 @@ def test_pick_cycles_run_end_to_end_on_the_loopback_robot(server, frames, tmp_pa
     assert ([0, 0, 0x80, 0], [0, 0, 0xC0, 0]) in server.dio  # and opened (DO24)
 
 
+def test_the_rerank_method_runs_on_the_loopback_robot(server, frames, tmp_path):
+    rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "1",
+                        "--method", "topology-rerank"))
+    assert rc == 0
+    (run,) = tmp_path.iterdir()
+    (cycle,) = json.loads((run / "summary.json").read_text())["cycles"]
+    assert cycle["outcome"] in TYPED and server.goals
+
+
 def test_a_gripper_fault_ends_the_run_without_resuming(server, frames, tmp_path):
     server.faults.service_mode = "false"  # the DIO service answers operation_return false
     rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "3"))

@@ -59,7 +59,8 @@ class DatasetConfig:
     Attributes:
         piles: number of piles; pile i has seed ``seed + i``.
         seed: first pile seed (>= 10000 stays clear of the benchmark's seeds 0-3000).
-        picks: pick attempts per pile (skipped ones included).
+        picks: pile states (real picks) per pile; the manifest's ``skipped`` counts skipped
+            tries, and a pile without grasps counts its remaining states as ``no_grasp``.
         count: parts per pile.
         top_n: graspability candidates per state; the one picked for real is uniform among
             them.
@@ -109,7 +110,8 @@ class Sample:
     outcome: str
     n_lifted: int
     rank: int  # among the graspability candidates (0 = best); -1 = topology's grasp only
-    n_candidates: int
+    n_candidates: int  # grasps in the plan the sample came from
+    # (score is the planner's: G for graspability candidates, G (1 - E) for topology's grasp)
     state: int  # pick index within the pile: samples of one state share it
     probe: bool  # tried from a snapshot (True) or picked for real (False)
     topology_top: bool  # the topology method's best grasp in this state
@@ -214,9 +216,11 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
                     tries.append((topo, 0, -1, True, entanglement_at(topo, best)))
                 for res, j, rank, top, ej in tries:
                     state = world.snapshot()
-                    keep(*pick_sample(cycle, res, j, cfg.patch, k, probe=True, rank=rank,
-                                      topology_top=top, entanglement=ej))
-                    world.restore(state)
+                    try:
+                        keep(*pick_sample(cycle, res, j, cfg.patch, k, probe=True, rank=rank,
+                                          topology_top=top, entanglement=ej))
+                    finally:  # whatever the probe did, the pile state is the one before it
+                        world.restore(state)
             sample, r = pick_sample(cycle, result, index, cfg.patch, k,
                                     topology_top=is_top[index], entanglement=e[index])
             keep(sample, r)

@@ -30,6 +30,7 @@ from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
 from planner.pick import PickPlan
 from twin.collision import CellCollisionChecker
 from twin.cycle import CycleConfig, CycleResult, LiftVerdict, PickCycle, arm_q7
+from twin.methods import method_setup
 from twin.poses import drop_pose, observe_pose, observe_pose_full
 from twin.run import RunSummary, run_picks, success_rate, write_summary
 from twin.telemetry import CycleRecorder
@@ -136,8 +137,11 @@ def run_real(args: argparse.Namespace) -> int:
         log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
                     args.speed_scale, REAL_SPEED_SCALE)
     from twin.pick_cli import ARMS, print_summary
+    from twin.plan_cli import load_ranker
 
     arm = ARMS[args.arm]
+    method, planner = method_setup(args.method)
+    ranker = load_ranker(args.method, getattr(args, "model", None))  # before anything moves
     hand = HandConfig(service=args.dio_service, n_bytes=args.dio_bytes,
                       pins={"larm": args.dio_left_pins, "rarm": args.dio_right_pins},
                       settle=args.gripper_settle)
@@ -174,8 +178,10 @@ def run_real(args: argparse.Namespace) -> int:
                       "pose (e.g. goInitial) and start again", problem)
             return 2
         cycle = PickCycle(driver, WidthVerifier(), CycleConfig(
-            method=args.method, arm=arm, speed_scale=args.speed_scale), observe_pose(arm),
-            drop_pose(arm))
+            method=method, arm=arm, speed_scale=args.speed_scale, planner=planner),  # type: ignore[arg-type]
+            observe_pose(arm), drop_pose(arm))
+        if ranker is not None:
+            cycle.rerank = ranker.rank
 
         def check(pick: PickPlan) -> str | None:
             sync()

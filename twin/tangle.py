@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from twin.oracle import top_parts, weld_lift
@@ -52,17 +51,14 @@ def measure_tangle(kind: str, seeds: Iterable[int], top_k: int = 3, count: int =
         world, report = new_pile(PileConfig(kind=kind, count=count, seed=seed, **pile_kwargs))
         lost += len(report.lost)
         walls.append(report.settle_wall_s)
-        m, d = world.model, world.data
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, state, spec)
+        state = world.snapshot()
         for i in top_parts(world, top_k, candidates=world.parts_in_bin()):
-            mujoco.mj_setState(m, d, state, spec)
+            world.restore(state)
             r = weld_lift(world, i)
             others = [j for j in r.lifted if j != i]
             lifts += 1
             dragged += bool(others)
             extra += len(others)
-        mujoco.mj_setState(m, d, state, spec)
+        world.restore(state)
     return TangleStats(kind=kind, lifts=lifts, dragged=dragged, extra_parts=extra, lost=lost,
                        settle_wall_s=float(np.median(walls)) if walls else 0.0)

@@ -168,20 +168,26 @@ class TwinWorld:
         return inside & (pos[:, 2] > c[2] - 0.005) & (pos[:, 2] < c[2] + 0.15)
 
     # ---- state -------------------------------------------------------------------------
-    def snapshot(self) -> npt.NDArray[np.float64]:
-        """The full integration state (time, qpos, qvel, ctrl, mocap, active welds, warmstart).
+    def snapshot(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+        """The integration state (time, qpos, qvel, ctrl, mocap, active welds, warmstart) and
+        the solver-warning counters that :meth:`check_health` reads.
 
         With :meth:`restore`, try a pick and undo it exactly (``twin dataset`` labels several
-        candidates of one pile state this way). The sim driver keeps no state of its own.
+        candidates of one pile state this way). The sim driver keeps no state of its own. Model
+        fields are not part of it (``oracle.weld_lift`` edits ``eq_data``; picks do not).
         """
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         state = np.empty(mujoco.mj_stateSize(self.model, spec))
         mujoco.mj_getState(self.model, self.data, state, spec)
-        return state
+        warnings = np.array([self.data.warning[i].number for i in range(len(self.data.warning))])
+        return state, warnings
 
-    def restore(self, state: npt.NDArray[np.float64]) -> None:
+    def restore(self, snap: tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]) -> None:
         """Return to a :meth:`snapshot` (bit-exact: the next steps repeat what followed it)."""
+        state, warnings = snap
         mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        for i, n in enumerate(warnings):
+            self.data.warning[i].number = int(n)
         mujoco.mj_forward(self.model, self.data)
 
     # ---- stepping ----------------------------------------------------------------------

@@ -95,6 +95,11 @@ def main() -> int:
         from planner.patches import FEATURES
 
         ranker = CnnRanker.load(args.model)
+        val = set(ranker.meta.get("val_piles", []))  # type: ignore[arg-type]
+        if val:  # score on the model's held-out piles only: training piles flatter it
+            keep = np.isin(a["pile_seed"], sorted(val))
+            a = {k: v[keep] for k, v in a.items()}
+            print(f"(the model's {len(val)} validation piles only)")
         feats = np.stack([a[f] for f in FEATURES], axis=1).astype(np.float32)
         a["cnn"] = ranker.predict_patches(a["patch"], feats)
         states = _states(a, kinds)

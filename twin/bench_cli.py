@@ -34,6 +34,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def _short(method: str) -> str:
+    """Progress-bar label: short but distinct (topology vs topology-rerank)."""
+    return method.replace("graspability", "grasp").replace("topology", "topo")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark and write its results folder."""
     if args.trials < 1 or args.picks < 1 or args.workers < 1:
@@ -53,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     def progress(rows: list) -> None:
         done.extend(rows)
         bar.update(len(rows))
-        bar.set_postfix({m[:5]: f"{rates(done, None, m)[0]}/{rates(done, None, m)[1]}"
+        bar.set_postfix({_short(m): f"{rates(done, None, m)[0]}/{rates(done, None, m)[1]}"
                          for m in args.methods})
 
     rows = run_trials(trials, args.workers, progress)

@@ -134,8 +134,11 @@ def _draw_grasps(img: np.ndarray, result: PlanResult, cfg: PlannerConfig) -> Non
                     colour, 1)
 
 
-def panel(result: PlanResult, cfg: PlannerConfig) -> np.ndarray:
-    """(PANEL_PX, W, 3) uint8 BGR panel: depth + segments, T, E (or G), grasps (best = green)."""
+def panel(result: PlanResult, cfg: PlannerConfig, method: str | None = None) -> np.ndarray:
+    """(PANEL_PX, W, 3) uint8 BGR panel: depth + segments, T, E (or G), grasps (best = green).
+
+    ``method`` names the grasps panel (default: the planner method of ``result``).
+    """
     work = result.working
     if work is None:
         blank = np.zeros((PANEL_PX, PANEL_PX, 3), np.uint8)
@@ -167,7 +170,7 @@ def panel(result: PlanResult, cfg: PlannerConfig) -> np.ndarray:
     grasp = depth.copy()
     if result.grasps:
         _draw_grasps(grasp, result, cfg)
-    label = f"grasps ({result.method})" if result.grasps else f"no grasp: {result.reason}"
+    label = f"grasps ({method or result.method})" if result.grasps else f"no grasp: {result.reason}"
     return np.concatenate([_titled(segs, f"depth + {result.n_segments} segments"),
                            _titled(tm, "writhe matrix T"), _titled(emap, e_title),
                            _titled(grasp, label)], axis=1)
@@ -210,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
             name = f"{path.stem}_{path.suffix.lstrip('.')}_plan.png"
         names.add(name)
         entries[-1]["panel"] = name
-        cv2.imwrite(str(out / name), panel(result, cfg))
+        cv2.imwrite(str(out / name), panel(result, cfg, args.method))
     (out / "plan.json").write_text(json.dumps(entries, indent=1))
     print(f"{'image':30s} {'method':12s} {'ms':>7s} {'writhe':>7s} {'segs':>5s} {'grasps':>6s}  "
           "best score / reason")

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from twin.bench import run_trials, trials_for, wilson
+from twin.bench import Trial, pour_seed, repour, run_trials, trials_for, wilson
 from twin.bench_report import markdown_table
 from twin.cli import main
 from twin.methods import method_setup
@@ -83,3 +83,30 @@ def test_method_names_map_to_planner_settings():
     assert method == "topology" and cfg.select.search == "candidates"
     with pytest.raises(ValueError, match="method must be one of"):
         method_setup("tangle-magic")
+
+
+def test_repour_gives_every_method_the_same_pile_whatever_came_before():
+    trial = Trial(pile="mixed", method="graspability", trial=0, seed=70, picks=2, count=5,
+                  protocol="repour")
+    a, _ = new_pile(PileConfig(kind="mixed", count=5, seed=70))
+    b, _ = new_pile(PileConfig(kind="mixed", count=5, seed=70))
+    b.set_part_pose(0, TRAY_CENTER["larm"] + [0, 0, 0.01], [1, 0, 0, 0])  # another history
+    b.step(300)
+    before = a.part_positions()
+    repour(a, trial, 1)
+    repour(b, trial, 1)
+    assert np.array_equal(a.data.qpos, b.data.qpos)
+    assert a.parts_in_bin().all() and not np.allclose(a.part_positions(), before, atol=0.01)
+    assert pour_seed(70, 1) != pour_seed(70, 2) and pour_seed(70, 1) == pour_seed(70, 1)
+
+
+def test_repour_smoke_pairs_the_picks(tmp_path):
+    out = tmp_path / "bench"
+    assert main(["bench", "--piles", "c", "--trials", "1", "--picks", "2", "--count", "5",
+                 "--protocol", "repour", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "picks.csv").open()))
+    assert len(rows) == 4 and {r["protocol"] for r in rows} == {"repour"}
+    table = (out / "table.md").read_text()
+    assert "--protocol repour" in table and "- topology: +" in table and " of 2" in table
+    with pytest.raises(ValueError, match="protocol"):
+        trials_for(["c"], ["topology"], 1, 1, seed0=0, protocol="shuffle")

@@ -1,8 +1,11 @@
 """The paper's Table I protocol in the twin: piles x methods x trials x picks.
 
 Every (pile, trial) gets one seed, shared by all methods, so methods start from the same piles.
-After each pick the lifted parts go back into the bin (``twin.redrop``), so the pile keeps its
-size. Trials are independent processes (``workers``); results do not depend on their number.
+Between picks, protocol "redrop" (the paper's) puts the lifted parts back into the bin
+(``twin.redrop``), so the pile keeps its size; protocol "repour" pours a fresh pile of the
+same parts before every pick, from a seed of (trial seed, pick), so every method meets the very
+same pile at every pick (paired picks; no carry-over from a method's own earlier picks).
+Trials are independent processes (``workers``); results do not depend on their number.
 """
 
 from __future__ import annotations
@@ -20,11 +23,14 @@ from twin.cycle import CycleConfig, PickCycle
 from twin.methods import method_setup
 from twin.noise import DepthNoiseConfig
 from twin.oracle import OracleVerifier
-from twin.pile import PileConfig, new_pile
+from twin.pile import PileConfig, make_pile, new_pile
 from twin.poses import drop_pose, observe_pose, observe_pose_full
 from twin.redrop import redrop_parts
+from twin.world import TwinWorld
 
 log = logging.getLogger(__name__)
+
+PROTOCOLS = ("redrop", "repour")
 
 PAPER_TABLE = {  # Zhang et al. CASE 2021, Table I: exactly-one-part picks out of 20
     "c": {"graspability": 11, "cnn": 14, "topology": 15},
@@ -47,6 +53,19 @@ class Trial:
     count: int = 10
     arm: str = "larm"
     model: str | None = None  # trained ranker for method "cnn"
+    protocol: str = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
+
+
+def pour_seed(seed: int, pick: int) -> int:
+    """Pile seed of pick ``pick`` > 0 of a "repour" trial (pick 0 uses the trial seed)."""
+    return int(np.random.SeedSequence([seed, pick, 2021]).generate_state(1)[0])
+
+
+def repour(world: TwinWorld, trial: Trial, k: int) -> None:
+    """Pile of pick ``k`` of a "repour" trial: the same for every method, whatever came before."""
+    world.reset(observe_pose_full())
+    make_pile(world, PileConfig(kind=trial.pile, count=trial.count,  # type: ignore[arg-type]
+                                seed=pour_seed(trial.seed, k)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +83,7 @@ class PickRow:
     motion_ms: float
     cycle_s: float
     reason: str
+    protocol: str = "redrop"
 
 
 def run_trial(trial: Trial) -> list[PickRow]:
@@ -89,29 +109,35 @@ def run_trial(trial: Trial) -> list[PickRow]:
 
             cycle.rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
         for k in range(trial.picks):
+            if trial.protocol == "repour" and k > 0:
+                repour(world, trial, k)
             r = cycle.run_once(k)
             rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
                                 trial=trial.trial, pick=k, outcome=r.outcome,
                                 n_lifted=r.n_lifted or 0, plan_ms=round(r.plan_ms, 3),
                                 motion_ms=round(r.motion_ms, 3), cycle_s=round(r.cycle_s, 3),
-                                reason=(r.reason or "").replace("\n", " ")[:200]))
+                                reason=(r.reason or "").replace("\n", " ")[:200],
+                                protocol=trial.protocol))
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
-            redrop_parts(world, rng)
+            if trial.protocol == "redrop":
+                redrop_parts(world, rng)
     return rows
 
 
 def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
-               seed0: int, noise: bool = False, count: int = 10, model: str | None = None
-               ) -> list[Trial]:
+               seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
+               protocol: str = "redrop") -> list[Trial]:
     """All trials; seeds depend on pile and trial only (shared by methods)."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
     out = []
     for p_i, pile in enumerate(piles):
         for t in range(n_trials):
             seed = seed0 + 1000 * p_i + t
             out.extend(Trial(pile=pile, method=m, trial=t, seed=seed, picks=picks, noise=noise,
-                             count=count, model=model) for m in methods)
+                             count=count, model=model, protocol=protocol) for m in methods)
     return out
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from twin.bench import run_trials, trials_for
+from twin.bench import PROTOCOLS, run_trials, trials_for
 from twin.bench_report import bar_chart, markdown_table, rates, write_csv
 from twin.methods import METHODS
 from twin.pile import PILE_KINDS
@@ -29,6 +29,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
     p.add_argument("--seed", type=int, default=0, help="first seed (tuning used 500+)")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    p.add_argument("--protocol", choices=PROTOCOLS, default="redrop",
+                   help="between picks: redrop the lifted parts (the paper's, default) or "
+                        "repour a fresh pile, the same for every method (paired picks)")
     p.add_argument("--workers", type=int, default=1, help="parallel processes")
     p.add_argument("--out", type=Path, default=Path("logs/bench"), help="results folder")
     p.set_defaults(run=run)
@@ -49,7 +52,8 @@ def run(args: argparse.Namespace) -> int:
         load_ranker("cnn", args.model)  # a bad model fails here, before any worker starts
     trials = trials_for(args.piles, args.methods, args.trials, args.picks, args.seed,
                         noise=args.noise, count=args.count,
-                        model=str(args.model) if args.model else None)
+                        model=str(args.model) if args.model else None,
+                        protocol=args.protocol)
     total = len(trials) * args.picks
     done: list = []
     bar = tqdm(total=total, unit="pick", desc="bench")
@@ -66,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, args.out / "picks.csv")
     title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
-             f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}")
+             f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}"
+             f"{' --protocol repour' if args.protocol == 'repour' else ''}")
     table = markdown_table(rows, args.piles, args.methods, title)
     (args.out / "table.md").write_text(table)
     bar_chart(rows, args.piles, args.methods, args.out / "success.png")

@@ -60,6 +60,7 @@ def markdown_table(rows: Sequence[PickRow], piles: Sequence[str], methods: Seque
     lines.append("| " + " | ".join(times) + " |")
     lines += ["", "Cells: exactly-one-part picks / picks (rate, Wilson 95 % interval). "
               "Paper: real NEXTAGE, 3 trials x 20 picks per pile, Core i5-6400.", ""]
+    lines += paired_lines(rows, methods)
     outcome_names = sorted({r.outcome for r in rows})
     lines += ["| pile | method | " + " | ".join(outcome_names) + " |",
               "|" + "---|" * (2 + len(outcome_names))]
@@ -69,6 +70,27 @@ def markdown_table(rows: Sequence[PickRow], piles: Sequence[str], methods: Seque
             counts = [str(sum(r.outcome == o for r in sel)) for o in outcome_names]
             lines.append(f"| {PILE_LABEL.get(pile, pile)} | {m} | " + " | ".join(counts) + " |")
     return "\n".join(lines) + "\n"
+
+
+def paired_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
+    """Each method against the first on the picks both made from the same pile state.
+
+    Picks are paired by (seed, trial, pick) when that state is the same for every method: with
+    protocol "repour" every pick, with "redrop" only each trial's first pick.
+    """
+    if len(methods) < 2:
+        return []
+    by = {(r.method, r.seed, r.trial, r.pick): r.outcome == "success" for r in rows
+          if r.pick == 0 or r.protocol == "repour"}
+    base = methods[0]
+    out = [f"Paired with {base} on the same pile states (single for this method and not for "
+           f"{base} / the reverse; same-state picks):", ""]
+    for m in methods[1:]:
+        keys = [k[1:] for k in by if k[0] == m and (base, *k[1:]) in by]
+        win = sum(by[(m, *k)] and not by[(base, *k)] for k in keys)
+        loss = sum(by[(base, *k)] and not by[(m, *k)] for k in keys)
+        out.append(f"- {m}: +{win} / -{loss} of {len(keys)}")
+    return [*out, ""]
 
 
 def bar_chart(rows: Sequence[PickRow], piles: Sequence[str], methods: Sequence[str],

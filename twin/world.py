@@ -168,6 +168,18 @@ class TwinWorld:
         return inside & (pos[:, 2] > c[2] - 0.005) & (pos[:, 2] < c[2] + 0.15)
 
     # ---- state -------------------------------------------------------------------------
+    def reset(self, q: npt.ArrayLike | Mapping[str, float]) -> None:
+        """Forget all history: MuJoCo's reset, every part parked, the robot at ``q``.
+
+        What follows then depends on ``q`` alone (a benchmark "repour" pours the same pile
+        whatever the previous picks did; solver warm starts and time are reset too).
+        """
+        mujoco.mj_resetData(self.model, self.data)
+        for p in self.parts:
+            self.park_part(p.index)
+        self.set_robot_pose(q)
+        mujoco.mj_forward(self.model, self.data)
+
     def snapshot(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
         """The integration state (time, qpos, qvel, ctrl, mocap, active welds, warmstart) and
         the solver-warning counters that :meth:`check_health` reads.

@@ -67,6 +67,7 @@ class NextageDriver:
         self.camera = camera
         self.intrinsics: Intrinsics | None = None
         self.stops: list[StopRecord] = []
+        self._stop_lock = threading.Lock()  # one stop at a time: records in the order sent
         self._link: NextageLink | None = None
         self._cond = threading.Condition(threading.RLock())
         self._fault: str | None = None
@@ -272,14 +273,15 @@ class NextageDriver:
 
     def stop(self) -> None:
         """Cancel every goal (ours by id, then cancel-all per group); hold what was moving."""
-        link = self._link
-        record = StopRecord(time.monotonic(), (), (), sent=False)
-        if link is not None and link.client.connected:
-            try:
-                record = link.cancel_and_hold()
-            except BridgeClosedError as e:
-                log.error("stop could not reach the robot: %s", e)
-        self.stops.append(record)
+        with self._stop_lock:  # a user stop and a fault's stop may race (watchdog, execute)
+            link = self._link
+            record = StopRecord(time.monotonic(), (), (), sent=False)
+            if link is not None and link.client.connected:
+                try:
+                    record = link.cancel_and_hold()
+                except BridgeClosedError as e:
+                    log.error("stop could not reach the robot: %s", e)
+            self.stops.append(record)
 
     # ---- gripper ------------------------------------------------------------------------
     def gripper(self, arm: Arm, command: GripperCommand) -> GripperState:

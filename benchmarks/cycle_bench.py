@@ -13,11 +13,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from drivers.sim import SimDriver  # noqa: E402
-from twin.collision import CellCollisionChecker  # noqa: E402
-from twin.cycle import CycleConfig, PickCycle  # noqa: E402
-from twin.oracle import OracleVerifier  # noqa: E402
+from twin.methods import twin_cycle  # noqa: E402
 from twin.pile import PileConfig, new_pile  # noqa: E402
-from twin.poses import drop_pose, observe_pose, observe_pose_full  # noqa: E402
+from twin.poses import observe_pose_full  # noqa: E402
 from twin.redrop import redrop_parts  # noqa: E402
 from twin.run import move_to  # noqa: E402
 
@@ -32,9 +30,7 @@ def main() -> None:
     rows = []
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
-        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method=args.method),
-                          observe_pose("larm"), drop_pose("larm"))
-        cycle.check_motion = CellCollisionChecker(world).check
+        cycle = twin_cycle(world, driver, args.method)
         for k in range(args.cycles):
             t_sim = world.data.time
             r = cycle.run_once(k)

@@ -21,12 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from drivers.sim import SimDriver  # noqa: E402
-from twin.collision import CellCollisionChecker  # noqa: E402
-from twin.cycle import CycleConfig, PickCycle  # noqa: E402
-from twin.methods import METHODS, method_setup  # noqa: E402
-from twin.oracle import OracleVerifier  # noqa: E402
+from twin.methods import METHODS, twin_cycle  # noqa: E402
 from twin.pile import PILE_KINDS, PileConfig, new_pile  # noqa: E402
-from twin.poses import drop_pose, observe_pose, observe_pose_full  # noqa: E402
+from twin.poses import observe_pose_full  # noqa: E402
 from twin.redrop import redrop_parts  # noqa: E402
 from twin.run import move_to  # noqa: E402
 
@@ -40,22 +37,18 @@ def main() -> int:
     args = ap.parse_args()
     world, _ = new_pile(PileConfig(kind=args.pile, count=10, seed=args.seed))
     rng = np.random.default_rng([args.seed, 7])  # the benchmark's redrop randomness
-    verifier = OracleVerifier(world)
     lifted: list[tuple[int, ...]] = []
-    judge = verifier.after_lift
-
-    def after_lift(arm: str, width: float):  # record who came up, then judge as usual
-        verdict = judge(arm, width)
-        lifted.append(verdict.lifted)
-        return verdict
-
-    verifier.after_lift = after_lift  # type: ignore[method-assign]
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
-        method, planner = method_setup(args.method)
-        cycle = PickCycle(driver, verifier, CycleConfig(method=method, planner=planner),  # type: ignore[arg-type]
-                          observe_pose("larm"), drop_pose("larm"))
-        cycle.check_motion = CellCollisionChecker(world).check
+        cycle = twin_cycle(world, driver, args.method)
+        judge = cycle.verifier.after_lift
+
+        def after_lift(arm: str, width: float):  # record who came up, then judge as usual
+            verdict = judge(arm, width)
+            lifted.append(verdict.lifted)
+            return verdict
+
+        cycle.verifier.after_lift = after_lift  # type: ignore[method-assign]
         dropped: list[int] = []
         repicks = singles = 0
         for k in range(args.picks):

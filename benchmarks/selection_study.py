@@ -83,7 +83,6 @@ def main() -> int:
     args = ap.parse_args()
     manifest, a = load_dataset(args.data)
     kinds = {int(p["seed"]): str(p["kind"]) for p in manifest["piles"]}
-    states = _states(a, kinds)
     rules: dict[str, Callable[[State], int | None]] = {
         "graspability best": rule_graspability,
         "topology best": rule_topology,
@@ -102,13 +101,13 @@ def main() -> int:
             print(f"(the model's {len(val)} validation piles only)")
         feats = np.stack([a[f] for f in FEATURES], axis=1).astype(np.float32)
         a["cnn"] = ranker.predict_patches(a["patch"], feats)
-        states = _states(a, kinds)
 
         def rule_cnn(s: State) -> int | None:
             cand = np.flatnonzero(s["rank"] >= 0)
             return int(cand[np.argmax(s["cnn"][cand])]) if cand.size else None
 
         rules["CNN best"] = rule_cnn
+    states = _states(a, kinds)
     print(f"{len(states)} pile states, {a['label'].size} labelled tries "
           f"({a['label'].mean():.0%} single)\n")
     kinds_order = ["c", "s", "mixed", "all"]

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from polling import wait_for
 
 from drivers import ros_msgs as rm
 from drivers.depth_source import CameraError
@@ -37,15 +38,6 @@ def config(port: int, **kw) -> NextageConfig:
 def server():
     with LoopbackRosbridge() as srv:
         yield srv
-
-
-def wait_for(condition, timeout: float = 1.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def move(driver, delta=0.05, speed=0.25, arm="larm"):

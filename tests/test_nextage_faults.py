@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from polling import wait_for
 
 from drivers.errors import ConnectionFailedError, ExecutionFault, NotConnectedError
 from drivers.loopback import LoopbackRosbridge
@@ -69,16 +70,6 @@ def assert_latched(driver, server) -> None:
         driver.gripper(ARM, "open")
     time.sleep(0.05)
     assert len(motions()) == goals and len(server.dio) == dio
-
-
-def wait_for(condition, timeout: float = 1.0) -> bool:
-    """Poll ``condition`` (messages cross a socket to the server's own thread)."""
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def assert_stopped(server, since: float, groups=("larm", "torso")) -> None:

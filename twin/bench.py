@@ -19,12 +19,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from twin.camera import CameraConfig
-from twin.cycle import CycleConfig, PickCycle
-from twin.methods import method_setup
+from twin.methods import twin_cycle
 from twin.noise import DepthNoiseConfig
-from twin.oracle import OracleVerifier
 from twin.pile import PileConfig, make_pile, new_pile
-from twin.poses import drop_pose, observe_pose, observe_pose_full
+from twin.poses import observe_pose_full
 from twin.redrop import redrop_parts
 from twin.world import TwinWorld
 
@@ -89,7 +87,6 @@ class PickRow:
 def run_trial(trial: Trial) -> list[PickRow]:
     """Run one trial in this process (builds its own world, driver and renderer)."""
     from drivers.sim import SimDriver
-    from twin.collision import CellCollisionChecker
     from twin.run import move_to
 
     world, _ = new_pile(PileConfig(kind=trial.pile, count=trial.count, seed=trial.seed))
@@ -99,15 +96,12 @@ def run_trial(trial: Trial) -> list[PickRow]:
     rows: list[PickRow] = []
     with driver:
         move_to(driver, observe_pose_full())
-        method, planner = method_setup(trial.method)
-        cycle = PickCycle(driver, OracleVerifier(world),
-                          CycleConfig(method=method, arm=trial.arm, planner=planner),  # type: ignore[arg-type]
-                          observe_pose(trial.arm), drop_pose(trial.arm))
-        cycle.check_motion = CellCollisionChecker(world).check
+        rerank = None
         if trial.method == "cnn":
             from planner.learned import CnnRanker
 
-            cycle.rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
+            rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
+        cycle = twin_cycle(world, driver, trial.method, trial.arm, rerank=rerank)
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
                 repour(world, trial, k)

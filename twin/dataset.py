@@ -168,12 +168,10 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
     from drivers.sim import SimDriver
     from planner.plan import plan
     from twin.camera import CameraConfig
-    from twin.collision import CellCollisionChecker
-    from twin.cycle import CycleConfig
+    from twin.methods import twin_cycle
     from twin.noise import DepthNoiseConfig
-    from twin.oracle import OracleVerifier
     from twin.pile import PileConfig, new_pile
-    from twin.poses import drop_pose, observe_pose, observe_pose_full
+    from twin.poses import observe_pose_full
     from twin.redrop import redrop_parts
     from twin.run import move_to
 
@@ -194,10 +192,7 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
 
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = PickCycle(driver, OracleVerifier(world),
-                          CycleConfig(method="graspability", arm=cfg.arm, planner=planner),  # type: ignore[arg-type]
-                          observe_pose(cfg.arm), drop_pose(cfg.arm))
-        cycle.check_motion = CellCollisionChecker(world).check
+        cycle = twin_cycle(world, driver, "graspability", cfg.arm, planner=planner)
         for k in range(cfg.picks):
             frame = driver.capture()
             result = plan(frame, "graspability", planner)

@@ -12,14 +12,12 @@ from tqdm import tqdm
 
 from drivers.registry import DEFAULT_DRIVER, DRIVERS, make_driver
 from twin.camera import CameraConfig
-from twin.collision import CellCollisionChecker
-from twin.cycle import CycleConfig, CycleResult, PickCycle
-from twin.methods import METHODS, method_setup
+from twin.cycle import CycleConfig, CycleResult
+from twin.methods import METHODS, twin_cycle
 from twin.noise import DepthNoiseConfig
-from twin.oracle import OracleVerifier
 from twin.pile import PileConfig, new_pile
 from twin.plan_cli import load_ranker
-from twin.poses import drop_pose, observe_pose, observe_pose_full
+from twin.poses import observe_pose_full
 from twin.run import RunSummary, move_to, run_picks, success_rate, write_summary
 from twin.telemetry import CycleRecorder
 
@@ -66,13 +64,11 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--cycles must be >= 1, got {args.cycles}")
     arm = ARMS[args.arm]
     pile_cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
-    method, planner = method_setup(args.method)
-    cycle_cfg = CycleConfig(method=method, arm=arm, planner=planner)  # type: ignore[arg-type]
-    ranker = load_ranker(args.method, args.model)
+    ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
     if args.driver == "nextage":
         from twin.real_pick import run_real
 
-        return run_real(args)
+        return run_real(args, ranker)
     if args.driver != "sim":
         raise ValueError(f"driver {args.driver!r} has no pick runner here")
     t0 = time.perf_counter()
@@ -91,11 +87,9 @@ def run(args: argparse.Namespace) -> int:
         rr.spawn(connect=False)
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = PickCycle(driver, OracleVerifier(world), cycle_cfg, observe_pose(arm),
-                          drop_pose(arm))
-        cycle.check_motion = CellCollisionChecker(world).check
-        if ranker is not None:
-            cycle.rerank = ranker.rank  # same graspability candidates, learned order
+        # for cnn: the same graspability candidates in the learned order
+        cycle = twin_cycle(world, driver, args.method, arm,
+                           rerank=ranker.rank if ranker is not None else None)
         recorder: list[CycleRecorder] = []
         done: list[CycleResult] = []
         bar = tqdm(total=args.cycles, unit="cycle", desc=f"pick {args.parts}/{args.method}")

@@ -18,6 +18,7 @@ import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -35,6 +36,9 @@ from twin.poses import drop_pose, observe_pose, observe_pose_full
 from twin.run import RunSummary, run_picks, success_rate, write_summary
 from twin.telemetry import CycleRecorder
 from twin.world import TwinWorld
+
+if TYPE_CHECKING:  # torch is an optional extra: only its type here
+    from planner.learned import CnnRanker
 
 log = logging.getLogger(__name__)
 CONFIRM_FLAG = "--i-understand-this-moves-a-real-robot"
@@ -114,8 +118,11 @@ def _camera(args: argparse.Namespace):  # -> DepthSource
     return RosDepthCamera(RosCameraConfig(image_topic=args.camera_topic), pose)
 
 
-def run_real(args: argparse.Namespace) -> int:
+def run_real(args: argparse.Namespace, ranker: CnnRanker | None = None) -> int:
     """Run pick cycles on the real robot; exit code 0 ok, 1 a fault, 2 refused or unreachable.
+
+    ``ranker`` re-orders the candidates for ``--method cnn`` (loaded by ``twin pick`` before
+    anything connects).
 
     Order: refuse without the confirmation flag; connect (typed failure); move each arm to
     the observe pose at the reduced speed after a collision check; run the cycles (each ends
@@ -137,11 +144,8 @@ def run_real(args: argparse.Namespace) -> int:
         log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
                     args.speed_scale, REAL_SPEED_SCALE)
     from twin.pick_cli import ARMS, print_summary
-    from twin.plan_cli import load_ranker
-
     arm = ARMS[args.arm]
     method, planner = method_setup(args.method)
-    ranker = load_ranker(args.method, getattr(args, "model", None))  # before anything moves
     hand = HandConfig(service=args.dio_service, n_bytes=args.dio_bytes,
                       pins={"larm": args.dio_left_pins, "rarm": args.dio_right_pins},
                       settle=args.gripper_settle)
@@ -180,8 +184,7 @@ def run_real(args: argparse.Namespace) -> int:
         cycle = PickCycle(driver, WidthVerifier(), CycleConfig(
             method=method, arm=arm, speed_scale=args.speed_scale, planner=planner),  # type: ignore[arg-type]
             observe_pose(arm), drop_pose(arm))
-        if ranker is not None:
-            cycle.rerank = ranker.rank
+        cycle.rerank = ranker.rank if ranker is not None else None
 
         def check(pick: PickPlan) -> str | None:
             sync()

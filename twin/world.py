@@ -91,10 +91,7 @@ class TwinWorld:
         for p in self.parts:
             self._part_of_body[m.body_rootid == p.body] = p.index
         self.part_of_geom = self._part_of_body[m.geom_bodyid]
-        for p in self.parts:
-            self.park_part(p.index)
-        self.set_robot_pose(dict(zip(POSE_ORDER, named_pose("off"), strict=True)))
-        mujoco.mj_forward(m, self.data)
+        self.reset(dict(zip(POSE_ORDER, named_pose("off"), strict=True)))
 
     def _part_handle(self, i: int, kind: str) -> PartHandle:
         m = self.model

@@ -12,7 +12,7 @@ from tqdm import tqdm
 
 from drivers.registry import DEFAULT_DRIVER, DRIVERS, make_driver
 from twin.camera import CameraConfig
-from twin.cycle import CycleConfig, CycleResult
+from twin.cycle import CycleResult
 from twin.methods import METHODS, twin_cycle
 from twin.noise import DepthNoiseConfig
 from twin.pile import PileConfig, new_pile

@@ -18,9 +18,9 @@ import time
 
 import numpy as np
 
-from planner import synthetic as syn
-from planner.plan import plan
-from planner.writhe import writhe_matrix
+from planner.grasp import synthetic as syn
+from planner.grasp.plan import plan
+from planner.grasp.writhe import writhe_matrix
 
 
 def pile_frame(seed: int):

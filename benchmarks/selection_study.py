@@ -27,7 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from twin.dataset import load_dataset  # noqa: E402
+from twin.learn.dataset import load_dataset  # noqa: E402
 
 State = dict[str, np.ndarray]  # arrays of one state's labelled tries
 
@@ -90,8 +90,8 @@ def main() -> int:
         **{f"max G (1 - E)^{p:g}": rule_product(p) for p in (1, 2, 4)},
     }
     if args.model:
-        from planner.learned import CnnRanker
-        from planner.patches import FEATURES
+        from planner.grasp.learned import CnnRanker
+        from planner.grasp.patches import FEATURES
 
         ranker = CnnRanker.load(args.model)
         val = set(ranker.meta.get("val_piles", []))  # type: ignore[arg-type]
@@ -146,7 +146,7 @@ def main() -> int:
             worse += int(s["label"][i] < s["label"][j])
         print(f"  {name}: +{better} / -{worse}")
     # does E at the grasp predict failure? (AUC of -E for 'single')
-    from twin.train import roc_auc
+    from twin.learn.train import roc_auc
 
     e = a["entanglement"]
     ok = ~np.isnan(e)

@@ -15,7 +15,7 @@ class CameraError(DriverError):
 class DepthSource(Protocol):
     """A depth camera the driver owns: opened on connect (with the bridge), closed after.
 
-    ``open`` receives the driver's ``drivers.rosbridge.RosbridgeClient`` (None-safe for
+    ``open`` receives the driver's ``drivers.nextage.rosbridge.RosbridgeClient`` (None-safe for
     sources that do not need it, such as ``drivers.file_camera.FileCamera``).
     """
 

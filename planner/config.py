@@ -133,7 +133,7 @@ class TopologyConfig:
             (S-hook ~100 mm, C-ring 80 mm).
         sigma_w, sigma_d, sigma_c: weights of writhe, density and center mask.
         w_tangle: below this global writhe the pile counts as untangled and the topology method
-            ranks by plain graspability. Calibrated on synthetic images (planner.synthetic,
+            ranks by plain graspability. Calibrated on synthetic images (planner.grasp.synthetic,
             1.5 mm/px, height_gain 4): one part alone 0 (noise-free) to 0.01-0.04 (0.3-1 mm
             depth noise); one crossing pair 0.07-0.12; a twisted pair 0.23-0.25; the benchmark's
             10-part piles 0.17-0.21.
@@ -282,7 +282,7 @@ class SelectConfig:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class PlannerConfig:
-    """Root configuration of :func:`planner.plan.plan`."""
+    """Root configuration of :func:`planner.grasp.plan.plan`."""
 
     depth: DepthConfig = field(default_factory=DepthConfig)
     segments: SegmentConfig = field(default_factory=SegmentConfig)

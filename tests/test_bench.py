@@ -5,13 +5,13 @@ import csv
 import numpy as np
 import pytest
 
-from twin.bench import Trial, pour_seed, repour, run_trials, trials_for, wilson
-from twin.bench_report import markdown_table
-from twin.cli import main
-from twin.methods import method_setup
-from twin.pile import PileConfig, new_pile
-from twin.redrop import redrop_parts
-from twin.world import TRAY_CENTER
+from twin.bench.bench import Trial, pour_seed, repour, run_trials, trials_for, wilson
+from twin.bench.report import markdown_table
+from twin.cli.main import main
+from twin.cell.methods import method_setup
+from twin.sim.pile import PileConfig, new_pile
+from twin.sim.redrop import redrop_parts
+from twin.sim.world import TRAY_CENTER
 
 pytestmark = pytest.mark.slow
 

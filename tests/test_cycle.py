@@ -9,20 +9,21 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from drivers.sim import SimDriver
-from planner.grasps import Grasp, PlanResult
-from planner.ik import top_down_grasp_pose
+from twin.sim.driver import SimDriver
+from planner.grasp.grasps import Grasp, PlanResult
+from planner.motion.ik import top_down_grasp_pose
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
-from twin.camera import SimDepthCamera
-from twin.collision import CellCollisionChecker
-from twin.cycle import OUTCOMES, CycleConfig, PickCycle
-from twin.fixtures import interlocked_c_pair
-from twin.oracle import OracleVerifier
-from twin.pile import PileConfig, new_pile, settle
-from twin.poses import drop_pose, observe_pose, observe_pose_full
-from twin.run import move_to, run_picks
-from twin.telemetry import CycleRecorder
-from twin.world import BIN_FLOOR_Z, TwinWorld
+from twin.sim.camera import SimDepthCamera
+from twin.sim.collision import CellCollisionChecker
+from twin.cell.cycle import OUTCOMES, CycleConfig, PickCycle
+from twin.sim.fixtures import interlocked_c_pair
+from twin.cell.verifiers import OracleVerifier
+from twin.sim.pile import PileConfig, new_pile, settle
+from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
+from twin.cell.run import move_to, run_picks
+from twin.cell.observer import CycleObserverBase
+from twin.cell.telemetry import RunRecorder
+from twin.sim.world import BIN_FLOOR_Z, TwinWorld
 
 pytestmark = pytest.mark.slow
 REQUIRED_ENTITIES = [
@@ -35,13 +36,13 @@ REQUIRED_ENTITIES = [
 ]  # fmt: skip
 
 
-def _cell(world, arm="larm", method="topology"):
-    drv = SimDriver(world)
+def _cell(world, arm="larm", method="topology", observers=(), on_step=None):
+    drv = SimDriver(world, on_step=on_step)
     drv.connect()
     move_to(drv, observe_pose_full())
     cycle = PickCycle(drv, OracleVerifier(world), CycleConfig(method=method, arm=arm),
-                      observe_pose(arm), drop_pose(arm))
-    cycle.check_motion = CellCollisionChecker(world).check
+                      observe_pose(arm), drop_pose(arm),
+                      motion_check=CellCollisionChecker(world).check, observers=observers)
     return drv, cycle
 
 
@@ -53,28 +54,15 @@ def _entities(path: Path) -> set[str]:
 def three_cycles(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("run")
     world, _ = new_pile(PileConfig(kind="mixed", count=6, seed=0))
-    drv, cycle = _cell(world)
     reports = []
-    recorders = []
 
-    def start(i):
-        rec = CycleRecorder(run_dir, "test-run", i, world, "larm")
-        recorders.append(rec)
-        drv.on_step = rec.sample_bodies
-        cycle.on_plan = lambda res, frame, chosen, ms: (rec.log_frame(frame),
-                                                        rec.log_plan(res, frame, chosen, ms))
-        cycle.on_event = rec.log_event
+    class Reports(CycleObserverBase):
+        def on_executed(self, phase, planned, report):
+            reports.append(report)
 
-        def on_traj(phase, rep):
-            reports.append(rep)
-            t = world.data.time - rep.duration + rep.t
-            rec.log_trajectory("plan/q", JOINT_NAMES, t, rep.q_commanded)
-            rec.log_trajectory("exec/q", JOINT_NAMES, t, rep.q_measured)
-
-        cycle.on_trajectory = on_traj
-
-    summary = run_picks(cycle, 3, max_failures=5, on_start=start,
-                        on_result=lambda r: recorders[-1].finish(r.outcome, 0.0, r.cycle_s))
+    recorder = RunRecorder(run_dir, "test-run", world, "larm")
+    drv, cycle = _cell(world, observers=(recorder, Reports()), on_step=recorder.sample_bodies)
+    summary = run_picks(cycle, 3, max_failures=5)
     drv.disconnect()
     return world, summary, reports, run_dir
 
@@ -170,8 +158,8 @@ def test_killed_run_leaves_earlier_cycle_files_readable(tmp_path):
     script = f"""
 import os, signal
 os.environ["MUJOCO_GL"] = "egl"; os.environ["RERUN"] = "on"
-from twin.world import TwinWorld
-from twin.telemetry import CycleRecorder
+from twin.sim.world import TwinWorld
+from twin.cell.telemetry import CycleRecorder
 w = TwinWorld(["s"])
 from pathlib import Path
 rec = CycleRecorder(Path({str(tmp_path)!r}), "killed", 0, w, "larm")
@@ -192,7 +180,7 @@ os.kill(os.getpid(), signal.SIGKILL)
 
 @pytest.mark.parametrize("kind", ["s", "c"])
 def test_an_isolated_part_on_the_floor_is_picked_alone(kind):
-    from twin.fixtures import isolated_part
+    from twin.sim.fixtures import isolated_part
 
     world = TwinWorld([kind, "c"])
     isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)

@@ -9,14 +9,14 @@ import pytest
 from drivers.base import CellDriver, ExecutionReport, GripperState, JointState
 from drivers.errors import NotConnectedError, TrajectoryRejectedError
 from drivers.file_camera import FileCamera
-from drivers.loopback import LoopbackFaults, LoopbackRosbridge, off_pose
-from drivers.nextage import HandConfig, NextageConfig, NextageDriver
-from drivers.sim import SimDriver
-from planner.motion import arm_limits, plan_segment, split_groups
+from drivers.loopback.server import LoopbackFaults, LoopbackRosbridge, off_pose
+from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
+from twin.sim.driver import SimDriver
+from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
 from planner.types import DepthFrame, JointTrajectory
-from twin.cycle import arm_q7
-from twin.world import TwinWorld
+from twin.cell.cycle import arm_q7
+from twin.sim.world import TwinWorld
 
 ARM = "larm"
 SPEED = 0.25  # the real driver's default speed scale; the sim accepts it too

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from planner.errors import UnreachableError
-from planner.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
-from planner.kinematics import tcp_pose, world_from_waist
+from planner.motion.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
+from planner.motion.kinematics import tcp_pose, world_from_waist
 from planner.nextage import arm_chain, arm_pose
 
 logger = logging.getLogger(__name__)

@@ -6,8 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from planner import kinematics, nextage
-from planner.kinematics import (
+from planner import nextage
+from planner.motion import kinematics
+from planner.motion.kinematics import (
     WORLD_T_WAIST,
     fk,
     jacobian,
@@ -213,7 +214,7 @@ def test_so3_log_exp_round_trip_including_pi() -> None:
 
 def test_kinematics_and_ik_are_pure() -> None:
     code = (
-        "import sys, planner.kinematics, planner.ik, planner.ik_lm, planner.ik_seeds, "
+        "import sys, planner.motion.kinematics, planner.motion.ik, planner.motion.ik_lm, planner.motion.ik_seeds, "
         "planner.nextage; "
         "bad = [m for m in ('mujoco', 'mink', 'rerun', 'ruckig') if m in sys.modules]; "
         "assert not bad, bad"

@@ -7,19 +7,20 @@ import json
 import numpy as np
 import pytest
 
-from drivers.sim import SimDriver
-from planner.learned import CnnRanker
-from planner.plan import plan
-from twin import dataset_cli, train_cli
-from twin.collision import CellCollisionChecker
-from twin.cycle import CycleConfig, PickCycle
-from twin.dataset import DatasetConfig, generate, load_dataset, pick_sample
-from twin.fixtures import interlocked_c_pair
-from twin.oracle import OracleVerifier
-from twin.pile import PileConfig, new_pile, settle
-from twin.poses import drop_pose, observe_pose, observe_pose_full
-from twin.run import move_to
-from twin.world import BIN_FLOOR_Z, TwinWorld
+from twin.sim.driver import SimDriver
+from planner.grasp.learned import CnnRanker
+from planner.grasp.plan import plan
+from twin.cli import dataset as dataset_cli
+from twin.cli import train as train_cli
+from twin.sim.collision import CellCollisionChecker
+from twin.cell.cycle import CycleConfig, PickCycle
+from twin.learn.dataset import DatasetConfig, generate, load_dataset, pick_sample
+from twin.sim.fixtures import interlocked_c_pair
+from twin.cell.verifiers import OracleVerifier
+from twin.sim.pile import PileConfig, new_pile, settle
+from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
+from twin.cell.run import move_to
+from twin.sim.world import BIN_FLOOR_Z, TwinWorld
 
 pytestmark = pytest.mark.slow
 TINY = ["--piles", "2", "--picks", "2", "--count", "4", "--seed", "10000",
@@ -134,8 +135,8 @@ def test_an_interlocked_pair_is_labelled_not_single():
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
         cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method="graspability"),
-                          observe_pose("larm"), drop_pose("larm"))
-        cycle.check_motion = CellCollisionChecker(world).check
+                          observe_pose("larm"), drop_pose("larm"),
+                          motion_check=CellCollisionChecker(world).check)
         frame = driver.capture()
         result = plan(frame, "graspability")
         assert result.grasps
@@ -145,7 +146,7 @@ def test_an_interlocked_pair_is_labelled_not_single():
         cam = np.linalg.inv(frame.world_T_cam) @ np.r_[target, 1.0]
         k = frame.intrinsics
         u, v = k.fx * cam[0] / cam[2] + k.cx, k.fy * cam[1] / cam[2] + k.cy
-        from planner.ik import top_down_grasp_pose
+        from planner.motion.ik import top_down_grasp_pose
 
         pose = top_down_grasp_pose(target, 0.0)
         grasp = dataclasses.replace(result.grasps[0], u=float(u), v=float(v), angle=0.0,

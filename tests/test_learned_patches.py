@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from planner import synthetic as syn
-from planner.patches import PatchSpec, grasp_features, grasp_patch, grasp_patches
-from planner.plan import plan
+from planner.grasp import synthetic as syn
+from planner.grasp.patches import PatchSpec, grasp_features, grasp_patch, grasp_patches
+from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
-from twin.train import roc_auc, split_piles
+from twin.learn.train import roc_auc, split_piles
 
 PX_PER_MM = 1.134  # twin camera at 1.0 m
 

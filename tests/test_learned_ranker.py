@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import synthetic as syn
+from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig, SelectConfig
-from planner.learned import (
+from planner.grasp.learned import (
     CnnConfig,
     CnnRanker,
     LearnedRankerError,
@@ -20,8 +20,8 @@ from planner.learned import (
     build_model,
     save_model,
 )
-from planner.patches import PatchSpec
-from planner.plan import plan
+from planner.grasp.patches import PatchSpec
+from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,8 +120,8 @@ def test_without_torch_the_module_imports_and_says_how_to_install(tmp_path):
     code = textwrap.dedent(f"""
         import sys
         sys.modules["torch"] = None  # makes `import torch` fail, as on a machine without it
-        import planner.learned as learned
-        from planner.plan import plan  # the rest of the planner is untouched
+        import planner.grasp.learned as learned
+        from planner.grasp.plan import plan  # the rest of the planner is untouched
         try:
             learned.CnnRanker.load({str(tmp_path / "model.pt")!r})
         except ImportError as e:

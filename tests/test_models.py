@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from twin.errors import ModelNotFoundError
-from twin.paths import MODELS_DIR, require
-from twin.world import TwinWorld
+from twin.sim.paths import MODELS_DIR, require
+from twin.sim.world import TwinWorld
 
 SCENES = sorted(MODELS_DIR.glob("*/scene.xml"))
 
@@ -119,7 +119,7 @@ def test_missing_model_file_names_what_exists(tmp_path: Path):
 def test_part_models_are_up_to_date_with_their_centreline_data(tmp_path: Path):
     import shutil
 
-    from twin.parts import write_part_models
+    from twin.sim.parts import write_part_models
 
     for p in (MODELS_DIR / "parts").glob("*.json"):
         shutil.copy(p, tmp_path / p.name)

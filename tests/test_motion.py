@@ -1,6 +1,6 @@
 """Ruckig segments, Cartesian lines, chaining, full picks (reliability.md M1, M3, M4, M9, M10).
 
-Covers planner.motion, planner.cartesian and planner.pick.
+Covers planner.motion.trajectory, planner.motion.cartesian and planner.motion.pick.
 """
 
 import ast
@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 import ruckig
 
-from planner import motion
-from planner.cartesian import CartesianLimits, plan_cartesian_line
+from planner.motion import trajectory as motion
+from planner.motion.cartesian import CartesianLimits, plan_cartesian_line
 from planner.errors import PlanningError, UnreachableError
-from planner.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
-from planner.kinematics import tcp_poses, waist_from_world
-from planner.motion import JointLimits, arm_limits, chain, plan_segment, split_groups
+from planner.motion.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
+from planner.motion.kinematics import tcp_poses, waist_from_world
+from planner.motion.trajectory import JointLimits, arm_limits, chain, plan_segment, split_groups
 from planner.nextage import arm_pose
-from planner.pick import PICK_PHASES, plan_pick
+from planner.motion.pick import PICK_PHASES, plan_pick
 
 ARMS = ["larm", "rarm"]
 DT = 0.005
@@ -302,9 +302,9 @@ def test_pick_with_torso_held_still(homes) -> None:
 
 
 def test_only_motion_imports_ruckig() -> None:
-    package = pathlib.Path(motion.__file__).parent
+    package = pathlib.Path(motion.__file__).parents[1]  # all of planner/
     importers = set()
-    for path in package.glob("*.py"):
+    for path in package.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
@@ -313,8 +313,8 @@ def test_only_motion_imports_ruckig() -> None:
             else:
                 continue
             if any(name.split(".")[0] == "ruckig" for name in names):
-                importers.add(path.name)
-    assert importers == {"motion.py"}
+                importers.add(path.relative_to(package).as_posix())
+    assert importers == {"motion/trajectory.py"}
 
 
 def test_pick_keeps_the_torso_in_the_ik_range(homes) -> None:

@@ -18,11 +18,11 @@ import pytest
 from polling import wait_for
 
 from drivers.errors import ConnectionFailedError, ExecutionFault, NotConnectedError
-from drivers.loopback import LoopbackRosbridge
-from drivers.nextage import GripperFault, HandConfig, NextageConfig, NextageDriver
-from drivers.rosbridge import RosbridgeClient, ServiceCallError
-from planner.motion import arm_limits, plan_segment, split_groups
-from twin.cycle import arm_q7
+from drivers.loopback.server import LoopbackRosbridge
+from drivers.nextage.driver import GripperFault, HandConfig, NextageConfig, NextageDriver
+from drivers.nextage.rosbridge import RosbridgeClient, ServiceCallError
+from planner.motion.trajectory import arm_limits, plan_segment, split_groups
+from twin.cell.cycle import arm_q7
 
 ARM = "larm"
 
@@ -268,8 +268,8 @@ def refuse(*a, **k):
     raise AssertionError("socket opened")
 socket.socket.connect = refuse
 socket.create_connection = refuse
-import drivers.nextage, drivers.rosbridge, drivers.ros_camera, drivers.loopback, twin.real_pick
-from drivers.registry import make_driver
+import drivers.nextage.driver, drivers.nextage.rosbridge, drivers.nextage.ros_camera, drivers.loopback.server, twin.cell.real
+from twin.cell.registry import make_driver
 d = make_driver("nextage", host="robot-pc")
 assert not d.connected
 print("ok")
@@ -328,8 +328,8 @@ def test_d10_wall_clock_jumps_neither_trigger_nor_skip_timeouts(server, driver, 
 
 def test_d10_driver_code_never_reads_the_wall_clock():
     root = Path(__file__).parents[1] / "drivers"
-    for name in ("nextage.py", "nextage_link.py", "rosbridge.py", "ros_camera.py",
-                 "file_camera.py"):
+    for name in ("nextage/driver.py", "nextage/link.py", "nextage/rosbridge.py",
+                 "nextage/ros_camera.py", "file_camera.py"):
         assert "time.time(" not in (root / name).read_text(), name
 
 

@@ -1,10 +1,10 @@
 """The lift oracle on fixtures with a known answer, and the tangle measurement."""
 
-from twin.fixtures import interlocked_c_pair, isolated_part
-from twin.oracle import weld_lift
-from twin.pile import settle
-from twin.tangle import measure_tangle
-from twin.world import TwinWorld
+from twin.sim.fixtures import interlocked_c_pair, isolated_part
+from twin.sim.oracle import weld_lift
+from twin.sim.pile import settle
+from twin.sim.tangle import measure_tangle
+from twin.sim.world import TwinWorld
 
 
 def test_lifting_one_of_an_interlocked_pair_lifts_two():

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from twin.errors import PileConfigError
-from twin.pile import PileConfig, new_pile, part_kinds_for, penetrates, spawn_pile
-from twin.world import BIN_FLOOR_Z, TwinWorld
+from twin.sim.pile import PileConfig, new_pile, part_kinds_for, penetrates, spawn_pile
+from twin.sim.world import BIN_FLOOR_Z, TwinWorld
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_bad_pile_requests_raise_clear_errors(kwargs, match):
 
 
 def test_unknown_part_shape_names_the_valid_ones():
-    from twin.parts import load_shape
+    from twin.sim.parts import load_shape
 
     with pytest.raises(PileConfigError, match="valid kinds: c, c_shape, s, s_shape"):
         load_shape("q")

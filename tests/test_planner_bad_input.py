@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from hand_geometry import finger_pixels as _finger_pixels
 
-from planner import synthetic as syn
+from planner.grasp import synthetic as syn
 from planner.config import DepthConfig, HandConfig, PlannerConfig, SelectConfig, TopologyConfig
 from planner.errors import InvalidDepthError
-from planner.plan import plan
+from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
 
 PX_PER_MM = 1.134

@@ -7,9 +7,9 @@ import cv2
 import numpy as np
 
 from planner import io
-from planner import synthetic as syn
+from planner.grasp import synthetic as syn
 from planner.types import DepthFrame
-from twin import plan_cli
+from twin.cli import plan as plan_cli
 
 PX_PER_MM = 1.134
 

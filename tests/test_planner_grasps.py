@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from hand_geometry import finger_pixels as _finger_pixels
 
-from planner import synthetic as syn
+from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig
-from planner.entanglement import EntanglementMap
-from planner.plan import plan
-from planner.select import choose_regions
+from planner.grasp.entanglement import EntanglementMap
+from planner.grasp.plan import plan
+from planner.grasp.select import choose_regions
 from planner.types import DepthFrame, Intrinsics
 
 PX_PER_MM = 1.134  # twin camera at 1.0 m: fx = 1134 px

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from planner import synthetic as syn
+from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig
-from planner.plan import plan
+from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
 
 PX_PER_MM = 1.134

@@ -8,7 +8,7 @@ import pytest
 
 from planner import io
 from planner.errors import InvalidDepthError
-from planner.plan import plan
+from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
 
 

@@ -5,11 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from planner import synthetic as syn
+from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig
-from planner.entanglement import entanglement_map, window_grid
-from planner.plan import plan
-from planner.topology import density_of
+from planner.grasp.entanglement import entanglement_map, window_grid
+from planner.grasp.plan import plan
+from planner.grasp.topology import density_of
 from planner.types import Intrinsics
 
 PX_PER_MM = 1.134  # twin camera at 1.0 m
@@ -107,7 +107,7 @@ def test_window_statistics_match_brute_force_sub_matrices():
     seg2d = rng.uniform(0, 100, (n, 4)).astype(np.float32)
     t = np.triu(rng.random((n, n)) * (rng.random((n, n)) > 0.3), 1)
     cfg = PlannerConfig().topology
-    from planner.topology import Topology
+    from planner.grasp.topology import Topology
 
     topo = Topology(writhe=float(t.sum() / n), density=density_of(t[np.triu_indices(n, 1)]),
                     center=(0, 1), center_mask=np.zeros((100, 100), bool))

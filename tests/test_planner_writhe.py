@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.writhe import gli, writhe_matrix
+from planner.grasp.writhe import gli, writhe_matrix
 
 
 def gauss_integral(p1, p2, p3, p4, n=160):

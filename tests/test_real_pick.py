@@ -7,15 +7,16 @@ import socket
 import numpy as np
 import pytest
 
-from drivers.loopback import LoopbackRosbridge
-from drivers.nextage import HandConfig, NextageConfig, NextageDriver
+from drivers.loopback.server import LoopbackRosbridge
+from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
 from planner.nextage import JOINT_BY_NAME
-from twin.camera import CameraConfig, SimDepthCamera
-from twin.cli import build_parser, main
-from twin.cycle import judge
-from twin.pile import PileConfig, new_pile
-from twin.pile_cli import save_depth_frame
-from twin.real_pick import CONFIRM_FLAG, WidthVerifier, move_to_observe
+from twin.sim.camera import CameraConfig, SimDepthCamera
+from twin.cli.main import build_parser, main
+from twin.cell.cycle import judge
+from twin.sim.pile import PileConfig, new_pile
+from twin.cli.pile import save_depth_frame
+from twin.cell.real import CONFIRM_FLAG, move_to_observe
+from twin.cell.verifiers import WidthVerifier
 
 TYPED = {"success", "empty_grasp", "unreachable", "no_grasp"}
 

@@ -2,17 +2,17 @@
 
 import pytest
 
-from twin.cycle import CycleConfig, PickCycle
-from twin.oracle import OracleVerifier
-from twin.poses import drop_pose, observe_pose, observe_pose_full
-from twin.run import move_to, run_picks
-from twin.world import TwinWorld
+from twin.cell.cycle import CycleConfig, PickCycle
+from twin.cell.verifiers import OracleVerifier
+from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
+from twin.cell.run import move_to, run_picks
+from twin.sim.world import TwinWorld
 
 pytestmark = pytest.mark.slow
 
 
 def test_empty_bin_ends_the_run_at_once_without_motion():
-    from drivers.sim import SimDriver
+    from twin.sim.driver import SimDriver
 
     world = TwinWorld(["s"])  # the only part is parked outside the cell
     with SimDriver(world) as drv:

@@ -1,0 +1,315 @@
+"""The real NEXTAGE OPEN behind the driver interface, through rosbridge and hrpsys_ros_bridge.
+
+Wire (ROS 1, rosbridge v2 JSON; see docs/real-robot.md):
+
+* ``/joint_states`` (sensor_msgs/JointState), mapped by name (the robot sends joint-id order).
+* One FollowJointTrajectory goal per group on ``/<group>_controller/follow_joint_trajectory_action``
+  (actionlib topics goal, cancel, status, feedback, result); positions and time_from_start
+  only; all groups of a motion are sent together and waited on together.
+* The pneumatic hands through ``writeDigitalOutputWithMask`` (``HandConfig``).
+
+Safety (the software's part; e-stop and protective stop are the controller's): trajectories
+are checked against position limits, velocity limits x ``speed_scale`` (0.25 by default) and
+the measured start (0.01 rad) before anything is sent; a watchdog thread stops the arm (cancel
+every goal, then a 1-point hold goal at the measured position) when joint states are older
+than 0.5 s or the connection drops; aborted or unacknowledged goals, and execution longer than
+1.1 x planned + 0.5 s, are faults. A fault is latched: every later motion or gripper command
+raises ExecutionFault until a human calls ``reset_fault()``. All deadlines use
+``time.monotonic`` (and ``threading`` waits, which are monotonic). Importing opens no socket.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Sequence
+
+from drivers.nextage import ros_msgs as rm
+from drivers.base import (
+    Arm,
+    ExecutionReport,
+    GripperCommand,
+    GripperState,
+    JointState,
+    validate_trajectories,
+)
+from drivers.depth_source import DepthSource
+from drivers.errors import (
+    ConnectionFailedError,
+    DriverError,
+    ExecutionFault,
+    NotConnectedError,
+    TrajectoryRejectedError,
+)
+from drivers.nextage.config import HandConfig, NextageConfig
+from drivers.nextage.link import Goal, NextageLink, StopRecord, execution_report, resample
+from drivers.nextage.rosbridge import BridgeClosedError, RosbridgeClient, ServiceCallError
+from planner.nextage import JOINT_NAMES
+from planner.types import DepthFrame, Intrinsics, JointTrajectory
+
+log = logging.getLogger(__name__)
+__all__ = ["DepthSource", "GripperFault", "HandConfig", "NextageConfig", "NextageDriver",
+           "StopRecord"]
+
+
+class GripperFault(ExecutionFault):
+    """The hand's digital-output service failed, timed out or answered false."""
+
+
+class NextageDriver:
+    """CellDriver for the real robot. ``camera`` is a DepthSource (FileCamera, RosDepthCamera)."""
+
+    joint_names = JOINT_NAMES
+
+    def __init__(self, config: NextageConfig, camera: DepthSource | None = None) -> None:
+        self.config = config
+        self.camera = camera
+        self.intrinsics: Intrinsics | None = None
+        self.stops: list[StopRecord] = []
+        self._stop_lock = threading.Lock()  # one stop at a time: records in the order sent
+        self._link: NextageLink | None = None
+        self._cond = threading.Condition(threading.RLock())
+        self._fault: str | None = None
+        self._fault_event = threading.Event()
+        self._stopped = threading.Event()  # set once the stop after a fault was issued
+        self._stopped.set()
+        self._watchdog: threading.Thread | None = None
+        self._quit = threading.Event()
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    @property
+    def connected(self) -> bool:
+        """True while the bridge connection is open."""
+        return self._link is not None and self._link.client.connected
+
+    @property
+    def client(self) -> RosbridgeClient | None:
+        """The bridge client while connected (diagnostics: ``client.stats``)."""
+        return None if self._link is None else self._link.client
+
+    def connect(self) -> None:
+        """Connect, subscribe, wait for joint states and every action server's status.
+
+        A latched fault stays latched across reconnects.
+
+        Raises:
+            ConnectionFailedError: unreachable bridge, no joint states, a missing action
+                server or camera; everything opened so far is closed again.
+        """
+        if self._link is not None:
+            if self._link.client.connected:
+                return
+            self.disconnect()  # a dropped connection: clean up first
+        link = NextageLink(self.config, self._cond)
+        link.open()
+        try:
+            if self.camera is not None:
+                self.camera.open(link.client)
+                self.intrinsics = self.camera.intrinsics
+        except BaseException as e:
+            link.close()
+            if isinstance(e, DriverError) and not isinstance(e, ConnectionFailedError):
+                raise ConnectionFailedError(f"camera: {e}") from e
+            raise
+        self._link = link
+        self._quit.clear()
+        self._watchdog = threading.Thread(target=self._watch, args=(link,),
+                                          name="nextage-watchdog", daemon=True)
+        self._watchdog.start()
+        log.info("connected to %s (%s)", link.client.url, ", ".join(self.config.groups))
+
+    def disconnect(self) -> None:
+        """Cancel active goals, stop the watchdog, close camera and bridge (idempotent)."""
+        link = self._link
+        if link is None:
+            return
+        if link.goals:
+            self.stop()
+        self._quit.set()
+        if self._watchdog is not None:
+            self._watchdog.join(timeout=2.0)
+        if self.camera is not None:
+            self.camera.close()
+        link.close()
+        self._link = None
+        self._watchdog = None
+
+    def __enter__(self) -> NextageDriver:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.disconnect()
+
+    def _require(self) -> NextageLink:
+        if self._link is None:
+            raise NotConnectedError("nextage driver: call connect() first")
+        return self._link
+
+    # ---- faults -------------------------------------------------------------------------
+    @property
+    def fault(self) -> str | None:
+        """The latched fault, or None."""
+        return self._fault
+
+    def reset_fault(self) -> None:
+        """Clear a latched fault. Human-facing only: nothing in the driver calls it."""
+        if self._fault is not None:
+            log.warning("fault reset by the operator: %s", self._fault)
+        self._fault = None
+        self._fault_event.clear()
+
+    def _check_fault(self) -> None:
+        if self._fault is not None:
+            raise ExecutionFault(f"latched fault, no automatic resume: {self._fault}; "
+                                 f"call reset_fault() after checking the cell")
+
+    def _trip(self, reason: str) -> None:
+        """Latch a fault and stop (cancel + hold); no-op if a fault is already latched."""
+        with self._cond:
+            if self._fault is not None:
+                return
+            self._stopped.clear()
+            self._fault = reason
+            self._fault_event.set()
+            self._cond.notify_all()
+        log.error("FAULT: %s; stopping", reason)
+        try:
+            self.stop()
+        finally:
+            self._stopped.set()
+
+    def _raise_fault(self) -> None:
+        """Raise the latched fault once its stop has been issued (by whichever thread)."""
+        self._stopped.wait(timeout=2.0)
+        raise ExecutionFault(self._fault or "fault")
+
+    def _watch(self, link: NextageLink) -> None:
+        c = self.config
+        while not self._quit.wait(c.watchdog_period):
+            if link.client.closed.is_set():
+                self._trip(f"connection to rosbridge lost ({link.client.close_reason})")
+                continue
+            age = time.monotonic() - link.t_state
+            if age > c.state_max_age:
+                self._trip(f"joint states stale: newest is {age:.2f} s old "
+                           f"(> {c.state_max_age} s)")
+
+    # ---- state --------------------------------------------------------------------------
+    def read_joints(self) -> JointState:
+        """Newest joint state [rad, rad/s], stamped with the monotonic receive time.
+
+        Raises:
+            ExecutionFault: the newest state is older than ``state_max_age``.
+        """
+        link = self._require()
+        with self._cond:
+            q, qd, t = link.q, link.qd, link.t_state
+        age = time.monotonic() - t
+        if q is None or age > self.config.state_max_age:
+            raise ExecutionFault(f"joint states stale ({age:.2f} s old)")
+        return JointState(position=q.copy(), velocity=qd.copy(), stamp=float(t))
+
+    # ---- motion -------------------------------------------------------------------------
+    def execute(self, trajectories: Sequence[JointTrajectory]) -> ExecutionReport:
+        """Send one goal per group, wait for all; see the module docstring for the checks."""
+        link = self._require()
+        self._check_fault()
+        c = self.config
+        off = [t.group for t in trajectories if t.group not in c.groups]
+        if off:
+            raise TrajectoryRejectedError(f"groups {off} not served; valid: {', '.join(c.groups)}")
+        q_now = self.read_joints().position
+        planned = validate_trajectories(trajectories, q_now, c.speed_scale, c.start_tolerance)
+        goals: list[Goal] = []
+        t0 = time.monotonic()
+        try:
+            goals = link.send_goals([(t.group, *resample(t, c.point_period))
+                                     for t in trajectories], q_now)
+            t_end = self._wait(link, goals, t0, planned)
+        except BridgeClosedError as e:
+            self._trip(f"goal could not be sent: {e}")
+            self._stopped.wait(timeout=2.0)
+            raise ExecutionFault(self._fault or str(e)) from e
+        except BaseException as e:  # Ctrl-C or a bug while goals run: stop before unwinding
+            if not isinstance(e, ExecutionFault):
+                self._trip(f"execution interrupted: {type(e).__name__}: {e}")
+            raise
+        finally:
+            samples = link.forget(goals or list(link.goals.values()))
+        return execution_report(trajectories, q_now, samples, t0, t_end, planned)
+
+    def _wait(self, link: NextageLink, goals: list[Goal], t0: float, planned: float) -> float:
+        c = self.config
+        deadline = t0 + c.overrun_factor * planned + c.overrun_margin
+        while True:
+            with self._cond:
+                self._cond.wait(0.01)
+                now = time.monotonic()
+                late = [g.group for g in goals if not g.accepted
+                        and now - g.sent > c.goal_accept_timeout]
+                failed = [g for g in goals if g.final is not None
+                          and (g.final.status != rm.SUCCEEDED or g.final.error_code)]
+                done = all(g.final is not None for g in goals)
+            if self._fault is not None:
+                self._raise_fault()
+            reason = None
+            if failed:
+                f = failed[0].final
+                assert f is not None
+                reason = (f"{failed[0].group} goal {rm.STATUS_NAMES[f.status]} "
+                          f"(error_code {f.error_code}, {f.error_string or f.text or 'no text'})")
+            elif late:
+                reason = f"goals of {late} not acknowledged within {c.goal_accept_timeout} s"
+            elif done:
+                return now
+            elif now > deadline:
+                reason = (f"execution overrun: {now - t0:.2f} s > {c.overrun_factor} x "
+                          f"{planned:.2f} s + {c.overrun_margin} s")
+            if reason is not None:
+                self._trip(reason)
+                raise ExecutionFault(reason)
+
+    def stop(self) -> None:
+        """Cancel every goal (ours by id, then cancel-all per group); hold what was moving."""
+        with self._stop_lock:  # a user stop and a fault's stop may race (watchdog, execute)
+            link = self._link
+            record = StopRecord(time.monotonic(), (), (), sent=False)
+            if link is not None and link.client.connected:
+                try:
+                    record = link.cancel_and_hold()
+                except BridgeClosedError as e:
+                    log.error("stop could not reach the robot: %s", e)
+            self.stops.append(record)
+
+    # ---- gripper ------------------------------------------------------------------------
+    def gripper(self, arm: Arm, command: GripperCommand) -> GripperState:
+        """Switch the hand's valves; wait ``settle``. No width sensor: measured=False."""
+        link = self._require()
+        self._check_fault()
+        hand = self.config.hand
+        dout, mask = hand.dio_bytes(arm, command)  # ValueError for a bad arm/command
+        try:
+            values = link.client.call_service(hand.service, {"dout": dout, "mask": mask},
+                                              self.config.service_timeout)
+            if values.get("operation_return") is not True:
+                raise ServiceCallError(f"operation_return {values.get('operation_return')!r}")
+        except (ServiceCallError, BridgeClosedError) as e:
+            reason = f"gripper {arm} {command} failed: {e}"
+            self._trip(reason)
+            raise GripperFault(reason) from e
+        if self._fault_event.wait(hand.settle):
+            self._raise_fault()
+        width = hand.open_width if command == "open" else hand.closed_width
+        return GripperState(arm=arm, command=command, width=width, measured=False)
+
+    # ---- camera -------------------------------------------------------------------------
+    def capture(self) -> DepthFrame:
+        """One fresh depth frame from the configured camera."""
+        self._require()
+        if self.camera is None:
+            raise DriverError("no camera configured (use --camera-topic or --camera-dir)")
+        frame = self.camera.capture()
+        self.intrinsics = self.camera.intrinsics
+        return frame

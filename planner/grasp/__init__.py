@@ -1,0 +1,1 @@
+"""Grasp perception: depth image in, ranked grasps out (entanglement map + graspability)."""

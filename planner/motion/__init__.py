@@ -1,0 +1,1 @@
+"""Robot motion: NEXTAGE kinematics, IK, ruckig time-parameterisation, pick plans."""

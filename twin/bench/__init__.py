@@ -1,0 +1,1 @@
+"""Benchmark: the Table I protocol in the twin and its report."""

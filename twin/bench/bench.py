@@ -1,0 +1,176 @@
+"""The paper's Table I protocol in the twin: piles x methods x trials x picks.
+
+Every (pile, trial) gets one seed, shared by all methods, so methods start from the same piles.
+Between picks, protocol "redrop" (the paper's) puts the lifted parts back into the bin
+(``twin.sim.redrop``), so the pile keeps its size; protocol "repour" pours a fresh pile of the
+same parts before every pick, from a seed of (trial seed, pick), so every method meets the very
+same pile at every pick (paired picks; no carry-over from a method's own earlier picks).
+Trials are independent processes (``workers``); results do not depend on their number.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing as mp
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from twin.sim.camera import CameraConfig
+from twin.cell.methods import twin_cycle
+from twin.sim.noise import DepthNoiseConfig
+from twin.sim.pile import PileConfig, make_pile, new_pile
+from twin.cell.poses import observe_pose_full
+from twin.sim.redrop import redrop_parts
+from twin.sim.world import TwinWorld
+
+log = logging.getLogger(__name__)
+
+PROTOCOLS = ("redrop", "repour")
+
+PAPER_TABLE = {  # Zhang et al. CASE 2021, Table I: exactly-one-part picks out of 20
+    "c": {"graspability": 11, "cnn": 14, "topology": 15},
+    "s": {"graspability": 6, "cnn": 8, "topology": 10},
+    "mixed": {"graspability": 8, "cnn": 10, "topology": 14},
+}
+PAPER_DECISION_S = {"graspability": 2.1, "cnn": 2.7, "topology": 7.8}
+
+
+@dataclass(frozen=True, slots=True)
+class Trial:
+    """One trial: a pile, a method, a seed, a number of picks."""
+
+    pile: str
+    method: str  # one of twin.cell.methods.METHODS
+    trial: int
+    seed: int
+    picks: int
+    noise: bool = False
+    count: int = 10
+    arm: str = "larm"
+    model: str | None = None  # trained ranker for method "cnn"
+    protocol: str = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
+
+
+def pour_seed(seed: int, pick: int) -> int:
+    """Pile seed of pick ``pick`` > 0 of a "repour" trial (pick 0 uses the trial seed)."""
+    return int(np.random.SeedSequence([seed, pick, 2021]).generate_state(1)[0])
+
+
+def repour(world: TwinWorld, trial: Trial, k: int) -> None:
+    """Pile of pick ``k`` of a "repour" trial: the same for every method, whatever came before."""
+    world.reset(observe_pose_full())
+    make_pile(world, PileConfig(kind=trial.pile, count=trial.count,  # type: ignore[arg-type]
+                                seed=pour_seed(trial.seed, k)))
+
+
+@dataclass(frozen=True, slots=True)
+class PickRow:
+    """One benchmark pick (a CSV row)."""
+
+    seed: int
+    pile: str
+    method: str
+    trial: int
+    pick: int
+    outcome: str
+    n_lifted: int
+    plan_ms: float
+    motion_ms: float
+    cycle_s: float
+    reason: str
+    protocol: str = "redrop"
+
+
+def run_trial(trial: Trial) -> list[PickRow]:
+    """Run one trial in this process (builds its own world, driver and renderer)."""
+    from twin.sim.driver import SimDriver
+    from twin.cell.run import move_to
+
+    world, _ = new_pile(PileConfig(kind=trial.pile, count=trial.count, seed=trial.seed))
+    noise = DepthNoiseConfig() if trial.noise else None
+    driver = SimDriver(world, CameraConfig(noise=noise, noise_seed=trial.seed))
+    rng = np.random.default_rng([trial.seed, 7])
+    rows: list[PickRow] = []
+    with driver:
+        move_to(driver, observe_pose_full())
+        rerank = None
+        if trial.method == "cnn":
+            from planner.grasp.learned import CnnRanker
+
+            rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
+        cycle = twin_cycle(world, driver, trial.method, trial.arm, rerank=rerank)
+        for k in range(trial.picks):
+            if trial.protocol == "repour" and k > 0:
+                repour(world, trial, k)
+            r = cycle.run_once(k)
+            rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
+                                trial=trial.trial, pick=k, outcome=r.outcome,
+                                n_lifted=r.n_lifted or 0, plan_ms=round(r.plan_ms, 3),
+                                motion_ms=round(r.motion_ms, 3), cycle_s=round(r.cycle_s, 3),
+                                reason=(r.reason or "").replace("\n", " ")[:200],
+                                protocol=trial.protocol))
+            if r.outcome == "fault":  # the operator clears the fault and resets the arm
+                world.set_robot_pose(observe_pose_full())
+                world.step(10)
+            if trial.protocol == "redrop":
+                redrop_parts(world, rng)
+    return rows
+
+
+def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
+               seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
+               protocol: str = "redrop") -> list[Trial]:
+    """All trials; seeds depend on pile and trial only (shared by methods)."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
+    out = []
+    for p_i, pile in enumerate(piles):
+        for t in range(n_trials):
+            seed = seed0 + 1000 * p_i + t
+            out.extend(Trial(pile=pile, method=m, trial=t, seed=seed, picks=picks, noise=noise,
+                             count=count, model=model, protocol=protocol) for m in methods)
+    return out
+
+
+def run_trials(trials: Iterable[Trial], workers: int = 1,
+               on_trial: Callable[[list[PickRow]], None] | None = None) -> list[PickRow]:
+    """Run trials serially or in ``workers`` processes; rows in trial order either way."""
+    trials = list(trials)
+    rows_by_trial: list[list[PickRow]] = [[] for _ in trials]
+    if workers <= 1:
+        for i, t in enumerate(trials):
+            rows_by_trial[i] = run_trial(t)
+            if on_trial:
+                on_trial(rows_by_trial[i])
+    else:
+        ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or MuJoCo state
+        with ctx.Pool(workers) as pool:
+            for i, rows in pool.imap_unordered(_indexed_trial, list(enumerate(trials))):
+                rows_by_trial[i] = rows
+                if on_trial:
+                    on_trial(rows)
+    return [r for rows in rows_by_trial for r in rows]
+
+
+def _indexed_trial(item: tuple[int, Trial]) -> tuple[int, list[PickRow]]:
+    # importing twin (to unpickle this function) already set MUJOCO_GL in the worker
+    return item[0], run_trial(item[1])
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score 95 % interval of a rate k/n."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def as_dict(row: PickRow) -> dict[str, object]:
+    """CSV dict of a row."""
+    return asdict(row)

@@ -1,0 +1,1 @@
+"""The pick cycle and the run around it, shared by sim and real runs (no argparse here)."""

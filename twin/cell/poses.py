@@ -1,0 +1,47 @@
+"""Cell poses of the pick cycle: where each arm waits (camera view clear) and drops parts.
+
+Both are TCP targets solved once by IK, so they follow the cell geometry, not magic angles.
+The observe pose holds each hand outside the camera's view of the bin: the frustum through the
+bin opening narrows towards the camera, and at 1.12 m its edge is at |y - 0.06| ~ 0.22 m, so
+hands at y = +0.42 / -0.30 stay out of it (tests/test_cycle.py renders both to check).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import numpy.typing as npt
+
+from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
+from planner.nextage import GROUPS, JOINT_NAMES, arm_pose
+from planner.types import Transform
+from twin.sim.world import TRAY_CENTER
+
+OBSERVE_TCP = {"larm": (0.30, 0.42, 1.12), "rarm": (0.30, -0.30, 1.12)}  # world [m]
+DROP_HEIGHT = 0.25  # m above the tray floor: a part hanging from the fingers clears walls
+
+
+@cache
+def observe_pose(arm: str) -> npt.NDArray[np.float64]:
+    """(7,) [torso, J0..J5] [rad] with the hand up and to the side, torso straight."""
+    target = top_down_grasp_pose(np.array(OBSERVE_TCP[arm]), 0.0)
+    q = solve_grasp_ik(arm, target, arm_pose("factory", arm), use_torso=False).q
+    q.setflags(write=False)
+    return q
+
+
+def observe_pose_full() -> npt.NDArray[np.float64]:
+    """(15,) joint positions [rad] in JOINT_NAMES order with both arms at their observe pose."""
+    q = np.zeros(len(JOINT_NAMES))
+    for arm in ("larm", "rarm"):
+        q7 = observe_pose(arm)
+        for name, value in zip(GROUPS[arm], q7[1:], strict=True):
+            q[JOINT_NAMES.index(name)] = value
+    return q
+
+
+def drop_pose(arm: str) -> Transform:
+    """(4, 4) TCP pose above the drop tray on ``arm``'s side, fingers pointing down."""
+    centre = TRAY_CENTER[arm] + np.array([0.0, 0.0, DROP_HEIGHT])
+    return top_down_grasp_pose(centre, 0.0)

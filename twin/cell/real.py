@@ -1,0 +1,201 @@
+"""``twin pick --driver nextage``: the twin's pick cycle on the real NEXTAGE.
+
+The same PickCycle and planner drive the real arm through ``drivers.nextage``. The twin still
+checks every planned motion against the cell (a ``TwinWorld([])`` without parts, its robot
+kept at the measured joints) and provides the geometry for the rerun recordings. There is no
+oracle on the real cell: a closed hand counts as a pick ("count not verified").
+
+Safety defaults: the run refuses to start without the operator's confirmation; joint speeds
+are scaled by 0.25; the driver refuses trajectories off the measured start or beyond the
+limits, stops on stale joint states or a lost connection, and latches any fault (the run ends;
+a new run is the explicit, human restart).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from drivers.base import CellDriver
+from drivers.depth_source import DepthSource
+from drivers.errors import DriverError
+from drivers.nextage.config import HandConfig, NextageConfig
+from planner.motion.pick import PickPlan
+from planner.motion.trajectory import arm_limits, plan_segment, split_groups
+from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
+from twin.cell.cycle import CycleConfig, CycleResult, PickCycle, Ranker, arm_q7
+from twin.cell.methods import method_setup
+from twin.cell.observer import CycleObserver, CycleObserverBase
+from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
+from twin.cell.registry import make_driver
+from twin.cell.run import run_picks, write_summary
+from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
+from twin.cell.sim_run import RunReport, run_id_for
+from twin.cell.telemetry import RunRecorder
+from twin.cell.verifiers import WidthVerifier
+from twin.sim.collision import CellCollisionChecker
+from twin.sim.world import TwinWorld
+
+log = logging.getLogger(__name__)
+CONFIRM_FLAG = "--i-understand-this-moves-a-real-robot"
+
+
+def speed_problem(pick: PickPlan, speed_scale: float) -> str | None:
+    """The first phase whose joint velocities exceed the limits x ``speed_scale``, or None.
+
+    The driver would refuse such a phase; Cartesian lines are timed by TCP limits, not by the
+    speed scale, so they are checked here and the grasp counts as unreachable.
+    """
+    names = ("CHEST_JOINT0",) + tuple(f"{pick.arm.upper()}_JOINT{i}" for i in range(6))
+    vmax = np.array([JOINT_BY_NAME[n].velocity for n in names]) * speed_scale
+    for phase, seg in pick.phases.items():
+        if len(seg.t) > 1:
+            v = np.abs(np.diff(seg.q, axis=0) / np.diff(seg.t)[:, None]).max(axis=0)
+            if np.any(v > vmax):
+                j = int(np.argmax(v / vmax))
+                return f"{phase}: {names[j]} at {v[j]:.2f} rad/s > {vmax[j]:.2f} rad/s"
+    return None
+
+
+def real_camera(cfg: RealCellConfig) -> DepthSource:
+    """The depth source of a real run: a replayed folder or a ROS topic (needs hand-eye)."""
+    from drivers.handeye import load_handeye
+
+    pose = load_handeye(cfg.handeye).world_T_cam if cfg.handeye else None
+    if cfg.camera_dir is not None:
+        from drivers.file_camera import FileCamera
+
+        return FileCamera(cfg.camera_dir, world_T_cam=pose, loop=cfg.camera_loop)
+    if pose is None:
+        raise ValueError("--camera-topic needs --handeye (the camera pose in the cell)")
+    from drivers.nextage.ros_camera import RosCameraConfig, RosDepthCamera
+
+    return RosDepthCamera(RosCameraConfig(image_topic=cfg.camera_topic or ""), pose)
+
+
+def _refusal(cfg: PickRunConfig) -> str | None:
+    """Why the run must not start, or None."""
+    real = cfg.real
+    if not real.confirmed:
+        return ("refusing to run: --driver nextage moves a REAL robot. Clear the cell, keep "
+                f"the e-stop in reach, then add {CONFIRM_FLAG}")
+    if not real.host:
+        return "--driver nextage needs --host (the robot PC running rosbridge_server)"
+    if not (real.camera_dir or real.camera_topic):
+        return "--driver nextage needs --camera-topic TOPIC or --camera-dir DIR"
+    return None
+
+
+class OutcomeLog(CycleObserverBase):
+    """One INFO line per cycle outcome (a real cell has no progress bar to watch)."""
+
+    def on_outcome(self, result: CycleResult) -> None:
+        """Log the cycle's outcome and reason."""
+        log.info("cycle %d: %s (%s)", result.cycle, result.outcome, result.reason)
+
+
+def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
+             observers: Sequence[CycleObserver] = ()) -> RunReport:
+    """Run pick cycles on the real robot; exit code 0 ok, 1 a fault, 2 refused or unreachable.
+
+    ``ranker`` re-orders the candidates for ``--method cnn`` (loaded before anything
+    connects).
+
+    Order: refuse without the confirmation; connect (typed failure); move each arm to the
+    observe pose at the reduced speed after a collision check; run the cycles (each ends in a
+    typed outcome; a fault ends the run); disconnect (cancels anything still active).
+    """
+    problem = _refusal(cfg)
+    if problem:
+        log.error("%s", problem)
+        return RunReport(summary=None, run_dir=None, exit_code=2)
+    real = cfg.real
+    if not 0 < real.speed_scale <= 1:
+        raise ValueError("--speed-scale must be in (0, 1]")
+    if real.speed_scale > REAL_SPEED_SCALE:
+        log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
+                    real.speed_scale, REAL_SPEED_SCALE)
+    method, planner = method_setup(cfg.method)
+    hand = HandConfig(service=real.dio_service, n_bytes=real.dio_bytes, pins=dict(real.dio_pins),
+                      settle=real.gripper_settle)
+    config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,
+                           hand=hand)
+    driver = make_driver("nextage", config=config, camera=real_camera(real))
+    world = TwinWorld([])  # the cell without parts: collision checks and recordings
+    t_run = time.monotonic()
+
+    def clock() -> float:  # the recordings' time axis: run wall time
+        return time.monotonic() - t_run
+
+    def sync() -> None:  # the twin's robot at the measured joints
+        try:
+            world.data.qpos[world.robot_qpos] = driver.read_joints().position
+        except DriverError as e:  # stale or faulted: keep the last pose (the driver stops)
+            log.warning("twin not synced: %s", e)
+        world.data.time = clock()
+        mujoco.mj_kinematics(world.model, world.data)
+
+    run_id = run_id_for(cfg, cfg.method)
+    run_dir = cfg.logs / run_id
+    try:
+        driver.connect()
+    except DriverError as e:
+        log.error("%s", e)
+        return RunReport(summary=None, run_dir=None, exit_code=2)
+    try:
+        checker = CellCollisionChecker(world)
+        problem = move_to_observe(driver, checker, sync, real.speed_scale)
+        if problem:
+            log.error("not moving: the way to the observe pose %s. Bring the robot to a safe "
+                      "pose (e.g. goInitial) and start again", problem)
+            return RunReport(summary=None, run_dir=None, exit_code=2)
+
+        def check(pick: PickPlan) -> str | None:
+            sync()
+            return checker.check(pick) or speed_problem(pick, real.speed_scale)
+
+        recorder = RunRecorder(run_dir, run_id, world, cfg.arm, view=cfg.view, clock=clock,
+                               sync=sync, replay=True)
+        cycle = PickCycle(
+            driver, WidthVerifier(),
+            CycleConfig(method=method, arm=cfg.arm, speed_scale=real.speed_scale,
+                        planner=planner),
+            observe_pose(cfg.arm), drop_pose(cfg.arm), ranker=ranker, motion_check=check,
+            observers=(recorder, OutcomeLog(), *observers))
+        summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
+    except DriverError as e:  # the move to the observe pose failed: already stopped
+        log.error("stopped before the first cycle: %s", e)
+        return RunReport(summary=None, run_dir=None, exit_code=1)
+    finally:
+        driver.disconnect()
+    write_summary(run_dir, summary, driver="nextage")
+    code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
+    return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
+
+
+def move_to_observe(driver: CellDriver, checker: CellCollisionChecker,
+                    sync: Callable[[], None], speed_scale: float) -> str | None:
+    """Each arm (with the torso) to its observe pose, every move checked against the cell.
+
+    Returns:
+        None when both arms arrived, else the contact the next move would make (not sent).
+    """
+    target = observe_pose_full()
+    for arm in ("larm", "rarm"):
+        sync()
+        names = GROUPS["torso"] + GROUPS[arm]
+        goal = np.array([target[JOINT_NAMES.index(n)] for n in names])
+        seg = plan_segment(arm_q7(driver.read_joints(), arm), goal, arm_limits(arm),
+                           speed_scale=speed_scale)
+        problem = checker.check(PickPlan(arm=arm, phases={"observe": seg}, ik={}))
+        if problem:
+            return f"of {arm} collides ({problem})"
+        log.info("%s to the observe pose: %.1f s at speed scale %.2f", arm, seg.duration,
+                 speed_scale)
+        driver.execute(list(split_groups(seg, arm).values()))
+    sync()
+    return None

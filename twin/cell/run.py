@@ -1,0 +1,115 @@
+"""A pick run: move to the observe pose, then cycles until the bin is empty or a stop rule."""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drivers.base import CellDriver
+from planner.motion.trajectory import arm_limits, plan_segment, split_groups
+from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle, arm_q7
+
+log = logging.getLogger(__name__)
+
+PICK_OUTCOMES = ("success", "multi_pick", "empty_grasp")  # cycles where a pick was executed
+
+
+@dataclass(frozen=True, slots=True)
+class RunSummary:
+    """Outcome counts and timings of a run.
+
+    Attributes:
+        results: every cycle, in order.
+        stop_reason: why the run ended.
+    """
+
+    results: tuple[CycleResult, ...]
+    stop_reason: str
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Cycles per outcome (all outcomes listed, zeros included)."""
+        c = Counter(r.outcome for r in self.results)
+        return {o: c.get(o, 0) for o in OUTCOMES}
+
+    @property
+    def picks(self) -> int:
+        """Cycles in which the robot actually picked."""
+        return sum(self.counts[o] for o in PICK_OUTCOMES)
+
+    @property
+    def success_rate(self) -> float:
+        """Exactly-one-part picks over executed picks."""
+        return success_rate(self.results)
+
+    def median(self, attr: str) -> float:
+        """Median of a CycleResult timing field over cycles that planned (NaN if none)."""
+        vals = [getattr(r, attr) for r in self.results if r.plan is not None or attr == "cycle_s"]
+        return float(np.median(vals)) if vals else float("nan")
+
+
+def success_rate(results: Iterable[CycleResult]) -> float:
+    """Exactly-one-part picks over executed picks (0 when no pick was executed)."""
+    picks = [r for r in results if r.outcome in PICK_OUTCOMES]
+    return sum(r.outcome == "success" for r in picks) / len(picks) if picks else 0.0
+
+
+SUMMARY_FIELDS = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "capture_ms",
+                  "plan_ms", "motion_ms", "execute_s", "sim_s", "cycle_s")
+
+
+def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
+    """Write ``<run_dir>/summary.json``: counts, success rate, stop reason, every cycle."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / "summary.json"
+    path.write_text(json.dumps({
+        **extra, "counts": summary.counts, "success_rate": summary.success_rate,
+        "stop_reason": summary.stop_reason,
+        "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},
+        indent=1, default=float))
+    return path
+
+
+def move_to(driver: CellDriver, q_target: np.ndarray, arms: Iterable[str] = ("larm", "rarm"),
+            speed_scale: float = 0.5) -> None:
+    """Joint-space move of each arm (torso included) to its entry of ``q_target`` (15,)."""
+    from planner.nextage import GROUPS, JOINT_NAMES
+
+    for arm in arms:
+        names = GROUPS["torso"] + GROUPS[arm]
+        goal = np.array([q_target[JOINT_NAMES.index(n)] for n in names])
+        start = arm_q7(driver.read_joints(), arm)
+        segment = plan_segment(start, goal, arm_limits(arm), speed_scale=speed_scale)
+        driver.execute(list(split_groups(segment, arm).values()))
+
+
+def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSummary:
+    """Run cycles until the bin is empty, ``max_cycles`` ran, ``max_failures`` failed in a row,
+    a fault (no automatic resume after a fault), or no grasp is found (nothing moved, so the
+    next cycle would see the same scene)."""
+    results: list[CycleResult] = []
+    failures = 0
+    stop = f"{max_cycles} cycles done"
+    for i in range(max_cycles):
+        r = cycle.run_once(i)
+        results.append(r)
+        if r.outcome == "fault":
+            stop = f"fault in cycle {i}: {r.reason} (no automatic resume)"
+            break
+        if r.outcome == "no_grasp" and r.reason == "bin_empty":
+            stop = "bin empty"
+            break
+        if r.outcome == "no_grasp":  # nothing moved, so the next frame would say the same
+            stop = f"no grasp ({r.reason}): the scene needs an operator (parts may remain)"
+            break
+        failures = 0 if r.outcome == "success" else failures + 1
+        if failures >= max_failures:
+            stop = f"{failures} failed cycles in a row"
+            break
+    return RunSummary(results=tuple(results), stop_reason=stop)

@@ -1,0 +1,67 @@
+"""A pick run on the twin: a fresh pile, the sim driver, recorded cycles, a summary file."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from twin.cell.cycle import Ranker
+from twin.cell.methods import twin_cycle
+from twin.cell.observer import CycleObserver
+from twin.cell.poses import observe_pose_full
+from twin.cell.registry import make_driver
+from twin.cell.run import RunSummary, move_to, run_picks, write_summary
+from twin.cell.run_config import PickRunConfig
+from twin.cell.telemetry import RunRecorder
+from twin.sim.camera import CameraConfig
+from twin.sim.noise import DepthNoiseConfig
+from twin.sim.pile import PileConfig, new_pile
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class RunReport:
+    """What a run left behind.
+
+    Attributes:
+        summary: outcome counts and every cycle (None if the run never started cycling).
+        run_dir: folder of the recordings and ``summary.json`` (None if none was made).
+        exit_code: 0 ok, 1 a fault, 2 refused before moving.
+    """
+
+    summary: RunSummary | None
+    run_dir: Path | None
+    exit_code: int
+
+
+def run_id_for(cfg: PickRunConfig, *parts: str) -> str:
+    """``<date>-<time>_<driver>_<parts...>`` (one folder name per run)."""
+    return "_".join((time.strftime("%Y%m%d-%H%M%S"), cfg.driver, *parts))
+
+
+def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
+            observers: Sequence[CycleObserver] = ()) -> RunReport:
+    """Pick cycles on a fresh twin pile; every cycle recorded under ``cfg.logs``."""
+    t0 = time.perf_counter()
+    world, pile = new_pile(PileConfig(kind=cfg.parts, count=cfg.count, seed=cfg.seed))
+    log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", cfg.parts, cfg.count, cfg.seed,
+             pile.in_bin, time.perf_counter() - t0)
+    noise = DepthNoiseConfig() if cfg.noise else None
+    run_id = run_id_for(cfg, cfg.parts, cfg.method, f"s{cfg.seed}")
+    run_dir = cfg.logs / run_id
+    recorder = RunRecorder(run_dir, run_id, world, cfg.arm, view=cfg.view)
+    # the recorder samples every body while the driver steps (lifted parts move too)
+    driver = make_driver("sim", world=world, on_step=recorder.sample_bodies,
+                         camera=CameraConfig(noise=noise, noise_seed=cfg.seed))
+    with driver:
+        move_to(driver, observe_pose_full())
+        cycle = twin_cycle(world, driver, cfg.method, cfg.arm, rerank=ranker,
+                           observers=(recorder, *observers))
+        summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
+    write_summary(run_dir, summary, driver="sim")
+    code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
+    return RunReport(summary=summary, run_dir=run_dir, exit_code=code)

@@ -1,0 +1,41 @@
+"""What several subcommands share: argument types, the pile arguments and the run table."""
+
+from __future__ import annotations
+
+import argparse
+
+from twin.cell.run import RunSummary
+
+ARMS = {"left": "larm", "right": "rarm"}
+
+
+def seed_range(text: str) -> range:
+    """Parse "A:B" (half-open) or "N" (0..N-1) into a range of seeds."""
+    try:
+        if ":" in text:
+            a, b = (int(x) for x in text.split(":"))
+            return range(a, b)
+        return range(int(text))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"seeds must be N or A:B, got {text!r}") from e
+
+
+def add_pile_args(p: argparse.ArgumentParser) -> None:
+    """``--parts``, ``--count`` and ``--seed`` of a twin pile."""
+    p.add_argument("--parts", default="mixed", help="pile kind: c, s or mixed (default mixed)")
+    p.add_argument("--count", type=int, default=10, help="parts in the pile (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="pile seed, >= 0 (default 0)")
+
+
+def print_summary(summary: RunSummary, header: str) -> None:
+    """The end-of-run table."""
+    print(f"\n{header}")
+    print(f"{'outcome':14} {'cycles':>6}")
+    for outcome, n in summary.counts.items():
+        print(f"{outcome:14} {n:6d}")
+    print(f"{'picks':14} {summary.picks:6d}")
+    print(f"success rate   {summary.success_rate:6.0%}  (exactly one part / picks executed)")
+    print(f"median plan    {summary.median('plan_ms'):6.1f} ms   motion planning "
+          f"{summary.median('motion_ms'):6.1f} ms   capture {summary.median('capture_ms'):6.1f} ms")
+    print(f"median cycle   {summary.median('cycle_s'):6.2f} s wall")
+    print(f"stopped: {summary.stop_reason}")

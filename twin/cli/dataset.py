@@ -1,0 +1,70 @@
+"""``twin dataset``: oracle-labelled grasp patches from twin piles, for ``twin train``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from planner.grasp.patches import PatchSpec
+from twin.learn.dataset import DatasetConfig, generate
+from twin.sim.pile import PILE_KINDS
+
+log = logging.getLogger(__name__)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register ``twin dataset``."""
+    p = sub.add_parser("dataset", help="grasp patches labelled by the twin's oracle (CNN data)")
+    p.add_argument("--piles", type=int, required=True, help="number of piles (kinds in turn)")
+    p.add_argument("--seed", type=int, default=10000,
+                   help="first pile seed (default 10000; the benchmark uses 0-3000)")
+    p.add_argument("--out", type=Path, required=True, help="dataset folder (resumable)")
+    p.add_argument("--picks", type=int, default=10, help="pick attempts per pile (default 10)")
+    p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
+    p.add_argument("--top-n", type=int, default=5,
+                   help="graspability candidates per pile state; one drawn uniformly is picked "
+                        "for real (default 5)")
+    p.add_argument("--no-probe", dest="probe", action="store_false",
+                   help="label only the real pick, not every candidate from a snapshot")
+    p.add_argument("--kinds", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS,
+                   help="pile kinds, in turn (default c s mixed)")
+    p.add_argument("--patch-px", type=int, default=PatchSpec().size_px,
+                   help=f"patch side [px] at {PatchSpec().pitch * 1e3:.1f} mm/px "
+                        f"(default {PatchSpec().size_px})")
+    p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Generate the dataset (skipping shards already written) and print its counts."""
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks, count=args.count,
+                        top_n=args.top_n, probe=args.probe, kinds=tuple(args.kinds),
+                        noise=args.noise, patch=PatchSpec(size_px=args.patch_px))
+    bar = tqdm(total=cfg.piles, unit="pile", desc="dataset")
+    totals = {"samples": 0, "positive": 0, "fresh": 0}
+    t0 = time.perf_counter()
+
+    def progress(i: int, arrays: dict, fresh: bool) -> None:
+        totals["samples"] += int(arrays["label"].size)
+        totals["fresh"] += int(arrays["label"].size) if fresh else 0
+        totals["positive"] += int(arrays["label"].sum())
+        bar.update(1)
+        bar.set_postfix(samples=totals["samples"], single=totals["positive"])
+
+    manifest = generate(cfg, args.out, args.workers, progress)
+    bar.close()
+    wall = time.perf_counter() - t0
+    counts = manifest["counts"]
+    print(f"{counts['samples']} samples ({counts['positive']} single picks, label balance "
+          f"{manifest['label_balance']}), skipped {counts['skipped']}; "
+          f"outcomes {counts['outcomes']}")
+    per = f", {wall / totals['fresh']:.1f} s per new sample" if totals["fresh"] else ""
+    print(f"{wall:.0f} s wall{per}; wrote {args.out}/manifest.json and {cfg.piles} shards")
+    return 0

@@ -1,0 +1,125 @@
+"""``twin pick``: pick cycles on the twin (default) or a real cell, each recorded for rerun."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+from tqdm import tqdm
+
+from twin.cell.cycle import CycleResult
+from twin.cell.methods import METHODS, load_ranker
+from twin.cell.observer import CycleObserverBase
+from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
+from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
+from twin.cli.common import ARMS, add_pile_args, print_summary
+from twin.cell.real import CONFIRM_FLAG
+from drivers.nextage.config import DIO_SERVICE
+
+log = logging.getLogger(__name__)
+
+
+
+def _pins(text: str) -> tuple[int, int]:
+    try:
+        close, open_ = (int(x) for x in text.split(","))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"pins are CLOSE,OPEN DO numbers, got {text!r}") from e
+    return close, open_
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``twin pick``."""
+    p = sub.add_parser("pick", help="run pick cycles (the main job)")
+    add_pile_args(p)
+    p.add_argument("--cycles", type=int, default=20, help="maximum cycles (default 20)")
+    p.add_argument("--method", default="topology", choices=METHODS)
+    p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
+    p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
+    p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
+    p.add_argument("--max-failures", type=int, default=3, help="stop after K failed in a row")
+    p.add_argument("--view", action="store_true", help="also stream to a live rerun viewer")
+    p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
+    g = p.add_argument_group("real robot (--driver nextage)")
+    g.add_argument("--host", help="robot PC running rosbridge_server and hrpsys_ros_bridge")
+    g.add_argument("--port", type=int, default=9090, help="rosbridge websocket port (9090)")
+    cam = g.add_mutually_exclusive_group()
+    cam.add_argument("--camera-topic", help="ROS depth image topic (32FC1 m or 16UC1 mm)")
+    cam.add_argument("--camera-dir", type=Path, help="replay depth files from this folder")
+    g.add_argument("--camera-loop", action="store_true", help="replay the folder in a loop")
+    g.add_argument("--handeye", type=Path,
+                   help="hand-eye TOML with world_T_cam (see config/handeye.example.toml)")
+    g.add_argument("--speed-scale", type=float, default=REAL_SPEED_SCALE,
+                   help=f"joint speed scale in (0, 1] (default {REAL_SPEED_SCALE})")
+    g.add_argument(CONFIRM_FLAG, dest="confirm_real", action="store_true",
+                   help="required: confirms that the cell is clear and the e-stop at hand")
+    g.add_argument("--dio-service", default=DIO_SERVICE, help="digital-output service")
+    g.add_argument("--dio-left-pins", type=_pins, default=(23, 24), help="CLOSE,OPEN (23,24)")
+    g.add_argument("--dio-right-pins", type=_pins, default=(21, 22), help="CLOSE,OPEN (21,22)")
+    g.add_argument("--dio-bytes", type=int, default=4, help="digital-output bytes (4)")
+    g.add_argument("--gripper-settle", type=float, default=0.5, help="valve stroke time [s]")
+    p.set_defaults(run=run)
+
+
+def run_config(args: argparse.Namespace) -> PickRunConfig:
+    """The typed run settings of the parsed ``twin pick`` arguments."""
+    real = RealCellConfig(
+        host=args.host, port=args.port, camera_topic=args.camera_topic,
+        camera_dir=args.camera_dir, camera_loop=args.camera_loop, handeye=args.handeye,
+        speed_scale=args.speed_scale, confirmed=args.confirm_real,
+        dio_service=args.dio_service, dio_bytes=args.dio_bytes,
+        dio_pins={"larm": args.dio_left_pins, "rarm": args.dio_right_pins},
+        gripper_settle=args.gripper_settle)
+    return PickRunConfig(driver=args.driver, method=args.method, arm=ARMS[args.arm],
+                         cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
+                         view=args.view, parts=args.parts, count=args.count, seed=args.seed,
+                         noise=args.noise, real=real)
+
+
+class ProgressBar(CycleObserverBase):
+    """A tqdm bar over the cycles, with the last outcome and the success count."""
+
+    def __init__(self, total: int, label: str) -> None:
+        self.bar = tqdm(total=total, unit="cycle", desc=label)
+        self.done: list[CycleResult] = []
+
+    def on_outcome(self, result: CycleResult) -> None:
+        """Advance the bar."""
+        self.done.append(result)
+        self.bar.update(1)
+        ok = sum(d.outcome == "success" for d in self.done)
+        self.bar.set_postfix(last=result.outcome, ok=f"{ok}/{len(self.done)}")
+
+    def close(self) -> None:
+        """End the bar."""
+        self.bar.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the cell, run the cycles, print the summary; exit code 0 unless a fault."""
+    cfg = run_config(args)
+    ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
+    if args.view:
+        import rerun as rr
+
+        rr.spawn(connect=False)
+    label = f"pick {args.parts}/{args.method}" if cfg.driver == "sim" else f"pick {cfg.driver}"
+    bar = ProgressBar(args.cycles, label)
+    try:
+        report = run_pick(cfg, ranker.rank if ranker is not None else None, (bar,))
+    finally:
+        bar.close()
+    if report.summary is not None:
+        if cfg.driver == "sim":
+            header = (f"twin pick --parts {args.parts} --count {args.count} --method "
+                      f"{args.method} --seed {args.seed} --arm {args.arm}"
+                      f"{' --noise' if args.noise else ''}")
+        else:
+            header = (f"twin pick --driver {cfg.driver} --host {args.host} --method "
+                      f"{args.method} --arm {args.arm} --speed-scale {args.speed_scale}")
+        print_summary(report.summary, header)
+    if report.run_dir is not None:
+        print(f"recordings: {report.run_dir}/cycle_*.rrd  (open: rerun {report.run_dir}/*.rrd)")
+    return report.exit_code

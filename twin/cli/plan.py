@@ -1,0 +1,215 @@
+"""``twin plan DEPTH_FILE... [--method METHOD] [--model M] [--out DIR]``.
+
+Plans grasps on depth files (``.npy`` metres, 16-bit PNG millimetres, 8-bit grey PNG heights;
+see planner.io) or folders of them. Writes one PNG panel per image (depth with segments, writhe
+matrix, entanglement map, ranked grasps) and one ``plan.json`` with an entry per image, and
+prints a short table. Wire it in with ``add_parser(subparsers)``; ``run(args)`` returns the exit
+code (0, or 1 when some file could not be read).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from planner.config import PlannerConfig
+from planner.errors import InvalidDepthError
+from planner.grasp.grasps import PlanResult
+from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
+from planner.grasp.plan import plan
+from twin.cell.methods import load_ranker, METHODS, method_setup
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_HEIGHT_RANGE_MM = 255 * RELATIVE_MM_PER_LEVEL  # 0.5 mm per grey level
+PANEL_PX = 360
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register the ``plan`` subcommand."""
+    p = subparsers.add_parser("plan", help="plan grasps on depth images",
+                              description=__doc__.splitlines()[0] if __doc__ else None)
+    p.add_argument("inputs", nargs="+", metavar="DEPTH_FILE", type=Path,
+                   help="depth files (.npy, .png) or folders of them")
+    p.add_argument("--method", choices=METHODS, default="topology")
+    p.add_argument("--model", type=Path, default=None,
+                   help="trained model for --method cnn (from twin train)")
+    p.add_argument("--out", type=Path, default=Path("out/plan"), help="output folder")
+    p.add_argument("--px-per-mm", type=_positive, default=None,
+                   help="image scale at the bin floor for files without intrinsics "
+                        f"(default {PlannerConfig().depth.nominal_px_per_mm}, the twin camera)")
+    p.add_argument("--height-range-mm", type=_positive, default=None,
+                   help=f"height of grey 255 in 8-bit images (default {DEFAULT_HEIGHT_RANGE_MM})")
+    p.set_defaults(run=run)
+
+
+def _config(loaded_has_intrinsics: bool, px_per_mm: float | None) -> PlannerConfig:
+    cfg = PlannerConfig()
+    if loaded_has_intrinsics:
+        return cfg
+    if px_per_mm is None:
+        logger.warning("no intrinsics and no --px-per-mm: using the default %.3f px/mm",
+                       cfg.depth.nominal_px_per_mm)
+        return cfg
+    return dataclasses.replace(cfg, depth=dataclasses.replace(cfg.depth,
+                                                              nominal_px_per_mm=px_per_mm))
+
+
+def _entry(name: str, method: str, ms: float, result: PlanResult) -> dict[str, object]:
+    grasps = []
+    for g in result.grasps:
+        fx = result.working.intrinsics.fx if result.working else float("nan")
+        grasps.append({"u": round(g.u, 2), "v": round(g.v, 2), "angle_deg": round(g.angle_deg, 2),
+                       "width_m": g.width, "width_px": round(g.width * fx / g.depth, 1),
+                       "depth_m": round(g.depth, 5), "score": round(g.score, 4),
+                       "graspability": round(g.graspability, 4),
+                       "entanglement": None if g.entanglement is None
+                       else round(g.entanglement, 4)})
+    return {"image": name, "method": method, "plan_ms": round(ms, 2),
+            "writhe": result.writhe, "density": result.density, "n_segments": result.n_segments,
+            "fallback_used": result.fallback_used, "tangle_free": result.tangle_free,
+            "grasps": grasps, "reason": result.reason}
+
+
+def _colour(img: np.ndarray, lo: float, hi: float, cmap: int) -> np.ndarray:
+    norm = np.clip((img - lo) / max(hi - lo, 1e-12), 0, 1)
+    return cv2.applyColorMap((norm * 255).astype(np.uint8), cmap)
+
+
+def _titled(img: np.ndarray, title: str) -> np.ndarray:
+    scale = PANEL_PX / img.shape[0]
+    img = cv2.resize(img, (max(1, round(img.shape[1] * scale)), PANEL_PX),
+                     interpolation=cv2.INTER_NEAREST)
+    cv2.rectangle(img, (0, 0), (min(img.shape[1], 8 + 9 * len(title)), 24), (0, 0, 0), -1)
+    cv2.putText(img, title, (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return img
+
+
+def _draw_grasps(img: np.ndarray, result: PlanResult, cfg: PlannerConfig) -> None:
+    work = result.working
+    assert work is not None
+    half_open = cfg.hand.max_opening / 2 / work.pitch
+    fw, fl = cfg.hand.finger_width / work.pitch, cfg.hand.finger_length / work.pitch
+    for rank, g in reversed(list(enumerate(result.grasps))):
+        u, v = work.to_working(g.u, g.v)
+        a = math.atan2(math.sin(g.angle) * work.scale[1], math.cos(g.angle) * work.scale[0])
+        colour = (0, 255, 0) if rank == 0 else (0, 200, 255)
+        d = (half_open + fw) * math.cos(a), (half_open + fw) * math.sin(a)
+        cv2.line(img, (round(u - d[0]), round(v - d[1])), (round(u + d[0]), round(v + d[1])),
+                 colour, 1)
+        for side in (-1, 1):
+            c = (float(u + side * (half_open + fw / 2) * math.cos(a)),
+                 float(v + side * (half_open + fw / 2) * math.sin(a)))
+            box = cv2.boxPoints((c, (fw, fl), math.degrees(a))).astype(np.int32)
+            cv2.polylines(img, [box], True, colour, 1)
+        cv2.putText(img, str(rank + 1), (int(u) + 3, int(v) - 3), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
+                    colour, 1)
+
+
+def panel(result: PlanResult, cfg: PlannerConfig, method: str | None = None) -> np.ndarray:
+    """(PANEL_PX, W, 3) uint8 BGR panel: depth + segments, T, E (or G), grasps (best = green).
+
+    ``method`` names the grasps panel (default: the planner method of ``result``).
+    """
+    work = result.working
+    if work is None:
+        blank = np.zeros((PANEL_PX, PANEL_PX, 3), np.uint8)
+        return _titled(blank, f"no image: {result.reason}")
+    u0, v0, u1, v1 = work.roi
+    top = max(float(np.percentile(work.height[v0:v1, u0:u1], 99.9)), 0.01)
+    depth = _colour(work.height, 0.0, top, cv2.COLORMAP_BONE)
+    depth[~work.valid] = (0, 0, 128)
+    segs = depth.copy()
+    for x1, y1, x2, y2 in (result.segments_2d if result.segments_2d is not None else []):
+        cv2.line(segs, (round(x1), round(y1)), (round(x2), round(y2)), (0, 0, 255), 1)
+    t = result.writhe_matrix
+    if t is not None and t.shape[0] > 1:
+        full = t + t.T
+        tm = _colour(full, 0.0, max(float(full.max()), 1e-9), cv2.COLORMAP_INFERNO)
+    else:
+        tm = np.zeros((64, 64, 3), np.uint8)
+    tm = cv2.resize(tm, (work.height.shape[0],) * 2, interpolation=cv2.INTER_NEAREST)
+    if result.E is not None:
+        emap, e_title = _colour(result.E, 0.0, 1.0, cv2.COLORMAP_JET), "entanglement E"
+    else:
+        emap = _colour(result.graspability.best()[0], 0.0, 1.0, cv2.COLORMAP_VIRIDIS) \
+            if result.graspability is not None else np.zeros_like(depth)
+        e_title = "graspability G"
+    if result.region is not None:
+        contours, _ = cv2.findContours(result.region.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(emap, contours, -1, (255, 255, 255), 1)
+    grasp = depth.copy()
+    if result.grasps:
+        _draw_grasps(grasp, result, cfg)
+    label = f"grasps ({method or result.method})" if result.grasps else f"no grasp: {result.reason}"
+    return np.concatenate([_titled(segs, f"depth + {result.n_segments} segments"),
+                           _titled(tm, "writhe matrix T"), _titled(emap, e_title),
+                           _titled(grasp, label)], axis=1)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan every input file; write panels and plan.json to ``args.out``; print a table."""
+    files = depth_files(args.inputs)
+    if not files:
+        logger.error("no depth files (.npy, .png) in %s", [str(p) for p in args.inputs])
+        return 1
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    range_mm = args.height_range_mm or DEFAULT_HEIGHT_RANGE_MM
+    ranker = load_ranker(args.method, args.model)  # model errors stop the run, before any file
+    entries, status, names = [], 0, set()
+    for path in files:
+        try:
+            loaded = load_depth(path, height_range_mm=range_mm)
+            if loaded.kind == "png8" and args.height_range_mm is None:
+                logger.warning("%s: 8-bit image and no --height-range-mm: using the default "
+                               "%.1f mm for grey 255", path, DEFAULT_HEIGHT_RANGE_MM)
+            cfg = _config(loaded.frame.intrinsics is not None, args.px_per_mm)
+            t0 = time.perf_counter()
+            method, cfg = method_setup(args.method, cfg)
+            result = plan(loaded.frame, method, cfg)
+            if ranker is not None:
+                result = ranker.rank(loaded.frame, result)
+            ms = (time.perf_counter() - t0) * 1e3
+        except (OSError, InvalidDepthError) as exc:
+            logger.error("%s: %s", path, exc)
+            entries.append({"image": str(path), "method": args.method, "plan_ms": None,
+                            "writhe": None, "density": None, "n_segments": 0, "grasps": [],
+                            "reason": "invalid_input", "error": str(exc)})
+            status = 1
+            continue
+        entries.append(_entry(str(path), args.method, ms, result))
+        name = f"{path.stem}_plan.png"
+        if name in names:  # a.npy and a.png in one run
+            name = f"{path.stem}_{path.suffix.lstrip('.')}_plan.png"
+        names.add(name)
+        entries[-1]["panel"] = name
+        cv2.imwrite(str(out / name), panel(result, cfg, args.method))
+    (out / "plan.json").write_text(json.dumps(entries, indent=1))
+    print(f"{'image':30s} {'method':12s} {'ms':>7s} {'writhe':>7s} {'segs':>5s} {'grasps':>6s}  "
+          "best score / reason")
+    for e in entries:
+        best = f"{e['grasps'][0]['score']:.3f}" if e["grasps"] else str(e["reason"])
+        w = "-" if e["writhe"] is None else f"{e['writhe']:.3f}"
+        ms = "-" if e["plan_ms"] is None else f"{e['plan_ms']:.1f}"
+        print(f"{Path(str(e['image'])).name[:30]:30s} {e['method']:12s} {ms:>7s} {w:>7s} "
+              f"{e['n_segments']:>5d} {len(e['grasps']):>6d}  {best}")
+    print(f"wrote {len(entries)} entries to {out / 'plan.json'}")
+    return status

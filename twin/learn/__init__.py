@@ -1,0 +1,1 @@
+"""Learning: labelled twin datasets and training of the learned ranker."""

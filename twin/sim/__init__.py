@@ -1,0 +1,1 @@
+"""The simulated world: cell scene, parts, piles, depth camera, oracle and the sim driver."""

@@ -1,0 +1,80 @@
+"""The twin as a collision checker: planned arm motions against the fixed cell.
+
+Samples are spaced by how far the links move, not by time: a new sample whenever any joint
+frame (elbow, wrist, TCP) has moved ``spacing`` since the last one, which keeps a 20 mm wall
+from slipping between samples of a fast joint-space move while slow straight lines need few.
+
+The planner works from one depth image and does not know the robot's links; the twin does.
+Before a pick is executed (in the sim or on the real cell), every phase is replayed through
+the kinematics of a private copy of the model and checked for contact between the robot and
+the table, bin and trays. Parts are left out on purpose: the fingers are meant to enter the
+pile. A hit makes the grasp "unreachable" and the cycle moves to the next candidate.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from planner.motion.kinematics import joint_frames, tcp_poses
+from planner.nextage import GROUPS
+from planner.motion.pick import PickPlan
+from twin.sim.world import ROBOT_PREFIX, TwinWorld
+
+CELL_BODIES = ("world", "table", "bin", "tray_left", "tray_right")
+
+
+class CellCollisionChecker:
+    """Replays planned phases and reports the first robot-cell contact."""
+
+    def __init__(self, world: TwinWorld, spacing: float = 0.01) -> None:
+        self.world = world
+        # A private cell without parts: 3x fewer geoms for the broadphase, and the live world's
+        # state is never touched. Only the robot's joints are copied in.
+        self._empty = TwinWorld([])
+        self.model = self._empty.model
+        self.data = self._empty.data
+        self.spacing = spacing
+        m = self.model
+        root = m.body(ROBOT_PREFIX).id
+        self._robot_geom = m.body_rootid[m.geom_bodyid] == root
+        cell = {m.body(n).id for n in CELL_BODIES}
+        self._cell_geom = np.isin(m.geom_bodyid, list(cell))
+
+    def check(self, pick: PickPlan) -> str | None:
+        """None if no phase touches the cell, else a description of the first contact."""
+        m, d, e = self.model, self.data, self._empty
+        d.qpos[e.robot_qpos] = self.world.robot_q()
+        names = GROUPS["torso"] + GROUPS[pick.arm]
+        adr = np.array([e.joint_qpos[n] for n in names])
+        for phase, segment in pick.phases.items():
+            for k in self._sample_rows(pick.arm, segment.q):
+                d.qpos[adr] = segment.q[k]
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_collision(m, d)
+                for c in d.contact[: d.ncon]:
+                    g1, g2 = c.geom1, c.geom2
+                    if c.dist < 0 and ((self._robot_geom[g1] and self._cell_geom[g2])
+                                       or (self._robot_geom[g2] and self._cell_geom[g1])):
+                        a, b = (g1, g2) if self._robot_geom[g1] else (g2, g1)
+                        return (f"{phase} at t={segment.t[k]:.2f} s: "
+                                f"{m.geom(a).name or m.body(m.geom_bodyid[a]).name} would hit "
+                                f"{m.geom(b).name or m.body(m.geom_bodyid[b]).name}")
+        return None
+
+    def _sample_rows(self, arm: str, q: np.ndarray) -> list[int]:
+        """Rows of (N, 7) ``q`` at which some link point moved ``spacing`` since the last."""
+        _, pos = joint_frames(arm, q)  # (N, 7, 3) joint origins [m]
+        tcp = tcp_poses(arm, q)[:, :3, 3]
+        points = np.concatenate([pos, tcp[:, None]], axis=1)
+        rows, last = [0], points[0]
+        for k in range(1, len(q)):
+            if np.max(np.linalg.norm(points[k] - last, axis=1)) >= self.spacing:
+                rows.append(k)
+                last = points[k]
+        if rows[-1] != len(q) - 1:
+            rows.append(len(q) - 1)
+        return rows
+
+
+

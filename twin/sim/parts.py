@@ -1,0 +1,178 @@
+"""Parts as data: a centreline polyline plus a cross-section becomes one compound MJCF body.
+
+A new part shape is a new JSON file in models/parts/, not new code. Each polyline edge becomes
+one capsule (round wire) or one box (flat strip). Convex-hull meshes would fill in the hooks
+and make entanglement impossible (sim-pitfalls 2.2), so no meshes are used for collision.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+from dm_control import mjcf
+
+from twin.errors import PileConfigError
+from twin.sim.paths import PARTS_DIR, require
+
+PART_KINDS: dict[str, str] = {"c": "c_shape", "s": "s_shape"}
+
+# Contact classes: parts collide with everything (contype 1, conaffinity 3).
+_PART_CONTYPE, _PART_CONAFFINITY = 1, 3
+_OVERLAP = 0.0005  # m, extra length per box so neighbouring chords overlap (mujoco #436)
+
+
+@dataclass(frozen=True, slots=True)
+class PartShape:
+    """A part's geometry as data.
+
+    Attributes:
+        name: shape name (file stem).
+        centreline: (N, 3) polyline nodes [m], centred on the part's centre of mass.
+        section: "circle" (capsules) or "rect" (boxes).
+        diameter: wire diameter [m] (circle) or strip width [m] (rect, in the part's plane).
+        height: strip height [m] along the part's normal (rect only).
+        density: [kg/m^3].
+        rgba: display colour.
+        data_origin: (3,) where the data file's origin (e.g. a ring's centre) lies in the
+            part frame [m].
+    """
+
+    name: str
+    centreline: npt.NDArray[np.float64]
+    section: Literal["circle", "rect"]
+    diameter: float
+    height: float
+    density: float
+    rgba: tuple[float, float, float, float]
+    data_origin: npt.NDArray[np.float64]
+
+    @property
+    def length(self) -> float:
+        """Centreline length [m]."""
+        return float(np.linalg.norm(np.diff(self.centreline, axis=0), axis=1).sum())
+
+    @property
+    def area(self) -> float:
+        """Cross-section area [m^2]."""
+        if self.section == "circle":
+            return float(np.pi * self.diameter**2 / 4)
+        return self.diameter * self.height
+
+    @property
+    def mass(self) -> float:
+        """Mass [kg] of the wire or strip."""
+        return self.length * self.area * self.density
+
+    @property
+    def thickness(self) -> float:
+        """Extent [m] along the part normal when lying flat."""
+        return self.diameter if self.section == "circle" else self.height
+
+    @property
+    def bounding_radius(self) -> float:
+        """Radius [m] of a sphere around the origin that contains the whole part."""
+        r = np.linalg.norm(self.centreline, axis=1).max()
+        return float(r + 0.5 * max(self.diameter, self.height))
+
+
+def _segment_volumes(pts: npt.NDArray[np.float64], area: float) -> npt.NDArray[np.float64]:
+    return np.linalg.norm(np.diff(pts, axis=0), axis=1) * area
+
+
+def load_shape(kind: str, parts_dir: Path = PARTS_DIR) -> PartShape:
+    """Load a part shape by kind ("c", "s") or by file stem ("c_shape")."""
+    stem = PART_KINDS.get(kind, kind)
+    path = parts_dir / f"{stem}.json"
+    if not path.is_file():
+        known = sorted(set(PART_KINDS) | {p.stem for p in parts_dir.glob("*.json")})
+        raise PileConfigError(f"unknown part kind {kind!r}; valid kinds: {', '.join(known)}")
+    data = json.loads(require(path).read_text())
+    pts = np.asarray(data["centreline_mm"], dtype=np.float64) / 1000.0
+    sec = data["section"]
+    if sec["type"] == "circle":
+        section, diameter, height = "circle", sec["diameter"] / 1000.0, sec["diameter"] / 1000.0
+        area = np.pi * diameter**2 / 4
+    elif sec["type"] == "rect":
+        section, diameter, height = "rect", sec["width"] / 1000.0, sec["height"] / 1000.0
+        area = diameter * height
+    else:
+        raise PileConfigError(f"{path}: section type must be 'circle' or 'rect'")
+    # Centre on the centre of mass (segment midpoints weighted by volume) so that the free
+    # joint's origin is the COM and spawn rotations do not swing the part around.
+    vol = _segment_volumes(pts, area)
+    com = ((pts[1:] + pts[:-1]) / 2 * vol[:, None]).sum(0) / vol.sum()
+    return PartShape(
+        name=data["name"],
+        centreline=pts - com,
+        section=section,
+        diameter=diameter,
+        height=height,
+        density=float(data["density_kg_m3"]),
+        rgba=tuple(data.get("rgba", (0.8, 0.6, 0.3, 1.0))),
+        data_origin=-com,
+    )
+
+
+def part_mjcf(shape: PartShape, model_name: str) -> mjcf.RootElement:
+    """Build a joint-free MJCF model of one part (attach it with a freejoint frame).
+
+    The body is named "part"; once attached as ``model_name`` it is ``"<model_name>/part"``.
+    """
+    root = mjcf.RootElement(model=model_name)
+    body = root.worldbody.add("body", name="part")
+    pts = shape.centreline
+    common = dict(
+        contype=_PART_CONTYPE,
+        conaffinity=_PART_CONAFFINITY,
+        rgba=list(shape.rgba),
+        friction=[0.5, 0.005, 0.0001],  # steel on steel, dry
+        solref=[0.005, 1],
+        condim=3,
+    )
+    # Geom masses from the wire's own volume: capsule end caps overlap at every node, so
+    # density alone would make the part ~35 % too heavy.
+    masses = _segment_volumes(pts, shape.area) * shape.density
+    for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
+        if shape.section == "circle":
+            body.add("geom", name=f"g{i}", type="capsule", fromto=list(np.r_[a, b]),
+                     size=[shape.diameter / 2], mass=float(masses[i]), **common)
+        else:
+            d = b - a
+            length = float(np.linalg.norm(d))
+            yaw = float(np.arctan2(d[1], d[0]))
+            body.add("geom", name=f"g{i}", type="box", pos=list((a + b) / 2),
+                     euler=[0, 0, yaw],
+                     size=[length / 2 + _OVERLAP, shape.diameter / 2, shape.height / 2],
+                     mass=float(masses[i]), **common)
+    return root
+
+
+def write_part_models(parts_dir: Path = PARTS_DIR) -> list[Path]:
+    """Regenerate models/parts/<shape>.xml and models/parts/scene.xml from the JSON files."""
+    written = []
+    arena = mjcf.RootElement(model="parts scene")
+    arena.worldbody.add("light", pos=[0, 0, 1], dir=[0, 0, -1], directional=True)
+    arena.worldbody.add("geom", name="floor", type="plane", size=[0.5, 0.5, 0.05])
+    for i, json_path in enumerate(sorted(parts_dir.glob("*.json"))):
+        shape = load_shape(json_path.stem, parts_dir)
+        model = part_mjcf(shape, shape.name)
+        out = parts_dir / f"{shape.name}.xml"
+        out.write_text(model.to_xml_string(pretty_print=True))
+        written.append(out)
+        frame = arena.worldbody.attach(part_mjcf(shape, shape.name))
+        frame.pos = [0.12 * i, 0, 0.05]
+        frame.add("freejoint")
+    scene = parts_dir / "scene.xml"
+    scene.write_text(arena.to_xml_string(pretty_print=True))
+    written.append(scene)
+    return written
+
+
+if __name__ == "__main__":
+    for p in write_part_models():
+        print(p)

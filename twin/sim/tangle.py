@@ -1,0 +1,64 @@
+"""Measure how tangled piles are: lift each top part alone and count who comes along.
+
+This is the ground truth behind the pile settings: a naive pick of a top part should drag
+others along about as often as plain graspability failed on the real cell (30-60 % for S and
+mixed piles, less for C).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.sim.oracle import top_parts, weld_lift
+from twin.sim.pile import PileConfig, new_pile
+
+
+@dataclass(frozen=True, slots=True)
+class TangleStats:
+    """Tangle measurement over several piles of one kind.
+
+    Attributes:
+        kind: pile kind.
+        lifts: number of single-part lifts.
+        dragged: lifts that brought at least one other part along.
+        extra_parts: total other parts brought along.
+        lost: parts lost through the floor or out of the bin while settling.
+        settle_wall_s: median wall time [s] to settle one pile.
+    """
+
+    kind: str
+    lifts: int
+    dragged: int
+    extra_parts: int
+    lost: int
+    settle_wall_s: float
+
+    @property
+    def drag_rate(self) -> float:
+        """Share of lifts that dragged another part."""
+        return self.dragged / self.lifts if self.lifts else 0.0
+
+
+def measure_tangle(kind: str, seeds: Iterable[int], top_k: int = 3, count: int = 10,
+                   **pile_kwargs: object) -> TangleStats:
+    """Make one pile per seed; lift each of its ``top_k`` highest parts alone from the same state."""
+    lifts = dragged = extra = lost = 0
+    walls = []
+    for seed in seeds:
+        world, report = new_pile(PileConfig(kind=kind, count=count, seed=seed, **pile_kwargs))
+        lost += len(report.lost)
+        walls.append(report.settle_wall_s)
+        state = world.snapshot()
+        for i in top_parts(world, top_k, candidates=world.parts_in_bin()):
+            world.restore(state)
+            r = weld_lift(world, i)
+            others = [j for j in r.lifted if j != i]
+            lifts += 1
+            dragged += bool(others)
+            extra += len(others)
+        world.restore(state)
+    return TangleStats(kind=kind, lifts=lifts, dragged=dragged, extra_parts=extra, lost=lost,
+                       settle_wall_s=float(np.median(walls)) if walls else 0.0)

@@ -12,12 +12,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from twin.sim.driver import SimDriver  # noqa: E402
 from twin.cell.methods import twin_cycle  # noqa: E402
-from twin.sim.pile import PileConfig, new_pile  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
-from twin.sim.redrop import redrop_parts  # noqa: E402
 from twin.cell.run import move_to  # noqa: E402
+from twin.sim.driver import SimDriver  # noqa: E402
+from twin.sim.pile import PileConfig, new_pile  # noqa: E402
+from twin.sim.redrop import redrop_parts  # noqa: E402
 
 
 def main() -> None:

@@ -15,9 +15,9 @@ import numpy as np
 
 from planner.errors import UnreachableError
 from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
+from planner.motion.pick import plan_pick
 from planner.motion.trajectory import arm_limits
 from planner.nextage import arm_pose
-from planner.motion.pick import plan_pick
 
 BIN_X, BIN_Y = (0.3325, 0.7275), (-0.179, 0.299)  # bin inner floor in the world [m]
 HEIGHTS = (0.92, 0.94, 0.96, 0.98, 1.0)  # grasp heights in the world [m]

@@ -20,12 +20,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from twin.sim.driver import SimDriver  # noqa: E402
 from twin.cell.methods import METHODS, twin_cycle  # noqa: E402
-from twin.sim.pile import PILE_KINDS, PileConfig, new_pile  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
-from twin.sim.redrop import redrop_parts  # noqa: E402
 from twin.cell.run import move_to  # noqa: E402
+from twin.sim.driver import SimDriver  # noqa: E402
+from twin.sim.pile import PILE_KINDS, PileConfig, new_pile  # noqa: E402
+from twin.sim.redrop import redrop_parts  # noqa: E402
 
 
 def main() -> int:

@@ -14,9 +14,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from twin.cell.poses import observe_pose_full  # noqa: E402
 from twin.sim.camera import FULL_RESOLUTION, CameraConfig, SimDepthCamera  # noqa: E402
 from twin.sim.pile import PileConfig, new_pile  # noqa: E402
-from twin.cell.poses import observe_pose_full  # noqa: E402
 
 
 def main() -> None:

@@ -7,8 +7,8 @@ import pytest
 
 from twin.bench.bench import Trial, pour_seed, repour, run_trials, trials_for, wilson
 from twin.bench.report import markdown_table
-from twin.cli.main import main
 from twin.cell.methods import method_setup
+from twin.cli.main import main
 from twin.sim.pile import PileConfig, new_pile
 from twin.sim.redrop import redrop_parts
 from twin.sim.world import TRAY_CENTER

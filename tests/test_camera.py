@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.errors import CameraConfigError
+from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.world import BIN_CENTER_XY, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, TwinWorld
 

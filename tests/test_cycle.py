@@ -9,20 +9,20 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from twin.sim.driver import SimDriver
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.motion.ik import top_down_grasp_pose
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
-from twin.sim.camera import SimDepthCamera
-from twin.sim.collision import CellCollisionChecker
 from twin.cell.cycle import OUTCOMES, CycleConfig, PickCycle
-from twin.sim.fixtures import interlocked_c_pair
-from twin.cell.verifiers import OracleVerifier
-from twin.sim.pile import PileConfig, new_pile, settle
+from twin.cell.observer import CycleObserverBase
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 from twin.cell.run import move_to, run_picks
-from twin.cell.observer import CycleObserverBase
 from twin.cell.telemetry import RunRecorder
+from twin.cell.verifiers import OracleVerifier
+from twin.sim.camera import SimDepthCamera
+from twin.sim.collision import CellCollisionChecker
+from twin.sim.driver import SimDriver
+from twin.sim.fixtures import interlocked_c_pair
+from twin.sim.pile import PileConfig, new_pile, settle
 from twin.sim.world import BIN_FLOOR_Z, TwinWorld
 
 pytestmark = pytest.mark.slow

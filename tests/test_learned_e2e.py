@@ -7,19 +7,19 @@ import json
 import numpy as np
 import pytest
 
-from twin.sim.driver import SimDriver
 from planner.grasp.learned import CnnRanker
 from planner.grasp.plan import plan
-from twin.cli import dataset as dataset_cli
-from twin.cli import train as train_cli
-from twin.sim.collision import CellCollisionChecker
 from twin.cell.cycle import CycleConfig, PickCycle
-from twin.learn.dataset import DatasetConfig, generate, load_dataset, pick_sample
-from twin.sim.fixtures import interlocked_c_pair
-from twin.cell.verifiers import OracleVerifier
-from twin.sim.pile import PileConfig, new_pile, settle
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 from twin.cell.run import move_to
+from twin.cell.verifiers import OracleVerifier
+from twin.cli import dataset as dataset_cli
+from twin.cli import train as train_cli
+from twin.learn.dataset import DatasetConfig, generate, load_dataset, pick_sample
+from twin.sim.collision import CellCollisionChecker
+from twin.sim.driver import SimDriver
+from twin.sim.fixtures import interlocked_c_pair
+from twin.sim.pile import PileConfig, new_pile, settle
 from twin.sim.world import BIN_FLOOR_Z, TwinWorld
 
 pytestmark = pytest.mark.slow

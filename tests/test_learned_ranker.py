@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig, SelectConfig
+from planner.grasp import synthetic as syn
 from planner.grasp.learned import (
     CnnConfig,
     CnnRanker,

@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 import ruckig
 
+from planner.errors import PlanningError, UnreachableError
 from planner.motion import trajectory as motion
 from planner.motion.cartesian import CartesianLimits, plan_cartesian_line
-from planner.errors import PlanningError, UnreachableError
 from planner.motion.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
 from planner.motion.kinematics import tcp_poses, waist_from_world
+from planner.motion.pick import PICK_PHASES, plan_pick
 from planner.motion.trajectory import JointLimits, arm_limits, chain, plan_segment, split_groups
 from planner.nextage import arm_pose
-from planner.motion.pick import PICK_PHASES, plan_pick
 
 ARMS = ["larm", "rarm"]
 DT = 0.005

@@ -10,20 +10,20 @@ import numpy as np
 import pytest
 from polling import wait_for
 
-from drivers.nextage import ros_msgs as rm
 from drivers.depth_source import CameraError
 from drivers.errors import ExecutionFault, TrajectoryRejectedError
 from drivers.file_camera import FileCamera, replay_files
 from drivers.handeye import HandEyeError, load_handeye
 from drivers.loopback.server import LoopbackRosbridge
+from drivers.nextage import ros_msgs as rm
 from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
-from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, make_driver
 from drivers.nextage.ros_camera import RosCameraConfig, RosDepthCamera, decode_depth, encode_depth
 from planner.io import save_depth_npy
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER
 from planner.types import DepthFrame, Intrinsics
 from twin.cell.cycle import arm_q7
+from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, make_driver
 
 ROOT = Path(__file__).parents[1]
 INTR = Intrinsics(fx=60.0, fy=61.0, cx=31.5, cy=23.5, width=64, height=48)

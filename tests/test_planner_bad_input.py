@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from hand_geometry import finger_pixels as _finger_pixels
 
-from planner.grasp import synthetic as syn
 from planner.config import DepthConfig, HandConfig, PlannerConfig, SelectConfig, TopologyConfig
 from planner.errors import InvalidDepthError
+from planner.grasp import synthetic as syn
 from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
 

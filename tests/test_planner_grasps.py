@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from hand_geometry import finger_pixels as _finger_pixels
 
-from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig
+from planner.grasp import synthetic as syn
 from planner.grasp.entanglement import EntanglementMap
 from planner.grasp.plan import plan
 from planner.grasp.select import choose_regions

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig
+from planner.grasp import synthetic as syn
 from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
 

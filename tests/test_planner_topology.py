@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from planner.grasp import synthetic as syn
 from planner.config import PlannerConfig
+from planner.grasp import synthetic as syn
 from planner.grasp.entanglement import entanglement_map, window_grid
 from planner.grasp.plan import plan
 from planner.grasp.topology import density_of

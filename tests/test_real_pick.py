@@ -10,13 +10,13 @@ import pytest
 from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
 from planner.nextage import JOINT_BY_NAME
-from twin.sim.camera import CameraConfig, SimDepthCamera
-from twin.cli.main import build_parser, main
 from twin.cell.cycle import judge
-from twin.sim.pile import PileConfig, new_pile
-from twin.cli.pile import save_depth_frame
 from twin.cell.real import CONFIRM_FLAG, move_to_observe
 from twin.cell.verifiers import WidthVerifier
+from twin.cli.main import build_parser, main
+from twin.cli.pile import save_depth_frame
+from twin.sim.camera import CameraConfig, SimDepthCamera
+from twin.sim.pile import PileConfig, new_pile
 
 TYPED = {"success", "empty_grasp", "unreachable", "no_grasp"}
 

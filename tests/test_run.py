@@ -3,9 +3,9 @@
 import pytest
 
 from twin.cell.cycle import CycleConfig, PickCycle
-from twin.cell.verifiers import OracleVerifier
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 from twin.cell.run import move_to, run_picks
+from twin.cell.verifiers import OracleVerifier
 from twin.sim.world import TwinWorld
 
 pytestmark = pytest.mark.slow

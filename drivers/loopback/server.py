@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from drivers.nextage import ros_msgs as rm
 from drivers.loopback.robot import Finished, LoopbackFaults, LoopbackRobot, dio_bytes, off_pose
+from drivers.nextage import ros_msgs as rm
 from drivers.nextage.config import DIO_SERVICE
 from drivers.nextage.ros_camera import encode_depth
 from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER

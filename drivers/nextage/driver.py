@@ -25,7 +25,6 @@ import threading
 import time
 from collections.abc import Sequence
 
-from drivers.nextage import ros_msgs as rm
 from drivers.base import (
     Arm,
     ExecutionReport,
@@ -42,6 +41,7 @@ from drivers.errors import (
     NotConnectedError,
     TrajectoryRejectedError,
 )
+from drivers.nextage import ros_msgs as rm
 from drivers.nextage.config import HandConfig, NextageConfig
 from drivers.nextage.link import Goal, NextageLink, StopRecord, execution_report, resample
 from drivers.nextage.rosbridge import BridgeClosedError, RosbridgeClient, ServiceCallError

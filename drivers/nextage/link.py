@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from drivers.nextage import ros_msgs as rm
 from drivers.base import ExecutionReport
 from drivers.errors import ConnectionFailedError
+from drivers.nextage import ros_msgs as rm
 from drivers.nextage.config import NextageConfig
 from drivers.nextage.rosbridge import RosbridgeClient
 from planner.nextage import GROUPS, JOINT_NAMES

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from drivers.nextage import ros_msgs as rm
 from drivers.depth_source import CameraError
+from drivers.nextage import ros_msgs as rm
 from drivers.nextage.rosbridge import RosbridgeClient
 from planner.types import DepthFrame, Intrinsics, Transform
 

@@ -15,16 +15,22 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.config import PlannerConfig
-from planner.grasp.depth import WorkingImage, check_extrinsics, is_bin_empty, obstacle_mask, working_image
-from planner.grasp.entanglement import entanglement_map
 from planner.errors import InvalidDepthError
+from planner.grasp.depth import (
+    WorkingImage,
+    check_extrinsics,
+    is_bin_empty,
+    obstacle_mask,
+    working_image,
+)
+from planner.grasp.entanglement import entanglement_map
 from planner.grasp.graspability import GraspabilityMaps, graspability_maps, hand_model
 from planner.grasp.grasps import Grasp, Method, PlanResult, make_grasp
 from planner.grasp.segments import detect_segments, detector_image, lift_segments
 from planner.grasp.select import candidate_mask, choose_regions, combine, pick_grasps
 from planner.grasp.topology import topology_coordinates
-from planner.types import DepthFrame
 from planner.grasp.writhe import writhe_matrix
+from planner.types import DepthFrame
 
 logger = logging.getLogger(__name__)
 

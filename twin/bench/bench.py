@@ -18,11 +18,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from twin.sim.camera import CameraConfig
 from twin.cell.methods import twin_cycle
+from twin.cell.poses import observe_pose_full
+from twin.sim.camera import CameraConfig
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.pile import PileConfig, make_pile, new_pile
-from twin.cell.poses import observe_pose_full
 from twin.sim.redrop import redrop_parts
 from twin.sim.world import TwinWorld
 
@@ -86,8 +86,8 @@ class PickRow:
 
 def run_trial(trial: Trial) -> list[PickRow]:
     """Run one trial in this process (builds its own world, driver and renderer)."""
-    from twin.sim.driver import SimDriver
     from twin.cell.run import move_to
+    from twin.sim.driver import SimDriver
 
     world, _ = new_pile(PileConfig(kind=trial.pile, count=trial.count, seed=trial.seed))
     noise = DepthNoiseConfig() if trial.noise else None

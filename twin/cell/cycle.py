@@ -19,10 +19,10 @@ from drivers.errors import DriverError, ExecutionFault, TrajectoryRejectedError
 from planner.config import PlannerConfig
 from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Method, PlanResult
+from planner.grasp.plan import plan
+from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_NAMES
-from planner.motion.pick import PickPlan, plan_pick
-from planner.grasp.plan import plan
 from planner.types import DepthFrame, Transform
 from twin.cell.observer import CycleObserver
 from twin.cell.verifiers import LiftVerdict, Verifier

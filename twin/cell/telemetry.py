@@ -37,8 +37,8 @@ from planner.nextage import JOINT_NAMES
 from planner.types import DepthFrame, JointTrajectory
 from twin.cell.cycle import CycleResult
 from twin.cell.observer import CycleObserverBase
-from twin.cell.run import success_rate
 from twin.cell.rerun_shapes import colormap, geom_archetype, to_input_image
+from twin.cell.run import success_rate
 from twin.sim.world import TwinWorld
 
 APP_ID = "tangle_twin"

@@ -8,14 +8,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from drivers.nextage.config import DIO_SERVICE
 from twin.cell.cycle import CycleResult
 from twin.cell.methods import METHODS, load_ranker
 from twin.cell.observer import CycleObserverBase
+from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
 from twin.cli.common import ARMS, add_pile_args, print_summary
-from twin.cell.real import CONFIRM_FLAG
-from drivers.nextage.config import DIO_SERVICE
 
 log = logging.getLogger(__name__)
 

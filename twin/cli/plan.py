@@ -23,9 +23,9 @@ import numpy as np
 from planner.config import PlannerConfig
 from planner.errors import InvalidDepthError
 from planner.grasp.grasps import PlanResult
-from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
 from planner.grasp.plan import plan
-from twin.cell.methods import load_ranker, METHODS, method_setup
+from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
+from twin.cell.methods import METHODS, load_ranker, method_setup
 
 logger = logging.getLogger(__name__)
 

@@ -165,15 +165,15 @@ def _same_grasp(a: Grasp, b: Grasp) -> bool:
 
 def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
     """Generate pile ``i``'s samples in this process; returns the shard's arrays."""
-    from twin.sim.driver import SimDriver
     from planner.grasp.plan import plan
-    from twin.sim.camera import CameraConfig
     from twin.cell.methods import twin_cycle
+    from twin.cell.poses import observe_pose_full
+    from twin.cell.run import move_to
+    from twin.sim.camera import CameraConfig
+    from twin.sim.driver import SimDriver
     from twin.sim.noise import DepthNoiseConfig
     from twin.sim.pile import PileConfig, new_pile
-    from twin.cell.poses import observe_pose_full
     from twin.sim.redrop import redrop_parts
-    from twin.cell.run import move_to
 
     seed, kind = cfg.pile(i)
     planner = PlannerConfig(select=SelectConfig(n_grasps=cfg.top_n))

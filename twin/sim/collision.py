@@ -17,8 +17,8 @@ import mujoco
 import numpy as np
 
 from planner.motion.kinematics import joint_frames, tcp_poses
-from planner.nextage import GROUPS
 from planner.motion.pick import PickPlan
+from planner.nextage import GROUPS
 from twin.sim.world import ROBOT_PREFIX, TwinWorld
 
 CELL_BODIES = ("world", "table", "bin", "tray_left", "tray_right")

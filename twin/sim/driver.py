@@ -17,8 +17,14 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from drivers.base import Arm, ExecutionReport, GripperCommand, GripperState, JointState, \
-    validate_trajectories
+from drivers.base import (
+    Arm,
+    ExecutionReport,
+    GripperCommand,
+    GripperState,
+    JointState,
+    validate_trajectories,
+)
 from drivers.errors import ExecutionFault, NotConnectedError
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
 from planner.types import DepthFrame, JointTrajectory

@@ -153,9 +153,10 @@ NAMED_POSES: MappingProxyType[str, tuple[float, ...]] = MappingProxyType(
 (elbows -130 deg), ``off`` = NEXTAGE ``NextageClient.OffPose``.
 """
 
-# [suggest] No acceleration or jerk limit exists in any source. Planning defaults: acceleration
-# = 2 x velocity limit per second, jerk = 10 x acceleration per second. The MoveIt config uses
-# the much slower 1.0 rad/s and 1.5 rad/s^2 on all arm joints; lower ``speed_scale`` to match it.
+# No public source gives acceleration or jerk limits (docs/cell.md §1.2). Planning defaults:
+# acceleration = 2 x velocity limit per second, jerk = 10 x acceleration per second. The MoveIt
+# config uses the much slower 1.0 rad/s and 1.5 rad/s^2 on all arm joints; lower
+# ``speed_scale`` to match it.
 ACCELERATION_PER_VELOCITY = 2.0  # [1/s]
 JERK_PER_ACCELERATION = 10.0  # [1/s]
 

@@ -3,4 +3,4 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # must be set before mujoco/dm_control are imported
-os.environ["RERUN"] = "on"  # RERUN=off would silently disable file recordings (sim-pitfalls 2.5)
+os.environ["RERUN"] = "on"  # RERUN=off would silently disable file recordings (docs/twin-physics.md §11)

@@ -14,7 +14,7 @@ from planner.nextage import arm_chain, arm_pose
 
 logger = logging.getLogger(__name__)
 
-# Bin inner floor in the world (cell.md 5.1 [suggest] layout) and grasp heights.
+# Bin inner floor in the world (docs/cell.md §5.1) and grasp heights.
 BIN_X, BIN_Y, GRASP_Z = (0.3325, 0.7275), (-0.179, 0.299), (0.92, 1.0)
 ARMS = ["larm", "rarm"]
 TORSO_RANGE = IKConfig().torso_range

@@ -1,4 +1,4 @@
-"""NEXTAGE description and forward kinematics against the cell notes (typed again here)."""
+"""NEXTAGE description and forward kinematics against docs/cell.md §1 (typed again here)."""
 
 import subprocess
 import sys
@@ -21,7 +21,7 @@ from planner.motion.kinematics import (
     world_from_waist,
 )
 
-# cell.md 1.2: name -> (parent, pos, rpy, axis, lower, upper [rad], velocity [rad/s]).
+# docs/cell.md §1.2: name -> (parent, pos, rpy, axis, lower, upper [rad], velocity [rad/s]).
 # Typed independently of planner/nextage.py so a typo in either place fails.
 TABLE = {
     "CHEST_JOINT0": ("WAIST", (0, 0, 0), (0, 0, 0), "z", -2.84489, 2.84489, 1.9199),
@@ -47,14 +47,14 @@ TABLE = {
 }  # fmt: skip
 AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
 
-# cell.md 1.4 named poses [deg]: torso, head0, head1, rarm J0..5, larm J0..5.
+# docs/cell.md §1.4 named poses [deg]: torso, head0, head1, rarm J0..5, larm J0..5.
 POSES_DEG = {
     "init": [0, 0, 0, -0.6, 0, -100, 15.2, 9.4, 3.2, 0.6, 0, -100, -15.2, 9.4, -3.2],
     "factory": [0, 0, 0, 0, 0, -130, 0, 0, 0, 0, 0, -130, 0, 0, 0],
     "off": [0, 0, 0, 25, -140, -150, 45, 0, 0, -25, -140, -150, -45, 0, 0],
 }
 
-# cell.md 1.4 FK vectors: (pose, arm, J5 origin, J5 quat wxyz, point 0.199 along -x, 0.158 along -x)
+# docs/cell.md §1.4 FK vectors: (pose, arm, J5 origin, J5 quat wxyz, point 0.199 along -x, 0.158 along -x)
 FK_VECTORS = [
     ("zeros", "larm", (-0.0770, 0.0879, -0.2097), (0.9914, -0.1305, 0, 0),
      (-0.2760, 0.0879, -0.2097), (-0.2350, 0.0879, -0.2097)),

@@ -12,7 +12,7 @@ from twin.sim.world import TwinWorld
 
 SCENES = sorted(MODELS_DIR.glob("*/scene.xml"))
 
-# cell.md 1.2, typed again here (not imported) so a typo in either place fails the test.
+# docs/cell.md §1.2, typed again here (not imported) so a typo in either place fails the test.
 LIMITS_DEG = {
     "CHEST_JOINT0": (-163, 163), "HEAD_JOINT0": (-70, 70), "HEAD_JOINT1": (-20, 70),
     "LARM_JOINT0": (-88, 88), "LARM_JOINT1": (-140, 60), "LARM_JOINT2": (-158, 0),
@@ -21,7 +21,7 @@ LIMITS_DEG = {
     "RARM_JOINT3": (-165, 105), "RARM_JOINT4": (-100, 100), "RARM_JOINT5": (-163, 163),
 }  # fmt: skip
 
-# cell.md 1.4 FK test vectors: (pose, arm) -> J5 origin in WAIST, J5 quat (w, x, y, z).
+# docs/cell.md §1.4 FK test vectors: (pose, arm) -> J5 origin in WAIST, J5 quat (w, x, y, z).
 _INIT_L = [0.6, 0, -100, -15.2, 9.4, -3.2]
 _INIT_R = [-0.6, 0, -100, 15.2, 9.4, 3.2]
 FK_VECTORS = [

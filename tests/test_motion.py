@@ -1,4 +1,5 @@
-"""Ruckig segments, Cartesian lines, chaining, full picks (reliability.md M1, M3, M4, M9, M10).
+"""Ruckig segments, Cartesian lines, chaining, full picks (test-plan IDs M1, M3, M4, M9, M10:
+docs/twin-physics.md §9).
 
 Covers planner.motion.trajectory, planner.motion.cartesian and planner.motion.pick.
 """
@@ -24,7 +25,7 @@ from planner.nextage import arm_pose
 ARMS = ["larm", "rarm"]
 DT = 0.005
 SLACK = 1 + 1e-9
-# cell.md 1.2 uvlimit [rad/s]: CHEST, J0..J5 per arm (left elbow 3.9968, right 3.7525).
+# docs/cell.md §1.2 uvlimit [rad/s]: CHEST, J0..J5 per arm (left elbow 3.9968, right 3.7525).
 VELOCITY = {
     "larm": (1.9199, 3.0020, 2.3213, 3.9968, 4.6077, 3.9095, 5.2360),
     "rarm": (1.9199, 3.0020, 2.3213, 3.7525, 4.6077, 3.9095, 5.2360),

@@ -1,4 +1,4 @@
-"""Fault handling of the real driver against the loopback robot PC (reliability.md D1-D10, M8).
+"""Fault handling of the real driver against the loopback robot PC (docs/real-robot.md §5).
 
 Each test asserts the safe outcome: a typed error, a stop (cancel + hold) sent when the link
 still works, a latched fault, and no further motion command until reset_fault().

@@ -1,4 +1,7 @@
-"""Bad input (reliability.md §P): typed errors or "no grasp" with a reason, never a crash."""
+"""Bad input (docs/algorithm.md §9, cases P1-P9): a typed error or "no grasp" with a reason.
+
+Never a crash.
+"""
 
 import dataclasses
 

@@ -1,7 +1,7 @@
 """Settings of the real NEXTAGE driver: bridge names, timeouts, safety limits, hand DIO pins.
 
 Every number here is a real-robot default; tests shrink the timeouts. Names follow
-hrpsys_ros_bridge (NEXTAGE/HIRO configuration) and the Hands05 pin map (cell notes §2.1).
+hrpsys_ros_bridge (NEXTAGE/HIRO configuration) and the Hands05 pin map (docs/cell.md §2.1).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 <!--
-  The Harada-lab NEXTAGE bin-picking cell (cell.md 5.1), world frame: floor at z = 0, robot
+  The Harada-lab NEXTAGE bin-picking cell (docs/cell.md §5.1), world frame: floor at z = 0, robot
   WAIST at (0, 0, 0.97), x forward, y to the robot's left.
   Table top at z = 0.911 (WAIST -0.059, as in pyproj_cable.cnoid); main bin centred at
   (0.53, 0.06) on it, inner floor at z = 0.919; two drop trays, one beside the bin on each side,
@@ -8,7 +8,7 @@
 <mujoco model="cell">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- Recommended settings for piles of hooking parts (sim-pitfalls 2.2, 7). -->
+  <!-- Recommended settings for piles of hooking parts (docs/twin-physics.md §1-2). -->
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10">
     <flag speculative="enable"/>
   </option>
@@ -83,6 +83,24 @@
       <geom name="tray_right_wall2" class="tray" pos="0 0.0575 0.025" size="0.095 0.0025 0.025"/>
       <geom name="tray_right_wall3" class="tray" pos="0 -0.0575 0.025" size="0.095 0.0025 0.025"/>
       <site name="tray_right_center" pos="0 0 0.008" size="0.005" group="4"/>
+    </body>
+
+    <!-- Output boxes of verified picks (the trays above then serve as staging spots, where the
+         camera counts what a pick lifted): outer 0.10 x 0.12 x 0.05 m, 5 mm walls, on the free
+         table strip between the robot and each tray, under each arm's observe pose. -->
+    <body name="outbox_left" pos="0.295 0.39 0.911" childclass="cell">
+      <geom name="outbox_left_floor" class="tray" pos="0 0 0.004" size="0.05 0.06 0.004" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_left_wall0" class="tray" pos="0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_left_wall1" class="tray" pos="-0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_left_wall2" class="tray" pos="0 0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_left_wall3" class="tray" pos="0 -0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
+    </body>
+    <body name="outbox_right" pos="0.295 -0.33 0.911" childclass="cell">
+      <geom name="outbox_right_floor" class="tray" pos="0 0 0.004" size="0.05 0.06 0.004" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_right_wall0" class="tray" pos="0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_right_wall1" class="tray" pos="-0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_right_wall2" class="tray" pos="0 0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
+      <geom name="outbox_right_wall3" class="tray" pos="0 -0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
     </body>
 
     <!--

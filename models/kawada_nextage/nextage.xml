@@ -2,7 +2,7 @@
   Kawada NEXTAGE OPEN (NX01C), written by hand from the joint table of Kawada's OpenHRP model
   (main.wrl; offsets equal tork-a/rtmros_nextage NextageOpen.urdf). See README.md in this folder.
   Geometry: primitives sized from the axis-aligned bounding boxes of the Kawada meshes in each
-  link frame (cell.md 1.5): boxes for the body, head and flange; for the arm links, capsules
+  link frame (docs/cell.md §1.5): boxes for the body, head and flange; for the arm links, capsules
   along the box's long (z) axis with the radius of its narrower half-width and the box's full
   length, since boxes around rounded links made the elbow "hit" the bin wall in poses the real
   robot reaches. Kawada's meshes are not used or converted (licence forbids derivatives).

@@ -16,7 +16,7 @@
       <default class="finger">
         <joint type="slide" range="0 0.024" armature="0.01" damping="2" solreflimit="0.004 1"/>
         <!-- Finger pads: high torsional friction and soft contact keep a wire from spinning
-             or creeping out (sim-pitfalls 2.2); priority makes the pad's friction win. -->
+             or creeping out (docs/twin-physics.md §2); priority makes the pad's friction win. -->
         <geom contype="2" conaffinity="1" condim="4" priority="1" friction="1.2 0.02 0.0001"
               solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.8 0.5 0.2 1"/>
       </default>
@@ -63,7 +63,7 @@
     <!--
       Position command on the half opening [m]. Pneumatic on/off: the close target lies below the
       joint range (-0.01), so the grip force saturates at forcerange. Tendon force = 2x finger
-      force, so +-40 N on the tendon gives ~20 N per finger (graspPlugin fmax 15 N, cell.md 2.3).
+      force, so +-40 N on the tendon gives ~20 N per finger (graspPlugin fmax 15 N, docs/cell.md §2.3).
     -->
     <position name="gripper" tendon="split" kp="4000" kv="60" ctrlrange="-0.01 0.024"
               forcerange="-40 40"/>

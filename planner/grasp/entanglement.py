@@ -1,4 +1,4 @@
-"""The sliding-window entanglement map E (paper Eq. 4-5, spec §5).
+"""The sliding-window entanglement map E (paper Eq. 4-5, docs/algorithm.md §5).
 
 Unlike the reference, which re-detects lines and recomputes every GLI inside each window crop,
 segments are detected once and T is computed once for the whole image; each segment belongs to

@@ -1,4 +1,4 @@
-"""Graspability maps of a top-down parallel-jaw hand (Domae et al. ICRA 2014, spec §6).
+"""Graspability maps of a top-down parallel-jaw hand (Domae et al. ICRA 2014, docs/algorithm.md §6).
 
 For each closing direction r, two max filters (cv2.dilate with the rasterised, rotated hand
 footprints) give, per pixel, the highest point under the two fingers (Mf, collision region H_c)

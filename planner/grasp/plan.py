@@ -1,6 +1,6 @@
 """Entry point: one depth frame in, ranked grasps and every intermediate out.
 
-Pipeline (spec §1): sanitize -> working image -> empty check -> graspability maps (both methods)
+Pipeline (docs/algorithm.md §1): sanitize -> working image -> empty check -> graspability maps (both methods)
 -> [topology: segments -> T -> (w, d, c) -> entanglement map -> low-E regions] -> ranking.
 """
 

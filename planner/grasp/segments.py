@@ -1,4 +1,4 @@
-"""Edge line segments of the height image and their 3-D lift (spec §2).
+"""Edge line segments of the height image and their 3-D lift (docs/algorithm.md §2).
 
 Detector (the paper's Fast Line Detector is contrib-only): by default Canny edges of the height
 image, traced into pixel chains (cv2.findContours; a pixel already traced is not traced again, so

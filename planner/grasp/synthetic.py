@@ -3,7 +3,7 @@
 Parts are drawn as height profiles (flat-topped strips) over a bin floor, in an orthographic
 approximation of the twin camera looking straight down. Each part drapes over what is already
 drawn, unless its base heights are given. Part centrelines follow the lab's models
-(cell.md §5.2): the S-hook (two R20 hooks joined by a diagonal, Ø7 mm wire, ~198 mm) and the
+(docs/cell.md §5.2): the S-hook (two R20 hooks joined by a diagonal, Ø7 mm wire, ~198 mm) and the
 C-ring (R40 arc over 224 deg, a 2 mm strip standing 10 mm tall).
 """
 

@@ -1,4 +1,4 @@
-"""Topology coordinates of a segment set: writhe, density and center (paper §III, spec §4)."""
+"""Topology coordinates of a segment set: writhe, density and center (paper §III, docs/algorithm.md §4)."""
 
 from __future__ import annotations
 

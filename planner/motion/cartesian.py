@@ -39,7 +39,7 @@ _TRACKING_RADIUS = 1e-3  # [m] weighted seed error below which one LM step suffi
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class CartesianLimits:
-    """[suggest] TCP limits of a straight line.
+    """TCP limits of a straight line (assumed, no source; docs/twin-physics.md §9).
 
     Attributes:
         speed, acceleration, jerk: linear limits [m/s], [m/s^2], [m/s^3].

@@ -1,8 +1,8 @@
 """Time-optimal, jerk-limited joint trajectories (ruckig, offline): limits, segments, chaining.
 
 The only module that imports ruckig; ``planner.motion.cartesian`` times its path parameter through
-``plan_segment`` on a 1-DoF ``JointLimits``. Rules for the community build (cell notes,
-sim-pitfalls §2.4): ``Ruckig`` is always built with zero waypoints and ``intermediate_positions``
+``plan_segment`` on a 1-DoF ``JointLimits``. Rules for the community build (docs/twin-physics.md
+§9): ``Ruckig`` is always built with zero waypoints and ``intermediate_positions``
 is never set (either would call ruckig's cloud API); position limits are ignored by ruckig, so
 every segment's ``position_extrema`` is checked here; ``calculate()`` succeeds with
 ``Result.Working``; bad inputs raise ``RuckigError``, converted to ``PlanningError``.
@@ -87,7 +87,7 @@ ArmLimits = JointLimits
 def arm_limits(arm: ArmName) -> JointLimits:
     """Limits of the 7-DoF chain [CHEST_JOINT0, arm J0..J5] from the NEXTAGE table.
 
-    Velocity = VRML ``uvlimit``; acceleration and jerk are the [suggest] factors of
+    Velocity = VRML ``uvlimit``; acceleration and jerk are the assumed factors of
     ``planner.nextage`` (2 x velocity /s, 10 x acceleration /s).
     """
     chain = arm_chain(arm)

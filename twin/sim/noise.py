@@ -1,4 +1,4 @@
-"""A seeded structured-light depth noise model (cell.md 4.3): what a PhoXi-like sensor does.
+"""A seeded structured-light depth noise model (docs/cell.md §4.3): what a PhoXi-like sensor does.
 
 Axial noise grows with z^2 (triangulation), pixels next to depth jumps drop out (projector
 shadow and edge effects), and random small holes appear. Invalid pixels become 0.

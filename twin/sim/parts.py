@@ -2,7 +2,7 @@
 
 A new part shape is a new JSON file in models/parts/, not new code. Each polyline edge becomes
 one capsule (round wire) or one box (flat strip). Convex-hull meshes would fill in the hooks
-and make entanglement impossible (sim-pitfalls 2.2), so no meshes are used for collision.
+and make entanglement impossible (docs/twin-physics.md §3), so no meshes are used for collision.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Piles of tangled parts: seeded, rejection-sampled spawn, poured into the bin, settled.
 
-Pour patterns (sim-pitfalls "Pile entanglement, measured"): parts spread over the bin rarely
+Pour patterns (docs/twin-physics.md §6, "Why clustered"): parts spread over the bin rarely
 hook; parts poured from a small patch, one above the other, hook as often as on the real cell.
 """
 

@@ -85,24 +85,6 @@
       <site name="tray_right_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
 
-    <!-- Output boxes of verified picks (the trays above then serve as staging spots, where the
-         camera counts what a pick lifted): outer 0.10 x 0.12 x 0.05 m, 5 mm walls, on the free
-         table strip between the robot and each tray, under each arm's observe pose. -->
-    <body name="outbox_left" pos="0.295 0.39 0.911" childclass="cell">
-      <geom name="outbox_left_floor" class="tray" pos="0 0 0.004" size="0.05 0.06 0.004" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_left_wall0" class="tray" pos="0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_left_wall1" class="tray" pos="-0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_left_wall2" class="tray" pos="0 0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_left_wall3" class="tray" pos="0 -0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
-    </body>
-    <body name="outbox_right" pos="0.295 -0.33 0.911" childclass="cell">
-      <geom name="outbox_right_floor" class="tray" pos="0 0 0.004" size="0.05 0.06 0.004" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_right_wall0" class="tray" pos="0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_right_wall1" class="tray" pos="-0.0475 0 0.025" size="0.0025 0.06 0.025" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_right_wall2" class="tray" pos="0 0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
-      <geom name="outbox_right_wall3" class="tray" pos="0 -0.0575 0.025" size="0.045 0.0025 0.025" rgba="0.55 0.55 0.6 1"/>
-    </body>
-
     <!--
       PhoXi 3D Scanner M-like camera, 1.0 m above the bin floor, looking straight down.
       fovy 37.6 deg (from fy = 2268.9 px at 1544 rows). Image u (right) = world +y, image v (down)

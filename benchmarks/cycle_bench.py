@@ -40,7 +40,7 @@ def main() -> None:
     a = np.array([row[:6] for row in rows], dtype=float)
     med = np.median(a, axis=0)
     print(f"{args.cycles} cycles, {args.method}: outcomes "
-          f"{dict(zip(*np.unique([row[6] for row in rows], return_counts=True)))}")
+          f"{dict(zip(*np.unique([row[6] for row in rows], return_counts=True), strict=True))}")
     print(f"median capture {med[0]:.1f} ms | plan {med[1]:.1f} ms | motion planning (IK + "
           f"ruckig + twin collision check) {med[2]:.1f} ms | sim execution {med[3]:.2f} s wall | "
           f"cycle {med[4]:.2f} s wall")

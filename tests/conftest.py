@@ -3,4 +3,5 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # must be set before mujoco/dm_control are imported
-os.environ["RERUN"] = "on"  # RERUN=off would silently disable file recordings (docs/twin-physics.md §11)
+# RERUN=off would silently disable file recordings (docs/twin-physics.md §11)
+os.environ["RERUN"] = "on"

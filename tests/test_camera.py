@@ -63,7 +63,8 @@ def test_bin_roi_covers_the_bin_opening(empty_cell):
     u0, v0, u1, v1 = cam.bin_roi()
     assert 0 <= u0 < u1 <= 1032 and 0 <= v0 < v1 <= 772
     # the opening is 0.478 m wide along u at 0.88 m range: ~616 px
-    assert (u1 - u0) == pytest.approx(0.478 * cam.intrinsics.fx / (cam.world_T_cam[2, 3] - BIN_RIM_Z), abs=3)
+    rim_range = cam.world_T_cam[2, 3] - BIN_RIM_Z
+    assert (u1 - u0) == pytest.approx(0.478 * cam.intrinsics.fx / rim_range, abs=3)
 
 
 def test_resolution_over_the_framebuffer_is_refused_with_valid_range(empty_cell):

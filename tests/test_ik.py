@@ -144,7 +144,8 @@ def test_solve_time_median_under_5_ms() -> None:
     rng = np.random.default_rng(1)
     positions = np.column_stack([rng.uniform(0.4, 0.6, 30), rng.uniform(-0.1, 0.2, 30),
                                  np.full(30, 0.95)])  # fmt: skip
-    targets = [top_down_grasp_pose(p, yaw) for p, yaw in zip(positions, rng.uniform(-3, 3, 30))]
+    yaws = rng.uniform(-3, 3, 30)
+    targets = [top_down_grasp_pose(p, yaw) for p, yaw in zip(positions, yaws, strict=True)]
     seed = arm_pose("init", "larm")
     durations = []
     for target in targets:

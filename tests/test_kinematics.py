@@ -54,7 +54,8 @@ POSES_DEG = {
     "off": [0, 0, 0, 25, -140, -150, 45, 0, 0, -25, -140, -150, -45, 0, 0],
 }
 
-# docs/cell.md §1.4 FK vectors: (pose, arm, J5 origin, J5 quat wxyz, point 0.199 along -x, 0.158 along -x)
+# docs/cell.md §1.4 FK vectors: (pose, arm, J5 origin, J5 quat wxyz, point 0.199 along -x,
+# 0.158 along -x)
 FK_VECTORS = [
     ("zeros", "larm", (-0.0770, 0.0879, -0.2097), (0.9914, -0.1305, 0, 0),
      (-0.2760, 0.0879, -0.2097), (-0.2350, 0.0879, -0.2097)),
@@ -214,8 +215,8 @@ def test_so3_log_exp_round_trip_including_pi() -> None:
 
 def test_kinematics_and_ik_are_pure() -> None:
     code = (
-        "import sys, planner.motion.kinematics, planner.motion.ik, planner.motion.ik_lm, planner.motion.ik_seeds, "
-        "planner.nextage; "
+        "import sys, planner.motion.kinematics, planner.motion.ik, planner.motion.ik_lm, "
+        "planner.motion.ik_seeds, planner.nextage; "
         "bad = [m for m in ('mujoco', 'mink', 'rerun', 'ruckig') if m in sys.modules]; "
         "assert not bad, bad"
     )

@@ -268,7 +268,8 @@ def refuse(*a, **k):
     raise AssertionError("socket opened")
 socket.socket.connect = refuse
 socket.create_connection = refuse
-import drivers.nextage.driver, drivers.nextage.rosbridge, drivers.nextage.ros_camera, drivers.loopback.server, twin.cell.real
+import drivers.nextage.driver, drivers.nextage.rosbridge, drivers.nextage.ros_camera
+import drivers.loopback.server, twin.cell.real
 from twin.cell.registry import make_driver
 d = make_driver("nextage", host="robot-pc")
 assert not d.connected

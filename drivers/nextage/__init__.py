@@ -1,1 +1,4 @@
-"""The real Kawada NEXTAGE OPEN behind the driver interface: rosbridge link, hrpsys goals, camera."""
+"""The real Kawada NEXTAGE OPEN behind the driver interface.
+
+The rosbridge link, hrpsys goals and the camera.
+"""

@@ -231,7 +231,8 @@ def graspability_maps(work: WorkingImage, obstacles: npt.NDArray[np.bool_], hand
     clearance, step = round(cfg.floor_clearance / _Q), max(1, round(cfg.height_step / _Q))
     tip_gap = math.ceil(cfg.tip_clearance / _Q - 1e-9)
     levels = np.arange(256)
-    h_star = clearance + np.ceil((np.maximum(levels + tip_gap, clearance) - clearance) / step) * step
+    lowest = np.maximum(levels + tip_gap, clearance)
+    h_star = clearance + np.ceil((lowest - clearance) / step) * step
     need = h_star + round(hand_cfg.hand_depth / _Q)
     need[_UNKNOWN] = _UNKNOWN
     lut_need = np.minimum(need, _UNKNOWN).astype(np.uint8)

@@ -1,7 +1,8 @@
 """Entry point: one depth frame in, ranked grasps and every intermediate out.
 
-Pipeline (docs/algorithm.md §1): sanitize -> working image -> empty check -> graspability maps (both methods)
--> [topology: segments -> T -> (w, d, c) -> entanglement map -> low-E regions] -> ranking.
+Pipeline (docs/algorithm.md §1): sanitize -> working image -> empty check -> graspability maps
+(both methods) -> [topology: segments -> T -> (w, d, c) -> entanglement map -> low-E regions]
+-> ranking.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """Choosing grasps: candidate masks, low-entanglement regions, scores and non-maximum ranking.
 
-docs/algorithm.md §7: the topology method searches the ``k_regions`` windows with the lowest E that hold some
-pile; if none of them has a valid grasp it falls back to the next ``k_regions`` windows, and so
-on, and finally to the global graspability. Both methods rank the same candidates (the valid
-pixels of the same graspability maps) and differ only in the score and the search region.
+The topology method (docs/algorithm.md §7) searches the ``k_regions`` windows with the lowest E
+that hold some pile; if none of them has a valid grasp it falls back to the next ``k_regions``
+windows, and so on, and finally to the global graspability. Both methods rank the same
+candidates (the valid pixels of the same graspability maps) and differ only in the score and
+the search region.
 """
 
 from __future__ import annotations

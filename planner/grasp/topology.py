@@ -1,4 +1,7 @@
-"""Topology coordinates of a segment set: writhe, density and center (paper §III, docs/algorithm.md §4)."""
+"""Topology coordinates of a segment set: writhe, density and center.
+
+The paper's §III; docs/algorithm.md §4.
+"""
 
 from __future__ import annotations
 

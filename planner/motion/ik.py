@@ -49,7 +49,8 @@ class IKConfig:
         rotation_tolerance: accepted TCP orientation error [rad].
         converged_position: position error at which iterating stops [m].
         converged_rotation: orientation error at which iterating stops [rad].
-        path_tolerance: accepted error per sample of ``planner.motion.cartesian.track_path`` [m], [rad].
+        path_tolerance: accepted error per sample of ``planner.motion.cartesian.track_path``
+            [m], [rad].
         max_iterations: iterations per seed.
         random_restarts: number of fixed pseudo-random seeds after the seed and ``init`` pose.
         restart_seed: seed of the generator that draws the restart configurations.

@@ -122,8 +122,9 @@ def bar_chart(rows: Sequence[PickRow], piles: Sequence[str], methods: Sequence[s
         cv2.putText(img, PILE_LABEL.get(pile, pile), (int(x0), h - bottom + 25),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 1)
     for mi, m in enumerate(methods):
-        cv2.rectangle(img, (left + 10 + 190 * mi, 10), (left + 30 + 190 * mi, 28), colours[mi % 4], -1)
-        cv2.putText(img, m, (left + 36 + 190 * mi, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
+        x = left + 190 * mi
+        cv2.rectangle(img, (x + 10, 10), (x + 30, 28), colours[mi % 4], -1)
+        cv2.putText(img, m, (x + 36, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
     cv2.putText(img, "exactly-one-part picks (Wilson 95% CI)", (left, h - 15),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.5, (80, 80, 80), 1)
     cv2.imwrite(str(path), img)

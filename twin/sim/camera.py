@@ -43,7 +43,8 @@ class CameraConfig:
 def fovy_intrinsics(fovy_deg: float, width: int, height: int) -> Intrinsics:
     """Square-pixel intrinsics of a MuJoCo camera with vertical field of view ``fovy_deg``."""
     f = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2)
-    return Intrinsics(fx=f, fy=f, cx=(width - 1) / 2, cy=(height - 1) / 2, width=width, height=height)
+    return Intrinsics(fx=f, fy=f, cx=(width - 1) / 2, cy=(height - 1) / 2, width=width,
+                      height=height)
 
 
 class SimDepthCamera:

@@ -49,10 +49,10 @@ class SimDriver:
 
     joint_names = JOINT_NAMES
 
-    def __init__(self, world: TwinWorld, camera: CameraConfig = CameraConfig(),
+    def __init__(self, world: TwinWorld, camera: CameraConfig | None = None,
                  on_step: Callable[[float], None] | None = None) -> None:
         self.world = world
-        self.camera_config = camera
+        self.camera_config = camera if camera is not None else CameraConfig()
         self._camera: SimDepthCamera | None = None
         self._connected = False
         m = world.model

@@ -21,8 +21,9 @@ def interlocked_c_pair(world: TwinWorld, a: int = 0, b: int = 1,
     Ring a lies flat with its opening towards -y. Ring b stands in the y-z plane, centred on
     a's wire at the middle of a's arc (+y), so a's wire passes through b's centre; b's opening
     faces down, so b hangs from the middle of its own arc (hung near an open end, either ring
-    slides off the other). The pair floats 6 cm above the bin floor (nothing else can hold b threaded
-    through a), so lift a at once: b hooks onto a's wire and comes along. Other parts parked.
+    slides off the other). The pair floats 6 cm above the bin floor (nothing else can hold b
+    threaded through a), so lift a at once: b hooks onto a's wire and comes along. Other parts
+    are parked.
     """
     for p in world.parts:
         if p.index not in (a, b):

@@ -55,7 +55,7 @@ def apply_depth_noise(depth: DepthImage, rng: np.random.Generator,
     holes = np.zeros(z.shape, np.uint8)
     n_holes = rng.poisson(cfg.hole_density * z.size)
     for v, u, r in zip(rng.integers(0, z.shape[0], n_holes), rng.integers(0, z.shape[1], n_holes),
-                       rng.integers(1, cfg.hole_radius_px + 1, n_holes)):
+                       rng.integers(1, cfg.hole_radius_px + 1, n_holes), strict=True):
         cv2.circle(holes, (int(u), int(v)), int(r), 1, -1)
     z[drop | holes.astype(bool) | ~valid] = 0.0
     return z

@@ -8,6 +8,7 @@ and make entanglement impossible (docs/twin-physics.md §3), so no meshes are us
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -137,7 +138,7 @@ def part_mjcf(shape: PartShape, model_name: str) -> mjcf.RootElement:
     # Geom masses from the wire's own volume: capsule end caps overlap at every node, so
     # density alone would make the part ~35 % too heavy.
     masses = _segment_volumes(pts, shape.area) * shape.density
-    for i, (a, b) in enumerate(zip(pts[:-1], pts[1:])):
+    for i, (a, b) in enumerate(zip(pts[:-1], pts[1:], strict=True)):
         if shape.section == "circle":
             body.add("geom", name=f"g{i}", type="capsule", fromto=list(np.r_[a, b]),
                      size=[shape.diameter / 2], mass=float(masses[i]), **common)
@@ -174,5 +175,6 @@ def write_part_models(parts_dir: Path = PARTS_DIR) -> list[Path]:
 
 
 if __name__ == "__main__":
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
     for p in write_part_models():
-        print(p)
+        logging.getLogger(__name__).info("wrote %s", p)

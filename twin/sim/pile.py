@@ -51,13 +51,15 @@ class PileConfig:
 
     def __post_init__(self) -> None:
         if self.kind not in PILE_KINDS:
-            raise PileConfigError(f"unknown pile kind {self.kind!r}; valid: {', '.join(PILE_KINDS)}")
+            raise PileConfigError(
+                f"unknown pile kind {self.kind!r}; valid: {', '.join(PILE_KINDS)}")
         if isinstance(self.count, bool) or not isinstance(self.count, int | np.integer):
             raise PileConfigError(f"count must be an integer, got {self.count!r}")
         if not 1 <= self.count <= MAX_PARTS:
             raise PileConfigError(
                 f"count {self.count} does not fit in the bin; valid: 1..{MAX_PARTS} parts")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
+        if (isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer)
+                or self.seed < 0):
             raise PileConfigError(f"seed must be a non-negative integer, got {self.seed!r}")
         if self.pattern not in ("cluster", "spread"):
             raise PileConfigError(f"unknown pattern {self.pattern!r}; valid: cluster, spread")

@@ -44,7 +44,7 @@ class TangleStats:
 
 def measure_tangle(kind: str, seeds: Iterable[int], top_k: int = 3, count: int = 10,
                    **pile_kwargs: object) -> TangleStats:
-    """Make one pile per seed; lift each of its ``top_k`` highest parts alone from the same state."""
+    """Make one pile per seed; lift each of its ``top_k`` highest parts alone from one state."""
     lifts = dragged = extra = lost = 0
     walls = []
     for seed in seeds:

@@ -48,6 +48,7 @@ def main() -> int:
             lifted.append(verdict.lifted)
             return verdict
 
+        # wraps the verifier's method in place on purpose (benchmark-only instrumentation)
         cycle.verifier.after_lift = after_lift  # type: ignore[method-assign]
         dropped: list[int] = []
         repicks = singles = 0

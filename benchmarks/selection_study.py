@@ -94,7 +94,8 @@ def main() -> int:
         from planner.grasp.patches import FEATURES
 
         ranker = CnnRanker.load(args.model)
-        val = set(ranker.meta.get("val_piles", []))  # type: ignore[arg-type]
+        val_piles = ranker.meta.get("val_piles", [])
+        val = set(val_piles) if isinstance(val_piles, list) else set()
         if val:  # score on the model's held-out piles only: training piles flatter it
             keep = np.isin(a["pile_seed"], sorted(val))
             a = {k: v[keep] for k, v in a.items()}

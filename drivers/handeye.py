@@ -15,6 +15,7 @@ calibration tool's rpy output explicitly.
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,11 +23,6 @@ from typing import Any
 import numpy as np
 
 from planner.types import Transform
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10: the tomli backport has the same API
-    import tomli as tomllib  # type: ignore[no-redef]
 
 TOLERANCE = 1e-3
 

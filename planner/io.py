@@ -22,7 +22,7 @@ import logging
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypedDict
 
 import cv2
 import numpy as np
@@ -55,12 +55,18 @@ class LoadedDepth:
     relative_height: bool = False
 
 
+class _Sidecar(TypedDict, total=False):
+    intrinsics: Intrinsics
+    roi: tuple[int, int, int, int]
+    world_T_cam: npt.NDArray[np.float64]
+
+
 def sidecar_path(path: Path) -> Path:
     """The JSON sidecar of a depth file: same name, ``.json`` suffix."""
     return path.with_suffix(".json")
 
 
-def _read_sidecar(path: Path, width: int, height: int) -> dict[str, object]:
+def _read_sidecar(path: Path, width: int, height: int) -> _Sidecar:
     side = sidecar_path(path)
     if not side.is_file():
         return {}
@@ -70,17 +76,19 @@ def _read_sidecar(path: Path, width: int, height: int) -> dict[str, object]:
         raise InvalidDepthError(f"unreadable sidecar {side}: {exc}") from exc
     if not isinstance(data, dict):
         raise InvalidDepthError(f"sidecar {side} must hold a JSON object")
-    out: dict[str, object] = {}
+    out: _Sidecar = {}
     keys = ("fx", "fy", "cx", "cy")
     present = [k for k in keys if k in data]
     if present and len(present) != 4:
         raise InvalidDepthError(f"sidecar {side} must give all of {keys}, got {present}")
     try:
         if present:
-            out["intrinsics"] = Intrinsics(*(float(data[k]) for k in keys), width=width,
+            fx, fy, cx, cy = (float(data[k]) for k in keys)
+            out["intrinsics"] = Intrinsics(fx=fx, fy=fy, cx=cx, cy=cy, width=width,
                                            height=height)
         if "roi" in data:
-            out["roi"] = tuple(int(x) for x in data["roi"])
+            u0, v0, u1, v1 = (int(x) for x in data["roi"])
+            out["roi"] = (u0, v0, u1, v1)
         if "world_T_cam" in data:
             out["world_T_cam"] = np.asarray(data["world_T_cam"], dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -116,6 +124,7 @@ def load_depth(path: str | Path, *, height_range_mm: float | None = None,
     if not path.is_file():
         raise FileNotFoundError(f"no depth file {path}")
     relative = False
+    kind: DepthKind
     if path.suffix.lower() == ".npy":
         try:
             data = np.load(path, allow_pickle=False)
@@ -136,7 +145,8 @@ def load_depth(path: str | Path, *, height_range_mm: float | None = None,
             if relative:
                 logger.warning("%s: 8-bit image without a height range; heights in relative "
                                "units of %.2f mm per grey level", path, RELATIVE_MM_PER_LEVEL)
-            mm_per_level = RELATIVE_MM_PER_LEVEL if relative else float(height_range_mm) / 255
+            mm_per_level = (RELATIVE_MM_PER_LEVEL if height_range_mm is None
+                            else float(height_range_mm) / 255)
             if not mm_per_level > 0:
                 raise InvalidDepthError(f"height_range_mm must be > 0, got {height_range_mm}")
             depth = (standoff - img.astype(np.float32) * (mm_per_level / 1000.0))
@@ -149,9 +159,8 @@ def load_depth(path: str | Path, *, height_range_mm: float | None = None,
         raise InvalidDepthError(f"{path}: depth must be one 2-D channel, got shape {depth.shape}")
     depth = np.ascontiguousarray(depth, dtype=np.float32)
     extra = _read_sidecar(path, depth.shape[1], depth.shape[0])
-    frame = DepthFrame(depth=depth, **extra)  # type: ignore[arg-type]
-    return LoadedDepth(frame=frame, path=path, kind=kind,  # type: ignore[arg-type]
-                       relative_height=relative)
+    frame = DepthFrame(depth=depth, **extra)
+    return LoadedDepth(frame=frame, path=path, kind=kind, relative_height=relative)
 
 
 def write_sidecar(path: str | Path, frame: DepthFrame) -> None:

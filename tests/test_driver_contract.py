@@ -152,6 +152,7 @@ def test_refuses_unknown_groups(driver):
     with driver:
         state = driver.read_joints()
         q0 = state.position[[JOINT_NAMES.index(n) for n in GROUPS[ARM]]]
+        # an unknown group name, ill-typed on purpose: the driver must refuse it at run time
         bad = JointTrajectory(group="left_arm", joint_names=GROUPS[ARM],  # type: ignore[arg-type]
                               t=np.array([0.0, 1.0]), q=np.vstack([q0, q0]))
         with pytest.raises(TrajectoryRejectedError, match="group"):
@@ -169,7 +170,7 @@ def test_gripper_open_and_close_report_both_arms(driver):
                 assert isinstance(state.measured, bool) and 0.0 <= state.width <= 0.05
             assert opened.width == pytest.approx(0.048, abs=2e-3)  # metres, not mm
             assert closed.width < opened.width
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError):  # "left" is not an ArmName: ill-typed on purpose
             driver.gripper("left", "open")  # type: ignore[arg-type]
 
 

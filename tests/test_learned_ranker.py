@@ -77,6 +77,7 @@ def test_empty_plan_passes_through(model_file):
                             intrinsics=Intrinsics(fx=1134.0, fy=1134.0, cx=31.5, cy=31.5,
                                                   width=64, height=64)), "graspability")
     assert not empty.grasps
+    # no frame (None, ill-typed on purpose): an empty plan must return before looking at it
     assert CnnRanker.load(model_file).rank(None, empty) is empty  # type: ignore[arg-type]
 
 

@@ -161,6 +161,7 @@ def test_malformed_frame_fields_are_rejected():
         plan(frame(depth, intr=intrinsics((100, 100))), "topology")
     with pytest.raises(InvalidDepthError, match="world_T_cam"):
         plan(dataclasses.replace(frame(depth), world_T_cam=np.eye(3)), "topology")
+    # ill-typed on purpose (type: ignore below): callers without a type checker get errors too
     with pytest.raises(InvalidDepthError):
         plan("depth.png", "topology")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="method"):
@@ -197,9 +198,10 @@ def test_configs_validate():
         TopologyConfig(sigma_w=0.9)
     with pytest.raises(ValueError):
         HandConfig(n_orientations=0)
+    # ill-typed on purpose (type: ignore below): the runtime checks must catch these too
     with pytest.raises(ValueError):
         SelectConfig(combine="max")  # type: ignore[arg-type]
     with pytest.raises(TypeError):
-        PlannerConfig(DepthConfig())  # type: ignore[misc]  (keyword-only)
+        PlannerConfig(DepthConfig())  # type: ignore[misc]
     with pytest.raises(dataclasses.FrozenInstanceError):
         PlannerConfig().depth.pitch = 0.002  # type: ignore[misc]

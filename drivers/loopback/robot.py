@@ -19,9 +19,10 @@ import numpy.typing as npt
 
 from drivers.nextage import ros_msgs as rm
 from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER, named_pose
+from planner.types import JointGroup
 
 log = logging.getLogger(__name__)
-Finished = tuple[str, str, int, str, int]  # group, goal id, status, text, error_code
+Finished = tuple[JointGroup, str, int, str, int]  # group, goal id, status, text, error_code
 STATUS_MEMORY = 5.0  # s a terminal goal stays in the status list (actionlib keeps them ~5 s)
 
 
@@ -81,15 +82,15 @@ class LoopbackRobot:
     def __init__(self, q0: npt.NDArray[np.float64], time_scale: float = 1.0) -> None:
         self.q = np.array(q0, dtype=np.float64)
         self.time_scale = time_scale
-        self.motions: dict[str, Motion] = {}
-        self.status: dict[str, dict[str, tuple[int, float]]] = {g: {} for g in GROUPS}
+        self.motions: dict[JointGroup, Motion] = {}
+        self.status: dict[JointGroup, dict[str, tuple[int, float]]] = {g: {} for g in GROUPS}
 
-    def _end(self, group: str, gid: str, status: int, text: str, now: float,
+    def _end(self, group: JointGroup, gid: str, status: int, text: str, now: float,
              code: int = 0) -> Finished:
         self.status[group][gid] = (status, now)
         return group, gid, status, text, code
 
-    def on_goal(self, group: str, msg: dict[str, Any], now: float, hang: bool = False
+    def on_goal(self, group: JointGroup, msg: dict[str, Any], now: float, hang: bool = False
                 ) -> list[Finished]:
         """Start a FollowJointTrajectoryActionGoal; returns the preempted goal, if any."""
         gid = rm.as_str(msg["goal_id"]["id"], "goal id")
@@ -114,7 +115,7 @@ class LoopbackRobot:
         self.status[group][gid] = (rm.ACTIVE, 0.0)
         return out
 
-    def on_cancel(self, group: str, gid: str, now: float) -> list[Finished]:
+    def on_cancel(self, group: JointGroup, gid: str, now: float) -> list[Finished]:
         """Cancel the group's goal (``gid`` or "" for all): it stops where it is."""
         m = self.motions.get(group)
         if m is None or gid not in ("", m.goal_id):
@@ -140,7 +141,7 @@ class LoopbackRobot:
                 out.append(self._end(group, m.goal_id, rm.SUCCEEDED, "", now))
         return out
 
-    def status_list(self, group: str, now: float) -> list[dict[str, Any]]:
+    def status_list(self, group: JointGroup, now: float) -> list[dict[str, Any]]:
         """actionlib_msgs/GoalStatus entries of ``group`` (terminal ones for a few seconds)."""
         goals = self.status[group]
         for gid in [g for g, (_, t) in goals.items() if t and now - t > STATUS_MEMORY]:

@@ -33,7 +33,7 @@ from drivers.nextage import ros_msgs as rm
 from drivers.nextage.config import DIO_SERVICE
 from drivers.nextage.ros_camera import encode_depth
 from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER
-from planner.types import DepthFrame
+from planner.types import DepthFrame, JointGroup
 
 log = logging.getLogger(__name__)
 ACTION = "/{group}_controller/follow_joint_trajectory_action"
@@ -205,7 +205,7 @@ class LoopbackRosbridge:
         """(15,) current joint positions [rad], JOINT_NAMES order."""
         return self.robot.q.copy()
 
-    def _on_goal(self, group: str, msg: dict[str, Any]) -> None:
+    def _on_goal(self, group: JointGroup, msg: dict[str, Any]) -> None:
         now = time.monotonic()
         points = msg["goal"]["trajectory"]["points"]
         t = np.array([0.0] + [rm.parse_time(p["time_from_start"]) for p in points])
@@ -226,7 +226,7 @@ class LoopbackRosbridge:
         with self._lock:
             self._results(self.robot.on_goal(group, msg, now, hang=self.faults.hang_goals))
 
-    def _on_cancel(self, group: str, gid: str) -> None:
+    def _on_cancel(self, group: JointGroup, gid: str) -> None:
         now = time.monotonic()
         with self._lock:
             self.cancels.append((now, group, gid))

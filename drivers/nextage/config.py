@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from planner.nextage import GROUPS
+from planner.types import JointGroup
 
 DIO_SERVICE = "/RobotHardwareServiceROSBridge/writeDigitalOutputWithMask"
 DIO_SERVICE_TYPE = "hrpsys_ros_bridge/OpenHRP_RobotHardwareService_writeDigitalOutputWithMask"
@@ -101,7 +102,7 @@ class NextageConfig:
 
     host: str
     port: int = 9090
-    groups: tuple[str, ...] = ("torso", "head", "larm", "rarm")
+    groups: tuple[JointGroup, ...] = ("torso", "head", "larm", "rarm")
     action_ns: str = "/{group}_controller/follow_joint_trajectory_action"
     joint_states_topic: str = "/joint_states"
     joint_states_throttle: int = 10
@@ -137,6 +138,6 @@ class NextageConfig:
             raise ValueError(f"NextageConfig: {bad or 'overrun_margin/point_period'} must be "
                              f"> 0 (>= 0 for overrun_margin and point_period)")
 
-    def action(self, group: str) -> str:
+    def action(self, group: JointGroup) -> str:
         """Action server name of ``group``."""
         return self.action_ns.format(group=group)

@@ -8,11 +8,14 @@ driver waits on.
 
 from __future__ import annotations
 
+import functools
 import itertools
+import threading
 import time
 import uuid
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -23,7 +26,7 @@ from drivers.nextage import ros_msgs as rm
 from drivers.nextage.config import NextageConfig
 from drivers.nextage.rosbridge import RosbridgeClient
 from planner.nextage import GROUPS, JOINT_NAMES
-from planner.types import JointTrajectory
+from planner.types import JointGroup, JointTrajectory
 
 INDEX = {n: i for i, n in enumerate(JOINT_NAMES)}
 Samples = list[tuple[float, npt.NDArray[np.float64]]]  # (monotonic t [s], (15,) q [rad])
@@ -34,7 +37,7 @@ class Goal:
     """One sent goal and what the robot said about it."""
 
     goal_id: str
-    group: str
+    group: JointGroup
     sent: float
     accepted: bool = False
     final: rm.GoalStatus | None = None
@@ -54,7 +57,7 @@ class StopRecord:
 class NextageLink:
     """Bridge connection, joint states [rad] in JOINT_NAMES order, goal bookkeeping."""
 
-    def __init__(self, config: NextageConfig, cond) -> None:  # cond: threading.Condition
+    def __init__(self, config: NextageConfig, cond: threading.Condition) -> None:
         self.config = config
         self.cond = cond
         self.client = RosbridgeClient(config.host, config.port,
@@ -85,7 +88,7 @@ class NextageLink:
                 client.advertise(f"{ns}/goal", rm.GOAL_TYPE)
                 client.advertise(f"{ns}/cancel", rm.CANCEL_TYPE)
                 client.subscribe(f"{ns}/status", rm.STATUS_TYPE,
-                                 lambda m, g=g: self._on_status(g, m))
+                                 functools.partial(self._on_status, g))
                 client.subscribe(f"{ns}/result", rm.RESULT_TYPE, self._on_result)
                 client.subscribe(f"{ns}/feedback", rm.FEEDBACK_TYPE, self._on_feedback,
                                  throttle_rate=100)
@@ -128,7 +131,7 @@ class NextageLink:
                 self.samples.append((now, q))
             self.cond.notify_all()
 
-    def _on_status(self, group: str, msg: dict) -> None:
+    def _on_status(self, group: JointGroup, msg: dict[str, Any]) -> None:
         statuses = rm.parse_status_array(msg)
         with self.cond:
             self._status_seen.add(group)
@@ -160,7 +163,7 @@ class NextageLink:
         """A goal id unique across driver sessions, e.g. ``tt-3fa2c1-larm-0007``."""
         return f"tt-{self._session}-{group}{kind}-{next(self._ids):04d}"
 
-    def send_goals(self, goals: Sequence[tuple[str, npt.NDArray[np.float64],
+    def send_goals(self, goals: Sequence[tuple[JointGroup, npt.NDArray[np.float64],
                                                 npt.NDArray[np.float64]]],
                    q_now: npt.NDArray[np.float64]) -> list[Goal]:
         """Register and publish one goal per (group, t (N,), q (N, dof)); start sampling.

@@ -112,7 +112,8 @@ class RosbridgeClient:
         # No keepalive pings (the joint-state watchdog is the heartbeat); ``legacy`` (17.1+)
         # returns the connection itself, as older releases do.
         known = inspect.signature(connect).parameters
-        extra = {k: v for k, v in (("ping_interval", None), ("legacy", True)) if k in known}
+        extra: dict[str, Any] = {k: v for k, v in (("ping_interval", None), ("legacy", True))
+                                 if k in known}
         try:
             ws = connect(self.url, open_timeout=self.connect_timeout,
                          close_timeout=self.close_timeout, max_size=self.max_size,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
@@ -99,10 +100,13 @@ def check_roi(roi: object, width: int, height: int) -> tuple[int, int, int, int]
     """Validate a half-open ROI (u0, v0, u1, v1) [px]; None means the whole image."""
     if roi is None:
         return (0, 0, width, height)
+    malformed = f"roi must be four integers (u0, v0, u1, v1), got {roi!r}"
+    if not isinstance(roi, Iterable):
+        raise InvalidDepthError(malformed)
     try:
-        u0, v0, u1, v1 = (int(x) for x in roi)  # type: ignore[union-attr]
+        u0, v0, u1, v1 = (int(x) for x in roi)
     except (TypeError, ValueError) as exc:
-        raise InvalidDepthError(f"roi must be four integers (u0, v0, u1, v1), got {roi!r}") from exc
+        raise InvalidDepthError(malformed) from exc
     if not (0 <= u0 < u1 <= width and 0 <= v0 < v1 <= height):
         raise InvalidDepthError(
             f"roi {roi} must satisfy 0 <= u0 < u1 <= {width} and 0 <= v0 < v1 <= {height}")
@@ -141,7 +145,8 @@ def _pool_max(img: np.ndarray, k: tuple[int, int], rows: np.ndarray,
               cols: np.ndarray) -> np.ndarray:
     if k != (1, 1):
         img = cv2.dilate(img, np.ones(k, np.uint8))
-    return img[rows[:, None], cols[None, :]]
+    pooled: np.ndarray = img[rows[:, None], cols[None, :]]
+    return pooled
 
 
 def _sample_index(n_src: int, s: float) -> tuple[np.ndarray, int]:

@@ -75,7 +75,8 @@ def window_sums(image: npt.NDArray[np.generic], windows: npt.NDArray[np.int64]) 
     dtype = np.uint8 if image.dtype == np.bool_ else np.float32
     integral = cv2.integral(np.ascontiguousarray(image, dtype=dtype), sdepth=cv2.CV_64F)
     u0, v0, u1, v1 = windows.T
-    return integral[v1, u1] - integral[v0, u1] - integral[v1, u0] + integral[v0, u0]
+    sums: np.ndarray = integral[v1, u1] - integral[v0, u1] - integral[v1, u0] + integral[v0, u0]
+    return sums
 
 
 def _member_pairs(member: np.ndarray, writhe_matrix: np.ndarray) -> tuple[np.ndarray, ...]:

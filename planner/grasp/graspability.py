@@ -36,6 +36,10 @@ import numpy.typing as npt
 from planner.config import GraspabilityConfig, HandConfig
 from planner.grasp.depth import WorkingImage
 
+F64 = npt.NDArray[np.float64]
+Mask = npt.NDArray[np.bool_]
+Region = Callable[[F64, F64], Mask]  # hand-frame coordinates (a, b) [px] -> inside the region
+
 _Q = 5e-4  # m per uint8 level
 _UNKNOWN = 255
 
@@ -103,8 +107,7 @@ class GraspabilityMaps:
         return best, index
 
 
-def _footprint(angle: float, half: int,
-               inside: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> Footprint:
+def _footprint(angle: float, half: int, inside: Region) -> Footprint:
     c, s = round(math.cos(angle), 12), round(math.sin(angle), 12)
     y, x = np.mgrid[-half:half + 1, -half:half + 1].astype(np.float64)
     mask = inside(x * c + y * s, -x * s + y * c)
@@ -135,17 +138,17 @@ def hand_model(cfg: HandConfig, pitch: float) -> HandModel:
     half = math.ceil(max(math.hypot(outer, half_len + m), math.hypot(body_a, body_b))) + 1
     eps = 1e-9
 
-    def finger(sign: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    def finger(sign: float) -> Region:
         return lambda a, b: ((sign * a >= half_open - m - eps) & (sign * a <= outer + eps)
                              & (np.abs(b) <= half_len + m + eps))
 
-    def closing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def closing(a: F64, b: F64) -> Mask:
         return (np.abs(a) <= half_open - m + eps) & (np.abs(b) <= half_len + eps)
 
-    angles = np.arange(cfg.n_orientations) * (math.pi / cfg.n_orientations)
+    angles = np.arange(cfg.n_orientations, dtype=np.float64) * (math.pi / cfg.n_orientations)
     fingers = tuple((_footprint(t, half, finger(1.0)), _footprint(t, half, finger(-1.0)))
                     for t in angles)
-    def body(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def body(a: F64, b: F64) -> Mask:
         return (np.abs(a) <= body_a + eps) & (np.abs(b) <= body_b + eps)
 
     contact = tuple(_footprint(t, half, closing) for t in angles)

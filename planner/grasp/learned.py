@@ -98,6 +98,8 @@ def build_model(cfg: CnnConfig) -> Any:
     nn = torch.nn
     c1, c2, c3 = cfg.channels
 
+    # torch is imported at call time (the planner must import without it), so ``nn`` is a
+    # plain value here, not a module mypy can resolve a base class from.
     class GraspCnn(nn.Module):  # type: ignore[misc, name-defined]
         def __init__(self) -> None:
             super().__init__()
@@ -204,7 +206,8 @@ class CnnRanker:
             return np.zeros(0)
         with torch.inference_mode():
             logits = (self.model(p, f) + self.model(torch.flip(p, dims=(1, 2)), f)) / 2
-            return torch.sigmoid(logits).double().numpy()
+            probability: npt.NDArray[np.float64] = torch.sigmoid(logits).double().numpy()
+            return probability
 
     def predict(self, result: PlanResult) -> npt.NDArray[np.float64]:
         """(n,) P(exactly one part) for each of ``result.grasps``, in their order."""

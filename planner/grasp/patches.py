@@ -64,7 +64,12 @@ class PatchSpec:
         if d.get("schema") != PATCH_SCHEMA:
             raise ValueError(f"patch schema {d.get('schema')!r} is not the supported "
                              f"{PATCH_SCHEMA}")
-        return cls(size_px=int(d["size_px"]), pitch=float(d["pitch"]))  # type: ignore[arg-type]
+        size_px, pitch = d.get("size_px"), d.get("pitch")
+        if (not isinstance(size_px, int) or isinstance(size_px, bool)
+                or not isinstance(pitch, int | float) or isinstance(pitch, bool)):
+            raise ValueError(f"patch size_px must be an integer and pitch a number, got "
+                             f"{size_px!r}, {pitch!r}")
+        return cls(size_px=size_px, pitch=float(pitch))
 
 
 def working_angle(work: WorkingImage, angle: float) -> float:

@@ -45,7 +45,7 @@ def detector_image(work: WorkingImage, obstacles: npt.NDArray[np.bool_],
     u0, v0, u1, v1 = work.roi
     roi = height[v0:v1, u0:u1] * (1.0 / cfg.height_level)
     band = math.ceil(cfg.wall_band / work.pitch)
-    walls = obstacles.view(np.uint8)
+    walls: cv2.typing.MatLike = obstacles.view(np.uint8)
     if band > 0 and walls.any():
         walls = cv2.dilate(walls, np.ones((2 * band + 1, 2 * band + 1), np.uint8))
     # a flat 0 (not a step down to 0) so that the cut-off makes no edge of its own: set the

@@ -31,10 +31,11 @@ def candidate_mask(work: WorkingImage, cfg: SelectConfig) -> npt.NDArray[np.bool
     u0, v0, u1, v1 = work.roi
     mask[v0 + b:v1 - b, u0 + b:u1 - b] = True
     r = math.ceil(cfg.invalid_margin / work.pitch)
-    invalid = (~work.valid).view(np.uint8)
+    invalid: cv2.typing.MatLike = (~work.valid).view(np.uint8)
     if r > 0 and invalid.any():
         invalid = cv2.dilate(invalid, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
-    return mask & (invalid == 0)
+    candidates: npt.NDArray[np.bool_] = mask & (invalid == 0)
+    return candidates
 
 
 def choose_regions(emap: EntanglementMap, pile: npt.NDArray[np.bool_],

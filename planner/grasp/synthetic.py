@@ -68,7 +68,7 @@ def place(points: npt.ArrayLike, x: float, y: float, angle: float) -> npt.NDArra
     """Rotate part-frame points [mm] by ``angle`` [rad] and move them to (x, y) [mm]."""
     p = np.asarray(points, dtype=np.float64)
     c, s = math.cos(angle), math.sin(angle)
-    return p @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+    return p @ np.array([[c, s], [-s, c]], dtype=np.float64) + np.array([x, y], dtype=np.float64)
 
 
 def c_ring(x: float, y: float, angle: float, width: float = 2.0, thickness: float = 10.0) -> Wire:
@@ -89,7 +89,8 @@ def _resample(points: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _running_max(x: np.ndarray, half: int) -> np.ndarray:
     padded = np.pad(x, half, mode="edge")
-    return np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1).max(axis=1)
+    out: np.ndarray = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1).max(axis=1)
+    return out
 
 
 def render_heights(wires: list[Wire], shape: tuple[int, int], px_per_mm: float,

@@ -20,7 +20,8 @@ _EPS = 1e-12  # relative tolerance for vanishing cross and triple products
 _CHUNK = 4096  # pairs per vectorised batch in writhe_matrix
 
 
-Vec = tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y, z components, each (...,)
+F64 = npt.NDArray[np.float64]
+Vec = tuple[F64, F64, F64]  # x, y, z components, each (...,)
 
 
 def _sub(a: Vec, b: Vec) -> Vec:
@@ -31,11 +32,11 @@ def _cross(a: Vec, b: Vec) -> Vec:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def _dot(a: Vec, b: Vec) -> np.ndarray:
+def _dot(a: Vec, b: Vec) -> F64:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _gli(p1: Vec, p2: Vec, p3: Vec, p4: Vec, signed: bool) -> np.ndarray:
+def _gli(p1: Vec, p2: Vec, p3: Vec, p4: Vec, signed: bool) -> F64:
     r13, r14, r23, r24 = _sub(p3, p1), _sub(p4, p1), _sub(p3, p2), _sub(p4, p2)
     scale = np.maximum(np.maximum(_dot(r13, r13), _dot(r14, r14)),
                        np.maximum(_dot(r23, r23), _dot(r24, r24)))
@@ -71,8 +72,8 @@ def gli(p1: npt.ArrayLike, p2: npt.ArrayLike, p3: npt.ArrayLike, p4: npt.ArrayLi
         (...,) float64 linking integral; 0 for degenerate pairs, never NaN.
     """
     pts = np.broadcast_arrays(*(np.asarray(p, dtype=np.float64) for p in (p1, p2, p3, p4)))
-    comps = [(p[..., 0], p[..., 1], p[..., 2]) for p in pts]
-    return _gli(*comps, signed=signed)
+    c1, c2, c3, c4 = ((p[..., 0], p[..., 1], p[..., 2]) for p in pts)
+    return _gli(c1, c2, c3, c4, signed=signed)
 
 
 def writhe_matrix(segments: npt.ArrayLike) -> npt.NDArray[np.float64]:

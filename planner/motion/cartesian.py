@@ -71,8 +71,10 @@ def _path_limits(
                   [(line_limits.speed, line_limits.angular_speed),
                    (line_limits.acceleration, line_limits.angular_acceleration),
                    (line_limits.jerk, line_limits.angular_jerk)], start=1)]  # fmt: skip
-    return JointLimits(joint_names=("s",), lower=[0.0], upper=[1.0], velocity=[bounds[0]],
-                       acceleration=[bounds[1]], jerk=[bounds[2]])  # fmt: skip
+    lower, upper, velocity, acceleration, jerk = (
+        np.array([x], dtype=np.float64) for x in (0.0, 1.0, *bounds))
+    return JointLimits(joint_names=("s",), lower=lower, upper=upper, velocity=velocity,
+                       acceleration=acceleration, jerk=jerk)
 
 
 def plan_cartesian_line(
@@ -215,15 +217,16 @@ def track_path(
     pos_err = np.linalg.norm(reached[:, :3, 3] - waist_T_tcp_path[:, :3, 3], axis=1)
     cos_rot = (np.einsum("nij,nij->n", reached[:, :3, :3], waist_T_tcp_path[:, :3, :3]) - 1) / 2
     rot_err = np.arccos(np.clip(cos_rot, -1.0, 1.0))
-    for k in np.flatnonzero((pos_err > config.path_tolerance) | (rot_err > config.path_tolerance)):
-        path[k], pos_err[k], rot_err[k], _ = solve_ik_local(
-            arm, waist_T_tcp_path[k], path[k], use_torso=use_torso, config=config,
+    off_path = (pos_err > config.path_tolerance) | (rot_err > config.path_tolerance)
+    for i in np.flatnonzero(off_path):
+        path[i], pos_err[i], rot_err[i], _ = solve_ik_local(
+            arm, waist_T_tcp_path[i], path[i], use_torso=use_torso, config=config,
             tcp_offset=tcp_offset,
         )  # fmt: skip
-        if pos_err[k] > config.path_tolerance or rot_err[k] > config.path_tolerance:
-            where = np.round((WORLD_T_WAIST @ waist_T_tcp_path[k])[:3, 3], 4).tolist()
+        if pos_err[i] > config.path_tolerance or rot_err[i] > config.path_tolerance:
+            where = np.round((WORLD_T_WAIST @ waist_T_tcp_path[i])[:3, 3], 4).tolist()
             raise UnreachableError(
-                f"{arm} path sample {k}/{count - 1} at world {where} not reachable within joint "
-                f"limits: error {pos_err[k] * 1e3:.2f} mm, {math.degrees(rot_err[k]):.2f} deg"
+                f"{arm} path sample {i}/{count - 1} at world {where} not reachable within joint "
+                f"limits: error {pos_err[i] * 1e3:.2f} mm, {math.degrees(rot_err[i]):.2f} deg"
             )
     return path

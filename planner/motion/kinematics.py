@@ -26,7 +26,7 @@ WORLD_T_WAIST: Transform = np.array(
     [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, WAIST_HEIGHT], [0, 0, 0, 1.0]]
 )
 WORLD_T_WAIST.setflags(write=False)
-_WAIST_T_WORLD = np.linalg.inv(WORLD_T_WAIST)
+_WAIST_T_WORLD: FloatArray = np.linalg.inv(WORLD_T_WAIST).astype(np.float64)
 
 J5_R_TCP: FloatArray = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 """Rotation of the TCP frame in ``*_JOINT5_Link``: columns are tcp x, y, z in J5 coordinates."""
@@ -40,9 +40,9 @@ _MIXED_COLUMNS = {0: (1, 2), 1: (2, 0), 2: (0, 1)}
 def _rpy_matrix(rpy: tuple[float, float, float]) -> FloatArray:
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]], dtype=np.float64)
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]], dtype=np.float64)
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]], dtype=np.float64)
     return rz @ ry @ rx  # URDF convention: fixed-axis roll, pitch, yaw
 
 
@@ -160,7 +160,8 @@ def tcp_pose(
     Returns:
         (4, 4) WAIST_T_tcp [m].
     """
-    return tcp_poses(arm, _as_q7(q_torso, q_arm), tcp_offset)[0]
+    pose: Transform = tcp_poses(arm, _as_q7(q_torso, q_arm), tcp_offset)[0]
+    return pose
 
 
 def _scalar_frames(

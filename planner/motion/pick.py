@@ -104,21 +104,22 @@ def plan_pick(
     up[2, 3] = pregrasp_height
     pregrasp_ik = solve_grasp_ik(arm, up @ grasp_ik.world_T_tcp, grasp_ik.q, use_torso,
                                  config=replace(ik_config, allow_flip=False))  # fmt: skip
-    line = {"line_limits": line_limits, "dt": dt, "use_torso": use_torso, "ik_config": ik_config}
+
+    def line(q_from: npt.NDArray[np.float64], world_T_to: Transform) -> Segment:
+        return plan_cartesian_line(arm, q_from, world_T_to, limits, line_limits=line_limits,
+                                   dt=dt, use_torso=use_torso, ik_config=ik_config)
+
     phases = {"approach": plan_segment(q_home, pregrasp_ik.q, limits, dt, speed_scale=speed_scale)}
-    phases["descend"] = plan_cartesian_line(arm, pregrasp_ik.q, grasp_ik.world_T_tcp, limits,
-                                            **line)  # type: ignore[arg-type]
+    phases["descend"] = line(pregrasp_ik.q, grasp_ik.world_T_tcp)
     up[2, 3] = lift_height
     lifted = phases["descend"].q[-1]
-    phases["lift"] = plan_cartesian_line(arm, lifted, up @ grasp_ik.world_T_tcp, limits,
-                                         **line)  # type: ignore[arg-type]
+    phases["lift"] = line(lifted, up @ grasp_ik.world_T_tcp)
     q_lifted = phases["lift"].q[-1]
     lift_top = up @ grasp_ik.world_T_tcp
     if transfer_height is not None and transfer_height > lift_top[2, 3] + 1e-3:
         raised = lift_top.copy()
         raised[2, 3] = transfer_height
-        phases["raise"] = plan_cartesian_line(arm, q_lifted, raised, limits,
-                                              **line)  # type: ignore[arg-type]
+        phases["raise"] = line(q_lifted, raised)
         q_lifted = phases["raise"].q[-1]
     drop_ik = solve_grasp_ik(arm, world_T_drop, q_lifted, use_torso, config=ik_config)
     phases["transfer"] = plan_segment(q_lifted, drop_ik.q, limits, dt, speed_scale=speed_scale)

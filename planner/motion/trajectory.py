@@ -219,8 +219,8 @@ def plan_segment(
         raise PlanningError(f"dt must be finite and > 0, got {dt}")
     if not (math.isfinite(speed_scale) and 0 < speed_scale <= 1):
         raise PlanningError(f"speed_scale must be in (0, 1], got {speed_scale}")
-    start = tuple(joint_vector(n, v, dof) for n, v in (("q0", q0), ("v0", v0), ("a0", a0)))
-    goal = tuple(joint_vector(n, v, dof) for n, v in (("q1", q1), ("v1", v1), ("a1", a1)))
+    start = (joint_vector("q0", q0, dof), joint_vector("v0", v0, dof), joint_vector("a0", a0, dof))
+    goal = (joint_vector("q1", q1, dof), joint_vector("v1", v1, dof), joint_vector("a1", a1, dof))
     # A measured start state resting on a limit can read a hair beyond it (servo and sensor
     # noise); pull it inside rather than refuse to move away from the limit.
     q_start = np.clip(start[0], limits.lower, limits.upper)
@@ -235,7 +235,7 @@ def plan_segment(
     shortest = float(np.max(np.abs(goal[0] - start[0]) / bounds[0]))
     if shortest > MAX_DURATION:
         raise PlanningError(f"duration >= {shortest:.0f} s exceeds ruckig's {MAX_DURATION} s")
-    trajectory = _ruckig(start, goal, bounds, dt)  # type: ignore[arg-type]
+    trajectory = _ruckig(start, goal, bounds, dt)
     for i, extremum in enumerate(trajectory.position_extrema):
         if extremum.min < limits.lower[i] - _LIMIT_TOLERANCE or (
             extremum.max > limits.upper[i] + _LIMIT_TOLERANCE

@@ -15,6 +15,7 @@ import math
 import multiprocessing as mp
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -22,13 +23,14 @@ from twin.cell.methods import twin_cycle
 from twin.cell.poses import observe_pose_full
 from twin.sim.camera import CameraConfig
 from twin.sim.noise import DepthNoiseConfig
-from twin.sim.pile import PileConfig, make_pile, new_pile
+from twin.sim.pile import PileConfig, PileKind, make_pile, new_pile, pile_kind
 from twin.sim.redrop import redrop_parts
 from twin.sim.world import TwinWorld
 
 log = logging.getLogger(__name__)
 
-PROTOCOLS = ("redrop", "repour")
+Protocol = Literal["redrop", "repour"]
+PROTOCOLS: tuple[Protocol, ...] = ("redrop", "repour")
 
 PAPER_TABLE = {  # Zhang et al. CASE 2021, Table I: exactly-one-part picks out of 20
     "c": {"graspability": 11, "cnn": 14, "topology": 15},
@@ -42,7 +44,7 @@ PAPER_DECISION_S = {"graspability": 2.1, "cnn": 2.7, "topology": 7.8}
 class Trial:
     """One trial: a pile, a method, a seed, a number of picks."""
 
-    pile: str
+    pile: PileKind
     method: str  # one of twin.cell.methods.METHODS
     trial: int
     seed: int
@@ -51,7 +53,7 @@ class Trial:
     count: int = 10
     arm: str = "larm"
     model: str | None = None  # trained ranker for method "cnn"
-    protocol: str = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
+    protocol: Protocol = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
 
 
 def pour_seed(seed: int, pick: int) -> int:
@@ -62,8 +64,7 @@ def pour_seed(seed: int, pick: int) -> int:
 def repour(world: TwinWorld, trial: Trial, k: int) -> None:
     """Pile of pick ``k`` of a "repour" trial: the same for every method, whatever came before."""
     world.reset(observe_pose_full())
-    make_pile(world, PileConfig(kind=trial.pile, count=trial.count,  # type: ignore[arg-type]
-                                seed=pour_seed(trial.seed, k)))
+    make_pile(world, PileConfig(kind=trial.pile, count=trial.count, seed=pour_seed(trial.seed, k)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +101,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
         if trial.method == "cnn":
             from planner.grasp.learned import CnnRanker
 
+            if trial.model is None:
+                raise ValueError("method 'cnn' needs a trained model (Trial.model)")
             rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
         cycle = twin_cycle(world, driver, trial.method, trial.arm, rerank=rerank)
         for k in range(trial.picks):
@@ -124,14 +127,16 @@ def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, pick
                seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
                protocol: str = "redrop") -> list[Trial]:
     """All trials; seeds depend on pile and trial only (shared by methods)."""
-    if protocol not in PROTOCOLS:
+    chosen = next((p for p in PROTOCOLS if p == protocol), None)
+    if chosen is None:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
-    out = []
+    out: list[Trial] = []
     for p_i, pile in enumerate(piles):
         for t in range(n_trials):
             seed = seed0 + 1000 * p_i + t
-            out.extend(Trial(pile=pile, method=m, trial=t, seed=seed, picks=picks, noise=noise,
-                             count=count, model=model, protocol=protocol) for m in methods)
+            out.extend(Trial(pile=pile_kind(pile), method=m, trial=t, seed=seed, picks=picks,
+                             noise=noise, count=count, model=model, protocol=chosen)
+                       for m in methods)
     return out
 
 

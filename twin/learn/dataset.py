@@ -25,9 +25,10 @@ import math
 import multiprocessing as mp
 import os
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -37,7 +38,7 @@ from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.patches import FEATURES, PatchSpec, grasp_patch
 from twin.cell.cycle import CycleResult, PickCycle
 from twin.errors import TwinError
-from twin.sim.pile import PILE_KINDS
+from twin.sim.pile import PILE_KINDS, PileKind, pile_kind
 
 log = logging.getLogger(__name__)
 
@@ -88,9 +89,9 @@ class DatasetConfig:
         if not self.kinds or any(k not in PILE_KINDS for k in self.kinds):
             raise ValueError(f"kinds must be among {PILE_KINDS}, got {self.kinds}")
 
-    def pile(self, i: int) -> tuple[int, str]:
+    def pile(self, i: int) -> tuple[int, PileKind]:
         """(seed, kind) of pile ``i``."""
-        return self.seed + i, self.kinds[i % len(self.kinds)]
+        return self.seed + i, pile_kind(self.kinds[i % len(self.kinds)])
 
     def shard_meta(self, i: int) -> dict[str, object]:
         """Settings that fix the content of pile ``i``'s shard (checked on resume)."""
@@ -177,7 +178,7 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
 
     seed, kind = cfg.pile(i)
     planner = PlannerConfig(select=SelectConfig(n_grasps=cfg.top_n))
-    world, _ = new_pile(PileConfig(kind=kind, count=cfg.count, seed=seed))  # type: ignore[arg-type]
+    world, _ = new_pile(PileConfig(kind=kind, count=cfg.count, seed=seed))
     noise = DepthNoiseConfig() if cfg.noise else None
     driver = SimDriver(world, CameraConfig(noise=noise, noise_seed=seed))
     choose, drop = np.random.default_rng([seed, 11]), np.random.default_rng([seed, 7])
@@ -285,7 +286,7 @@ def _job(item: tuple[DatasetConfig, int, str]) -> int:
 
 def generate(cfg: DatasetConfig, out: Path, workers: int = 1,
              on_pile: Callable[[int, dict[str, np.ndarray], bool], None] | None = None
-             ) -> dict[str, object]:
+             ) -> dict[str, Any]:
     """Generate the missing shards in ``workers`` processes, then write the manifest.
 
     ``on_pile(i, arrays, fresh)`` is called for every pile, existing ones (``fresh`` False)
@@ -313,16 +314,17 @@ def generate(cfg: DatasetConfig, out: Path, workers: int = 1,
     return write_manifest(cfg, out)
 
 
-def _collect(done: object, out: Path, cfg: DatasetConfig,
+def _collect(done: Iterable[int], out: Path, cfg: DatasetConfig,
              on_pile: Callable[[int, dict[str, np.ndarray], bool], None] | None) -> None:
-    for i in done:  # type: ignore[attr-defined]
+    for i in done:
         if on_pile:
             on_pile(i, read_shard(shard_path(out, cfg, i)), True)
 
 
-def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, object]:
+def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, Any]:
     """Rebuild ``manifest.json`` from the shards of ``cfg`` (deterministic: no timestamps)."""
-    piles, outcomes = [], {"success": 0, "multi_pick": 0, "empty_grasp": 0}
+    piles: list[dict[str, Any]] = []  # JSON objects of the manifest
+    outcomes = {"success": 0, "multi_pick": 0, "empty_grasp": 0}
     skipped = dict.fromkeys(SKIPPED, 0)
     for i in range(cfg.piles):
         path = shard_path(out, cfg, i)
@@ -353,7 +355,7 @@ def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, object]:
     return manifest
 
 
-def load_dataset(folder: Path) -> tuple[dict[str, object], dict[str, np.ndarray]]:
+def load_dataset(folder: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """(manifest, arrays) of a dataset folder; arrays gain ``pile_seed`` per sample."""
     path = folder / MANIFEST
     if not path.is_file():

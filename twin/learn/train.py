@@ -121,7 +121,7 @@ def train(data: Path, out: Path, cfg: TrainConfig = TrainConfig(),
     torch = import_torch()
     t0 = time.perf_counter()
     manifest, a = load_dataset(data)
-    spec = PatchSpec.from_dict(manifest["patch"])  # type: ignore[arg-type]
+    spec = PatchSpec.from_dict(manifest["patch"])
     if a["label"].size == 0:
         raise DatasetError(f"{data} holds no labelled samples")
     train_seeds, val_seeds = split_piles(a["pile_seed"], cfg.val_fraction)

@@ -18,7 +18,7 @@ import numpy as np
 
 from planner.motion.kinematics import joint_frames, tcp_poses
 from planner.motion.pick import PickPlan
-from planner.nextage import GROUPS
+from planner.nextage import GROUPS, ArmName
 from twin.sim.world import ROBOT_PREFIX, TwinWorld
 
 CELL_BODIES = ("world", "table", "bin", "tray_left", "tray_right")
@@ -62,7 +62,7 @@ class CellCollisionChecker:
                                 f"{m.geom(b).name or m.body(m.geom_bodyid[b]).name}")
         return None
 
-    def _sample_rows(self, arm: str, q: np.ndarray) -> list[int]:
+    def _sample_rows(self, arm: ArmName, q: np.ndarray) -> list[int]:
         """Rows of (N, 7) ``q`` at which some link point moved ``spacing`` since the last."""
         _, pos = joint_frames(arm, q)  # (N, 7, 3) joint origins [m]
         tcp = tcp_poses(arm, q)[:, :3, 3]

@@ -27,7 +27,7 @@ from drivers.base import (
 )
 from drivers.errors import ExecutionFault, NotConnectedError
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
-from planner.types import DepthFrame, JointTrajectory
+from planner.types import DepthFrame, Intrinsics, JointTrajectory
 from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.world import TwinWorld
 
@@ -64,7 +64,7 @@ class SimDriver:
         self._hi = m.actuator_ctrlrange[act, 1].copy()
         self._qacc = np.zeros(m.nv)
         self._tau = np.zeros(m.nv)
-        self.intrinsics = None
+        self.intrinsics: Intrinsics | None = None
         self.on_step = on_step
 
     # ---- lifecycle ----------------------------------------------------------------------

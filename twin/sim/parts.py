@@ -95,6 +95,7 @@ def load_shape(kind: str, parts_dir: Path = PARTS_DIR) -> PartShape:
     data = json.loads(require(path).read_text())
     pts = np.asarray(data["centreline_mm"], dtype=np.float64) / 1000.0
     sec = data["section"]
+    section: Literal["circle", "rect"]
     if sec["type"] == "circle":
         section, diameter, height = "circle", sec["diameter"] / 1000.0, sec["diameter"] / 1000.0
         area = np.pi * diameter**2 / 4

@@ -19,7 +19,17 @@ from twin.sim.parts import PART_KINDS
 from twin.sim.world import BIN_CENTER_XY, BIN_FLOOR_Z, BIN_INNER_HALF, TwinWorld
 
 PileKind = Literal["c", "s", "mixed"]
-PILE_KINDS = ("c", "s", "mixed")
+PILE_KINDS: tuple[PileKind, ...] = ("c", "s", "mixed")
+
+
+def pile_kind(name: str) -> PileKind:
+    """``name`` as a pile kind; raises PileConfigError for anything but "c", "s", "mixed"."""
+    for kind in PILE_KINDS:
+        if name == kind:
+            return kind
+    raise PileConfigError(f"unknown pile kind {name!r}; valid: {', '.join(PILE_KINDS)}")
+
+
 MAX_PARTS = 30  # more than this does not lie in one layer-ish pile in a 0.395 x 0.478 m bin
 
 

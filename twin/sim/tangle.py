@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Literal, TypedDict, Unpack
 
 import numpy as np
 
 from twin.sim.oracle import top_parts, weld_lift
-from twin.sim.pile import PileConfig, new_pile
+from twin.sim.pile import PileConfig, PileKind, new_pile
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,8 +43,19 @@ class TangleStats:
         return self.dragged / self.lifts if self.lifts else 0.0
 
 
-def measure_tangle(kind: str, seeds: Iterable[int], top_k: int = 3, count: int = 10,
-                   **pile_kwargs: object) -> TangleStats:
+class PileOptions(TypedDict, total=False):
+    """The other ``PileConfig`` fields, as keyword arguments of :func:`measure_tangle`."""
+
+    pattern: Literal["cluster", "spread"]
+    cluster_radius: float
+    layer_gap: float
+    drop_height: float
+    settle_time: float
+    max_attempts: int
+
+
+def measure_tangle(kind: PileKind, seeds: Iterable[int], top_k: int = 3, count: int = 10,
+                   **pile_kwargs: Unpack[PileOptions]) -> TangleStats:
     """Make one pile per seed; lift each of its ``top_k`` highest parts alone from one state."""
     lifts = dragged = extra = lost = 0
     walls = []

@@ -21,6 +21,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+from scipy.spatial.transform import Rotation
 
 from planner.types import Transform
 
@@ -46,12 +48,10 @@ class HandEye:
     note: str = ""
 
 
-def quaternion_matrix(wxyz: np.ndarray) -> np.ndarray:
+def quaternion_matrix(wxyz: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(3, 3) rotation of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = wxyz
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    matrix: npt.NDArray[np.float64] = Rotation.from_quat(wxyz, scalar_first=True).as_matrix()
+    return matrix
 
 
 def _array(table: dict[str, Any], key: str, shape: tuple[int, ...], path: Path) -> np.ndarray:

@@ -1,11 +1,12 @@
 """Benchmark: smoke run of the Table I protocol, Wilson intervals, redrop keeps the pile size."""
 
 import csv
+import math
 
 import numpy as np
 import pytest
 
-from twin.bench.bench import Trial, pour_seed, repour, run_trials, trials_for, wilson
+from twin.bench.bench import Trial, pour_seed, repour, run_trials, sign_test, trials_for, wilson
 from twin.bench.report import markdown_table
 from twin.cell.methods import method_setup
 from twin.cli.main import main
@@ -21,6 +22,27 @@ def test_wilson_interval_matches_known_values():
     assert lo == pytest.approx(0.5236, abs=1e-3) and hi == pytest.approx(0.7583, abs=1e-3)
     assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == pytest.approx(1.0)
     assert wilson(0, 0) == (0.0, 1.0)
+
+
+def _wilson_closed_form(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    # the hand-written interval the tables were made with before scipy.stats
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def test_wilson_equals_the_closed_form_the_tables_used():
+    for n in (1, 2, 5, 20, 60, 180, 720):
+        for k in range(n + 1):
+            assert wilson(k, n) == pytest.approx(_wilson_closed_form(k, n), abs=1e-6)
+
+
+def test_sign_test_matches_the_readme():
+    assert sign_test(38, 15) == pytest.approx(0.0022, abs=1e-4)  # cnn vs graspability, repour
+    assert round(sign_test(31, 21), 2) == 0.21  # topology-rerank vs graspability
+    assert sign_test(0, 0) == 1.0
 
 
 def test_redrop_puts_parts_from_the_tray_back_into_the_bin():

@@ -13,7 +13,7 @@ from polling import wait_for
 from drivers.depth_source import CameraError
 from drivers.errors import ExecutionFault, TrajectoryRejectedError
 from drivers.file_camera import FileCamera, replay_files
-from drivers.handeye import HandEyeError, load_handeye
+from drivers.handeye import HandEyeError, load_handeye, quaternion_matrix
 from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage import ros_msgs as rm
 from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
@@ -235,6 +235,24 @@ def test_file_camera_needs_intrinsics(tmp_path):
     save_depth_npy(tmp_path / "bare.npy", DepthFrame(depth=np.ones((4, 4), np.float32),
                                                     intrinsics=INTR))  # adds the sidecar
     assert FileCamera(tmp_path).capture().intrinsics.fx == INTR.fx  # size from the image
+
+
+def _quaternion_matrix_by_hand(wxyz):
+    # the closed form drivers.handeye used before scipy's Rotation
+    w, x, y, z = wxyz
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def test_quaternion_matrix_equals_the_closed_form():
+    rng = np.random.default_rng(5)
+    quats = rng.normal(size=(200, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    for q in [*quats, np.array([1.0, 0, 0, 0]), np.array([0, 0.70710678, 0.70710678, 0])]:
+        q = q / np.linalg.norm(q)
+        np.testing.assert_allclose(quaternion_matrix(q), _quaternion_matrix_by_hand(q),
+                                   atol=1e-12)
 
 
 def test_example_handeye_is_the_twin_camera():

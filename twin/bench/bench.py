@@ -11,13 +11,13 @@ Trials are independent processes (``workers``); results do not depend on their n
 from __future__ import annotations
 
 import logging
-import math
 import multiprocessing as mp
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Literal
 
 import numpy as np
+from scipy.stats import binomtest
 
 from twin.cell.methods import twin_cycle
 from twin.cell.poses import observe_pose_full
@@ -165,15 +165,17 @@ def _indexed_trial(item: tuple[int, Trial]) -> tuple[int, list[PickRow]]:
     return item[0], run_trial(item[1])
 
 
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score 95 % interval of a rate k/n."""
+def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a rate k/n (95 % by default); (0, 1) for no picks."""
     if n == 0:
         return (0.0, 1.0)
-    p = k / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(ci.low), float(ci.high))
+
+
+def sign_test(wins: int, losses: int) -> float:
+    """Two-sided sign-test p of ``wins`` against ``losses`` paired picks (ties dropped)."""
+    return float(binomtest(wins, wins + losses, 0.5).pvalue) if wins + losses else 1.0
 
 
 def as_dict(row: PickRow) -> dict[str, object]:

@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from twin.bench.bench import PAPER_DECISION_S, PAPER_TABLE, PickRow, as_dict, wilson
+from twin.bench.bench import PAPER_DECISION_S, PAPER_TABLE, PickRow, as_dict, sign_test, wilson
 
 PILE_LABEL = {"c": "C-shaped", "s": "S-shaped", "mixed": "mixed"}
 
@@ -89,7 +89,8 @@ def paired_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
         keys = [k[1:] for k in by if k[0] == m and (base, *k[1:]) in by]
         win = sum(by[(m, *k)] and not by[(base, *k)] for k in keys)
         loss = sum(by[(base, *k)] and not by[(m, *k)] for k in keys)
-        out.append(f"- {m}: +{win} / -{loss} of {len(keys)}")
+        out.append(f"- {m}: +{win} / -{loss} of {len(keys)} "
+                   f"(two-sided sign test p = {sign_test(win, loss):.3f})")
     return [*out, ""]
 
 

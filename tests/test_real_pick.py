@@ -68,7 +68,8 @@ def test_unreachable_robot_pc_is_a_clear_error(frames, tmp_path, caplog):
 
 
 def test_pick_cycles_run_end_to_end_on_the_loopback_robot(server, frames, tmp_path):
-    rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "2"))
+    rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "2",
+                        "--no-verify"))
     assert rc == 0
     (run,) = tmp_path.iterdir()
     summary = json.loads((run / "summary.json").read_text())
@@ -88,7 +89,7 @@ def test_pick_cycles_run_end_to_end_on_the_loopback_robot(server, frames, tmp_pa
 
 def test_the_rerank_method_runs_on_the_loopback_robot(server, frames, tmp_path):
     rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "1",
-                        "--method", "topology-rerank"))
+                        "--method", "topology-rerank", "--no-verify"))
     assert rc == 0
     (run,) = tmp_path.iterdir()
     (cycle,) = json.loads((run / "summary.json").read_text())["cycles"]

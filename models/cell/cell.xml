@@ -67,21 +67,24 @@
       <site name="bin_floor_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
 
-    <!-- Drop trays: outer 0.20 x 0.12 x 0.05 m, 5 mm walls. -->
-    <body name="tray_left" pos="0.45 0.385 0.911" childclass="cell">
-      <geom name="tray_left_floor" class="tray" pos="0 0 0.004" size="0.10 0.06 0.004"/>
-      <geom name="tray_left_wall0" class="tray" pos="0.0975 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_left_wall1" class="tray" pos="-0.0975 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_left_wall2" class="tray" pos="0 0.0575 0.025" size="0.095 0.0025 0.025"/>
-      <geom name="tray_left_wall3" class="tray" pos="0 -0.0575 0.025" size="0.095 0.0025 0.025"/>
+    <!-- Output trays, one per arm on the table strip between the robot and the bin's side,
+         under that arm's observe pose: outer 0.13 x 0.12 x 0.05 m, 5 mm walls, 8 mm floor.
+         Beyond each tray (further from the robot) lies the free table area where verified
+         picks lay parts down for the camera to count (the staging spot, twin/cell/poses.py). -->
+    <body name="tray_left" pos="0.31 0.385 0.911" childclass="cell">
+      <geom name="tray_left_floor" class="tray" pos="0 0 0.004" size="0.065 0.06 0.004"/>
+      <geom name="tray_left_wall0" class="tray" pos="0.0625 0 0.025" size="0.0025 0.06 0.025"/>
+      <geom name="tray_left_wall1" class="tray" pos="-0.0625 0 0.025" size="0.0025 0.06 0.025"/>
+      <geom name="tray_left_wall2" class="tray" pos="0 0.0575 0.025" size="0.06 0.0025 0.025"/>
+      <geom name="tray_left_wall3" class="tray" pos="0 -0.0575 0.025" size="0.06 0.0025 0.025"/>
       <site name="tray_left_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
-    <body name="tray_right" pos="0.45 -0.32 0.911" childclass="cell">
-      <geom name="tray_right_floor" class="tray" pos="0 0 0.004" size="0.10 0.06 0.004"/>
-      <geom name="tray_right_wall0" class="tray" pos="0.0975 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_right_wall1" class="tray" pos="-0.0975 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_right_wall2" class="tray" pos="0 0.0575 0.025" size="0.095 0.0025 0.025"/>
-      <geom name="tray_right_wall3" class="tray" pos="0 -0.0575 0.025" size="0.095 0.0025 0.025"/>
+    <body name="tray_right" pos="0.31 -0.325 0.911" childclass="cell">
+      <geom name="tray_right_floor" class="tray" pos="0 0 0.004" size="0.065 0.06 0.004"/>
+      <geom name="tray_right_wall0" class="tray" pos="0.0625 0 0.025" size="0.0025 0.06 0.025"/>
+      <geom name="tray_right_wall1" class="tray" pos="-0.0625 0 0.025" size="0.0025 0.06 0.025"/>
+      <geom name="tray_right_wall2" class="tray" pos="0 0.0575 0.025" size="0.06 0.0025 0.025"/>
+      <geom name="tray_right_wall3" class="tray" pos="0 -0.0575 0.025" size="0.06 0.0025 0.025"/>
       <site name="tray_right_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
 

@@ -6,6 +6,7 @@ and the real cell. Every cycle ends in exactly one typed outcome.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -24,14 +25,23 @@ from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_NAMES
 from planner.types import DepthFrame, Transform
+from planner.verify.config import VerifyConfig
 from twin.cell.observer import CycleObserver
+from twin.cell.verified import RecoveryConfig, VerifiedPicking
 from twin.cell.verifiers import LiftVerdict, Verifier
 
 log = logging.getLogger(__name__)
 
-Outcome = Literal["success", "multi_pick", "empty_grasp", "no_grasp", "unreachable", "fault"]
-OUTCOMES: tuple[Outcome, ...] = ("success", "multi_pick", "empty_grasp", "no_grasp",
+Outcome = Literal["success", "success_after_retry", "multi_pick", "multi_delivered",
+                  "returned_to_bin", "empty_grasp", "no_grasp", "unreachable", "fault"]
+OUTCOMES: tuple[Outcome, ...] = ("success", "success_after_retry", "multi_pick",
+                                 "multi_delivered", "returned_to_bin", "empty_grasp", "no_grasp",
                                  "unreachable", "fault")
+"""``multi_pick``: an unverified pick lifted more than one part (the twin's oracle says so).
+With the camera check (``--verify``): ``success_after_retry`` = one part delivered after earlier
+tries were rejected; ``returned_to_bin`` = the check found more than one part and put them
+back; ``multi_delivered`` = more than one part reached the tray although the check counted one
+(a false accept, known only in the twin)."""
 EMPTY_WIDTH = 0.001  # m; fingers closed this far mean nothing is between them
 
 
@@ -57,6 +67,10 @@ class CycleConfig:
         rim_z: world z of the bin rim [m]; rim_clearance: TCP clearance over it [m].
         transfer_height: world z [m] the hand rises to before moving to the tray.
         planner: planner parameters.
+        verify: check every pick with the bin camera at the staging spot and recover
+            (``twin.cell.verified``); only parts counted as one reach the tray.
+        staging: the camera check's settings (staging spot, thresholds).
+        recovery: what a verified cycle does when a check fails.
     """
 
     method: Method = "topology"
@@ -69,6 +83,9 @@ class CycleConfig:
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
     planner: PlannerConfig = field(default_factory=PlannerConfig)
+    verify: bool = False
+    staging: VerifyConfig = field(default_factory=VerifyConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
 
     def __post_init__(self) -> None:
         if self.arm not in ("larm", "rarm"):
@@ -93,6 +110,9 @@ class CycleResult:
         capture_ms, plan_ms, motion_ms: wall times [ms] of capture, grasp planning, IK + ruckig.
         execute_s: wall time [s] spent executing; sim_s: robot motion time [s].
         cycle_s: wall time [s] of the whole cycle.
+        tries: grasp attempts executed in this cycle (retries of a verified pick included).
+        verdict: the camera check's last verdict ("none", "one", "several"), None unchecked.
+        delivered: parts that reached the output tray (twin oracle; None on a real cell).
         plan: the planner's full result (for recording), or None.
     """
 
@@ -108,6 +128,9 @@ class CycleResult:
     execute_s: float
     sim_s: float
     cycle_s: float
+    tries: int = 0
+    verdict: str | None = None
+    delivered: int | None = None
     plan: PlanResult | None = field(default=None, repr=False, compare=False)
 
 
@@ -199,7 +222,14 @@ class PickCycle:
         """One full cycle; never raises for robot or planning trouble (typed outcome instead)."""
         for o in self.observers:
             o.on_cycle_start(cycle)
+        self.verifier.start_cycle()
         result = self._run_once(cycle)
+        delivered = self.verifier.delivered(self.cfg.arm)
+        if delivered is not None:
+            result = dataclasses.replace(result, delivered=delivered)
+            if self.cfg.verify and delivered > 1:  # only the twin can know: a false accept
+                result = dataclasses.replace(result, outcome="multi_delivered",
+                                             reason=f"{delivered} parts reached the tray")
         for o in self.observers:
             o.on_outcome(result)
         return result
@@ -220,6 +250,9 @@ class PickCycle:
             return self._result(cycle, t_cycle, timings, "no_grasp", f"invalid_frame: {e}")
         except DriverError as e:
             return self._result(cycle, t_cycle, timings, "fault", f"capture failed: {e}")
+        if self.cfg.verify:
+            verified = VerifiedPicking(self, self.cfg.staging, self.cfg.recovery)
+            return verified.run(cycle, frame, result, timings, t_cycle)
         return self.pick_from(result, cycle, frame=frame, t_cycle=t_cycle, timings=timings)
 
     def _result(self, cycle: int, t_cycle: float, timings: dict[str, float], outcome: Outcome,
@@ -307,7 +340,8 @@ class PickCycle:
         timings["execute_s"] = time.perf_counter() - t0
         outcome, reason = judge(verdict, width)
         self._event(f"cycle {cycle}: {outcome} ({reason})")
-        return done(outcome, reason, verdict.n_lifted, rank, tried, sim_s)
+        return dataclasses.replace(done(outcome, reason, verdict.n_lifted, rank, tried, sim_s),
+                                   tries=1)
 
     def _finish(self, pick: PickPlan, width: float) -> float:
         """After the judged lift: to the tray and back, or straight home with an empty hand."""

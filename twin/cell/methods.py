@@ -19,7 +19,7 @@ from planner.config import PlannerConfig
 from planner.grasp.grasps import Method
 from twin.cell.cycle import CycleConfig, PickCycle, Ranker
 from twin.cell.observer import CycleObserver
-from twin.cell.poses import drop_pose, observe_pose
+from twin.cell.poses import drop_pose, observe_pose, staging_config
 from twin.cell.verifiers import OracleVerifier
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.world import TwinWorld
@@ -57,15 +57,18 @@ def load_ranker(method: str, model: Path | None) -> CnnRanker | None:
 
 def twin_cycle(world: TwinWorld, driver: CellDriver, name: str, arm: str = "larm", *,
                planner: PlannerConfig | None = None, rerank: Ranker | None = None,
-               observers: Sequence[CycleObserver] = ()) -> PickCycle:
+               observers: Sequence[CycleObserver] = (), verify: bool = False) -> PickCycle:
     """The twin's pick cycle for product method ``name``.
 
     The oracle judges every lift, the twin collision-checks every planned motion, and
     ``rerank`` (``CnnRanker.rank`` for "cnn") re-orders the planner's candidates.
-    ``planner`` is the starting configuration (default ``PlannerConfig()``).
+    ``planner`` is the starting configuration (default ``PlannerConfig()``). ``verify``
+    turns on the camera check at the staging spot and its recovery (the oracle then only
+    measures what reached the tray).
     """
     method, cfg = method_setup(name, planner)
     return PickCycle(driver, OracleVerifier(world),
-                     CycleConfig(method=method, arm=arm, planner=cfg),  # type: ignore[arg-type]
+                     CycleConfig(method=method, arm=arm, planner=cfg,  # type: ignore[arg-type]
+                                 verify=verify, staging=staging_config(arm)),
                      observe_pose(arm), drop_pose(arm), ranker=rerank,
                      motion_check=CellCollisionChecker(world).check, observers=observers)

@@ -1,8 +1,8 @@
 """The pick cycle's one typed seam for watchers: recordings, progress bars, logs.
 
 A ``CycleObserver`` hears every step of a cycle in order: start, frame, plan, the planned
-motion, each executed phase, each gripper command, the verdict, free-text events and the
-outcome. Observers only watch: they never change what the cycle does. ``CycleObserverBase``
+motion, each executed phase, each gripper command, the verdict, the camera checks and
+recovery steps of a verified pick, free-text events and the outcome. Observers only watch: they never change what the cycle does. ``CycleObserverBase``
 gives no-op defaults so an implementation overrides just what it needs.
 """
 
@@ -18,6 +18,7 @@ from planner.types import DepthFrame, JointTrajectory
 
 if TYPE_CHECKING:  # only types: the cycle module imports this one
     from twin.cell.cycle import CycleResult
+    from twin.cell.verified import Recovery, StagingCheck
     from twin.cell.verifiers import LiftVerdict
 
 
@@ -46,6 +47,12 @@ class CycleObserver(Protocol):
 
     def on_verdict(self, verdict: LiftVerdict, width: float) -> None:
         """The verifier's verdict after the lift; ``width`` is the closed finger gap [m]."""
+
+    def on_check(self, check: StagingCheck) -> None:
+        """A camera check of the staging spot: frames compared, counted pixels, verdict."""
+
+    def on_recovery(self, step: Recovery) -> None:
+        """A recovery step (retry, return to bin, fresh frame, re-pick, clear staging)."""
 
     def on_event(self, text: str) -> None:
         """A free-text event (skipped grasps, fallbacks, outcomes)."""
@@ -78,6 +85,12 @@ class CycleObserverBase:
         """Ignored."""
 
     def on_verdict(self, verdict: LiftVerdict, width: float) -> None:
+        """Ignored."""
+
+    def on_check(self, check: StagingCheck) -> None:
+        """Ignored."""
+
+    def on_recovery(self, step: Recovery) -> None:
         """Ignored."""
 
     def on_event(self, text: str) -> None:

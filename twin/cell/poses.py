@@ -8,6 +8,7 @@ hands at y = +0.42 / -0.30 stay out of it (tests/test_cycle.py renders both to c
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import numpy as np
@@ -16,9 +17,14 @@ import numpy.typing as npt
 from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
 from planner.nextage import GROUPS, JOINT_NAMES, arm_pose
 from planner.types import Transform
+from planner.verify.config import VerifyConfig
 from twin.sim.world import TRAY_CENTER
 
 OBSERVE_TCP = {"larm": (0.30, 0.42, 1.12), "rarm": (0.30, -0.30, 1.12)}  # world [m]
+# Staging spots of verified picks: the free table beyond each output tray, in the bin camera's
+# view and in reach of that side's hand at every grasp yaw; a transfer from the bin to it
+# does not pass over the tray (world x, y [m]).
+STAGING_XY = {"larm": (0.48, 0.385), "rarm": (0.48, -0.325)}
 DROP_HEIGHT = 0.25  # m above the tray floor: a part hanging from the fingers clears walls
 
 
@@ -45,3 +51,8 @@ def drop_pose(arm: str) -> Transform:
     """(4, 4) TCP pose above the drop tray on ``arm``'s side, fingers pointing down."""
     centre = TRAY_CENTER[arm] + np.array([0.0, 0.0, DROP_HEIGHT])
     return top_down_grasp_pose(centre, 0.0)
+
+
+def staging_config(arm: str, base: VerifyConfig | None = None) -> VerifyConfig:
+    """The camera check's settings with ``arm``'s staging spot."""
+    return dataclasses.replace(base or VerifyConfig(), staging_xy=STAGING_XY[arm])

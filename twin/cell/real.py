@@ -30,7 +30,7 @@ from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
 from twin.cell.cycle import CycleConfig, CycleResult, PickCycle, Ranker, arm_q7
 from twin.cell.methods import method_setup
 from twin.cell.observer import CycleObserver, CycleObserverBase
-from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
+from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.registry import make_driver
 from twin.cell.run import run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
@@ -163,7 +163,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         cycle = PickCycle(
             driver, WidthVerifier(),
             CycleConfig(method=method, arm=cfg.arm, speed_scale=real.speed_scale,
-                        planner=planner),
+                        planner=planner, verify=cfg.verify, staging=staging_config(cfg.arm)),
             observe_pose(cfg.arm), drop_pose(cfg.arm), ranker=ranker, motion_check=check,
             observers=(recorder, OutcomeLog(), *observers))
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)

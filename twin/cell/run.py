@@ -17,7 +17,10 @@ from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle, arm_q7
 
 log = logging.getLogger(__name__)
 
-PICK_OUTCOMES = ("success", "multi_pick", "empty_grasp")  # cycles where a pick was executed
+# cycles where a pick was executed, and those that delivered exactly one part
+PICK_OUTCOMES = ("success", "success_after_retry", "multi_pick", "multi_delivered",
+                 "returned_to_bin", "empty_grasp")
+SINGLE_OUTCOMES = ("success", "success_after_retry")
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,11 +60,12 @@ class RunSummary:
 def success_rate(results: Iterable[CycleResult]) -> float:
     """Exactly-one-part picks over executed picks (0 when no pick was executed)."""
     picks = [r for r in results if r.outcome in PICK_OUTCOMES]
-    return sum(r.outcome == "success" for r in picks) / len(picks) if picks else 0.0
+    return sum(r.outcome in SINGLE_OUTCOMES for r in picks) / len(picks) if picks else 0.0
 
 
-SUMMARY_FIELDS = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "capture_ms",
-                  "plan_ms", "motion_ms", "execute_s", "sim_s", "cycle_s")
+SUMMARY_FIELDS = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "tries", "verdict",
+                  "delivered", "capture_ms", "plan_ms", "motion_ms", "execute_s", "sim_s",
+                  "cycle_s")
 
 
 def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
@@ -108,7 +112,7 @@ def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSu
         if r.outcome == "no_grasp":  # nothing moved, so the next frame would say the same
             stop = f"no grasp ({r.reason}): the scene needs an operator (parts may remain)"
             break
-        failures = 0 if r.outcome == "success" else failures + 1
+        failures = 0 if r.outcome in SINGLE_OUTCOMES else failures + 1
         if failures >= max_failures:
             stop = f"{failures} failed cycles in a row"
             break

@@ -56,6 +56,7 @@ class PickRunConfig:
         view: also stream to a live rerun viewer.
         parts, count, seed: the twin's pile (sim only).
         noise: sensor noise on the twin's depth frames (sim only).
+        verify: check every pick with the bin camera at the staging spot and recover.
         real: real-cell settings (``driver == "nextage"`` only).
     """
 
@@ -70,6 +71,7 @@ class PickRunConfig:
     count: int = 10
     seed: int = 0
     noise: bool = False
+    verify: bool = True
     real: RealCellConfig = field(default_factory=RealCellConfig)
 
     def __post_init__(self) -> None:

@@ -60,7 +60,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
     with driver:
         move_to(driver, observe_pose_full())
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, rerank=ranker,
-                           observers=(recorder, *observers))
+                           observers=(recorder, *observers), verify=cfg.verify)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     write_summary(run_dir, summary, driver="sim")
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0

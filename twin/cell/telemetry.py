@@ -16,7 +16,11 @@ Entity paths (stable):
     world/tcp_path                  executed TCP path
     plan/q/<joint>, exec/q/<joint>  planned (before the driver's limiter) and measured joint
                                     positions [rad]
-    events                          TextLog of outcomes; metrics/* running rates and times
+    verify/before, verify/after     the depth frames a staging check compared (mm)
+    world/camera/image/verify/changed   the pixels the check counted as parts (overlay)
+    verify/verdict                  TextLog: the verdict and the counter's measurements
+    events                          TextLog of outcomes and recovery steps; metrics/* running
+                                    rates and times
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ from twin.cell.cycle import CycleResult
 from twin.cell.observer import CycleObserverBase
 from twin.cell.rerun_shapes import colormap, geom_archetype, to_input_image
 from twin.cell.run import success_rate
+from twin.cell.verified import Recovery, StagingCheck
 from twin.sim.world import TwinWorld
 
 APP_ID = "tangle_twin"
@@ -51,13 +56,20 @@ def blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="cell"),
             rrb.Vertical(
-                rrb.Spatial2DView(origin="world/camera/image", name="camera + plan"),
+                rrb.Tabs(
+                    rrb.Spatial2DView(origin="world/camera/image", name="camera + plan"),
+                    rrb.Spatial2DView(origin="verify/after", name="staging check (after)"),
+                    rrb.Spatial2DView(origin="verify/before", name="staging check (before)"),
+                ),
                 rrb.Horizontal(
                     rrb.TimeSeriesView(origin="plan/q", name="planned joints [rad]"),
                     rrb.TimeSeriesView(origin="exec/q", name="executed joints [rad]"),
                     rrb.TimeSeriesView(origin="metrics", name="metrics"),
                 ),
-                rrb.TextLogView(origin="events", name="events"),
+                rrb.Horizontal(
+                    rrb.TextLogView(origin="events", name="events"),
+                    rrb.TextLogView(origin="verify/verdict", name="verdicts"),
+                ),
                 row_shares=[3, 2, 1],
             ),
             column_shares=[3, 2],
@@ -211,6 +223,24 @@ class CycleRecorder:
                                   indexes=[rr.TimeColumn("sim_time", duration=t)],
                                   columns=rr.Scalars.columns(scalars=q[:, j]))
 
+    def log_check(self, check: StagingCheck) -> None:
+        """A staging check: both frames, the counted pixels over the camera image, the verdict."""
+        rec = self.rec
+        rec.set_time("sim_time", duration=self.clock())
+        if check.before is not None:
+            rec.log("verify/before", rr.DepthImage(np.round(check.before.depth * 1000.0)
+                                                   .astype(np.uint16), meter=1000.0))
+        rec.log("verify/after", rr.DepthImage(np.round(check.after.depth * 1000.0)
+                                              .astype(np.uint16), meter=1000.0))
+        rgba = np.zeros((*check.changed.shape, 4), np.uint8)
+        rgba[check.changed] = (255, 0, 255, 160)
+        rec.log("world/camera/image/verify/changed", rr.Image(rgba))
+        d = check.detail
+        parts = ", ".join(f"{k} x{r:.2f} ({a * 1e4:.1f} cm2)" for k, r, a in d.components)
+        level = rr.TextLogLevel.INFO if check.verdict == "one" else rr.TextLogLevel.WARN
+        rec.log("verify/verdict", rr.TextLog(f"{check.stage}: {check.verdict} [{parts}]",
+                                             level=level))
+
     def log_event(self, text: str, level: str = rr.TextLogLevel.INFO) -> None:
         """A log line at the current sim time."""
         self.rec.set_time("sim_time", duration=self.clock())
@@ -220,7 +250,7 @@ class CycleRecorder:
         """Log the outcome, body tracks and TCP path; flush and close the file."""
         rec = self.rec
         rec.set_time("sim_time", duration=self.clock())
-        level = rr.TextLogLevel.INFO if outcome == "success" else rr.TextLogLevel.WARN
+        level = rr.TextLogLevel.INFO if outcome.startswith("success") else rr.TextLogLevel.WARN
         rec.log("events", rr.TextLog(f"cycle {self.cycle}: {outcome}", level=level))
         rec.log("metrics/success_rate", rr.Scalars(success_rate))
         rec.log("metrics/cycle_s", rr.Scalars(cycle_s))
@@ -312,6 +342,17 @@ class RunRecorder(CycleObserverBase):
         rec.log_event(f"{phase}: {report.duration:.2f} s (planned "
                       f"{report.planned_duration:.2f} s), tracking error "
                       f"{report.max_tracking_error * 1000:.2f} mrad")
+
+    def on_check(self, check: StagingCheck) -> None:
+        """The frames a staging check compared, the counted pixels and the verdict."""
+        if self.current is not None:
+            self.current.log_check(check)
+
+    def on_recovery(self, step: Recovery) -> None:
+        """A recovery step, as a warning in the event log."""
+        if self.current is not None:
+            self.current.log_event(f"recovery: {step.action} ({step.reason})",
+                                   level=rr.TextLogLevel.WARN)
 
     def on_event(self, text: str) -> None:
         """A line in the event log."""

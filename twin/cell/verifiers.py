@@ -34,6 +34,12 @@ class LiftVerdict:
 class Verifier(Protocol):
     """Scores a pick: the twin's oracle, or the gripper width on the real cell."""
 
+    def start_cycle(self) -> None:
+        """A cycle begins: remember what the output tray holds."""
+
+    def delivered(self, arm: str) -> int | None:
+        """Parts that reached ``arm``'s output tray since ``start_cycle`` (None: unknown)."""
+
     def before_pick(self) -> None:
         """Snapshot the state before the hand touches the pile."""
 
@@ -47,6 +53,17 @@ class OracleVerifier:
     def __init__(self, world: TwinWorld) -> None:
         self.world = world
         self._z_before: npt.NDArray[np.float64] | None = None
+        self._in_tray: dict[str, npt.NDArray[np.bool_]] = {}
+
+    def start_cycle(self) -> None:
+        """Remember which parts already lie in each output tray."""
+        self._in_tray = {arm: self.world.parts_in_tray(arm) for arm in ("larm", "rarm")}
+
+    def delivered(self, arm: str) -> int:
+        """Parts newly resting in ``arm``'s output tray since ``start_cycle``."""
+        now = self.world.parts_in_tray(arm)
+        before = self._in_tray.get(arm, np.zeros_like(now))
+        return int(np.sum(now & ~before))
 
     def before_pick(self) -> None:
         """Remember every part's height before the hand enters the pile."""
@@ -62,6 +79,12 @@ class OracleVerifier:
 
 class WidthVerifier:
     """A cell without a counting sensor: no part count; ``judge`` trusts the gripper width."""
+
+    def start_cycle(self) -> None:
+        """Nothing to remember."""
+
+    def delivered(self, arm: str) -> None:
+        """Unknown: nothing counts the tray."""
 
     def before_pick(self) -> None:
         """Nothing to snapshot."""

@@ -30,12 +30,16 @@ def add_pile_args(p: argparse.ArgumentParser) -> None:
 def print_summary(summary: RunSummary, header: str) -> None:
     """The end-of-run table."""
     print(f"\n{header}")
-    print(f"{'outcome':14} {'cycles':>6}")
+    print(f"{'outcome':20} {'cycles':>6}")
     for outcome, n in summary.counts.items():
-        print(f"{outcome:14} {n:6d}")
-    print(f"{'picks':14} {summary.picks:6d}")
-    print(f"success rate   {summary.success_rate:6.0%}  (exactly one part / picks executed)")
-    print(f"median plan    {summary.median('plan_ms'):6.1f} ms   motion planning "
+        print(f"{outcome:20} {n:6d}")
+    print(f"{'picks':20} {summary.picks:6d}")
+    print(f"{'success rate':20} {summary.success_rate:6.0%}  (one part delivered / picks)")
+    tries = [r.tries for r in summary.results if r.tries]
+    if tries:
+        print(f"{'tries per pick':20} {sum(tries) / len(tries):6.2f}  (grasp attempts, mean)")
+    print(f"median plan          {summary.median('plan_ms'):6.1f} ms   motion planning "
           f"{summary.median('motion_ms'):6.1f} ms   capture {summary.median('capture_ms'):6.1f} ms")
-    print(f"median cycle   {summary.median('cycle_s'):6.2f} s wall")
+    print(f"median cycle         {summary.median('cycle_s'):6.2f} s wall, "
+          f"{summary.median('sim_s'):6.2f} s robot motion")
     print(f"stopped: {summary.stop_reason}")

@@ -14,6 +14,7 @@ from twin.cell.methods import METHODS, load_ranker
 from twin.cell.observer import CycleObserverBase
 from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
+from twin.cell.run import SINGLE_OUTCOMES
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
 from twin.cli.common import ARMS, add_pile_args, print_summary
 
@@ -37,6 +38,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", default="topology", choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
+                   help="count every pick with the bin camera at the staging spot and recover "
+                        "(default on; --no-verify drops whatever was lifted into the tray)")
     p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
     p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
     p.add_argument("--max-failures", type=int, default=3, help="stop after K failed in a row")
@@ -75,7 +79,7 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
     return PickRunConfig(driver=args.driver, method=args.method, arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          view=args.view, parts=args.parts, count=args.count, seed=args.seed,
-                         noise=args.noise, real=real)
+                         noise=args.noise, verify=args.verify, real=real)
 
 
 class ProgressBar(CycleObserverBase):
@@ -89,7 +93,7 @@ class ProgressBar(CycleObserverBase):
         """Advance the bar."""
         self.done.append(result)
         self.bar.update(1)
-        ok = sum(d.outcome == "success" for d in self.done)
+        ok = sum(d.outcome in SINGLE_OUTCOMES for d in self.done)
         self.bar.set_postfix(last=result.outcome, ok=f"{ok}/{len(self.done)}")
 
     def close(self) -> None:

@@ -21,8 +21,8 @@ BIN_CENTER_XY = np.array([0.53, 0.06])
 BIN_INNER_HALF = np.array([0.1975, 0.239])
 BIN_FLOOR_Z = 0.919
 BIN_RIM_Z = 1.039
-TRAY_CENTER = {"larm": np.array([0.45, 0.385, 0.919]), "rarm": np.array([0.45, -0.32, 0.919])}
-TRAY_INNER_HALF = np.array([0.095, 0.055])
+TRAY_CENTER = {"larm": np.array([0.31, 0.385, 0.919]), "rarm": np.array([0.31, -0.325, 0.919])}
+TRAY_INNER_HALF = np.array([0.06, 0.055])
 
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_INERTIA,

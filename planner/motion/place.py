@@ -1,0 +1,94 @@
+"""Laying parts down and letting go: the motions a verified pick adds to a plain pick.
+
+A plain pick drops its part over the output tray from ``DROP_HEIGHT``. A verified pick instead
+lays what it lifted on a flat staging spot, so the bin camera can count it: after the
+joint-space transfer to a pose above the spot, a straight line lowers the hand, the gripper
+opens, a straight line raises it again, and a joint-space move takes the arm home (out of the
+camera's view). The same lowering and raising lines let a probed grasp put its part back
+exactly where it took it (``plan_release``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from planner.motion.cartesian import plan_cartesian_line
+from planner.motion.kinematics import tcp_pose, world_from_waist
+from planner.motion.pick import PickPlan
+from planner.motion.trajectory import CONTROL_PERIOD, JointLimits, joint_vector, plan_segment
+from planner.nextage import ArmName
+from planner.types import Transform
+
+PLACE_PHASES = ("lower", "rise", "retreat")
+"""Open the gripper after "lower"; "retreat" ends at the home pose."""
+
+
+def _world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
+    """(4, 4) world_T_tcp [m] of the (7,) configuration ``q7`` [rad]."""
+    return world_from_waist(tcp_pose(arm, float(q7[0]), q7[1:]))
+
+
+def plan_place(arm: ArmName, q_above: npt.ArrayLike, q_home: npt.ArrayLike, lower: float,
+               limits: JointLimits, *, speed_scale: float = 1.0,
+               dt: float = CONTROL_PERIOD) -> PickPlan:
+    """Lower by ``lower`` [m] from ``q_above``, (open), rise back, and go home.
+
+    Args:
+        arm: "larm" or "rarm".
+        q_above: (7,) configuration [rad] with the TCP above the place spot.
+        q_home: (7,) home/observe configuration [rad] the retreat ends at.
+        lower: how far the TCP goes down along world z [m], > 0.
+        limits: 7-DoF limits of the arm.
+        speed_scale: time scaling of the joint-space retreat, in (0, 1].
+        dt: controller period [s].
+
+    Returns:
+        A plan with phases ``PLACE_PHASES``; the caller opens the gripper after "lower".
+
+    Raises:
+        UnreachableError: the line has no IK solution along the way.
+        ValueError: ``lower`` is not positive.
+    """
+    if not lower > 0:
+        raise ValueError(f"lower must be > 0 m, got {lower}")
+    q_above = joint_vector("q_above", q_above, limits.dof)
+    q_home = joint_vector("q_home", q_home, limits.dof)
+    top = _world_tcp(arm, q_above)
+    bottom = top.copy()
+    bottom[2, 3] -= lower
+    phases = {"lower": plan_cartesian_line(arm, q_above, bottom, limits, dt=dt)}
+    phases["rise"] = plan_cartesian_line(arm, phases["lower"].q[-1], top, limits, dt=dt)
+    phases["retreat"] = plan_segment(phases["rise"].q[-1], q_home, limits, dt,
+                                     speed_scale=speed_scale)
+    return PickPlan(arm=arm, phases=phases, ik={})
+
+
+def plan_release(arm: ArmName, q_lifted: npt.ArrayLike, q_grasp: npt.ArrayLike,
+                 q_home: npt.ArrayLike, rise: float, limits: JointLimits, *,
+                 speed_scale: float = 1.0, dt: float = CONTROL_PERIOD) -> PickPlan:
+    """Put a probed part back: down to the grasp, (open), up by ``rise`` [m], home.
+
+    Args:
+        arm: "larm" or "rarm".
+        q_lifted: (7,) configuration [rad] at the top of the probe lift.
+        q_grasp: (7,) configuration [rad] where the gripper closed.
+        q_home: (7,) home configuration [rad].
+        rise: straight rise above the grasp after opening [m] (clears the pile), > 0.
+        limits: 7-DoF limits.
+        speed_scale: time scaling of the joint-space move home, in (0, 1].
+        dt: controller period [s].
+
+    Returns:
+        Phases "lower" (open after it), "rise" and "retreat".
+    """
+    q_lifted = joint_vector("q_lifted", q_lifted, limits.dof)
+    grasp = _world_tcp(arm, joint_vector("q_grasp", q_grasp, limits.dof))
+    up = grasp.copy()
+    up[2, 3] += rise
+    phases = {"lower": plan_cartesian_line(arm, q_lifted, grasp, limits, dt=dt)}
+    phases["rise"] = plan_cartesian_line(arm, phases["lower"].q[-1], up, limits, dt=dt)
+    phases["retreat"] = plan_segment(phases["rise"].q[-1],
+                                     joint_vector("q_home", q_home, limits.dof), limits, dt,
+                                     speed_scale=speed_scale)
+    return PickPlan(arm=arm, phases=phases, ik={})

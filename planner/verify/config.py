@@ -1,0 +1,92 @@
+"""Settings of the staging verifier (units in every name's docstring)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+
+def _default_kinds() -> MappingProxyType[str, PartModel]:
+    return MappingProxyType({
+        # C ring: 2 x 10 mm strip, 156 mm centreline; S hook: 7 mm wire, 198 mm centreline.
+        "c": PartModel(thickness=0.010, volume=3.12e-6, seen_volume=3.1e-6, seen_area=6.0e-4),
+        "s": PartModel(thickness=0.007, volume=7.61e-6, seen_volume=8.6e-6, seen_area=1.6e-3),
+    })
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PartModel:
+    """What one part of a kind looks like, lying flat on the staging surface.
+
+    Attributes:
+        thickness: height of the part's top above the surface [m] when lying flat.
+        volume: true volume [m^3] (from models/parts/*.json).
+        seen_volume: median height-field volume [m^3] the camera measures for one part
+            (calibrated on the twin, tuning seeds).
+        seen_area: median raised area [m^2] (pixel area scaled to the surface) of one part.
+    """
+
+    thickness: float
+    volume: float
+    seen_volume: float
+    seen_area: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VerifyConfig:
+    """Staging verifier settings.
+
+    Attributes:
+        surface_z: world z of the staging surface (table top) [m].
+        staging_xy: (2,) world x, y of the staging spot centre [m].
+        staging_half: (2,) half extents of the staging ROI on the surface [m].
+        drop_height: TCP height above the surface where the hand opens [m].
+        lower: straight TCP descent [m] onto ``drop_height`` from the transfer pose above.
+        max_height: raised pixels higher than this above the surface are not parts lying
+            flat (a wall, the robot) [m].
+        clear_height: straight TCP rise after opening, before the joint move home [m].
+        min_height: a pixel is raised when it is this much above the surface [m].
+        min_change: and this much higher than in the before frame (if valid there) [m].
+        robot_margin_px: dilation of the projected robot mask [px].
+        close_px: closing radius [px] joining a part's pixels split by sensor dropout.
+        min_component_area: smaller raised blobs are noise [m^2].
+        empty_area: total raised area below this means nothing was staged [m^2].
+        c_height: a component whose 95th-percentile height exceeds this is a C part [m]
+            (C stands 10 mm, S 7 mm).
+        multi_ratio: a component is more than one part when its volume exceeds this
+            multiple of one part's seen volume (of its kind).
+        voxel: voxel edge [m] of the tilt-independent size measure.
+        max_single_voxels: rule "voxels": at most this many occupied voxels is one part.
+        rule: "volume" (per-component volume ratio) or "voxels" (occupied voxel count).
+        kinds: part kind -> :class:`PartModel`.
+    """
+
+    surface_z: float = 0.911
+    staging_xy: tuple[float, float] = (0.48, 0.385)
+    staging_half: tuple[float, float] = (0.07, 0.055)
+    drop_height: float = 0.06
+    lower: float = 0.10
+    max_height: float = 0.04
+    clear_height: float = 0.06
+    min_height: float = 0.002
+    min_change: float = 0.002
+    robot_margin_px: int = 6
+    close_px: int = 2
+    min_component_area: float = 3.0e-5
+    empty_area: float = 1.0e-4
+    c_height: float = 0.0085
+    multi_ratio: float = 1.5
+    voxel: float = 0.012
+    max_single_voxels: int = 30
+    rule: str = "volume"
+    kinds: MappingProxyType[str, PartModel] = field(default_factory=_default_kinds)
+
+    def __post_init__(self) -> None:
+        if self.min_height <= 0 or self.multi_ratio <= 1 or self.close_px < 0:
+            raise ValueError("min_height > 0, multi_ratio > 1 and close_px >= 0 required")
+        if any(h <= 0 for h in self.staging_half) or self.robot_margin_px < 0:
+            raise ValueError("staging_half > 0 and robot_margin_px >= 0 required")
+        if self.rule not in ("volume", "voxels") or self.voxel <= 0:
+            raise ValueError("rule must be 'volume' or 'voxels' and voxel > 0")
+        if not {"c", "s"} <= set(self.kinds):
+            raise ValueError("kinds must describe both 'c' and 's'")

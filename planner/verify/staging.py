@@ -1,0 +1,234 @@
+"""Count parts lying on a flat staging surface from one top-down depth frame (and a before).
+
+A pixel is *raised* when its observed point lies more than ``min_height`` above the known
+surface plane (world z from depth, intrinsics and ``world_T_cam``). Raised pixels that were not
+raised already in the before frame, outside the projected robot mask and inside the staging
+ROI are *changed*; after a small closing (sensor dropout splits thin parts) they form
+components. Each component's height-field volume, divided by one part's seen volume (of the
+kind its height says: a C stands 10 mm, an S 7 mm), says how many parts it holds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from planner.types import DepthFrame, Intrinsics, Transform
+from planner.verify.config import VerifyConfig
+
+Roi = tuple[int, int, int, int]  # (u0, v0, u1, v1) [px], half-open
+
+
+@dataclass(frozen=True, slots=True)
+class StagingVerdict:
+    """What lies on the staging surface.
+
+    Attributes:
+        count: 0 (nothing), 1 (one part) or 2 (two or more parts).
+        n_estimate: summed volume ratio over components (about the number of parts).
+        area: changed area [m^2] on the surface plane.
+        volume: height-field volume [m^3] of the changed pixels.
+        components: (kind, volume ratio, area [m^2]) of each component kept.
+        voxels: occupied ``voxel``-sized cubes of the changed pixels' 3D points (about a
+            part's centreline length over the voxel size, whatever its tilt).
+        changed: (H, W) bool, the changed pixels after closing.
+    """
+
+    count: int
+    n_estimate: float
+    area: float
+    volume: float
+    components: tuple[tuple[str, float, float], ...]
+    voxels: int
+    changed: npt.NDArray[np.bool_]
+
+
+def staging_roi(cfg: VerifyConfig, world_T_cam: Transform, intr: Intrinsics,
+                rise: float = 0.03) -> Roi:
+    """Pixel box around the staging rectangle, from the surface up to ``rise`` [m] above it.
+
+    Args:
+        cfg: verifier settings (``staging_xy``, ``staging_half``, ``surface_z``).
+        world_T_cam: (4, 4) OpenCV camera pose in the world [m].
+        intr: intrinsics [px].
+        rise: height [m] above the surface the box must still contain.
+
+    Returns:
+        (u0, v0, u1, v1) [px], half-open, clipped to the image.
+    """
+    cx, cy = cfg.staging_xy
+    hx, hy = cfg.staging_half
+    pts = np.array([[cx + sx * hx, cy + sy * hy, cfg.surface_z + dz, 1.0]
+                    for sx in (-1, 1) for sy in (-1, 1) for dz in (0.0, rise)])
+    cam = (np.linalg.inv(world_T_cam) @ pts.T)[:3]
+    u = intr.fx * cam[0] / cam[2] + intr.cx
+    v = intr.fy * cam[1] / cam[2] + intr.cy
+    u0, v0 = max(int(np.floor(u.min())), 0), max(int(np.floor(v.min())), 0)
+    u1 = min(int(np.ceil(u.max())) + 1, intr.width)
+    v1 = min(int(np.ceil(v.max())) + 1, intr.height)
+    return u0, v0, u1, v1
+
+
+def surface_geometry(frame: DepthFrame, surface_z: float, roi: Roi
+                     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Height above a horizontal plane and the plane area of each pixel, inside ``roi``.
+
+    Args:
+        frame: depth frame with intrinsics and world_T_cam; depth (H, W) [m], 0 = invalid.
+        surface_z: world z of the plane [m].
+        roi: (u0, v0, u1, v1) [px].
+
+    Returns:
+        height: (v1 - v0, u1 - u0) height [m] above the plane, NaN where depth is invalid.
+        pixel_area: same shape, area [m^2] a pixel covers on the plane (at the plane's depth).
+    """
+    if frame.intrinsics is None or frame.world_T_cam is None:
+        raise ValueError("frame needs intrinsics and world_T_cam")
+    k, pose = frame.intrinsics, np.asarray(frame.world_T_cam, dtype=np.float64)
+    u0, v0, u1, v1 = roi
+    z = frame.depth[v0:v1, u0:u1].astype(np.float64)
+    uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
+    rx, ry = (uu - k.cx) / k.fx, (vv - k.cy) / k.fy  # ray with unit z in the camera
+    r_up = pose[2, :3]  # world z axis expressed in camera coordinates (row of world_R_cam)
+    up_dot = r_up[0] * rx + r_up[1] * ry + r_up[2]  # world-z per unit camera depth
+    valid = z > 0
+    height = np.where(valid, z * up_dot + pose[2, 3] - surface_z, np.nan)
+    # planar depth where the ray meets the plane, and the pixel footprint on it
+    z_plane = (surface_z - pose[2, 3]) / np.where(np.abs(up_dot) > 1e-9, up_dot, -1e-9)
+    norm = np.sqrt(rx * rx + ry * ry + 1.0)
+    pixel_area = (z_plane ** 2 / (k.fx * k.fy)) * (1.0 / norm) / np.maximum(
+        np.abs(up_dot) / norm, 1e-6)
+    return height, pixel_area
+
+
+def count_parts_on_surface(before: DepthFrame, after: DepthFrame,
+                           robot_mask: npt.NDArray[np.bool_], surface_z: float, roi: Roi,
+                           cfg: VerifyConfig = VerifyConfig()) -> StagingVerdict:  # noqa: B008
+    """Count the parts that appeared on the staging surface between two frames.
+
+    Args:
+        before: frame of the empty staging area (same camera).
+        after: frame after the hand laid the parts down and moved away.
+        robot_mask: (H, W) bool, robot pixels in ``after`` (``project_robot_mask``).
+        surface_z: world z of the surface [m].
+        roi: (u0, v0, u1, v1) staging ROI [px] (``staging_roi``).
+        cfg: thresholds and part models.
+
+    Returns:
+        The verdict (count 0 / 1 / 2 = two or more).
+    """
+    u0, v0, u1, v1 = roi
+    h_after, pix_area = surface_geometry(after, surface_z, roi)
+    h_before, _ = surface_geometry(before, surface_z, roi)
+    h_seen = np.nan_to_num(h_after, nan=-1.0)
+    raised = (h_seen > cfg.min_height) & (h_seen < cfg.max_height) & _on_staging(after, roi, cfg)
+    new = ~(np.nan_to_num(h_before, nan=-1.0) > cfg.min_height) | (
+        np.nan_to_num(h_after - h_before, nan=np.inf) > cfg.min_change)
+    free = ~robot_mask[v0:v1, u0:u1]
+    changed = (raised & new & free).astype(np.uint8)
+    if cfg.close_px > 0:
+        ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * cfg.close_px + 1,) * 2)
+        changed = cv2.morphologyEx(changed, cv2.MORPH_CLOSE, ker) & free.astype(np.uint8)
+    # heights of pixels the closing added or the sensor dropped: the highest valid neighbour
+    h = np.nan_to_num(h_after, nan=0.0).astype(np.float32)
+    h_fill = cv2.dilate(np.maximum(h, 0.0), np.ones((5, 5), np.uint8))
+    h_used = np.where((h > cfg.min_height) & ~np.isnan(h_after), h, h_fill).astype(np.float64)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(changed, connectivity=8)
+    comps: list[tuple[str, float, float]] = []
+    keep = np.zeros_like(changed, dtype=bool)
+    for i in range(1, n):
+        sel = labels == i
+        area = float(pix_area[sel].sum())
+        if area < cfg.min_component_area:
+            continue
+        keep |= sel
+        heights = h_used[sel]
+        kind = "c" if float(np.percentile(heights, 95)) > cfg.c_height else "s"
+        vol = float((heights * pix_area[sel]).sum())
+        comps.append((kind, vol / cfg.kinds[kind].seen_volume, area))
+    total_area = float(pix_area[keep].sum())
+    volume = float((h_used[keep] * pix_area[keep]).sum())
+    n_est = float(sum(r for _, r, _ in comps))
+    if total_area < cfg.empty_area or not comps:
+        count = 0
+    else:
+        # the summed volume ratio: a part split in two blobs (dropout, the robot mask) still
+        # sums to about one; two parts, touching or not, to about two
+        count = 1 if n_est <= cfg.multi_ratio else 2
+    voxels = occupied_voxels(after, keep, roi, cfg.voxel)
+    if cfg.rule == "voxels" and count > 0:
+        count = 1 if voxels <= cfg.max_single_voxels else 2
+    full = np.zeros(robot_mask.shape, dtype=bool)
+    full[v0:v1, u0:u1] = keep
+    return StagingVerdict(count=count, n_estimate=n_est, area=total_area, volume=volume,
+                          components=tuple(comps), voxels=voxels, changed=full)
+
+
+def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig) -> npt.NDArray[np.bool_]:
+    """(v1 - v0, u1 - u0) bool: pixels whose world point lies over the staging rectangle."""
+    assert frame.intrinsics is not None and frame.world_T_cam is not None
+    u0, v0, u1, v1 = roi
+    z = frame.depth[v0:v1, u0:u1].astype(np.float64)
+    uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
+    pose = np.asarray(frame.world_T_cam, dtype=np.float64)
+    world = frame.intrinsics.backproject(uu, vv, z) @ pose[:3, :3].T + pose[:3, 3]
+    (cx, cy), (hx, hy) = cfg.staging_xy, cfg.staging_half
+    return (z > 0) & (np.abs(world[..., 0] - cx) <= hx) & (np.abs(world[..., 1] - cy) <= hy)
+
+
+def occupied_voxels(frame: DepthFrame, sel: npt.NDArray[np.bool_], roi: Roi, size: float) -> int:
+    """Number of world-aligned cubes of edge ``size`` [m] hit by the valid pixels ``sel``.
+
+    Args:
+        frame: depth frame with intrinsics and world_T_cam.
+        sel: (v1 - v0, u1 - u0) bool pixels inside ``roi``.
+        roi: (u0, v0, u1, v1) [px].
+        size: voxel edge [m].
+
+    Returns:
+        Count of distinct occupied voxels (0 when no selected pixel has valid depth).
+    """
+    assert frame.intrinsics is not None and frame.world_T_cam is not None
+    u0, v0, _, _ = roi
+    z = frame.depth[v0:v0 + sel.shape[0], u0:u0 + sel.shape[1]]
+    vv, uu = np.nonzero(sel & (z > 0))
+    if len(vv) == 0:
+        return 0
+    cam = frame.intrinsics.backproject(uu + u0, vv + v0, z[vv, uu])
+    pose = np.asarray(frame.world_T_cam, dtype=np.float64)
+    world = cam @ pose[:3, :3].T + pose[:3, 3]
+    keys = np.floor(world / size).astype(np.int64)
+    return int(len(np.unique(keys, axis=0)))
+
+
+def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
+    """The staging spot alone, as a frame the grasp planner can use to re-pick from it.
+
+    Inside the staging ROI, every pixel whose world point is not over the staging rectangle
+    (the bin wall, a tray edge) gets the depth the bare table plane would have there, so the
+    planner sees the staged parts on an empty, flat table and nothing else.
+
+    Args:
+        frame: depth frame with intrinsics and world_T_cam; depth (H, W) [m].
+        cfg: staging spot and surface height.
+
+    Returns:
+        A copy of ``frame`` with that depth and ``roi`` set to the staging ROI.
+    """
+    if frame.intrinsics is None or frame.world_T_cam is None:
+        raise ValueError("frame needs intrinsics and world_T_cam")
+    roi = staging_roi(cfg, frame.world_T_cam, frame.intrinsics)
+    u0, v0, u1, v1 = roi
+    k, pose = frame.intrinsics, np.asarray(frame.world_T_cam, dtype=np.float64)
+    uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
+    up_dot = pose[2, 0] * (uu - k.cx) / k.fx + pose[2, 1] * (vv - k.cy) / k.fy + pose[2, 2]
+    table = (cfg.surface_z - pose[2, 3]) / np.where(np.abs(up_dot) > 1e-9, up_dot, -1e-9)
+    depth = frame.depth.copy()
+    crop = depth[v0:v1, u0:u1]
+    keep = _on_staging(frame, roi, cfg)
+    crop[~keep] = table[~keep].astype(depth.dtype)
+    return dataclasses.replace(frame, depth=depth, roi=roi)

@@ -1,8 +1,8 @@
 """NEXTAGE OPEN robot description as plain data (kinematics, limits, groups, named poses).
 
 Numbers are re-entered by hand from the Kawada VRML ``main.wrl`` (limits, real velocity limits
-``uvlimit``) and ``NextageOpen.urdf`` (identical offsets), as tabulated in the project's cell
-notes (§1.2, §1.4, §2.3). Only plain facts are copied; no model file is shipped.
+``uvlimit``) and ``NextageOpen.urdf`` (identical offsets), as tabulated in docs/cell.md (§1.2,
+§1.4, §2.3). Only plain facts are copied; no model file is shipped.
 
 Conventions:
     * Units are SI (m, rad, s). ``pos``/``rpy`` are the child frame's origin and orientation in

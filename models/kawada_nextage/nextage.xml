@@ -73,7 +73,7 @@
         </body>
 
         <!-- Left arm. J0 frame rolled -15 deg about x. -->
-        <body name="LARM_JOINT0_Link" pos="0 0.145 0.370296" quat="0.991445 -0.130526 0 0" gravcomp="1">
+        <body name="LARM_JOINT0_Link" pos="0 0.145 0.370296" euler="-0.261799 0 0" gravcomp="1">
           <inertial pos="-0.00226388 -0.00521383 0.0156081" mass="1.32626"
                     fullinertia="0.00207537 0.00240295 0.00141912 0.00011276 8.927e-05 -4.57e-05"/>
           <joint name="LARM_JOINT0" class="arm_large" axis="0 0 1" range="-1.53589 1.53589"/>
@@ -113,7 +113,7 @@
         </body>
 
         <!-- Right arm: mirror image (y offsets, J0 roll, J3 limits, products of inertia). -->
-        <body name="RARM_JOINT0_Link" pos="0 -0.145 0.370296" quat="0.991445 0.130526 0 0" gravcomp="1">
+        <body name="RARM_JOINT0_Link" pos="0 -0.145 0.370296" euler="0.261799 0 0" gravcomp="1">
           <inertial pos="-0.00226388 0.00521383 0.0156081" mass="1.32626"
                     fullinertia="0.00207537 0.00240295 0.00141912 -0.00011276 8.927e-05 4.57e-05"/>
           <joint name="RARM_JOINT0" class="arm_large" axis="0 0 1" range="-1.53589 1.53589"/>

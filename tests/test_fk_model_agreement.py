@@ -63,7 +63,7 @@ def test_planner_fk_equals_mujoco_at_random_joint_vectors(twin_world: TwinWorld,
                                                                        (N_SAMPLES, 7))
     rot, pos = joint_frames(arm, q)  # WAIST frame
     tcp = tcp_poses(arm, q)
-    bodies = [m.body(f"nextage/{j.child}").id for j in chain]
+    bodies = [twin_world.link_body[j.child] for j in chain]
     site = twin_world.tcp_site[arm]
     w_rot, w_pos = WORLD_T_WAIST[:3, :3], WORLD_T_WAIST[:3, 3]
     mj_rot = np.empty((N_SAMPLES, 7, 3, 3))

@@ -105,7 +105,7 @@ def test_tcp_site_is_at_the_documented_offset():
     m, d = world.model, world.data
     mujoco.mj_kinematics(m, d)
     for arm, offset in (("larm", 0.158), ("rarm", 0.158)):
-        j5 = m.body(f"nextage/{arm.upper()}_JOINT5_Link").id
+        j5 = world.link_body[f"{arm.upper()}_JOINT5_Link"]
         tcp = d.site_xpos[world.tcp_site[arm]]
         x_axis = d.xmat[j5].reshape(3, 3)[:, 0]
         assert np.allclose(tcp, d.xpos[j5] - offset * x_axis, atol=1e-9)

@@ -19,7 +19,7 @@ import numpy as np
 from planner.motion.kinematics import joint_frames, tcp_poses
 from planner.motion.pick import PickPlan
 from planner.nextage import GROUPS, ArmName
-from twin.sim.world import ROBOT_PREFIX, TwinWorld
+from twin.sim.world import TwinWorld
 
 CELL_BODIES = ("world", "table", "bin", "tray_left", "tray_right")
 
@@ -36,8 +36,7 @@ class CellCollisionChecker:
         self.data = self._empty.data
         self.spacing = spacing
         m = self.model
-        root = m.body(ROBOT_PREFIX).id
-        self._robot_geom = m.body_rootid[m.geom_bodyid] == root
+        self._robot_geom = m.body_rootid[m.geom_bodyid] == self._empty.robot_body
         cell = {m.body(n).id for n in CELL_BODIES}
         self._cell_geom = np.isin(m.geom_bodyid, list(cell))
 

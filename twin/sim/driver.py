@@ -191,7 +191,7 @@ class SimDriver:
         w = self.world
         w.data.ctrl[w.gripper_act[arm]] = GRIPPER_OPEN_CTRL if command == "open" \
             else GRIPPER_CLOSE_CTRL
-        dof = w.model.jnt_dofadr[w.model.joint(f"nextage/{arm}_hand/finger_left").id]
+        dof = w.finger_dof[arm]
         steps = int(GRIPPER_TIMEOUT / w.model.opt.timestep)
         for i in range(steps):
             mujoco.mj_step(w.model, w.data)

@@ -11,9 +11,8 @@ import numpy.typing as npt
 
 from planner.nextage import JOINTS, POSE_ORDER, named_pose
 from twin.errors import SimulationError
-from twin.sim.scene import ARMS, PARKING_XY, PARKING_Z, CellModel, build_cell, part_name
+from twin.sim.scene import ARMS, PARKING_XY, PARKING_Z, CellModel, build_cell
 
-ROBOT_PREFIX = "nextage/"
 JOINT_NAMES: tuple[str, ...] = tuple(j.name for j in JOINTS)  # hrpsys names, table order
 
 # Bin interior in world coordinates (cell.xml): centre (0.53, 0.06), inner 0.395 x 0.478 m.
@@ -67,24 +66,24 @@ class TwinWorld:
         self.cell = cell or build_cell(part_kinds)
         self.model: mujoco.MjModel = self.cell.model
         self.data = mujoco.MjData(self.model)
-        m = self.model
-        self.joint_qpos = {n: int(m.joint(ROBOT_PREFIX + n).qposadr[0]) for n in JOINT_NAMES}
-        self.joint_dof = {n: int(m.joint(ROBOT_PREFIX + n).dofadr[0]) for n in JOINT_NAMES}
-        self.actuator = {n: int(m.actuator(ROBOT_PREFIX + n).id) for n in JOINT_NAMES}
+        m, names = self.model, self.cell.names
+        self.joint_qpos = {n: int(m.joint(names.joints[n]).qposadr[0]) for n in JOINT_NAMES}
+        self.joint_dof = {n: int(m.joint(names.joints[n]).dofadr[0]) for n in JOINT_NAMES}
+        self.actuator = {n: int(m.actuator(names.actuators[n]).id) for n in JOINT_NAMES}
+        self.robot_body = int(m.body(names.robot).id)  # the robot's root (attachment frame)
+        self.link_body = {n: int(m.body(b).id) for n, b in names.links.items()}
         self.robot_qpos = np.array([self.joint_qpos[n] for n in JOINT_NAMES])
         self.robot_dof = np.array([self.joint_dof[n] for n in JOINT_NAMES])
         self.robot_act = np.array([self.actuator[n] for n in JOINT_NAMES])
-        self.gripper_act = {a: int(m.actuator(f"{ROBOT_PREFIX}{a}_hand/gripper").id) for a in ARMS}
-        self.finger_qpos = {
-            a: int(m.joint(f"{ROBOT_PREFIX}{a}_hand/finger_left").qposadr[0]) for a in ARMS
-        }
+        self.gripper_act = {a: int(m.actuator(names.gripper[a]).id) for a in ARMS}
+        self.finger_qpos = {a: int(m.joint(names.fingers[a][0]).qposadr[0]) for a in ARMS}
+        self.finger_dof = {a: int(m.joint(names.fingers[a][0]).dofadr[0]) for a in ARMS}
         self.finger_geoms = {
-            a: (m.geom(f"{ROBOT_PREFIX}{a}_hand/finger_left").id,
-                m.geom(f"{ROBOT_PREFIX}{a}_hand/finger_right").id)
+            a: (m.geom(names.finger_geoms[a][0]).id, m.geom(names.finger_geoms[a][1]).id)
             for a in ARMS
         }  # fmt: skip
-        self.tcp_site = {a: int(m.site(f"{ROBOT_PREFIX}{a}_hand/tcp").id) for a in ARMS}
-        self.lifter_mocap = int(m.body_mocapid[m.body("lifter").id])
+        self.tcp_site = {a: int(m.site(names.tcp[a]).id) for a in ARMS}
+        self.lifter_mocap = int(m.body_mocapid[m.body(names.lifter).id])
         self.parts: tuple[PartHandle, ...] = tuple(self._part_handle(i, k)
                                                    for i, k in enumerate(self.cell.part_kinds))
         self._part_of_body = np.full(m.nbody, -1)
@@ -94,13 +93,14 @@ class TwinWorld:
         self.reset(dict(zip(POSE_ORDER, named_pose("off"), strict=True)))
 
     def _part_handle(self, i: int, kind: str) -> PartHandle:
-        m = self.model
-        body = m.body(part_name(i)).id
+        m, names = self.model, self.cell.names
+        body = m.body(names.parts[i]).id
         jnt = m.body_jntadr[body]
         geoms = tuple(int(g) for g in np.nonzero(m.body_rootid[m.geom_bodyid] == body)[0])
-        link = m.body(f"{part_name(i)}part").id
+        link = m.body(names.part_links[i]).id
         return PartHandle(index=i, kind=kind, body=body, link=link, qpos=int(m.jnt_qposadr[jnt]),
-                          dof=int(m.jnt_dofadr[jnt]), geoms=geoms, weld=m.equality(f"lift{i}").id)
+                          dof=int(m.jnt_dofadr[jnt]), geoms=geoms,
+                          weld=m.equality(names.welds[i]).id)
 
     # ---- robot -------------------------------------------------------------------------
     def set_robot_pose(self, q: npt.ArrayLike | Mapping[str, float]) -> None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol, runtime_checkable
+from typing import Literal, Protocol, Self, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -93,6 +93,12 @@ class CellDriver(Protocol):
 
     def disconnect(self) -> None:
         """Close connections (idempotent)."""
+
+    def __enter__(self) -> Self:
+        """``connect()``; returns the driver."""
+
+    def __exit__(self, *exc: object) -> None:
+        """``disconnect()``."""
 
     def read_joints(self) -> JointState:
         """The latest measured joint state."""

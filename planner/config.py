@@ -225,7 +225,7 @@ class GraspabilityConfig:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class SelectConfig:
-    """Ranking grasps and combining them with the entanglement map (spec §7).
+    """Ranking grasps and combining them with the entanglement map (docs/algorithm.md §7).
 
     Attributes:
         n_grasps: number of ranked grasps returned.
@@ -240,9 +240,9 @@ class SelectConfig:
         alpha: weight of G for "weighted_sum".
         min_relative_graspability: the topology method only takes grasps whose graspability is
             at least this share of the image's best; a low-E window whose grasps are all worse
-            counts as having none, and the search moves to the next windows (spec §7). Without
-            it the method picked barely graspable wire tips in untangled corners, and the
-            fingers closed on nothing (seen in the twin).
+            counts as having none, and the search moves to the next windows
+            (docs/algorithm.md §7). Without it the method picked barely graspable wire tips in
+            untangled corners, and the fingers closed on nothing (seen in the twin).
         search: where the topology method looks. "regions" (the paper's): the best grasps
             inside the ``k_regions`` lowest-E windows. "candidates": graspability's own best
             ``n_grasps`` grasps over the whole bin, re-ranked by G * (1 - E) with E at each

@@ -38,12 +38,21 @@ class VerifyConfig:
 
     Attributes:
         surface_z: world z of the staging surface (table top) [m].
-        staging_xy: (2,) world x, y of the staging spot centre [m].
-        staging_half: (2,) half extents of the staging ROI on the surface [m].
+        staging_xy: (2,) world x, y of the watched staging area's centre [m].
+        staging_half: (2,) half extents of the watched staging area on the surface [m]:
+            larger than the spot where parts are laid, since a part hanging from another
+            swings and lands a few centimetres away, and what lands must be seen.
+        place_xy: (2,) world x, y where the hand lays parts down [m].
         drop_height: TCP height above the surface where the hand opens [m].
         lower: straight TCP descent [m] onto ``drop_height`` from the transfer pose above.
-        max_height: raised pixels higher than this above the surface are not parts lying
-            flat (a wall, the robot) [m].
+        tray_drop_lowering: a verified single part is dropped this much lower over the
+            output tray than a plain pick drops its parts [m].
+        tray_rise: a part re-picked from the staging spot rises straight to this height above
+            the surface before it moves over the tray (its walls stand 50 mm) [m].
+        max_height: raised pixels higher than this above the surface are not parts (the
+            robot's margin, a wall seen past the mask) [m].
+        tall_height: one part lying flat is never taller than this [m]; a higher 99th
+            percentile means parts lie on each other or one stands hooked in another.
         clear_height: straight TCP rise after opening, before the joint move home [m].
         min_height: a pixel is raised when it is this much above the surface [m].
         min_change: and this much higher than in the before frame (if valid there) [m].
@@ -62,11 +71,15 @@ class VerifyConfig:
     """
 
     surface_z: float = 0.911
-    staging_xy: tuple[float, float] = (0.48, 0.385)
-    staging_half: tuple[float, float] = (0.07, 0.055)
+    staging_xy: tuple[float, float] = (0.51, 0.385)
+    staging_half: tuple[float, float] = (0.11, 0.055)
+    place_xy: tuple[float, float] = (0.47, 0.385)
     drop_height: float = 0.06
-    lower: float = 0.10
-    max_height: float = 0.04
+    lower: float = 0.06
+    tray_drop_lowering: float = 0.10
+    tray_rise: float = 0.15
+    max_height: float = 0.12
+    tall_height: float = 0.017
     clear_height: float = 0.06
     min_height: float = 0.002
     min_change: float = 0.002

@@ -100,7 +100,7 @@ def primitive_points(p: Primitive, finger_half_open: float = FINGER_HALF_OPEN_MA
         local = np.concatenate([ring + [0, 0, -b], ring + [0, 0, b]])
     else:  # capsule: two spheres at the segment ends
         local = np.concatenate([a * _UNIT_SPHERE + [0, 0, -b], a * _UNIT_SPHERE + [0, 0, b]])
-    pts = local @ rot.T + np.array(p.pos)
+    pts: FloatArray = local @ rot.T + np.array(p.pos)
     if any(p.slide):  # a finger: sweep it from closed (0) to ``finger_half_open``
         pts = np.concatenate([pts, pts + finger_half_open * np.array(p.slide)])
     return pts
@@ -140,5 +140,5 @@ def project_robot_mask(q: npt.ArrayLike, world_T_cam: Transform, intr: Intrinsic
         cv2.fillConvexPoly(mask, hull, 1)
     if margin_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin_px + 1, 2 * margin_px + 1))
-        mask = cv2.dilate(mask, k)
+        return np.asarray(cv2.dilate(mask, k)).astype(bool)
     return mask.astype(bool)

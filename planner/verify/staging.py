@@ -159,6 +159,8 @@ def count_parts_on_surface(before: DepthFrame, after: DepthFrame,
         # the summed volume ratio: a part split in two blobs (dropout, the robot mask) still
         # sums to about one; two parts, touching or not, to about two
         count = 1 if n_est <= cfg.multi_ratio else 2
+        if float(np.percentile(h_used[keep], 99)) > cfg.tall_height:
+            count = 2
     voxels = occupied_voxels(after, keep, roi, cfg.voxel)
     if cfg.rule == "voxels" and count > 0:
         count = 1 if voxels <= cfg.max_single_voxels else 2
@@ -208,9 +210,10 @@ def occupied_voxels(frame: DepthFrame, sel: npt.NDArray[np.bool_], roi: Roi, siz
 def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
     """The staging spot alone, as a frame the grasp planner can use to re-pick from it.
 
-    Inside the staging ROI, every pixel whose world point is not over the staging rectangle
-    (the bin wall, a tray edge) gets the depth the bare table plane would have there, so the
-    planner sees the staged parts on an empty, flat table and nothing else.
+    Every pixel whose world point is not over the staging rectangle, or is higher than parts
+    lying flat can be (the bin wall, a tray edge, the robot), gets the depth the bare table
+    plane would have there, so the planner (which looks a little beyond its ROI for the hand
+    body) sees the staged parts on an empty, flat table and nothing else.
 
     Args:
         frame: depth frame with intrinsics and world_T_cam; depth (H, W) [m].
@@ -221,14 +224,16 @@ def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
     """
     if frame.intrinsics is None or frame.world_T_cam is None:
         raise ValueError("frame needs intrinsics and world_T_cam")
-    roi = staging_roi(cfg, frame.world_T_cam, frame.intrinsics)
-    u0, v0, u1, v1 = roi
     k, pose = frame.intrinsics, np.asarray(frame.world_T_cam, dtype=np.float64)
-    uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
+    h, w = frame.depth.shape
+    uu, vv = np.meshgrid(np.arange(w), np.arange(h))
     up_dot = pose[2, 0] * (uu - k.cx) / k.fx + pose[2, 1] * (vv - k.cy) / k.fy + pose[2, 2]
     table = (cfg.surface_z - pose[2, 3]) / np.where(np.abs(up_dot) > 1e-9, up_dot, -1e-9)
-    depth = frame.depth.copy()
+    depth = np.where(table > 0, table, 0.0).astype(frame.depth.dtype)
+    roi = staging_roi(cfg, frame.world_T_cam, k)
+    u0, v0, u1, v1 = roi
+    height, _ = surface_geometry(frame, cfg.surface_z, roi)
+    keep = _on_staging(frame, roi, cfg) & (np.nan_to_num(height, nan=0.0) < cfg.max_height)
     crop = depth[v0:v1, u0:u1]
-    keep = _on_staging(frame, roi, cfg)
-    crop[~keep] = table[~keep].astype(depth.dtype)
+    crop[keep] = frame.depth[v0:v1, u0:u1][keep]
     return dataclasses.replace(frame, depth=depth, roi=roi)

@@ -45,7 +45,7 @@ class Trial:
     """One trial: a pile, a method, a seed, a number of picks."""
 
     pile: PileKind
-    method: str  # one of twin.cell.methods.METHODS
+    method: str  # one of twin.cell.methods.METHODS, optionally + VERIFY_SUFFIX
     trial: int
     seed: int
     picks: int
@@ -83,6 +83,28 @@ class PickRow:
     cycle_s: float
     reason: str
     protocol: str = "redrop"
+    tries: int = 1
+    verdict: str = ""
+    delivered: int = 0
+    robot_s: float = 0.0
+
+
+VERIFY_SUFFIX = "+verify"
+"""A method label ending in this runs the method with the camera check and recovery."""
+
+
+def base_method(label: str) -> tuple[str, bool]:
+    """(product method, verify?) of a bench label such as ``graspability+verify``."""
+    if label.endswith(VERIFY_SUFFIX):
+        return label[: -len(VERIFY_SUFFIX)], True
+    return label, False
+
+
+def is_single(row: PickRow) -> bool:
+    """The pick put exactly one part in the tray (unverified: the oracle saw one lifted)."""
+    if base_method(row.method)[1]:
+        return row.outcome in ("success", "success_after_retry") and row.delivered == 1
+    return row.outcome == "success"
 
 
 def run_trial(trial: Trial) -> list[PickRow]:
@@ -98,13 +120,14 @@ def run_trial(trial: Trial) -> list[PickRow]:
     with driver:
         move_to(driver, observe_pose_full())
         rerank = None
-        if trial.method == "cnn":
+        method, verify = base_method(trial.method)
+        if method == "cnn":
             from planner.grasp.learned import CnnRanker
 
             if trial.model is None:
                 raise ValueError("method 'cnn' needs a trained model (Trial.model)")
             rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
-        cycle = twin_cycle(world, driver, trial.method, trial.arm, rerank=rerank)
+        cycle = twin_cycle(world, driver, method, trial.arm, rerank=rerank, verify=verify)
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
                 repour(world, trial, k)
@@ -114,7 +137,9 @@ def run_trial(trial: Trial) -> list[PickRow]:
                                 n_lifted=r.n_lifted or 0, plan_ms=round(r.plan_ms, 3),
                                 motion_ms=round(r.motion_ms, 3), cycle_s=round(r.cycle_s, 3),
                                 reason=(r.reason or "").replace("\n", " ")[:200],
-                                protocol=trial.protocol))
+                                protocol=trial.protocol, tries=r.tries,
+                                verdict=r.verdict or "", delivered=r.delivered or 0,
+                                robot_s=round(r.sim_s, 3)))
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)

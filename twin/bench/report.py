@@ -9,7 +9,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from twin.bench.bench import PAPER_DECISION_S, PAPER_TABLE, PickRow, as_dict, sign_test, wilson
+from twin.bench.bench import (
+    PAPER_DECISION_S,
+    PAPER_TABLE,
+    VERIFY_SUFFIX,
+    PickRow,
+    as_dict,
+    is_single,
+    sign_test,
+    wilson,
+)
 
 PILE_LABEL = {"c": "C-shaped", "s": "S-shaped", "mixed": "mixed"}
 
@@ -25,7 +34,7 @@ def write_csv(rows: Sequence[PickRow], path: Path) -> None:
 def rates(rows: Sequence[PickRow], pile: str | None, method: str) -> tuple[int, int]:
     """(successes, picks) for a pile (None = all) and method."""
     sel = [r for r in rows if r.method == method and (pile is None or r.pile == pile)]
-    return sum(r.outcome == "success" for r in sel), len(sel)
+    return sum(is_single(r) for r in sel), len(sel)
 
 
 def _cell(k: int, n: int) -> str:
@@ -61,6 +70,7 @@ def markdown_table(rows: Sequence[PickRow], piles: Sequence[str], methods: Seque
     lines += ["", "Cells: exactly-one-part picks / picks (rate, Wilson 95 % interval). "
               "Paper: real NEXTAGE, 3 trials x 20 picks per pile, Core i5-6400.", ""]
     lines += paired_lines(rows, methods)
+    lines += verify_lines(rows, methods)
     outcome_names = sorted({r.outcome for r in rows})
     lines += ["| pile | method | " + " | ".join(outcome_names) + " |",
               "|" + "---|" * (2 + len(outcome_names))]
@@ -80,7 +90,7 @@ def paired_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
     """
     if len(methods) < 2:
         return []
-    by = {(r.method, r.seed, r.trial, r.pick): r.outcome == "success" for r in rows
+    by = {(r.method, r.seed, r.trial, r.pick): is_single(r) for r in rows
           if r.pick == 0 or r.protocol == "repour"}
     base = methods[0]
     out = [f"Paired with {base} on the same pile states (single for this method and not for "
@@ -92,6 +102,43 @@ def paired_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
         out.append(f"- {m}: +{win} / -{loss} of {len(keys)} "
                    f"(two-sided sign test p = {sign_test(win, loss):.3f})")
     return [*out, ""]
+
+
+def _verify_metrics(sel: Sequence[PickRow]) -> dict[str, str]:
+    n = len(sel)
+    singles = [r for r in sel if is_single(r)]
+    first = sum(is_single(r) and r.tries == 1 for r in sel)
+    delivered = [r for r in sel if r.delivered > 0]
+    false = sum(r.delivered > 1 for r in sel)
+    tries = sum(r.tries for r in sel)
+    robot = sum(r.robot_s for r in sel)
+    per_part = robot / len(singles) if singles else float("nan")
+    return {
+        "first-try single rate": f"{first}/{n} ({first / n:.0%})" if n else "-",
+        "delivered-single rate": _cell(len(singles), n),
+        "false accepts (deliveries of more than one part)":
+            f"{false}/{len(delivered)} ({false / len(delivered):.1%})" if delivered else "0/0",
+        "mean tries per delivered part": f"{tries / len(singles):.2f}" if singles else "-",
+        "robot time per pick": f"{robot / n:.1f} s" if n else "-",
+        "robot time per delivered single part": (
+            f"{per_part:.1f} s ({3600 / per_part:.0f} parts/h)" if singles else "-"),
+    }
+
+
+def verify_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
+    """Each ``<method>+verify`` against ``<method>`` on the same picks (paired)."""
+    out: list[str] = []
+    for m in methods:
+        if m.endswith(VERIFY_SUFFIX) or f"{m}{VERIFY_SUFFIX}" not in methods:
+            continue
+        v = f"{m}{VERIFY_SUFFIX}"
+        off = _verify_metrics([r for r in rows if r.method == m])
+        on = _verify_metrics([r for r in rows if r.method == v])
+        out += [f"Camera check and recovery, {m}: the same picks with the check off and on",
+                "", f"| | {m} | {v} |", "|---|---|---|"]
+        out += [f"| {k} | {off[k]} | {on[k]} |" for k in off]
+        out.append("")
+    return out
 
 
 def bar_chart(rows: Sequence[PickRow], piles: Sequence[str], methods: Sequence[str],

@@ -23,7 +23,7 @@ from planner.grasp.grasps import Method, PlanResult
 from planner.grasp.plan import plan
 from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
-from planner.nextage import GROUPS, JOINT_NAMES
+from planner.nextage import GROUPS, JOINT_NAMES, ArmName
 from planner.types import DepthFrame, Transform
 from planner.verify.config import VerifyConfig
 from twin.cell.observer import CycleObserver
@@ -134,7 +134,7 @@ class CycleResult:
     plan: PlanResult | None = field(default=None, repr=False, compare=False)
 
 
-def arm_q7(state: JointState, arm: str) -> np.ndarray:
+def arm_q7(state: JointState, arm: ArmName) -> np.ndarray:
     """(7,) [torso, J0..J5] of ``arm`` from a full joint state [rad]."""
     names = GROUPS["torso"] + GROUPS[arm]
     return np.array([state.position[JOINT_NAMES.index(n)] for n in names])
@@ -259,10 +259,13 @@ class PickCycle:
                 reason: str | None = None, n: int | None = None, rank: int | None = None,
                 tried: int = 0, sim_s: float = 0.0, result: PlanResult | None = None
                 ) -> CycleResult:
-        full = {"capture_ms": 0.0, "plan_ms": 0.0, "motion_ms": 0.0, "execute_s": 0.0, **timings}
         return CycleResult(cycle=cycle, outcome=outcome, reason=reason, n_lifted=n,
-                           grasp_rank=rank, candidates_tried=tried, sim_s=sim_s,
-                           cycle_s=time.perf_counter() - t_cycle, plan=result, **full)
+                           grasp_rank=rank, candidates_tried=tried,
+                           capture_ms=timings.get("capture_ms", 0.0),
+                           plan_ms=timings.get("plan_ms", 0.0),
+                           motion_ms=timings.get("motion_ms", 0.0),
+                           execute_s=timings.get("execute_s", 0.0), sim_s=sim_s,
+                           cycle_s=time.perf_counter() - t_cycle, plan=result)
 
     def _plan_chosen(self, result: PlanResult, frame: DepthFrame | None, rank: int | None,
                      plan_ms: float) -> None:
@@ -297,8 +300,9 @@ class PickCycle:
         rank, pick, tried, timings["motion_ms"], why = self._choose(result, state)
         if (pick is None and result.method == "topology" and isinstance(frame, DepthFrame)
                 and self.cfg.planner.select.search == "regions"):
-            # Spec 7's last fallback, extended to reach: when no low-entanglement grasp can be
-            # reached (or would hit the cell), rank by plain graspability over the whole bin.
+            # The last fallback of docs/algorithm.md §7, extended to reach: when no
+            # low-entanglement grasp can be reached (or would hit the cell), rank by plain
+            # graspability over the whole bin.
             # (search="candidates" already ranks graspability's own grasps: nothing to add.)
             t0 = time.perf_counter()
             fallback = plan(frame, "graspability", self.cfg.planner)

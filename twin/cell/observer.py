@@ -2,8 +2,9 @@
 
 A ``CycleObserver`` hears every step of a cycle in order: start, frame, plan, the planned
 motion, each executed phase, each gripper command, the verdict, the camera checks and
-recovery steps of a verified pick, free-text events and the outcome. Observers only watch: they never change what the cycle does. ``CycleObserverBase``
-gives no-op defaults so an implementation overrides just what it needs.
+recovery steps of a verified pick, free-text events and the outcome. Observers only watch:
+they never change what the cycle does. ``CycleObserverBase`` gives no-op defaults so an
+implementation overrides just what it needs.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import TYPE_CHECKING, Protocol
 from drivers.base import ExecutionReport, GripperState
 from planner.grasp.grasps import PlanResult
 from planner.motion.pick import PickPlan
-from planner.types import DepthFrame, JointTrajectory
+from planner.types import DepthFrame, JointGroup, JointTrajectory
 
 if TYPE_CHECKING:  # only types: the cycle module imports this one
     from twin.cell.cycle import CycleResult
@@ -38,7 +39,7 @@ class CycleObserver(Protocol):
     def on_motion(self, pick: PickPlan) -> None:
         """The joint trajectories planned for the chosen grasp (every phase)."""
 
-    def on_executed(self, phase: str, planned: Mapping[str, JointTrajectory],
+    def on_executed(self, phase: str, planned: Mapping[JointGroup, JointTrajectory],
                     report: ExecutionReport) -> None:
         """One phase ran: the planned trajectories per group and what the driver reported."""
 
@@ -77,7 +78,7 @@ class CycleObserverBase:
     def on_motion(self, pick: PickPlan) -> None:
         """Ignored."""
 
-    def on_executed(self, phase: str, planned: Mapping[str, JointTrajectory],
+    def on_executed(self, phase: str, planned: Mapping[JointGroup, JointTrajectory],
                     report: ExecutionReport) -> None:
         """Ignored."""
 

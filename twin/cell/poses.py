@@ -15,21 +15,23 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
-from planner.nextage import GROUPS, JOINT_NAMES, arm_pose
+from planner.nextage import GROUPS, JOINT_NAMES, ArmName, arm_pose
 from planner.types import Transform
 from planner.verify.config import VerifyConfig
 from twin.sim.world import TRAY_CENTER
 
 OBSERVE_TCP = {"larm": (0.30, 0.42, 1.12), "rarm": (0.30, -0.30, 1.12)}  # world [m]
 # Staging spots of verified picks: the free table beyond each output tray, in the bin camera's
-# view and in reach of that side's hand at every grasp yaw; a transfer from the bin to it
-# does not pass over the tray (world x, y [m]).
-STAGING_XY = {"larm": (0.48, 0.385), "rarm": (0.48, -0.325)}
+# view; a transfer from the bin to it does not pass over the tray. Parts are laid at PLACE_XY
+# (in reach of that side's hand at every grasp yaw); the camera watches STAGING_XY +- the
+# config's half extents, wider, for parts that swing off on the way (world x, y [m]).
+STAGING_XY = {"larm": (0.51, 0.385), "rarm": (0.51, -0.325)}
+PLACE_XY = {"larm": (0.47, 0.385), "rarm": (0.47, -0.325)}
 DROP_HEIGHT = 0.25  # m above the tray floor: a part hanging from the fingers clears walls
 
 
 @cache
-def observe_pose(arm: str) -> npt.NDArray[np.float64]:
+def observe_pose(arm: ArmName) -> npt.NDArray[np.float64]:
     """(7,) [torso, J0..J5] [rad] with the hand up and to the side, torso straight."""
     target = top_down_grasp_pose(np.array(OBSERVE_TCP[arm]), 0.0)
     q = solve_grasp_ik(arm, target, arm_pose("factory", arm), use_torso=False).q
@@ -55,4 +57,5 @@ def drop_pose(arm: str) -> Transform:
 
 def staging_config(arm: str, base: VerifyConfig | None = None) -> VerifyConfig:
     """The camera check's settings with ``arm``'s staging spot."""
-    return dataclasses.replace(base or VerifyConfig(), staging_xy=STAGING_XY[arm])
+    return dataclasses.replace(base or VerifyConfig(), staging_xy=STAGING_XY[arm],
+                               place_xy=PLACE_XY[arm])

@@ -53,18 +53,18 @@ def geom_archetype(m: mujoco.MjModel, geoms: list[int]) -> list[rr.AsComponents]
             cyls.append((2 * m.geom_size[g, 1], m.geom_size[g, 0], pos, xyzw, rgba))
     out: list[rr.AsComponents] = []
     if boxes:
-        hs, c, q, col = zip(*boxes)
+        hs, c, q, col = zip(*boxes, strict=True)
         out.append(rr.Boxes3D(half_sizes=hs, centers=c, quaternions=q, colors=col,
                               fill_mode="solid"))
     if caps:
-        ln, r, c, q, col = zip(*caps)
+        ln, r, c, q, col = zip(*caps, strict=True)
         # rerun capsules run along +z from the translation; MuJoCo's are centred on pos.
         starts = [np.asarray(p) - rotation_xyzw(qq)[:, 2] * length / 2
                   for p, length, qq in zip(c, ln, q, strict=True)]
         out.append(rr.Capsules3D(lengths=ln, radii=r, translations=starts, quaternions=q,
                                  colors=col))
     if cyls:
-        ln, r, c, q, col = zip(*cyls)
+        ln, r, c, q, col = zip(*cyls, strict=True)
         out.append(rr.Cylinders3D(lengths=ln, radii=r, centers=c, quaternions=q, colors=col,
                                   fill_mode="solid"))
     return out

@@ -13,6 +13,7 @@ import numpy as np
 
 from drivers.base import CellDriver
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
+from planner.nextage import ArmName
 from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle, arm_q7
 
 log = logging.getLogger(__name__)
@@ -80,7 +81,8 @@ def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
     return path
 
 
-def move_to(driver: CellDriver, q_target: np.ndarray, arms: Iterable[str] = ("larm", "rarm"),
+def move_to(driver: CellDriver, q_target: np.ndarray,
+            arms: Iterable[ArmName] = ("larm", "rarm"),
             speed_scale: float = 0.5) -> None:
     """Joint-space move of each arm (torso included) to its entry of ``q_target`` (15,)."""
     from planner.nextage import GROUPS, JOINT_NAMES

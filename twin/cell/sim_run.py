@@ -18,7 +18,7 @@ from twin.cell.run_config import PickRunConfig
 from twin.cell.telemetry import RunRecorder
 from twin.sim.camera import CameraConfig
 from twin.sim.noise import DepthNoiseConfig
-from twin.sim.pile import PileConfig, new_pile
+from twin.sim.pile import PileConfig, new_pile, pile_kind
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +47,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
             observers: Sequence[CycleObserver] = ()) -> RunReport:
     """Pick cycles on a fresh twin pile; every cycle recorded under ``cfg.logs``."""
     t0 = time.perf_counter()
-    world, pile = new_pile(PileConfig(kind=cfg.parts, count=cfg.count, seed=cfg.seed))
+    world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed))
     log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", cfg.parts, cfg.count, cfg.seed,
              pile.in_bin, time.perf_counter() - t0)
     noise = DepthNoiseConfig() if cfg.noise else None

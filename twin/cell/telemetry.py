@@ -3,7 +3,7 @@
 All files of a run share one recording id, so ``rerun logs/<run>/*.rrd`` opens them as one
 recording on the ``cycle`` and ``sim_time`` timelines. Each file is flushed and closed at the
 end of its cycle (footer written), so a run killed mid-cycle leaves every earlier cycle
-readable (sim-pitfalls 2.5).
+readable (docs/twin-physics.md §11).
 
 Entity paths (stable):
     world/camera                    Transform3D (static), OpenCV camera frame
@@ -38,7 +38,7 @@ import rerun.blueprint as rrb
 from drivers.base import ExecutionReport
 from planner.grasp.grasps import PlanResult
 from planner.nextage import JOINT_NAMES
-from planner.types import DepthFrame, JointTrajectory
+from planner.types import DepthFrame, JointGroup, JointTrajectory
 from twin.cell.cycle import CycleResult
 from twin.cell.observer import CycleObserverBase
 from twin.cell.rerun_shapes import colormap, geom_archetype, to_input_image
@@ -133,9 +133,8 @@ class CycleRecorder:
                 rec.log(f"{path}/shape{i}", arch, static=True)
             if b not in self.track.bodies:
                 d = self.world.data
-                q = d.xquat[b]
-                rec.log(path, rr.Transform3D(translation=d.xpos[b],
-                                             quaternion=[q[1], q[2], q[3], q[0]]), static=True)
+                q = rr.Quaternion(xyzw=d.xquat[b][[1, 2, 3, 0]])
+                rec.log(path, rr.Transform3D(translation=d.xpos[b], quaternion=q), static=True)
 
     # ---- during the cycle ------------------------------------------------------------------
     def sample_bodies(self, sim_time: float) -> None:
@@ -178,7 +177,8 @@ class CycleRecorder:
         seg = plan.segments_input_px() + 0.5
         if len(seg):
             rec.log("world/camera/image/segments",
-                    rr.LineStrips2D(seg.reshape(-1, 2, 2), radii=0.8, colors=[255, 255, 0]))
+                    rr.LineStrips2D(list(seg.reshape(-1, 2, 2)), radii=0.8,
+                                    colors=[255, 255, 0]))
         if plan.E is not None:
             emap = to_input_image(plan, plan.E, shape)
             rec.log("world/camera/image/entanglement", rr.Image(colormap(emap, 0.45)))
@@ -205,8 +205,8 @@ class CycleRecorder:
         if pts:
             rec.log("world/grasps/ranked", rr.Points3D(pts, radii=0.004, colors=[0, 200, 255],
                                                        labels=labels[: len(pts)]))
-        if chosen is not None and plan.grasps[chosen].world_T_grasp is not None:
-            pose = plan.grasps[chosen].world_T_grasp
+        pose = plan.grasps[chosen].world_T_grasp if chosen is not None else None
+        if pose is not None:
             rec.log("world/grasps/chosen", rr.Transform3D(translation=pose[:3, 3],
                                                           mat3x3=pose[:3, :3]),
                     rr.TransformAxes3D(axis_length=0.05))
@@ -241,7 +241,7 @@ class CycleRecorder:
         rec.log("verify/verdict", rr.TextLog(f"{check.stage}: {check.verdict} [{parts}]",
                                              level=level))
 
-    def log_event(self, text: str, level: str = rr.TextLogLevel.INFO) -> None:
+    def log_event(self, text: str, level: str = str(rr.TextLogLevel.INFO)) -> None:
         """A log line at the current sim time."""
         self.rec.set_time("sim_time", duration=self.clock())
         self.rec.log("events", rr.TextLog(text, level=level))
@@ -322,7 +322,7 @@ class RunRecorder(CycleObserverBase):
         if self.current is not None and frame is not None:
             self.current.log_plan(result, frame, chosen, plan_ms)
 
-    def on_executed(self, phase: str, planned: Mapping[str, JointTrajectory],
+    def on_executed(self, phase: str, planned: Mapping[JointGroup, JointTrajectory],
                     report: ExecutionReport) -> None:
         """Planned joints (the plan itself) and measured joints of one phase."""
         rec = self.current
@@ -352,7 +352,7 @@ class RunRecorder(CycleObserverBase):
         """A recovery step, as a warning in the event log."""
         if self.current is not None:
             self.current.log_event(f"recovery: {step.action} ({step.reason})",
-                                   level=rr.TextLogLevel.WARN)
+                                   level=str(rr.TextLogLevel.WARN))
 
     def on_event(self, text: str) -> None:
         """A line in the event log."""

@@ -58,6 +58,7 @@ log = logging.getLogger(__name__)
 Verdict = Literal["none", "one", "several"]
 VERDICTS: tuple[Verdict, ...] = ("none", "one", "several")
 RecoveryAction = Literal["retry", "return_to_bin", "fresh_frame", "repick", "clear_staging"]
+STAGING_GRASP_GAP_PX = 12  # re-pick grasps this close to the counted pixels are tried first
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -141,6 +142,7 @@ class VerifiedPicking:
         self.verify = verify
         self.recovery = recovery
         self.sim_s = 0.0
+        self.n_lifted: int | None = None  # the twin oracle's count of the last lift
 
     # ---- perception ---------------------------------------------------------------------
     def _empty_reference(self, frame: DepthFrame) -> DepthFrame:
@@ -189,17 +191,33 @@ class VerifiedPicking:
     def _staging_above(self) -> Transform:
         v = self.verify
         z = v.surface_z + v.drop_height + v.lower
-        return top_down_grasp_pose(np.array([*v.staging_xy, z]), 0.0)
+        return top_down_grasp_pose(np.array([*v.place_xy, z]), 0.0)
 
-    def _plan(self, grasp: Grasp, drop: Transform, lower: float | None) -> PickPlan:
-        """Pick ``grasp``; drop over ``drop``, or lay down ``lower`` [m] below it and go home."""
+    def _tray_drop(self) -> Transform:
+        """Over the output tray, lower than a plain pick's drop: one part hangs, not a clump."""
+        drop = self.cycle.drop.copy()
+        drop[2, 3] -= self.verify.tray_drop_lowering
+        return drop
+
+    def _plan(self, grasp: Grasp, drop: Transform, lower: float | None,
+              from_staging: bool = False, rise_to: float | None = None) -> PickPlan:
+        """Pick ``grasp``; drop over ``drop``, or lay down ``lower`` [m] below it and go home.
+
+        From the staging spot (a flat, open table) the pre-grasp and the lift are short and
+        the hand then rises straight to ``rise_to`` (world z [m]: over the tray's walls, or
+        over the bin's rim); from the bin they clear the rim.
+        """
         c = self.cycle.cfg
         assert grasp.world_T_grasp is not None
         q_home = self.cycle.home
-        pregrasp = max(c.pregrasp_height, c.rim_z + c.rim_clearance - grasp.world_T_grasp[2, 3])
+        if from_staging:
+            pregrasp, lift = self.verify.clear_height, self.verify.clear_height
+        else:
+            pregrasp = max(c.pregrasp_height,
+                           c.rim_z + c.rim_clearance - grasp.world_T_grasp[2, 3])
+            lift, rise_to = c.lift_height, c.transfer_height
         pick = plan_pick(c.arm, q_home, grasp.world_T_grasp, drop, self.cycle.limits, pregrasp,
-                         c.lift_height, speed_scale=c.speed_scale,
-                         transfer_height=c.transfer_height)
+                         lift, speed_scale=c.speed_scale, transfer_height=rise_to)
         if lower is not None:
             place = plan_place(c.arm, pick.phases["transfer"].q[-1], q_home, lower,
                                self.cycle.limits, speed_scale=c.speed_scale)
@@ -211,7 +229,8 @@ class VerifiedPicking:
         return pick
 
     def _first_plan(self, grasps: list[Grasp], drop: Transform, lower: float | None,
-                    exclude: list[npt.NDArray[np.float64]]) -> tuple[int, Grasp, PickPlan] | None:
+                    exclude: list[npt.NDArray[np.float64]], from_staging: bool = False,
+                    rise_to: float | None = None) -> tuple[int, Grasp, PickPlan] | None:
         r = self.recovery.exclusion_radius
         for rank, g in enumerate(grasps[: self.cycle.cfg.max_candidates]):
             if g.world_T_grasp is None:
@@ -220,7 +239,7 @@ class VerifiedPicking:
             if any(np.linalg.norm(xyz[:2] - e[:2]) < r for e in exclude):
                 continue
             try:
-                return rank, g, self._plan(g, drop, lower)
+                return rank, g, self._plan(g, drop, lower, from_staging, rise_to)
             except (UnreachableError, PlanningError) as e:
                 self.cycle._event(f"grasp #{rank + 1} skipped: {e}")
         return None
@@ -259,20 +278,21 @@ class VerifiedPicking:
         self._run(pick, ("retreat",))
 
     def _staging_grasps(self, frame: DepthFrame, check: StagingCheck) -> list[Grasp]:
-        """Graspability on the staging area, kept to grasps on what the check counted."""
+        """Graspability on the staging spot: grasps over the rectangle, nearest to what the
+        check counted first."""
         result = plan(staging_view(frame, self.verify), "graspability", self.cycle.cfg.planner)
-        changed = check.changed
-        near = np.zeros_like(changed)
-        if changed.any():
-            import cv2  # only here: the dilation of the counted pixels
-
-            near = cv2.dilate(changed.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
-        keep = []
+        (cx, cy), (hx, hy) = self.verify.staging_xy, self.verify.staging_half
+        vv, uu = np.nonzero(check.changed)
+        scored = []
         for g in result.grasps:
-            u, v = int(round(g.u)), int(round(g.v))
-            if 0 <= v < near.shape[0] and 0 <= u < near.shape[1] and near[v, u]:
-                keep.append(g)
-        return keep
+            if g.world_T_grasp is None:
+                continue
+            x, y = g.world_T_grasp[0, 3], g.world_T_grasp[1, 3]
+            if abs(x - cx) > hx or abs(y - cy) > hy:
+                continue
+            gap = float(np.min(np.hypot(uu - g.u, vv - g.v))) if len(uu) else 0.0
+            scored.append((gap > STAGING_GRASP_GAP_PX, -g.score, g))
+        return [g for *_, g in sorted(scored, key=lambda t: (t[0], t[1]))]
 
     def _clear_staging(self, check: StagingCheck, bin_frame: DepthFrame) -> StagingCheck:
         """Pick what lies on the staging spot back into the bin until the check sees nothing."""
@@ -282,7 +302,8 @@ class VerifiedPicking:
                 return check
             spot = free_spot(bin_frame, rc.bin_xy, rc.bin_half)
             drop = top_down_grasp_pose(spot + np.array([0.0, 0.0, rc.return_clearance]), 0.0)
-            chosen = self._first_plan(self._staging_grasps(check.after, check), drop, None, [])
+            chosen = self._first_plan(self._staging_grasps(check.after, check), drop, None, [],
+                                      from_staging=True, rise_to=self.cycle.cfg.transfer_height)
             if chosen is None:
                 self._recover("clear_staging", "no reachable grasp on the staging spot")
                 return check
@@ -296,8 +317,9 @@ class VerifiedPicking:
     def _repick(self, check: StagingCheck) -> bool:
         """The single part from the staging spot into the output tray; True if it went."""
         for attempt in range(self.recovery.repick_attempts):
-            chosen = self._first_plan(self._staging_grasps(check.after, check), self.cycle.drop,
-                                      None, [])
+            chosen = self._first_plan(self._staging_grasps(check.after, check),
+                                      self._tray_drop(), None, [], from_staging=True,
+                                      rise_to=self.verify.surface_z + self.verify.tray_rise)
             if chosen is None:
                 self.cycle._event(f"re-pick {attempt + 1}: no reachable grasp on the part")
                 return False
@@ -317,7 +339,7 @@ class VerifiedPicking:
         cy = self.cycle
         rc = self.recovery
         self.sim_s = 0.0
-        self.n_lifted: int | None = None
+        self.n_lifted = None
         tries = 0
         exclude: list[npt.NDArray[np.float64]] = []
         on_frame = 0
@@ -382,13 +404,14 @@ class VerifiedPicking:
                     frame, on_frame, exclude = cleared.after, 0, []
                     self._recover("fresh_frame", "the pile changed")
                     result = self._replan(frame, timings)
+                    before = frame  # the cleared spot is the next reference
                 else:
                     self._recover("retry", "nothing counted on the staging spot (empty grasp)")
                     if on_frame >= rc.fresh_frame_after:
                         self._recover("fresh_frame", f"{on_frame} tries on one frame")
                         frame, on_frame, exclude = after, 0, []
                         result = self._replan(frame, timings)
-                before = after
+                    before = after
             return done(self._give_up(several), f"{tries} tries without a single part")
         except PlannerError as e:  # a bad or mismatched frame: nothing unverified moves on
             self._safe_stop()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from twin.bench.bench import PROTOCOLS, run_trials, trials_for
+from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, run_trials, trials_for
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
 from twin.cell.methods import METHODS
 from twin.sim.pile import PILE_KINDS
@@ -32,6 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--protocol", choices=PROTOCOLS, default="redrop",
                    help="between picks: redrop the lifted parts (the paper's, default) or "
                         "repour a fresh pile, the same for every method (paired picks)")
+    p.add_argument("--verify", action="store_true",
+                   help="also run every method with the camera check and recovery (labelled "
+                        "<method>+verify) on the very same piles, and report them paired")
     p.add_argument("--workers", type=int, default=1, help="parallel processes")
     p.add_argument("--out", type=Path, default=Path("logs/bench"), help="results folder")
     p.set_defaults(run=run)
@@ -50,7 +53,11 @@ def run(args: argparse.Namespace) -> int:
         from twin.cell.methods import load_ranker
 
         load_ranker("cnn", args.model)  # a bad model fails here, before any worker starts
-    trials = trials_for(args.piles, args.methods, args.trials, args.picks, args.seed,
+    methods = list(args.methods)
+    if args.verify:
+        methods = [label for m in args.methods for label in (m, f"{m}{VERIFY_SUFFIX}")]
+    args.methods = methods
+    trials = trials_for(args.piles, methods, args.trials, args.picks, args.seed,
                         noise=args.noise, count=args.count,
                         model=str(args.model) if args.model else None,
                         protocol=args.protocol)
@@ -71,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     write_csv(rows, args.out / "picks.csv")
     title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
              f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}"
-             f"{' --protocol repour' if args.protocol == 'repour' else ''}")
+             f"{' --protocol repour' if args.protocol == 'repour' else ''}"
+             f"{' --verify' if args.verify else ''}")
     table = markdown_table(rows, args.piles, args.methods, title)
     (args.out / "table.md").write_text(table)
     bar_chart(rows, args.piles, args.methods, args.out / "success.png")

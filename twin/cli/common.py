@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from planner.nextage import ArmName
 from twin.cell.run import RunSummary
 
-ARMS = {"left": "larm", "right": "rarm"}
+ARMS: dict[str, ArmName] = {"left": "larm", "right": "rarm"}
 
 
 def seed_range(text: str) -> range:

@@ -16,7 +16,7 @@ from twin.sim.pile import PILE_KINDS
 log = logging.getLogger(__name__)
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``twin dataset``."""
     p = sub.add_parser("dataset", help="grasp patches labelled by the twin's oracle (CNN data)")
     p.add_argument("--piles", type=int, required=True, help="number of piles (kinds in turn)")

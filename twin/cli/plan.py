@@ -40,7 +40,7 @@ def _positive(text: str) -> float:
     return value
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register the ``plan`` subcommand."""
     p = subparsers.add_parser("plan", help="plan grasps on depth images",
                               description=__doc__.splitlines()[0] if __doc__ else None)
@@ -107,7 +107,8 @@ def _draw_grasps(img: np.ndarray, result: PlanResult, cfg: PlannerConfig) -> Non
     half_open = cfg.hand.max_opening / 2 / work.pitch
     fw, fl = cfg.hand.finger_width / work.pitch, cfg.hand.finger_length / work.pitch
     for rank, g in reversed(list(enumerate(result.grasps))):
-        u, v = work.to_working(g.u, g.v)
+        uw, vw = work.to_working(g.u, g.v)
+        u, v = float(uw), float(vw)
         a = math.atan2(math.sin(g.angle) * work.scale[1], math.cos(g.angle) * work.scale[0])
         colour = (0, 255, 0) if rank == 0 else (0, 200, 255)
         d = (half_open + fw) * math.cos(a), (half_open + fw) * math.sin(a)
@@ -208,8 +209,8 @@ def run(args: argparse.Namespace) -> int:
     for e in entries:
         best = f"{e['grasps'][0]['score']:.3f}" if e["grasps"] else str(e["reason"])
         w = "-" if e["writhe"] is None else f"{e['writhe']:.3f}"
-        ms = "-" if e["plan_ms"] is None else f"{e['plan_ms']:.1f}"
-        print(f"{Path(str(e['image'])).name[:30]:30s} {e['method']:12s} {ms:>7s} {w:>7s} "
+        ms_text = "-" if e["plan_ms"] is None else f"{e['plan_ms']:.1f}"
+        print(f"{Path(str(e['image'])).name[:30]:30s} {e['method']:12s} {ms_text:>7s} {w:>7s} "
               f"{e['n_segments']:>5d} {len(e['grasps']):>6d}  {best}")
     print(f"wrote {len(entries)} entries to {out / 'plan.json'}")
     return status

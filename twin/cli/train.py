@@ -13,7 +13,7 @@ from twin.learn.train import TrainConfig, train
 log = logging.getLogger(__name__)
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``twin train``."""
     d = TrainConfig()
     p = sub.add_parser("train", help="train the CNN grasp ranker on twin data (needs torch)")

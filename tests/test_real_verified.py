@@ -1,0 +1,65 @@
+"""The real-cell path with the camera check, on the loopback robot PC, with scripted frames.
+
+The loopback robot has no parts, so the camera replays frames rendered in the twin for what
+the cell would see: the pile, then two parts on the staging spot (a multi-pick), the spot
+cleared, one part on it, the spot cleared again. The run must count the multi-pick, put it
+back, and deliver only the single part.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from drivers.loopback.server import LoopbackRosbridge
+from planner.nextage import JOINT_BY_NAME
+from twin.cell.poses import PLACE_XY, observe_pose_full
+from twin.cli.main import main
+from twin.cli.pile import save_depth_frame
+from twin.sim.camera import CameraConfig, SimDepthCamera
+from twin.sim.pile import PileConfig, new_pile, settle
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def scripted(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("scripted")
+    world, _ = new_pile(PileConfig(kind="mixed", count=6, seed=3))
+    world.set_robot_pose(observe_pose_full())
+    x, y = PLACE_XY["larm"]
+    frames = []
+    with SimDepthCamera(world, CameraConfig()) as cam:
+        pile = cam.capture()
+        world.set_part_pose(0, [x - 0.03, y, 0.925], [1, 0, 0, 0])
+        world.set_part_pose(1, [x + 0.04, y - 0.01, 0.925], [1, 0, 0, 0])
+        settle(world, 0.5)
+        two = cam.capture()
+        world.park_part(1)
+        settle(world, 0.2)
+        one = cam.capture()
+    frames = [pile, two, pile, one, pile]
+    for i, f in enumerate(frames):
+        save_depth_frame(f, folder / f"frame_{i:04d}")
+    return folder
+
+
+def test_a_multi_pick_is_counted_put_back_and_only_one_part_delivered(scripted, tmp_path):
+    with LoopbackRosbridge(time_scale=20.0) as server:
+        rc = main(["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port",
+                   str(server.port), "--camera-dir", str(scripted), "--logs", str(tmp_path),
+                   "--gripper-settle", "0.02", "--i-understand-this-moves-a-real-robot",
+                   "--cycles", "1"])
+        goals = list(server.goals)
+        dio = list(server.dio)
+    assert rc == 0
+    (run,) = tmp_path.iterdir()
+    (cycle,) = json.loads((run / "summary.json").read_text())["cycles"]
+    assert cycle["outcome"] == "success_after_retry", cycle
+    assert cycle["tries"] == 2 and cycle["verdict"] == "one" and cycle["delivered"] is None
+    # lay-down, clear back into the bin, lay-down, re-pick: four closings of the left hand
+    closes = sum(1 for cmd in dio if cmd == ([0, 0, 0x40, 0], [0, 0, 0xC0, 0]))
+    assert closes == 4, dio
+    for goal in goals:  # every motion within the reduced real-robot speed
+        vmax = np.array([JOINT_BY_NAME[n].velocity for n in goal["names"]]) * 0.25
+        assert np.all(np.array(goal["max_velocity"]) <= vmax * (1 + 1e-6) + 1e-9), goal["id"]

@@ -1,0 +1,186 @@
+"""Verified picks in the twin: the camera check at the staging spot and the recovery steps.
+
+The oracle only measures here: the cycle decides from the camera check alone.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from drivers.errors import DriverError
+from planner.grasp.grasps import Grasp, PlanResult
+from planner.grasp.plan import plan
+from planner.motion.ik import top_down_grasp_pose
+from planner.nextage import JOINT_BY_NAME
+from planner.types import DepthFrame
+from twin.cell.cycle import CycleConfig, PickCycle
+from twin.cell.observer import CycleObserverBase
+from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
+from twin.cell.run import move_to, run_picks, write_summary
+from twin.cell.verified import VerifiedPicking
+from twin.cell.verifiers import OracleVerifier
+from twin.sim.collision import CellCollisionChecker
+from twin.sim.driver import SimDriver
+from twin.sim.fixtures import interlocked_c_pair, isolated_part
+from twin.sim.pile import settle
+from twin.sim.world import BIN_FLOOR_Z, TwinWorld
+
+pytestmark = pytest.mark.slow
+
+
+class Log(CycleObserverBase):
+    """Every check, recovery step and executed phase of a run."""
+
+    def __init__(self):
+        self.checks, self.steps, self.phases = [], [], []
+
+    def on_check(self, check):
+        self.checks.append(check)
+
+    def on_recovery(self, step):
+        self.steps.append(step.action)
+
+    def on_executed(self, phase, planned, report):
+        self.phases.append((phase, planned))
+
+
+def _cell(world, log, driver=None):
+    drv = driver or SimDriver(world)
+    drv.connect()
+    move_to(drv, observe_pose_full())
+    cfg = CycleConfig(method="graspability", verify=True, staging=staging_config("larm"))
+    cycle = PickCycle(drv, OracleVerifier(world), cfg, observe_pose("larm"), drop_pose("larm"),
+                      motion_check=CellCollisionChecker(world).check, observers=(log,))
+    return drv, cycle
+
+
+def _grasp(xyz, yaw=0.0):
+    pose = top_down_grasp_pose(np.asarray(xyz, float), yaw)
+    return Grasp(u=0, v=0, angle=0.0, depth=1.0, width=0.048, score=1.0, graspability=1.0,
+                 entanglement=None, height=0.002, cam_T_grasp=pose, world_T_grasp=pose)
+
+
+def _run_forced(cycle, grasp):
+    """One verified cycle that tries ``grasp`` first (then whatever the planner finds)."""
+    verified = VerifiedPicking(cycle, cycle.cfg.staging, cycle.cfg.recovery)
+    frame = cycle.driver.capture()
+    cycle.verifier.start_cycle()
+    planned = plan(frame, "graspability")
+    result = PlanResult(method="graspability", grasps=[grasp, *planned.grasps])
+    r = verified.run(0, frame, result, {}, time.perf_counter())
+    return dataclasses.replace(r, delivered=cycle.verifier.delivered("larm"))
+
+
+def test_the_interlocked_pair_is_counted_as_more_than_one_and_never_delivered():
+    world = TwinWorld(["c", "c"])
+    interlocked_c_pair(world)
+    settle(world, 1.5)
+    log = Log()
+    drv, cycle = _cell(world, log)
+    a_centre = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
+    r = _run_forced(cycle, _grasp([a_centre[0] - 0.040, a_centre[1], BIN_FLOOR_Z + 0.003]))
+    drv.disconnect()
+    laid = [c for c in log.checks if c.stage == "laid"]
+    assert laid[0].verdict == "several", laid[0].detail
+    assert "return_to_bin" in log.steps
+    assert r.delivered == 0 or r.outcome.startswith("success"), r  # a pair never goes in
+    assert not world.parts_in_tray("larm").all()
+
+
+@pytest.mark.parametrize("kind", ["s", "c"])
+def test_an_isolated_part_is_counted_as_one_and_delivered(kind):
+    world = TwinWorld([kind, "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
+    settle(world, 0.5)
+    log = Log()
+    drv, cycle = _cell(world, log)
+    r = cycle.run_once(0)
+    drv.disconnect()
+    assert r.outcome == "success", r
+    assert [c.verdict for c in log.checks if c.stage == "laid"] == ["one"]
+    assert r.tries == 1 and r.verdict == "one" and r.delivered == 1
+    assert world.parts_in_tray("larm")[0]
+
+
+def test_an_empty_grasp_is_counted_as_none_and_retried():
+    world = TwinWorld(["c", "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
+    settle(world, 0.5)
+    log = Log()
+    drv, cycle = _cell(world, log)
+    r = _run_forced(cycle, _grasp([0.60, -0.10, BIN_FLOOR_Z + 0.003]))  # empty floor
+    drv.disconnect()
+    laid = [c.verdict for c in log.checks if c.stage == "laid"]
+    assert laid[0] == "none" and "retry" in log.steps
+    assert r.tries >= 2 and r.outcome in ("success_after_retry", "empty_grasp"), r
+
+
+def test_every_motion_of_a_recovery_sequence_stays_in_the_limits():
+    """A scripted multi-pick: lay down, count several, back to the bin, fresh frame, retry."""
+    world = TwinWorld(["c", "c", "s"])
+    interlocked_c_pair(world)
+    settle(world, 1.5)
+    world.set_part_pose(2, [0.62, -0.08, BIN_FLOOR_Z + 0.006], [1, 0, 0, 0])
+    settle(world, 0.5)
+    log = Log()
+    drv, cycle = _cell(world, log)
+    a_centre = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
+    r = _run_forced(cycle, _grasp([a_centre[0] - 0.040, a_centre[1], BIN_FLOOR_Z + 0.003]))
+    drv.disconnect()
+    assert {"return_to_bin", "fresh_frame"} <= set(log.steps), log.steps
+    assert r.tries >= 2, r
+    phases = {p for p, _ in log.phases}
+    assert {"lower", "rise", "approach", "descend", "lift", "transfer"} <= phases
+    for phase, planned in log.phases:
+        for traj in planned.values():
+            lo = np.array([JOINT_BY_NAME[n].lower for n in traj.joint_names])
+            hi = np.array([JOINT_BY_NAME[n].upper for n in traj.joint_names])
+            vmax = np.array([JOINT_BY_NAME[n].velocity for n in traj.joint_names])
+            assert np.all(traj.q >= lo - 1e-9) and np.all(traj.q <= hi + 1e-9), phase
+            if len(traj.t) > 1:
+                v = np.abs(np.diff(traj.q, axis=0) / np.diff(traj.t)[:, None])
+                assert np.all(v <= vmax * (1 + 1e-6)), phase
+
+
+class FaultyCamera(SimDriver):
+    """The sim driver whose ``fail_at``-th capture is bad in the way ``mode`` names."""
+
+    def __init__(self, world, mode, fail_at):
+        super().__init__(world)
+        self.mode, self.fail_at, self.n = mode, fail_at, 0
+
+    def capture(self) -> DepthFrame:
+        self.n += 1
+        frame = super().capture()
+        if self.n < self.fail_at:
+            return frame
+        if self.mode == "silent":
+            raise DriverError("depth camera: no frame within 2.0 s")
+        if self.mode == "invalid":
+            return dataclasses.replace(frame, depth=np.zeros_like(frame.depth))
+        if self.mode == "size":
+            return dataclasses.replace(frame, depth=frame.depth[:-2, :-2].copy())
+        k = frame.intrinsics
+        return dataclasses.replace(frame, intrinsics=dataclasses.replace(k, fx=k.fx * 1.1))
+
+
+@pytest.mark.parametrize("mode", ["size", "intrinsics", "silent", "invalid"])
+def test_a_bad_check_frame_is_a_fault_and_delivers_nothing(mode, tmp_path):
+    world = TwinWorld(["s", "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
+    settle(world, 0.5)
+    log = Log()
+    drv, cycle = _cell(world, log, FaultyCamera(world, mode, fail_at=2))  # the check frame
+    summary = run_picks(cycle, 3)
+    q_end = drv.read_joints().position
+    drv.disconnect()
+    (r,) = summary.results
+    assert r.outcome == "fault", r
+    assert r.delivered == 0 and not world.parts_in_tray("larm").any()
+    assert "fault" in summary.stop_reason
+    # the arm is back at its observe pose (the last motion before the check), not mid-air
+    assert np.allclose(q_end, observe_pose_full(), atol=0.02)
+    path = write_summary(tmp_path, summary, driver="sim")
+    assert '"fault"' in path.read_text()

@@ -17,10 +17,11 @@ from drivers.handeye import HandEyeError, load_handeye, quaternion_matrix
 from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage import ros_msgs as rm
 from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
+from drivers.nextage.link import Goal, hold_trajectories
 from drivers.nextage.ros_camera import RosCameraConfig, RosDepthCamera, decode_depth, encode_depth
 from planner.io import save_depth_npy
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
-from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER
+from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER
 from planner.types import DepthFrame, Intrinsics
 from twin.cell.cycle import arm_q7
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, make_driver
@@ -110,7 +111,7 @@ def test_full_speed_trajectory_is_refused_at_the_default_speed_scale(server):
         assert len(server.goals) == n
 
 
-def test_stop_cancels_and_holds_at_the_measured_position(server):
+def test_stop_cancels_and_holds_at_the_commanded_setpoint(server):
     with NextageDriver(config(server.port)) as drv:
         trajs = move(drv, delta=0.2)
 
@@ -276,3 +277,35 @@ def test_bad_handeye_files_are_refused(tmp_path, body, match):
     path.write_text("[world_T_cam]\n" + body + "\n")
     with pytest.raises(HandEyeError, match=match):
         load_handeye(path)
+
+
+@pytest.mark.parametrize("speed_scale", [1.0, 0.25])
+def test_stop_hold_is_the_setpoint_and_within_the_limits(server, speed_scale):
+    """Issue 14.1: a stop's hold moves nothing and respects velocity limit x speed scale."""
+    with NextageDriver(config(server.port, speed_scale=speed_scale)) as drv:
+        trajs = move(drv, delta=0.6 * speed_scale, speed=speed_scale)
+        threading.Timer(0.4, drv.stop).start()
+        with pytest.raises(ExecutionFault, match="PREEMPTED"):
+            drv.execute(trajs)
+        assert wait_for(lambda: len([g for g in server.goals if "-hold-" in g["id"]]) == 2)
+        vmax = {n: j.velocity for n, j in JOINT_BY_NAME.items()}
+        for hold in (g for g in server.goals if "-hold-" in g["id"]):
+            step = np.abs(np.subtract(hold["final"], hold["q_start"]))
+            limit = np.array([vmax[n] for n in hold["names"]]) * speed_scale
+            assert np.all(step / hold["duration"] <= limit), (step, hold["duration"])
+            assert step.max() < 0.02  # the controller was there already
+
+
+def test_hold_refused_by_the_limit_checks_is_not_sent():
+    """A hold that would jump (measured state far from the setpoint) is dropped: cancel only."""
+    cfg = config(9090, speed_scale=0.25)
+    q = np.zeros(len(JOINT_NAMES))
+    names = GROUPS["larm"]
+    sent = np.zeros((2, len(names)))
+    sent[1, 1] = 0.5
+    goal = Goal("g", "larm", sent=0.0, t=np.array([0.0, 1.0]), q=sent)
+    holds, why = hold_trajectories([goal], now=1.0, q_measured=q, config=cfg)
+    assert holds == [] and "velocity" in why and "cancel only" in why
+    q[JOINT_NAMES.index(names[1])] = 0.49  # tracking: a 0.01 rad step in 0.3 s
+    holds, why = hold_trajectories([goal], now=1.0, q_measured=q, config=cfg)
+    assert why == "" and np.allclose(holds[0].q[-1], sent[-1])

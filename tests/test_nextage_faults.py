@@ -282,27 +282,36 @@ print("ok")
 
 
 # ---- D9 heartbeat loss ---------------------------------------------------------------------
-def test_d9_stale_joint_states_stop_the_arm_within_half_a_second(server, driver):
-    trajs = move(driver, 0.6)  # about 1 s
-    lost = {}
+@pytest.mark.parametrize("speed_scale", [1.0, 0.25])
+def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
+        server, speed_scale):
+    """Issue 14.1: no hold to a 0.5 s old pose; the cancel stops the arm where it is."""
+    with NextageDriver(config(server.port, speed_scale=speed_scale)) as driver:
+        trajs = move(driver, 0.6 * speed_scale)  # about 1 s at either scale
+        lost = {}
 
-    def cut() -> None:
-        server.faults.joint_states = False
-        lost["t"] = time.monotonic()
+        def cut() -> None:
+            server.faults.joint_states = False
+            lost["t"] = time.monotonic()
 
-    threading.Timer(0.2, cut).start()
-    t0 = time.monotonic()
-    with pytest.raises(ExecutionFault, match="stale"):
-        driver.execute(trajs)
-    t_lost = lost["t"]
-    assert wait_for(lambda: any(t >= t0 for t, _, _ in server.cancels))
-    first_cancel = min(t for t, _, _ in server.cancels if t >= t0)
-    latency = first_cancel - t_lost
-    assert 0.45 <= latency <= 0.5 + 0.2, latency  # measured: ~0.52 s
-    assert_stopped(server, t0)
-    server.faults.joint_states = True
-    time.sleep(0.05)
-    assert_latched(driver, server)
+        threading.Timer(0.2, cut).start()
+        t0 = time.monotonic()
+        with pytest.raises(ExecutionFault, match="stale"):
+            driver.execute(trajs)
+        t_lost = lost["t"]
+        assert wait_for(lambda: any(t >= t0 for t, _, _ in server.cancels))
+        first_cancel = min(t for t, _, _ in server.cancels if t >= t0)
+        latency = first_cancel - t_lost
+        assert 0.45 <= latency <= 0.5 + 0.2, latency  # measured: ~0.52 s
+        q_cancel = server.q
+        time.sleep(0.5)  # longer than the old 0.3 s hold goal
+        assert [g["id"] for g in server.goals if g["t"] >= t_lost] == []  # cancels only
+        assert np.allclose(server.q, q_cancel, atol=1e-9)  # it stayed where it stopped
+        record = driver.stops[-1]
+        assert record.sent and record.held == () and "stale" in record.no_hold
+        server.faults.joint_states = True
+        time.sleep(0.05)
+        assert_latched(driver, server)
 
 
 def test_d9_stale_state_while_idle_latches_a_fault(server, driver):

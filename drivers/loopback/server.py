@@ -212,7 +212,10 @@ class LoopbackRosbridge:
         q = np.array([p["positions"] for p in points], dtype=np.float64)
         speed = np.abs(np.diff(q, axis=0) / np.diff(t[1:])[:, None]).max(axis=0) \
             if len(points) > 1 else np.zeros(q.shape[1:])
+        with self._lock:
+            q_start = self.robot.q[[JOINT_NAMES.index(n) for n in GROUPS[group]]].tolist()
         self.goals.append({"t": now, "group": group, "id": msg["goal_id"]["id"],
+                           "q_start": q_start,  # the group's position on arrival [rad]
                            "names": list(msg["goal"]["trajectory"]["joint_names"]),
                            "points": len(points), "duration": float(t[-1]),
                            "max_velocity": speed.tolist(),  # rad/s per joint, goal time

@@ -10,10 +10,12 @@ Wire (ROS 1, rosbridge v2 JSON; see docs/real-robot.md):
 
 Safety (the software's part; e-stop and protective stop are the controller's): trajectories
 are checked against position limits, velocity limits x ``speed_scale`` (0.25 by default) and
-the measured start (0.01 rad) before anything is sent; a watchdog thread stops the arm (cancel
-every goal, then a 1-point hold goal at the measured position) when joint states are older
-than 0.5 s or the connection drops; aborted or unacknowledged goals, and execution longer than
-1.1 x planned + 0.5 s, are faults. A fault is latched: every later motion or gripper command
+the measured start (0.01 rad) before anything is sent; a watchdog thread stops the arm when
+joint states are older than 0.5 s (cancel every goal and let the controller stop: no motion is
+computed from stale data) or the connection drops; other faults and ``stop()`` cancel, then
+send a 1-point hold at the commanded setpoint if it passes the same limit checks as every
+motion; aborted or unacknowledged goals, and execution longer than 1.1 x planned + 0.5 s, are
+faults. A fault is latched: every later motion or gripper command
 raises ExecutionFault until a human calls ``reset_fault()``. All deadlines use
 ``time.monotonic`` (and ``threading`` waits, which are monotonic). Importing opens no socket.
 """
@@ -165,8 +167,12 @@ class NextageDriver:
             raise ExecutionFault(f"latched fault, no automatic resume: {self._fault}; "
                                  f"call reset_fault() after checking the cell")
 
-    def _trip(self, reason: str) -> None:
-        """Latch a fault and stop (cancel + hold); no-op if a fault is already latched."""
+    def _trip(self, reason: str, hold: bool = True) -> None:
+        """Latch a fault and stop; no-op if a fault is already latched.
+
+        ``hold=False`` (stale joint states) cancels only: no motion is computed while the
+        robot cannot be seen, the controller stops on the cancel.
+        """
         with self._cond:
             if self._fault is not None:
                 return
@@ -176,7 +182,7 @@ class NextageDriver:
             self._cond.notify_all()
         log.error("FAULT: %s; stopping", reason)
         try:
-            self.stop()
+            self._stop(hold=hold)
         finally:
             self._stopped.set()
 
@@ -194,7 +200,8 @@ class NextageDriver:
             age = time.monotonic() - link.t_state
             if age > c.state_max_age:
                 self._trip(f"joint states stale: newest is {age:.2f} s old "
-                           f"(> {c.state_max_age} s)")
+                           f"(> {c.state_max_age} s); goals cancelled, no hold sent",
+                           hold=False)
 
     # ---- state --------------------------------------------------------------------------
     def read_joints(self) -> JointState:
@@ -272,15 +279,24 @@ class NextageDriver:
                 raise ExecutionFault(reason)
 
     def stop(self) -> None:
-        """Cancel every goal (ours by id, then cancel-all per group); hold what was moving."""
+        """Cancel every goal (ours by id, then cancel-all per group); hold what was moving.
+
+        The hold is at the commanded setpoint and passes the same limit checks as every
+        motion, or is not sent (``link.NextageLink.cancel_and_hold``).
+        """
+        self._stop(hold=True)
+
+    def _stop(self, hold: bool) -> None:
         with self._stop_lock:  # a user stop and a fault's stop may race (watchdog, execute)
             link = self._link
             record = StopRecord(time.monotonic(), (), (), sent=False)
             if link is not None and link.client.connected:
                 try:
-                    record = link.cancel_and_hold()
+                    record = link.cancel_and_hold(hold=hold)
                 except BridgeClosedError as e:
                     log.error("stop could not reach the robot: %s", e)
+                if record.no_hold:
+                    log.warning("stop: %s", record.no_hold)
             self.stops.append(record)
 
     # ---- gripper ------------------------------------------------------------------------

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from drivers.base import ExecutionReport
-from drivers.errors import ConnectionFailedError
+from drivers.base import ExecutionReport, validate_trajectories
+from drivers.errors import ConnectionFailedError, TrajectoryRejectedError
 from drivers.nextage import ros_msgs as rm
 from drivers.nextage.config import NextageConfig
 from drivers.nextage.rosbridge import RosbridgeClient
@@ -42,16 +42,31 @@ class Goal:
     accepted: bool = False
     final: rm.GoalStatus | None = None
     cancelled: bool = False  # a stop already cancelled it and held its group
+    t: npt.NDArray[np.float64] | None = None  # the sent waypoints: times from start [s]
+    q: npt.NDArray[np.float64] | None = None  # (N, dof) positions [rad]
+
+    def setpoint(self, now: float) -> npt.NDArray[np.float64] | None:
+        """The commanded position of the group at monotonic ``now`` (the sent trajectory,
+        interpolated on the send time base; its end once finished), or None if unknown."""
+        if self.t is None or self.q is None or not len(self.t):
+            return None
+        tau = now - self.sent
+        return np.array([np.interp(tau, self.t, self.q[:, j]) for j in range(self.q.shape[1])])
 
 
 @dataclass(frozen=True, slots=True)
 class StopRecord:
-    """What one stop did: monotonic time, goals cancelled, groups held, reached the robot."""
+    """What one stop did: monotonic time, goals cancelled, groups held, reached the robot.
+
+    ``no_hold`` says why no hold goal was sent for the cancelled goals (empty if held or
+    nothing was moving).
+    """
 
     t: float
     cancelled: tuple[str, ...]
     held: tuple[str, ...]
     sent: bool
+    no_hold: str = ""
 
 
 class NextageLink:
@@ -177,7 +192,7 @@ class NextageLink:
             gid = self.new_id(group)
             msgs.append((group, rm.goal_message(gid, GROUPS[group], t, q,
                                                 self.config.hold_time)))
-            sent.append(Goal(gid, group, t0))
+            sent.append(Goal(gid, group, t0, t=np.asarray(t, float), q=np.asarray(q, float)))
         with self.cond:
             self.samples = [(t0, q_now)]
             self.goals.update({g.goal_id: g for g in sent})
@@ -193,10 +208,19 @@ class NextageLink:
                 self.goals.pop(g.goal_id, None)
         return samples
 
-    def cancel_and_hold(self) -> StopRecord:
-        """Cancel our goals by id and every goal per group; 1-point hold where we moved.
+    def cancel_and_hold(self, hold: bool = True) -> StopRecord:
+        """Cancel our goals by id and every goal per group; hold where we commanded.
 
-        Goals a previous stop already handled are not cancelled or held again.
+        The hold is a 1-point goal per moving group at its *commanded setpoint* now (the sent
+        trajectory on the send time base, never a measured pose): the controller's reference
+        is there already, so the hold moves nothing; on a bridge that keeps playing a
+        cancelled trajectory it stops it. It is sent only if it passes
+        ``validate_trajectories`` as the motion [fresh measured state -> setpoint] in
+        ``hold_time`` (the worst case should the reference be at the measured state), with
+        the driver's speed scale and start tolerance. ``hold=False`` (stale joint states: the
+        robot cannot be seen) or a failed check sends the cancels only and lets the
+        controller stop; the reason is in ``StopRecord.no_hold``. Goals a previous stop
+        already handled are not cancelled or held again.
 
         Returns:
             What was sent.
@@ -205,22 +229,55 @@ class NextageLink:
             BridgeClosedError: nothing could be sent.
         """
         c, client = self.config, self.client
+        now = time.monotonic()
         with self.cond:
             active = [g for g in self.goals.values() if not g.cancelled]
             for g in active:
                 g.cancelled = True
-            q = None if self.q is None else self.q.copy()
-        held = tuple(sorted({g.group for g in active})) if q is not None else ()
+            fresh = self.q is not None and now - self.t_state <= c.state_max_age
+            q_meas = None if self.q is None else self.q.copy()
+        holds: list[JointTrajectory] = []
+        no_hold = ""
+        if active:
+            if not hold:
+                no_hold = "hold not allowed (joint states stale): cancel only"
+            elif not fresh or q_meas is None:
+                no_hold = "no fresh joint state to check a hold against: cancel only"
+            else:
+                holds, no_hold = hold_trajectories(active, now, q_meas, c)
         for g in active:
             client.publish(f"{c.action(g.group)}/cancel", rm.cancel_message(g.goal_id))
         for group in c.groups:
             client.publish(f"{c.action(group)}/cancel", rm.cancel_message())
-        for group in held:
-            assert q is not None
-            row = q[[INDEX[n] for n in GROUPS[group]]][None, :]
-            client.publish(f"{c.action(group)}/goal", rm.goal_message(
-                self.new_id(group, "-hold"), GROUPS[group], np.array([0.0]), row, c.hold_time))
-        return StopRecord(time.monotonic(), tuple(g.goal_id for g in active), held, sent=True)
+        for h in holds:
+            client.publish(f"{c.action(h.group)}/goal", rm.goal_message(
+                self.new_id(h.group, "-hold"), GROUPS[h.group], np.array([0.0]), h.q[-1:],
+                c.hold_time))
+        return StopRecord(time.monotonic(), tuple(g.goal_id for g in active),
+                          tuple(sorted(h.group for h in holds)), sent=True, no_hold=no_hold)
+
+
+def hold_trajectories(goals: Sequence[Goal], now: float, q_measured: npt.NDArray[np.float64],
+                      config: NextageConfig) -> tuple[list[JointTrajectory], str]:
+    """Hold motions for the groups of ``goals``: (trajectories, "") or ([], why not).
+
+    Each is [measured -> commanded setpoint at ``now``] over ``config.hold_time``, checked by
+    ``validate_trajectories`` (limits, velocity x speed scale, start) like every motion.
+    """
+    trajs: list[JointTrajectory] = []
+    for g in sorted({g.group: g for g in goals}.values(), key=lambda g: g.group):
+        target = g.setpoint(now)
+        if target is None:
+            return [], f"{g.group}: commanded setpoint unknown: cancel only"
+        start = q_measured[[INDEX[n] for n in GROUPS[g.group]]]
+        trajs.append(JointTrajectory(group=g.group, joint_names=GROUPS[g.group],
+                                     t=np.array([0.0, config.hold_time]),
+                                     q=np.vstack([start, target])))
+    try:
+        validate_trajectories(trajs, q_measured, config.speed_scale, config.start_tolerance)
+    except TrajectoryRejectedError as e:
+        return [], f"hold refused by the limit checks ({e}): cancel only"
+    return trajs, ""
 
 
 def resample(traj: JointTrajectory, period: float) -> tuple[npt.NDArray[np.float64],

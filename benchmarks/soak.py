@@ -1,0 +1,246 @@
+"""Soak test of the twin: N consecutive pick cycles, the pile repoured whenever the bin empties.
+
+Run: python benchmarks/soak.py --cycles 1000 [--parts c --count 10 --method graspability]
+
+Every cycle is recorded with the product's RunRecorder (one ``cycle_XXXX.rrd`` each); every
+``--verify-every``-th recording (and the last one) is checked with ``rerun rrd verify`` and the
+unchecked ones are deleted unless ``--keep`` (1000 recordings would fill the disk). Reported:
+
+* NaN/inf in the state and MuJoCo solver warnings (``data.warning`` counters, summed over
+  every pile, read before each repour resets them);
+* parts outside the bin and not in either output tray after a cycle (counted once per pile);
+* memory: RSS (``/proc/self/status`` VmRSS) sampled after every cycle; growth per 100 cycles
+  is the least-squares slope after the first 10 % of cycles (warm-up: caches, the renderer);
+* cycle wall time: median, 95th percentile, maximum (repours not included);
+* the share of checked recordings that verify.
+
+The figures are written to ``<out>/soak.json`` every 10 cycles, so an interrupted run still
+leaves the figures at the cycle count reached. Exit 1 if NaN, a warning, an escaped part or a
+recording that does not verify was seen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from twin.cell.methods import METHODS, twin_cycle  # noqa: E402
+from twin.cell.poses import observe_pose_full  # noqa: E402
+from twin.cell.run import move_to  # noqa: E402
+from twin.cell.telemetry import RunRecorder  # noqa: E402
+from twin.sim.driver import SimDriver  # noqa: E402
+from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E402
+from twin.sim.world import TwinWorld  # noqa: E402
+
+
+def rss_mib() -> float:
+    """Resident set size of this process [MiB] (Linux /proc; 0 elsewhere)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
+
+
+def rerun_binary() -> str | None:
+    """The ``rerun`` CLI next to this interpreter (the venv), else on PATH."""
+    here = Path(sys.executable).with_name("rerun")
+    return str(here) if here.exists() else shutil.which("rerun")
+
+
+def verify_rrd(path: Path, rerun: str | None) -> tuple[bool, str]:
+    """(ok, message) of ``rerun rrd verify path``."""
+    if rerun is None:
+        return False, "rerun binary not found"
+    try:
+        out = subprocess.run([rerun, "rrd", "verify", str(path)], capture_output=True,
+                             text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return False, f"{type(e).__name__}: {e}"
+    text = (out.stderr or out.stdout).strip().splitlines()
+    return out.returncode == 0, (text[-1] if text else f"exit {out.returncode}")
+
+
+def warning_counts(world: TwinWorld) -> dict[str, int]:
+    """MuJoCo warning counters since the last reset, by warning name (non-zero only)."""
+    return {mujoco.mjtWarning(i).name: int(world.data.warning[i].number)
+            for i in range(len(world.data.warning)) if world.data.warning[i].number > 0}
+
+
+def escaped_parts(world: TwinWorld) -> set[int]:
+    """Parts that are neither in the bin nor in an output tray (nor held: cycles end open)."""
+    keep = world.parts_in_bin() | world.parts_in_tray("larm") | world.parts_in_tray("rarm")
+    return {int(i) for i in np.flatnonzero(~keep)}
+
+
+@dataclass
+class SoakFigures:
+    """What the soak measured (written as soak.json)."""
+
+    cycles_requested: int
+    cycles_run: int = 0
+    piles: int = 1
+    outcomes: dict[str, int] = field(default_factory=dict)
+    nan_cycles: list[int] = field(default_factory=list)
+    mujoco_warnings: dict[str, int] = field(default_factory=dict)
+    escaped_parts: int = 0
+    escaped_at: list[int] = field(default_factory=list)  # cycle of each escape
+    rss_start_mib: float = 0.0
+    rss_end_mib: float = 0.0
+    rss_growth_mib_per_100: float = 0.0
+    cycle_s_median: float = 0.0
+    cycle_s_p95: float = 0.0
+    cycle_s_max: float = 0.0
+    repour_s_median: float = 0.0
+    recordings_checked: int = 0
+    recordings_verified: int = 0
+    verify_failures: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @property
+    def clean(self) -> bool:
+        """No NaN, no warning, no escape, every checked recording verified."""
+        return (not self.nan_cycles and not self.mujoco_warnings and not self.escaped_parts
+                and self.recordings_verified == self.recordings_checked)
+
+
+def summarize(fig: SoakFigures, cycle_s: list[float], repour_s: list[float],
+              rss: list[float]) -> None:
+    """Fill the timing and memory figures from the per-cycle samples."""
+    if cycle_s:
+        a = np.asarray(cycle_s)
+        fig.cycle_s_median = round(float(np.median(a)), 3)
+        fig.cycle_s_p95 = round(float(np.percentile(a, 95)), 3)
+        fig.cycle_s_max = round(float(a.max()), 3)
+    if repour_s:
+        fig.repour_s_median = round(float(np.median(repour_s)), 3)
+    if rss:
+        fig.rss_end_mib = round(rss[-1], 1)
+        skip = len(rss) // 10
+        tail = np.asarray(rss[skip:])
+        if len(tail) >= 2:
+            slope = np.polyfit(np.arange(len(tail), dtype=float), tail, 1)[0]
+            fig.rss_growth_mib_per_100 = round(float(slope * 100), 2)
+
+
+def run_soak(cycles: int, out: Path, *, parts: str = "c", count: int = 10, seed: int = 0,
+             method: str = "graspability", arm: str = "larm", verify_every: int = 10,
+             keep: bool = False, progress: bool = True) -> SoakFigures:
+    """Run the soak; returns (and writes ``out/soak.json``) the figures."""
+    out.mkdir(parents=True, exist_ok=True)
+    kind = pile_kind(parts)
+    t_start = time.perf_counter()
+    world, _ = new_pile(PileConfig(kind=kind, count=count, seed=seed))
+    recorder = RunRecorder(out, out.name, world, arm)
+    driver = SimDriver(world, on_step=recorder.sample_bodies)
+    fig = SoakFigures(cycles_requested=cycles)
+    warnings: Counter[str] = Counter()
+    outcomes: Counter[str] = Counter()
+    cycle_s: list[float] = []
+    repour_s: list[float] = []
+    rss: list[float] = []
+    escaped: set[int] = set()
+    rerun = rerun_binary()
+    fig.rss_start_mib = round(rss_mib(), 1)
+
+    def repour(k: int) -> None:
+        nonlocal escaped
+        warnings.update(warning_counts(world))  # mj_resetData zeroes the counters
+        t0 = time.perf_counter()
+        world.reset(observe_pose_full())
+        make_pile(world, PileConfig(kind=kind, count=count, seed=seed + k))
+        repour_s.append(time.perf_counter() - t0)
+        escaped = set()
+        fig.piles += 1
+
+    def write() -> None:
+        fig.mujoco_warnings = dict(warnings + Counter(warning_counts(world)))
+        fig.outcomes = dict(outcomes)
+        fig.wall_s = round(time.perf_counter() - t_start, 1)
+        summarize(fig, cycle_s, repour_s, rss)
+        (out / "soak.json").write_text(json.dumps({**asdict(fig), "clean": fig.clean},
+                                                  indent=2) + "\n")
+
+    with driver:
+        move_to(driver, observe_pose_full())
+        cycle = twin_cycle(world, driver, method, arm, observers=(recorder,), verify=False)
+        for i in range(cycles):
+            r = cycle.run_once(i)
+            outcomes[r.outcome] += 1
+            fig.cycles_run = i + 1
+            if r.outcome != "no_grasp":
+                cycle_s.append(r.cycle_s)
+            d = world.data
+            if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+                fig.nan_cycles.append(i)
+            new = escaped_parts(world) - escaped
+            if new:
+                escaped |= new
+                fig.escaped_parts += len(new)
+                fig.escaped_at.extend([i] * len(new))
+            rss.append(rss_mib())
+            rrd = out / f"cycle_{i:04d}.rrd"
+            if rrd.exists():
+                if i % verify_every == 0 or i == cycles - 1:
+                    ok, msg = verify_rrd(rrd, rerun)
+                    fig.recordings_checked += 1
+                    fig.recordings_verified += ok
+                    if not ok:
+                        fig.verify_failures.append(f"{rrd.name}: {msg}")
+                    elif not keep:
+                        rrd.unlink()
+                elif not keep:
+                    rrd.unlink()
+            in_bin = int(world.parts_in_bin().sum())
+            if (r.outcome in ("no_grasp", "fault") or in_bin == 0) and i < cycles - 1:
+                repour(i + 1)
+                move_to(driver, observe_pose_full())
+            if progress and (i + 1) % 10 == 0:
+                write()
+                print(f"cycle {i + 1}/{cycles}: {dict(outcomes)}, RSS {rss[-1]:.0f} MiB, "
+                      f"piles {fig.piles}", flush=True)
+    write()
+    return fig
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cycles", type=int, default=100)
+    ap.add_argument("--parts", default="c", choices=["c", "s", "mixed"])
+    ap.add_argument("--count", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--method", default="graspability", choices=[m for m in METHODS
+                                                                  if m != "cnn"])
+    ap.add_argument("--verify-every", type=int, default=10,
+                    help="check every Nth recording with `rerun rrd verify` (default 10)")
+    ap.add_argument("--keep", action="store_true", help="keep every recording")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output folder (default logs/soak-<date>-<time>)")
+    args = ap.parse_args()
+    if args.cycles < 1 or args.verify_every < 1:
+        ap.error("--cycles and --verify-every must be >= 1")
+    out = args.out or Path("logs") / time.strftime("soak-%Y%m%d-%H%M%S")
+    fig = run_soak(args.cycles, out, parts=args.parts, count=args.count, seed=args.seed,
+                   method=args.method, verify_every=args.verify_every, keep=args.keep)
+    print(json.dumps({**asdict(fig), "clean": fig.clean}, indent=2))
+    print(f"figures: {out / 'soak.json'}")
+    sys.exit(0 if fig.clean else 1)
+
+
+if __name__ == "__main__":
+    main()

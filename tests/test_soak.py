@@ -1,0 +1,35 @@
+"""A few cycles of the soak benchmark (benchmarks/soak.py): clean physics, recordings verify."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.slow, pytest.mark.render]
+ROOT = Path(__file__).parents[1]
+
+
+def load_soak():
+    spec = importlib.util.spec_from_file_location("soak", ROOT / "benchmarks" / "soak.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["soak"] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_soak_few_cycles_are_clean_and_recordings_verify(tmp_path):
+    soak = load_soak()
+    # 3 parts: the bin empties within the run, so the repour path runs too
+    fig = soak.run_soak(6, tmp_path / "soak", count=3, seed=1, verify_every=2, progress=False)
+    saved = json.loads((tmp_path / "soak" / "soak.json").read_text())
+    assert saved["cycles_run"] == fig.cycles_run == 6
+    assert fig.nan_cycles == [] and fig.mujoco_warnings == {}
+    assert fig.escaped_parts == 0
+    assert fig.recordings_checked >= 3 and fig.recordings_verified == fig.recordings_checked
+    assert fig.cycle_s_max >= fig.cycle_s_median > 0
+    assert fig.piles >= 2, fig.outcomes  # the bin emptied and was repoured
+    assert fig.clean and saved["clean"]
+    assert sorted(p.name for p in (tmp_path / "soak").glob("*.rrd")) == []  # checked, removed

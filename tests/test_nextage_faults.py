@@ -354,3 +354,31 @@ def test_m8_overrun_beyond_1_1_planned_plus_half_a_second_is_a_fault(server, dri
     assert deadline <= time.monotonic() - t0 < deadline + 0.3
     assert_stopped(server, t0)
     assert_latched(driver, server)
+
+
+# ---- D11 environment proxies (issue 14.3) --------------------------------------------------
+def dead_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("var", ["http_proxy", "https_proxy", "all_proxy", "HTTPS_PROXY"])
+def test_d11_proxy_variables_do_not_hijack_the_robot_link(server, monkeypatch, var):
+    scheme = "socks5h" if var == "all_proxy" else "http"
+    monkeypatch.setenv(var, f"{scheme}://127.0.0.1:{dead_port()}")
+    monkeypatch.delenv("no_proxy", raising=False)
+    monkeypatch.delenv("NO_PROXY", raising=False)
+    with NextageDriver(config(server.port)) as drv:
+        assert drv.connected and drv.client.proxy is None
+        drv.read_joints()
+
+
+def test_d11_an_explicit_proxy_is_used_and_named_in_the_error(server):
+    proxy = f"http://127.0.0.1:{dead_port()}"
+    drv = NextageDriver(config(server.port, proxy=proxy))
+    with pytest.raises(ConnectionFailedError, match=f"via proxy {proxy}.*proxy .* may be"):
+        drv.connect()
+    assert server.connections == 0
+    with pytest.raises(ValueError, match="proxy"):
+        config(server.port, proxy="127.0.0.1:3128")

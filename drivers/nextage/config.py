@@ -98,6 +98,9 @@ class NextageConfig:
         hold_time: duration of the 1-point hold goal sent after a cancel.
         point_period: send every sample if 0, else resample the waypoints at this period.
         hand: gripper settings.
+        proxy: WebSocket proxy URL for the robot link (``http://host:port``,
+            ``socks5h://host:port``); None (the default) connects directly and ignores the
+            ``http_proxy``/``https_proxy``/``all_proxy`` environment variables.
     """
 
     host: str
@@ -119,6 +122,7 @@ class NextageConfig:
     hold_time: float = 0.3
     point_period: float = 0.0
     hand: HandConfig = field(default_factory=HandConfig)
+    proxy: str | None = None
 
     def __post_init__(self) -> None:
         if not self.host:
@@ -128,6 +132,9 @@ class NextageConfig:
         unknown = [g for g in self.groups if g not in GROUPS]
         if unknown or not self.groups:
             raise ValueError(f"unknown groups {unknown}; valid: {', '.join(GROUPS)}")
+        if self.proxy is not None and not self.proxy.startswith(
+                ("http://", "https://", "socks5://", "socks5h://", "socks4://", "socks4a://")):
+            raise ValueError(f"proxy must be an http(s):// or socks URL, got {self.proxy!r}")
         if not 0 < self.speed_scale <= 1:
             raise ValueError(f"speed_scale must be in (0, 1], got {self.speed_scale}")
         positive = ("connect_timeout", "first_state_timeout", "service_timeout",

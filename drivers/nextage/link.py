@@ -76,7 +76,8 @@ class NextageLink:
         self.config = config
         self.cond = cond
         self.client = RosbridgeClient(config.host, config.port,
-                                      connect_timeout=config.connect_timeout)
+                                      connect_timeout=config.connect_timeout,
+                                      proxy=config.proxy)
         self.q: npt.NDArray[np.float64] | None = None
         self.qd = np.zeros(len(JOINT_NAMES))
         self.t_state = -np.inf  # monotonic receive time of the newest joint state

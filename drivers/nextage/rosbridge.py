@@ -77,8 +77,10 @@ class RosbridgeClient:
     """One rosbridge v2 connection: publish, subscribe, call services; fails closed."""
 
     def __init__(self, host: str, port: int = 9090, *, connect_timeout: float = 3.0,
-                 close_timeout: float = 1.0, max_size: int = 64 * 2**20) -> None:
+                 close_timeout: float = 1.0, max_size: int = 64 * 2**20,
+                 proxy: str | None = None) -> None:
         self.url = f"ws://{host}:{port}"
+        self.proxy = proxy  # None: connect directly, whatever http(s)_proxy say
         self.connect_timeout = connect_timeout
         self.close_timeout = close_timeout
         self.max_size = max_size
@@ -110,17 +112,26 @@ class RosbridgeClient:
             raise ConnectionFailedError(
                 "the real-robot driver needs websockets: pip install 'tangle-twin[real]'") from e
         # No keepalive pings (the joint-state watchdog is the heartbeat); ``legacy`` (17.1+)
-        # returns the connection itself, as older releases do.
+        # returns the connection itself, as older releases do. ``proxy`` (15.0+) defaults
+        # to True there, which honours http_proxy/https_proxy/all_proxy from the
+        # environment: a robot link goes direct unless a proxy is configured explicitly.
         known = inspect.signature(connect).parameters
-        extra: dict[str, Any] = {k: v for k, v in (("ping_interval", None), ("legacy", True))
-                                 if k in known}
+        extra: dict[str, Any] = {k: v for k, v in (("ping_interval", None), ("legacy", True),
+                                                   ("proxy", self.proxy)) if k in known}
+        if self.proxy is not None and "proxy" not in known:
+            raise ConnectionFailedError(
+                f"a proxy ({self.proxy}) was asked for, but the installed websockets has no "
+                f"proxy support (15.0 or newer needed)")
+        via = f" via proxy {self.proxy}" if self.proxy is not None else ""
         try:
             ws = connect(self.url, open_timeout=self.connect_timeout,
                          close_timeout=self.close_timeout, max_size=self.max_size,
                          compression=None, **extra)
         except Exception as e:  # noqa: BLE001 (OSError, TimeoutError, InvalidHandshake, ...)
-            raise ConnectionFailedError(f"cannot reach rosbridge at {self.url}: "
-                                        f"{type(e).__name__}: {e}") from e
+            blame = (f" (the proxy {self.proxy} may be the one that failed; connect without "
+                     f"it to tell)") if self.proxy is not None else ""
+            raise ConnectionFailedError(f"cannot reach rosbridge at {self.url}{via}: "
+                                        f"{type(e).__name__}: {e}{blame}") from e
         self._ws = ws
         self.close_reason = None
         self.closed.clear()

@@ -382,3 +382,44 @@ def test_d11_an_explicit_proxy_is_used_and_named_in_the_error(server):
     assert server.connections == 0
     with pytest.raises(ValueError, match="proxy"):
         config(server.port, proxy="127.0.0.1:3128")
+
+
+# ---- D12 gripper timeout: hand state unknown, outputs read back (issue 14.2) ----------------
+def test_d12_timed_out_gripper_write_reads_the_outputs_back_and_says_so(server, driver):
+    server.faults.service_delay = 1.0  # the write lands 1 s late, after the driver gave up
+    with pytest.raises(GripperFault, match="no response") as err:
+        driver.gripper(ARM, "close")
+    msg = str(err.value)
+    assert "hand state unknown" in msg and "read back [0x00, 0x00, 0x00, 0x00]" in msg
+    assert "not close (yet)" in msg and "may still reach the robot later" in msg
+    assert len(server.dio_reads) == 1 and driver.hand_state[ARM] == "unknown"
+    assert "hand state unknown" in (driver.fault or "")
+    assert wait_for(lambda: server.dio_applied, timeout=2.0)  # the late write does land ...
+    assert server.outputs[2] == 0x40
+    assert_latched(driver, server)  # ... and nothing else is sent
+
+
+def test_d12_lost_answer_read_back_shows_the_command_applied(server, driver):
+    driver.gripper(ARM, "open")
+    assert driver.hand_state[ARM] == "open"
+    server.faults.service_mode = "none"  # applied at once, the answer never comes
+    with pytest.raises(GripperFault, match=r"read back \[0x00, 0x00, 0x40, 0x00\] show larm "
+                                           r"close applied"):
+        driver.gripper(ARM, "close")
+    assert driver.hand_state[ARM] == "unknown"
+
+
+@pytest.mark.parametrize("read_mode", ["missing", "none"])
+def test_d12_no_read_back_says_the_state_is_unknown(server, driver, read_mode):
+    server.faults.service_delay, server.faults.read_mode = 1.0, read_mode
+    with pytest.raises(GripperFault, match="hand state unknown: the outputs could not be read"):
+        driver.gripper(ARM, "close")
+
+
+def test_d12_read_back_decoding():
+    hand = HandConfig()
+    assert hand.decode("larm", [0, 0, 0x40, 0]) == "close"
+    assert hand.decode("larm", [0, 0, 0x80, 0]) == "open"
+    assert hand.decode("larm", [0, 0, 0xC0, 0]) == "unknown"
+    assert hand.decode("rarm", [0, 0, 0x20]) == "open"
+    assert hand.decode("rarm", [0]) == "unknown"

@@ -51,7 +51,9 @@ class LoopbackFaults:
         abort_after: abort goals this long [s] after they start (controller error).
         service_delay: seconds before a service answers; service_mode: "ok", "false"
             (operation_return false), "fail" (result false), "wrong_id", "duplicate",
-            "wrong_service", "wrong_type" (values not an object), "none" (never answers).
+            "wrong_service", "wrong_type" (values not an object), "none" (never answers;
+            the write is still applied). read_mode (readDigitalOutput): "ok", "none" (never
+            answers), "missing" (the service does not exist).
     """
 
     drop_after_goal: float | None = None
@@ -63,6 +65,7 @@ class LoopbackFaults:
     abort_after: float | None = None
     service_delay: float = 0.0
     service_mode: str = "ok"
+    read_mode: str = "ok"
 
 
 def dio_bytes(value: Any) -> list[int]:

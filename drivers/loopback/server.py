@@ -3,9 +3,10 @@
 It speaks the subset the real driver uses, the way rosbridge + hrpsys_ros_bridge do: actionlib
 topics per group (goals played by interpolating their points from the current position,
 status at 10 Hz, feedback, result), ``/joint_states`` at ~100 Hz in joint-id order (CHEST,
-HEAD, RARM, LARM), the digital-output service (recording dout/mask), and optionally a depth
-image + camera_info pair. A goal lacking joints of its group stays ACTIVE for ever, as on the
-real bridge. ``faults`` injects what a real link does wrong (see ``LoopbackFaults``).
+HEAD, RARM, LARM), the digital-output services (write with mask, recording dout/mask; read
+back), and optionally a depth image + camera_info pair. A goal lacking joints of its group
+stays ACTIVE for ever, as on the real bridge. ``faults`` injects what a real link does wrong
+(see ``LoopbackFaults``).
 
 Used by the tests and for a dry run of ``twin pick --driver nextage`` without a robot::
 
@@ -15,6 +16,7 @@ Used by the tests and for a dry run of ``twin pick --driver nextage`` without a 
 from __future__ import annotations
 
 import argparse
+import base64
 import contextlib
 import json
 import logging
@@ -30,7 +32,7 @@ import numpy.typing as npt
 
 from drivers.loopback.robot import Finished, LoopbackFaults, LoopbackRobot, dio_bytes, off_pose
 from drivers.nextage import ros_msgs as rm
-from drivers.nextage.config import DIO_SERVICE
+from drivers.nextage.config import DIO_READ_SERVICE, DIO_SERVICE
 from drivers.nextage.ros_camera import encode_depth
 from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER
 from planner.types import DepthFrame, JointGroup
@@ -60,6 +62,11 @@ class LoopbackRosbridge:
         self.cancels: list[tuple[float, str, str]] = []  # (monotonic t, group, goal id)
         self.dio: list[tuple[list[int], list[int]]] = []  # (dout, mask) bytes per call
         self.dio_times: list[float] = []  # monotonic time of each call
+        # the digital outputs as the robot has them: a write lands after ``service_delay``
+        # (a slow robot PC, whether or not the caller still waits), before the answer
+        self.outputs = [0] * 4
+        self.dio_applied: list[float] = []  # monotonic time each write landed
+        self.dio_reads: list[float] = []  # monotonic time of each readDigitalOutput call
         self.connections = 0
         self.camera_frames = list(camera_frames)
         self.camera_topic, self.encoding = camera_topic, encoding
@@ -177,14 +184,24 @@ class LoopbackRosbridge:
     def _answer(self, conn: _Conn, msg: dict[str, Any]) -> None:
         f = self.faults
         service, call_id = msg["service"], msg.get("id")
+        if service == DIO_READ_SERVICE and f.read_mode != "missing":
+            self._answer_read(conn, call_id, service)
+            return
         if service != DIO_SERVICE:
             self._send(conn, {"op": "service_response", "id": call_id, "service": service,
                               "values": f"Service {service} does not exist", "result": False})
             return
         args = msg["args"]
-        self.dio.append((dio_bytes(args["dout"]), dio_bytes(args["mask"])))
+        dout, mask = dio_bytes(args["dout"]), dio_bytes(args["mask"])
+        self.dio.append((dout, mask))
         self.dio_times.append(time.monotonic())
         time.sleep(f.service_delay)
+        if f.service_mode not in ("false", "fail"):
+            with self._lock:
+                for k, (d, m) in enumerate(zip(dout, mask, strict=False)):
+                    if k < len(self.outputs):
+                        self.outputs[k] = (self.outputs[k] & ~m | d & m) & 0xFF
+                self.dio_applied.append(time.monotonic())
         reply = {"op": "service_response", "id": call_id, "service": service,
                  "values": {"operation_return": f.service_mode != "false"},
                  "result": f.service_mode != "fail"}
@@ -199,6 +216,18 @@ class LoopbackRosbridge:
             reply["values"] = [1, 2, 3]
         for _ in range(2 if mode == "duplicate" else 1):
             self._send(conn, reply)
+
+    def _answer_read(self, conn: _Conn, call_id: Any, service: str) -> None:
+        """readDigitalOutput: ``dOut`` as rosbridge encodes uint8[] (base64)."""
+        self.dio_reads.append(time.monotonic())
+        if self.faults.read_mode == "none":
+            return
+        with self._lock:
+            out = bytes(self.outputs)
+        self._send(conn, {"op": "service_response", "id": call_id, "service": service,
+                          "values": {"operation_return": True,
+                                     "dOut": base64.b64encode(out).decode("ascii")},
+                          "result": True})
 
     @property
     def q(self) -> npt.NDArray[np.float64]:

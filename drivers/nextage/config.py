@@ -15,6 +15,9 @@ from planner.types import JointGroup
 
 DIO_SERVICE = "/RobotHardwareServiceROSBridge/writeDigitalOutputWithMask"
 DIO_SERVICE_TYPE = "hrpsys_ros_bridge/OpenHRP_RobotHardwareService_writeDigitalOutputWithMask"
+# RobotHardwareService::readDigitalOutput: no arguments, answers operation_return and dOut.
+DIO_READ_SERVICE = "/RobotHardwareServiceROSBridge/readDigitalOutput"
+DIO_READ_SERVICE_TYPE = "hrpsys_ros_bridge/OpenHRP_RobotHardwareService_readDigitalOutput"
 # Hands05 (hand version 0.5.1, the default since 2014), 1-based pins: arm -> (close, open).
 HANDS05_PINS: Mapping[str, tuple[int, int]] = MappingProxyType({"larm": (23, 24),
                                                                 "rarm": (21, 22)})
@@ -27,6 +30,9 @@ class HandConfig:
     Attributes:
         service: ROS service writing (dout, mask) byte arrays.
         service_type: its ROS 1 type (``pkg/Type``).
+        read_service: ROS service reading the outputs back (``dOut`` bytes), called after a
+            write timed out or failed to learn the hand's state; None if the interface has
+            none (the fault then says the state is unknown and could not be read).
         pins: arm -> (close pin, open pin), 1-based DO numbers (Hands05 by default; the
             older Iros13Hands uses 25/26 left, 20/21 right).
         n_bytes: output bytes sent (hrpsys pads to ``lengthDigitalOutput()``; 32 DO = 4).
@@ -39,6 +45,7 @@ class HandConfig:
 
     service: str = DIO_SERVICE
     service_type: str = DIO_SERVICE_TYPE
+    read_service: str | None = DIO_READ_SERVICE
     pins: Mapping[str, tuple[int, int]] = field(default_factory=lambda: HANDS05_PINS)
     n_bytes: int = 4
     settle: float = 0.5
@@ -56,6 +63,17 @@ class HandConfig:
                                  f"1..{8 * self.n_bytes} (close, open)")
         if self.settle < 0 or not 0 <= self.closed_width < self.open_width:
             raise ValueError("settle >= 0 and 0 <= closed_width < open_width required")
+
+    def decode(self, arm: str, dout: list[int]) -> str:
+        """The hand state that output bytes ``dout`` command: "open", "close" or "unknown"
+        (both or neither of the arm's pins set, or too few bytes)."""
+        def on(pin: int) -> bool:
+            k = (pin - 1) // 8
+            return k < len(dout) and bool(dout[k] >> ((pin - 1) % 8) & 1)
+
+        close_pin, open_pin = self.pins[arm]
+        state = {(True, False): "close", (False, True): "open"}
+        return state.get((on(close_pin), on(open_pin)), "unknown")
 
     def dio_bytes(self, arm: str, command: str) -> tuple[list[int], list[int]]:
         """(dout, mask) bytes for one hand command; bit i -> byte i // 8, LSB first.

@@ -78,6 +78,9 @@ class NextageDriver:
         self._stopped.set()
         self._watchdog: threading.Thread | None = None
         self._quit = threading.Event()
+        # what the driver knows of each hand: "open", "close", or "unknown" (never commanded,
+        # or a command failed or timed out: the write may still reach the robot later)
+        self.hand_state: dict[str, str] = {"larm": "unknown", "rarm": "unknown"}
 
     # ---- lifecycle ----------------------------------------------------------------------
     @property
@@ -312,13 +315,43 @@ class NextageDriver:
             if values.get("operation_return") is not True:
                 raise ServiceCallError(f"operation_return {values.get('operation_return')!r}")
         except (ServiceCallError, BridgeClosedError) as e:
+            self.hand_state[arm] = "unknown"
             reason = f"gripper {arm} {command} failed: {e}"
             self._trip(reason)
+            reason = f"{reason}; {self._read_back(link, arm, command)}"
+            with self._cond:
+                if self._fault is not None and self._fault.startswith(f"gripper {arm}"):
+                    self._fault = reason
             raise GripperFault(reason) from e
+        self.hand_state[arm] = command
         if self._fault_event.wait(hand.settle):
             self._raise_fault()
         width = hand.open_width if command == "open" else hand.closed_width
         return GripperState(arm=arm, command=command, width=width, measured=False)
+
+    def _read_back(self, link: NextageLink, arm: Arm, command: GripperCommand) -> str:
+        """After a failed or timed-out write: read the outputs back, say what they show."""
+        hand = self.config.hand
+        head = "hand state unknown"
+        late = "the write may still reach the robot later: check the hand before a restart"
+        if hand.read_service is None:
+            return f"{head} (no read-back service configured); {late}"
+        try:
+            values = link.client.call_service(hand.read_service, {},
+                                              self.config.service_timeout)
+            raw = values.get("dOut", values.get("dout"))
+            if values.get("operation_return") is not True or raw is None:
+                raise ServiceCallError(f"answered {values!r}")
+            outputs = rm.uint8_list(raw, "dOut")
+        except (ServiceCallError, BridgeClosedError, ValueError) as e:
+            return f"{head}: the outputs could not be read back ({e}); {late}"
+        state = hand.decode(arm, outputs)
+        shown = "[" + ", ".join(f"0x{b:02X}" for b in outputs) + "]"
+        if state == command:
+            return (f"{head}: outputs read back {shown} show {arm} {command} applied "
+                    f"(the answer was lost)")
+        return (f"{head}: outputs read back {shown} show {arm} {state}, not {command} "
+                f"(yet); {late}")
 
     # ---- camera -------------------------------------------------------------------------
     def capture(self) -> DepthFrame:

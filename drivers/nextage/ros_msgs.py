@@ -8,6 +8,8 @@ rejected and the driver never acts on them.
 
 from __future__ import annotations
 
+import base64
+import binascii
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -54,6 +56,19 @@ def as_str(value: Any, what: str) -> str:
     if not isinstance(value, str):
         raise ValueError(f"{what} must be a string, got {value!r}")
     return value
+
+
+def uint8_list(value: Any, what: str) -> list[int]:
+    """A ``uint8[]`` field as rosbridge sends it (a base64 string, or a list of 0..255)."""
+    if isinstance(value, str):
+        try:
+            return list(base64.b64decode(value, validate=True))
+        except (binascii.Error, ValueError) as e:
+            raise ValueError(f"{what}: not base64 ({e})") from e
+    if isinstance(value, list) and all(
+            isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255 for v in value):
+        return list(value)
+    raise ValueError(f"{what} must be uint8[] (base64 or a list of 0..255), got {value!r:.60}")
 
 
 def as_dict(value: Any, what: str) -> dict[str, Any]:

@@ -13,6 +13,30 @@ from planner.errors import PlannerError
 from twin.errors import TwinError
 
 log = logging.getLogger("twin")
+PROJECT_LOGGERS = ("twin", "drivers", "planner")
+LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
+
+
+def configure_logging(verbose: bool = False) -> None:
+    """Our own loggers get one stderr handler each, at INFO (DEBUG with ``-v``).
+
+    ``logging.basicConfig`` is not enough: absl (through dm_control) configures the root
+    logger at import, after which basicConfig does nothing and the root stays at WARNING, so
+    every INFO line of ours was dropped. Our loggers do not propagate to the root, so no line
+    prints twice; third-party loggers keep whatever the root does. Calling this again (tests,
+    several ``main()`` calls in one process) replaces the handler instead of adding one.
+    """
+    level = logging.DEBUG if verbose else logging.INFO
+    for name in PROJECT_LOGGERS:
+        logger = logging.getLogger(name)
+        for h in [h for h in logger.handlers if getattr(h, "_twin_cli", False)]:
+            logger.removeHandler(h)
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter(LOG_FORMAT))
+        handler._twin_cli = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = False
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,8 +60,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``twin`` command."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING, format=LOG_FORMAT)  # third-party lines
+    configure_logging(args.verbose)
     try:
         return int(args.run(args) or 0)
     except (TwinError, PlannerError, DriverError, ValueError, KeyError, FileNotFoundError,

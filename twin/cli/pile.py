@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import time
 from pathlib import Path
 
 import cv2
@@ -63,7 +64,10 @@ def save_depth_frame(frame, path_stem: Path) -> list[Path]:  # frame: DepthFrame
 def run_pile(args: argparse.Namespace) -> int:
     """Make one pile, save depth files and a picture of the cell."""
     cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
+    t0 = time.perf_counter()
     world, report = new_pile(cfg)
+    log.info("pile %s x%d seed %d poured in %.2f s", args.parts, args.count, args.seed,
+             time.perf_counter() - t0)
     noise = DepthNoiseConfig() if args.noise else None
     with SimDepthCamera(world, CameraConfig(width=args.width, height=args.height, noise=noise,
                                             noise_seed=args.seed)) as cam:

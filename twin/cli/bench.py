@@ -12,6 +12,7 @@ from tqdm import tqdm
 from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, run_trials, trials_for
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
 from twin.cell.methods import METHODS
+from twin.cli.common import cap_workers
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -49,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark and write its results folder."""
     if args.trials < 1 or args.picks < 1 or args.workers < 1:
         raise ValueError("--trials, --picks and --workers must be >= 1")
+    args.workers = cap_workers(args.workers)
     if "cnn" in args.methods:
         from twin.cell.methods import load_ranker
 

@@ -3,22 +3,54 @@
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 
 from planner.nextage import ArmName
 from twin.cell.run import RunSummary
 
 ARMS: dict[str, ArmName] = {"left": "larm", "right": "rarm"}
+log = logging.getLogger(__name__)
 
 
 def seed_range(text: str) -> range:
-    """Parse "A:B" (half-open) or "N" (0..N-1) into a range of seeds."""
+    """Parse "A:B" (half-open, 0 <= A < B) or "N" (0..N-1, N >= 1) into a range of seeds."""
     try:
         if ":" in text:
             a, b = (int(x) for x in text.split(":"))
-            return range(a, b)
-        return range(int(text))
+            seeds = range(a, b)
+        else:
+            seeds = range(int(text))
     except ValueError as e:
         raise argparse.ArgumentTypeError(f"seeds must be N or A:B, got {text!r}") from e
+    if seeds.start < 0 or len(seeds) == 0:
+        raise argparse.ArgumentTypeError(
+            f"seeds {text!r} select no seed: N >= 1, or A:B with 0 <= A < B")
+    return seeds
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from e
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def cap_workers(workers: int) -> int:
+    """``--workers`` capped at the CPUs this process may use, with a warning."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    if workers > cpus:
+        log.warning("--workers %d is more than the %d CPU(s) available: using %d",
+                    workers, cpus, cpus)
+        return cpus
+    return workers
 
 
 def add_pile_args(p: argparse.ArgumentParser) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from planner.grasp.patches import PatchSpec
+from twin.cli.common import cap_workers
 from twin.learn.dataset import DatasetConfig, generate
 from twin.sim.pile import PILE_KINDS
 
@@ -44,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     """Generate the dataset (skipping shards already written) and print its counts."""
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    args.workers = cap_workers(args.workers)
     cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks, count=args.count,
                         top_n=args.top_n, probe=args.probe, kinds=tuple(args.kinds),
                         noise=args.noise, patch=PatchSpec(size_px=args.patch_px))

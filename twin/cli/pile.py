@@ -12,7 +12,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from twin.cli.common import add_pile_args, seed_range
+from twin.cli.common import add_pile_args, positive_int, seed_range
 from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.pile import PILE_KINDS, PileConfig, new_pile
@@ -33,8 +33,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
     t = sub.add_parser("tangle", help="measure how often lifting a top part drags others")
     t.add_argument("--parts", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS)
-    t.add_argument("--seeds", type=seed_range, default=range(10), help="N or A:B (default 10)")
-    t.add_argument("--top", type=int, default=3, help="top parts lifted per pile (default 3)")
+    t.add_argument("--seeds", type=seed_range, default=range(10),
+                   help="N or A:B, at least one seed (default 10)")
+    t.add_argument("--top", type=positive_int, default=3,
+                   help="top parts lifted per pile, >= 1 (default 3)")
     t.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
     t.set_defaults(run=run_tangle)
 

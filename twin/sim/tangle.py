@@ -56,7 +56,16 @@ class PileOptions(TypedDict, total=False):
 
 def measure_tangle(kind: PileKind, seeds: Iterable[int], top_k: int = 3, count: int = 10,
                    **pile_kwargs: Unpack[PileOptions]) -> TangleStats:
-    """Make one pile per seed; lift each of its ``top_k`` highest parts alone from one state."""
+    """Make one pile per seed; lift each of its ``top_k`` highest parts alone from one state.
+
+    Raises:
+        ValueError: ``top_k`` < 1 or no seed (a rate over nothing is not a 0 % measurement).
+    """
+    if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
+        raise ValueError(f"top_k must be an integer >= 1, got {top_k!r}")
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("measure_tangle needs at least one seed")
     lifts = dragged = extra = lost = 0
     walls = []
     for seed in seeds:

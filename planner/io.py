@@ -126,10 +126,17 @@ def load_depth(path: str | Path, *, height_range_mm: float | None = None,
     relative = False
     kind: DepthKind
     if path.suffix.lower() == ".npy":
+        with path.open("rb") as fh:
+            magic = fh.read(6)
+        if magic != b"\x93NUMPY":
+            what = "an empty file" if not magic else "no NumPy header"
+            raise InvalidDepthError(f"{path} is not a .npy array file ({what})")
         try:
             data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InvalidDepthError(f"unreadable .npy file {path}: {exc}") from exc
+        except (OSError, ValueError, EOFError) as exc:
+            reason = "holds Python objects, not a depth array" if "pickle" in str(exc) \
+                else str(exc)
+            raise InvalidDepthError(f"unreadable .npy file {path}: {reason}") from exc
         if not np.issubdtype(data.dtype, np.floating):
             raise InvalidDepthError(f"{path}: .npy depth must be float metres, got {data.dtype}")
         depth, kind = (data[..., 0] if data.ndim == 3 and data.shape[2] == 1 else data), "npy"

@@ -30,7 +30,10 @@ def test_plan_cli_on_a_folder(tmp_path, capsys, caplog):
     io.save_depth_npy(src / "a_pile.npy", DepthFrame(depth=depth, intrinsics=intr))
     io.save_depth_png16(src / "b_pile16.png", depth)
     io.save_depth_png8(src / "c_pile8.png", depth, height_range_mm=60.0)
-    np.save(src / "d_empty.npy", np.full((200, 200), 0.9, np.float32))
+    # an empty bin is only trusted with a bin ROI (sidecar); without one see
+    # test_plan_cli_bad_input.py
+    io.save_depth_npy(src / "d_empty.npy", DepthFrame(depth=np.full((200, 200), 0.9, np.float32),
+                                                      roi=(10, 10, 190, 190)))
     out = tmp_path / "out"
     args = parse(["plan", str(src), "--out", str(out)])
     with caplog.at_level("WARNING"):

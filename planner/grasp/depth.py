@@ -66,6 +66,12 @@ class WorkingImage:
                 (v - self.origin_px[1] + 0.5) * self.scale[1] - 0.5)
 
 
+MAX_PITCH_RATIO = 50.0
+"""Input pixels may be at most this many times finer or coarser than the working pitch."""
+MAX_WORKING_PX = 4096
+"""Largest side of the working image [px] (6 m at 1.5 mm/px; the memory of one image)."""
+
+
 def normalize_depth(depth: object) -> npt.NDArray[np.float32]:
     """Check a depth array and return it as a C-contiguous (H, W) float32 copy.
 
@@ -194,8 +200,23 @@ def working_image(frame: DepthFrame, cfg: DepthConfig, margin: float) -> Working
     intr, assumed = _intrinsics(frame, w_in, h_in, floor, cfg)
     pitch_x, pitch_y = floor / intr.fx, floor / intr.fy
     sx, sy = pitch_x / cfg.pitch, pitch_y / cfg.pitch
+    bad = [p for p in (pitch_x, pitch_y)
+           if not (math.isfinite(p) and cfg.pitch / MAX_PITCH_RATIO <= p
+                   <= cfg.pitch * MAX_PITCH_RATIO)]
+    if bad:
+        raise InvalidDepthError(
+            f"image scale {1e-3 / bad[0]:.3g} px/mm at the floor is out of range "
+            f"[{1e-3 / (cfg.pitch * MAX_PITCH_RATIO):.3g}, "
+            f"{1e-3 * MAX_PITCH_RATIO / cfg.pitch:.3g}] px/mm: check the intrinsics "
+            f"(or --px-per-mm)")
     mu, mv = math.ceil(margin / pitch_x), math.ceil(margin / pitch_y)
     cu0, cv0, cu1, cv1 = max(0, u0 - mu), max(0, v0 - mv), min(w_in, u1 + mu), min(h_in, v1 + mv)
+    size_w, size_h = (cu1 - cu0) * sx, (cv1 - cv0) * sy
+    if max(size_w, size_h) > MAX_WORKING_PX:
+        raise InvalidDepthError(
+            f"the working image would be {size_w:.0f} x {size_h:.0f} px at "
+            f"{cfg.pitch * 1e3:g} mm/px (limit {MAX_WORKING_PX} px a side): crop the input "
+            f"or check its scale")
     crop = depth[cv0:cv1, cu0:cu1]
     valid = (crop >= cfg.min_depth) & (crop <= cfg.max_depth)  # False for NaN and inf
     height = np.where(valid, np.maximum(floor - crop, 0.0), 0.0).astype(np.float32)

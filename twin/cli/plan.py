@@ -4,7 +4,13 @@ Plans grasps on depth files (``.npy`` metres, 16-bit PNG millimetres, 8-bit grey
 see planner.io) or folders of them. Writes one PNG panel per image (depth with segments, writhe
 matrix, entanglement map, ranked grasps) and one ``plan.json`` with an entry per image, and
 prints a short table. Wire it in with ``add_parser(subparsers)``; ``run(args)`` returns the exit
-code (0, or 1 when some file could not be read).
+code: 0, 1 when some file could not be read or planned (an unreadable file, an all-invalid
+frame, or "bin empty" on a frame without a bin ROI), 2 when nothing could be written. Bad files
+are skipped and reported; ``plan.json`` still lists every file, with its error.
+
+A frame without a sidecar has no bin ROI: the floor is then estimated over the whole image,
+floor around the bin included, and a full bin can read as empty. Such a "bin empty" is reported
+as an error (exit 1) rather than guessed at: give the frame a sidecar with ``roi``.
 """
 
 from __future__ import annotations
@@ -165,6 +171,32 @@ def panel(result: PlanResult, cfg: PlannerConfig, method: str | None = None) -> 
                            _titled(grasp, label)], axis=1)
 
 
+def _panel_name(path: Path, names: dict[str, Path]) -> str:
+    """A panel file name no other input of this run has: ``<stem>_plan.png``; for a same stem
+    in the same folder (a.npy, a.png) ``<stem>_<suffix>_plan.png``; from another folder
+    ``<folder>_<stem>_plan.png`` (more parent folders if needed); else a counter."""
+    first = f"{path.stem}_plan.png"
+    if first not in names:
+        return first
+    candidates = [f"{path.stem}_{path.suffix.lstrip('.')}_plan.png"] \
+        if names[first].resolve().parent == path.resolve().parent else []
+    parents = [p.name for p in path.resolve().parents if p.name][:3]
+    for k in range(1, len(parents) + 1):
+        candidates.append(f"{'_'.join(reversed(parents[:k]))}_{path.stem}_plan.png")
+    for name in candidates:
+        if name not in names:
+            return name
+    k = 2
+    while f"{path.stem}_{k}_plan.png" in names:
+        k += 1
+    return f"{path.stem}_{k}_plan.png"
+
+
+def _error_entry(path: Path, method: str, reason: str, error: str) -> dict[str, object]:
+    return {"image": str(path), "method": method, "plan_ms": None, "writhe": None,
+            "density": None, "n_segments": 0, "grasps": [], "reason": reason, "error": error}
+
+
 def run(args: argparse.Namespace) -> int:
     """Plan every input file; write panels and plan.json to ``args.out``; print a table."""
     files = depth_files(args.inputs)
@@ -172,17 +204,26 @@ def run(args: argparse.Namespace) -> int:
         logger.error("no depth files (.npy, .png) in %s", [str(p) for p in args.inputs])
         return 1
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file in the way, no permission, ...
+        logger.error("cannot use --out %s: %s", out, exc.strerror or exc)
+        return 2
     range_mm = args.height_range_mm or DEFAULT_HEIGHT_RANGE_MM
     ranker = load_ranker(args.method, args.model)  # model errors stop the run, before any file
-    entries, status, names = [], 0, set()
+    entries: list[dict[str, object]] = []
+    status, names = 0, dict[str, Path]()
     for path in files:
         try:
             loaded = load_depth(path, height_range_mm=range_mm)
             if loaded.kind == "png8" and args.height_range_mm is None:
                 logger.warning("%s: 8-bit image and no --height-range-mm: using the default "
                                "%.1f mm for grey 255", path, DEFAULT_HEIGHT_RANGE_MM)
-            cfg = _config(loaded.frame.intrinsics is not None, args.px_per_mm)
+            has_intrinsics = loaded.frame.intrinsics is not None
+            if has_intrinsics and args.px_per_mm is not None:
+                logger.warning("%s: --px-per-mm %g ignored: the sidecar gives intrinsics", path,
+                               args.px_per_mm)
+            cfg = _config(has_intrinsics, args.px_per_mm)
             t0 = time.perf_counter()
             method, cfg = method_setup(args.method, cfg)
             result = plan(loaded.frame, method, cfg)
@@ -191,26 +232,40 @@ def run(args: argparse.Namespace) -> int:
             ms = (time.perf_counter() - t0) * 1e3
         except (OSError, InvalidDepthError) as exc:
             logger.error("%s: %s", path, exc)
-            entries.append({"image": str(path), "method": args.method, "plan_ms": None,
-                            "writhe": None, "density": None, "n_segments": 0, "grasps": [],
-                            "reason": "invalid_input", "error": str(exc)})
+            entries.append(_error_entry(path, args.method, "invalid_input", str(exc)))
             status = 1
             continue
         entries.append(_entry(str(path), args.method, ms, result))
-        name = f"{path.stem}_plan.png"
-        if name in names:  # a.npy and a.png in one run
-            name = f"{path.stem}_{path.suffix.lstrip('.')}_plan.png"
-        names.add(name)
+        if result.reason == "invalid_frame":
+            msg = "no valid depth pixel in the bin area (all zero, NaN or out of range)"
+            logger.error("%s: %s", path, msg)
+            entries[-1]["error"] = msg
+            status = 1
+        elif result.reason == "bin_empty" and loaded.frame.roi is None:
+            msg = ("'bin empty' on a frame without a bin ROI (no sidecar): the floor estimate "
+                   "may come from outside the bin; add a sidecar with roi")
+            logger.error("%s: %s", path, msg)
+            entries[-1]["reason"] = "bin_empty_unverified"
+            entries[-1]["error"] = msg
+            status = 1
+        name = _panel_name(path, names)
+        names[name] = path
         entries[-1]["panel"] = name
         cv2.imwrite(str(out / name), panel(result, cfg, args.method))
-    (out / "plan.json").write_text(json.dumps(entries, indent=1))
+    tmp = out / "plan.json.tmp"  # no half-written plan.json: write, then rename
+    tmp.write_text(json.dumps(entries, indent=1))
+    tmp.replace(out / "plan.json")
     print(f"{'image':30s} {'method':12s} {'ms':>7s} {'writhe':>7s} {'segs':>5s} {'grasps':>6s}  "
           "best score / reason")
     for e in entries:
-        best = f"{e['grasps'][0]['score']:.3f}" if e["grasps"] else str(e["reason"])
+        grasps = e["grasps"]
+        assert isinstance(grasps, list)
+        best = f"{grasps[0]['score']:.3f}" if grasps else str(e["reason"])
         w = "-" if e["writhe"] is None else f"{e['writhe']:.3f}"
         ms_text = "-" if e["plan_ms"] is None else f"{e['plan_ms']:.1f}"
-        print(f"{Path(str(e['image'])).name[:30]:30s} {e['method']:12s} {ms_text:>7s} {w:>7s} "
-              f"{e['n_segments']:>5d} {len(e['grasps']):>6d}  {best}")
-    print(f"wrote {len(entries)} entries to {out / 'plan.json'}")
+        print(f"{Path(str(e['image'])).name[:30]:30s} {e['method']!s:12s} {ms_text:>7s} {w:>7s} "
+              f"{e['n_segments']!s:>5s} {len(grasps):>6d}  {best}")
+    bad = sum(1 for e in entries if "error" in e)
+    print(f"wrote {len(entries)} entries to {out / 'plan.json'}"
+          + (f" ({bad} with errors, see above)" if bad else ""))
     return status

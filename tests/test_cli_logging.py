@@ -28,23 +28,24 @@ def test_info_lines_print_exactly_once(tmp_path, verbose):
     assert lines[0].startswith("INFO twin.cli.pile: pile c x2 seed 0 poured in")
 
 
-def test_configure_logging_twice_adds_no_second_handler():
+def test_configure_logging_twice_adds_no_second_handler(caplog):
     import logging
 
     from twin.cli.main import PROJECT_LOGGERS, configure_logging
 
     loggers = [logging.getLogger(n) for n in PROJECT_LOGGERS]
-    saved = [(lg.handlers[:], lg.level, lg.propagate) for lg in loggers]
+    saved = [(lg.handlers[:], lg.level) for lg in loggers]
     try:
         configure_logging()
         configure_logging(verbose=True)
         for logger in loggers:
-            assert len(logger.handlers) == 1 and logger.level == logging.DEBUG
-            assert not logger.propagate
+            ours = [h for h in logger.handlers if getattr(h, "_twin_cli", False)]
+            assert len(ours) == 1 and logger.level == logging.DEBUG
         configure_logging()
         assert logging.getLogger("drivers").level == logging.INFO
-    finally:  # leave pytest's caplog (a root handler) working for the other tests
-        for logger, (handlers, level, propagate) in zip(loggers, saved, strict=True):
+        logging.getLogger("twin.x").info("still captured")
+        assert "still captured" in caplog.text  # capture handlers on the root still see it
+    finally:
+        for logger, (handlers, level) in zip(loggers, saved, strict=True):
             logger.handlers[:] = handlers
             logger.setLevel(level)
-            logger.propagate = propagate

@@ -17,14 +17,25 @@ PROJECT_LOGGERS = ("twin", "drivers", "planner")
 LOG_FORMAT = "%(levelname)s %(name)s: %(message)s"
 
 
+class _NotOurs(logging.Filter):
+    """Drops records of our loggers (their own handler printed them already)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.name.split(".", 1)[0] not in PROJECT_LOGGERS
+
+
+_NOT_OURS = _NotOurs()
+
+
 def configure_logging(verbose: bool = False) -> None:
     """Our own loggers get one stderr handler each, at INFO (DEBUG with ``-v``).
 
-    ``logging.basicConfig`` is not enough: absl (through dm_control) configures the root
-    logger at import, after which basicConfig does nothing and the root stays at WARNING, so
-    every INFO line of ours was dropped. Our loggers do not propagate to the root, so no line
-    prints twice; third-party loggers keep whatever the root does. Calling this again (tests,
-    several ``main()`` calls in one process) replaces the handler instead of adding one.
+    ``logging.basicConfig`` is not enough: absl/dm_control configure the root logger at import
+    (a stderr handler, level WARNING), after which basicConfig does nothing and every INFO line
+    of ours was dropped. Our records still propagate (log capture, e.g. pytest's caplog, keeps
+    working), but the plain console handlers already on the root skip them, so no line prints
+    twice. Calling this again (several ``main()`` calls in one process) replaces our handler
+    instead of adding one.
     """
     level = logging.DEBUG if verbose else logging.INFO
     for name in PROJECT_LOGGERS:
@@ -36,7 +47,10 @@ def configure_logging(verbose: bool = False) -> None:
         handler._twin_cli = True  # type: ignore[attr-defined]
         logger.addHandler(handler)
         logger.setLevel(level)
-        logger.propagate = False
+    for h in logging.getLogger().handlers:
+        # console printers only (basicConfig's); capture handlers are subclasses and keep all
+        if type(h) is logging.StreamHandler and _NOT_OURS not in h.filters:
+            h.addFilter(_NOT_OURS)
 
 
 def build_parser() -> argparse.ArgumentParser:

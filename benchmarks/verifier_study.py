@@ -1,11 +1,13 @@
 """How often the camera check at the staging spot is right, against the twin's oracle.
 
-Each job pours a fresh mixed pile (one seed), runs one verified cycle on it
-(``twin.cell.verified``: lay down, count, recover), and records, at every staging check, the
-verifier's verdict next to the truth: how many parts the oracle finds lying on the watched
-staging area at that moment. The oracle only measures; the cycle decides from the camera.
+Each job pours a fresh mixed pile (one seed). Mode "candidates" (the default) takes the
+method's ranked grasps on it and, for each reachable one, from one exact twin snapshot: picks,
+lays what came up on the staging spot, counts it with the camera, records the verdict next to
+the truth (how many parts the oracle finds lying on the watched staging area), and restores
+the snapshot. Mode "cycles" runs one whole verified cycle per pile (``twin.cell.verified``:
+lay down, count, recover) and records every check of it. The oracle only measures.
 
-    python benchmarks/verifier_study.py --seeds 50000:50200 --workers 2 [--noise]
+    python benchmarks/verifier_study.py --seeds 50000:50100 --workers 2 [--noise]
 
 Prints the confusion matrix (truth 0 / 1 / 2+ against verdict none / one / several) for the
 checks after a lay-down, precision and recall for "more than one part", and the same over
@@ -34,9 +36,9 @@ def _seeds(text: str) -> range:
     return range(a, b)
 
 
-def run_job(job: tuple[int, bool, str]) -> list[dict[str, object]]:
-    """One fresh pile, one verified cycle; a row per staging check."""
-    seed, noise, method = job
+def run_job(job: tuple[int, bool, str, str]) -> list[dict[str, object]]:
+    """One fresh pile; a row per staging check."""
+    seed, noise, method, mode = job
     from twin.cell.methods import twin_cycle
     from twin.cell.observer import CycleObserverBase
     from twin.cell.poses import observe_pose_full
@@ -60,16 +62,36 @@ def run_job(job: tuple[int, bool, str]) -> list[dict[str, object]]:
                          "verdict": check.verdict, "truth": int(on.sum()),
                          "n_estimate": round(check.detail.n_estimate, 3),
                          "voxels": check.detail.voxels,
+                         "volume": float(check.detail.volume),
+                         "top_mm": round(check.detail.top * 1000, 2),
                          "area_cm2": round(check.detail.area * 1e4, 2)})
 
     camera = CameraConfig(noise=DepthNoiseConfig() if noise else None, noise_seed=seed)
     with SimDriver(world, camera) as driver:
         move_to(driver, observe_pose_full())
         cycle = twin_cycle(world, driver, method, "larm", observers=(Truth(),), verify=True)
-        r = cycle.run_once(0)
-    for row in rows:
-        row.update(outcome=r.outcome, delivered=r.delivered, tries=r.tries,
-                   robot_s=round(r.sim_s, 2))
+        if mode == "cycles":
+            r = cycle.run_once(0)
+            for row in rows:
+                row.update(outcome=r.outcome, delivered=r.delivered, tries=r.tries,
+                           robot_s=round(r.sim_s, 2))
+            return rows
+        from planner.grasp.plan import plan
+        from twin.cell.verified import VerifiedPicking
+
+        frame = driver.capture()
+        result = plan(frame, cycle.cfg.method, cycle.cfg.planner)
+        verified = VerifiedPicking(cycle, cycle.cfg.staging, cycle.cfg.recovery)
+        for rank, grasp in enumerate(result.grasps[: cycle.cfg.max_candidates]):
+            chosen = verified._first_plan([grasp], verified._staging_above(),
+                                          cycle.cfg.staging.lower, [])
+            if chosen is None:
+                continue
+            snap = world.snapshot()
+            verified._lay_down(chosen[2])
+            verified._check("laid", frame, verified._capture())
+            rows[-1].update(rank=rank, n_lifted=verified.n_lifted)
+            world.restore(snap)
     return rows
 
 
@@ -97,12 +119,13 @@ def main() -> int:
     p.add_argument("--seeds", type=_seeds, default=range(50000, 50200), help="A:B pile seeds")
     p.add_argument("--noise", action="store_true", help="PhoXi-like depth noise")
     p.add_argument("--method", default="topology-rerank")
+    p.add_argument("--mode", choices=("candidates", "cycles"), default="candidates")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, default=Path("logs/verifier_study"))
     args = p.parse_args()
     if set(args.seeds) & set(TUNING):
         print("warning: these seeds overlap the tuning seeds 30000-30999", file=sys.stderr)
-    jobs = [(s, args.noise, args.method) for s in args.seeds]
+    jobs = [(s, args.noise, args.method, args.mode) for s in args.seeds]
     t0 = time.perf_counter()
     rows: list[dict[str, object]] = []
     with mp.get_context("spawn").Pool(args.workers) as pool:
@@ -115,18 +138,19 @@ def main() -> int:
     tag = f"{args.seeds.start}_{args.seeds.stop}{'_noise' if args.noise else ''}"
     (args.out / f"checks_{tag}.jsonl").write_text("\n".join(json.dumps(r) for r in rows))
     laid = [r for r in rows if r["stage"] == "laid"]
-    cycles = {r["seed"]: r for r in rows}
-    delivered = [c for c in cycles.values() if c["delivered"]]
-    false = [c for c in delivered if int(c["delivered"]) > 1]  # type: ignore[call-overload]
-    print(f"## Verifier study, seeds {args.seeds.start}-{args.seeds.stop - 1}, "
+    print(f"## Verifier study ({args.mode}), seeds {args.seeds.start}-{args.seeds.stop - 1}, "
           f"{'noise' if args.noise else 'clean depth'}, {args.method}, "
           f"{time.perf_counter() - t0:.0f} s\n")
     print("### Checks after a lay-down\n")
     print(confusion(laid))
-    print("\n### Every check (lay-down, start, cleared)\n")
-    print(confusion(rows))
-    print(f"\n{len(cycles)} cycles, {len(delivered)} delivered, {len(false)} delivered more "
-          f"than one part")
+    if args.mode == "cycles":
+        cycles = {r["seed"]: r for r in rows}
+        delivered = [c for c in cycles.values() if c["delivered"]]
+        false = [c for c in delivered if int(c["delivered"]) > 1]  # type: ignore[call-overload]
+        print("\n### Every check (lay-down, start, cleared)\n")
+        print(confusion(rows))
+        print(f"\n{len(cycles)} cycles, {len(delivered)} delivered, {len(false)} delivered "
+              f"more than one part")
     return 0
 
 

@@ -14,7 +14,7 @@ from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
 from planner.types import DepthFrame, JointTrajectory
-from twin.cell.cycle import arm_q7
+from twin.cell.joints import arm_q7
 from twin.sim.driver import SimDriver
 from twin.sim.world import TwinWorld
 

@@ -23,7 +23,7 @@ from planner.io import save_depth_npy
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER
 from planner.types import DepthFrame, Intrinsics
-from twin.cell.cycle import arm_q7
+from twin.cell.joints import arm_q7
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, make_driver
 
 ROOT = Path(__file__).parents[1]

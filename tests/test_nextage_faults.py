@@ -22,7 +22,7 @@ from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage.driver import GripperFault, HandConfig, NextageConfig, NextageDriver
 from drivers.nextage.rosbridge import RosbridgeClient, ServiceCallError
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
-from twin.cell.cycle import arm_q7
+from twin.cell.joints import arm_q7
 
 ARM = "larm"
 

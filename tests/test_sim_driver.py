@@ -7,7 +7,7 @@ from drivers.errors import NotConnectedError, TrajectoryRejectedError
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
 from planner.types import JointTrajectory
-from twin.cell.cycle import arm_q7
+from twin.cell.joints import arm_q7
 from twin.cell.poses import observe_pose, observe_pose_full
 from twin.cell.run import move_to
 from twin.sim.driver import SimDriver

@@ -73,7 +73,48 @@ def _run_forced(cycle, grasp):
     return dataclasses.replace(r, delivered=cycle.verifier.delivered("larm"))
 
 
-def test_the_interlocked_pair_is_counted_as_more_than_one_and_never_delivered():
+def _laid_check(world, arrange):
+    """The camera check of parts that ``arrange`` lays on the staging spot, as a cycle would."""
+    log = Log()
+    drv, cycle = _cell(world, log)
+    verified = VerifiedPicking(cycle, cycle.cfg.staging, cycle.cfg.recovery)
+    before = drv.capture()
+    arrange()
+    check = verified._check("laid", before, drv.capture())
+    drv.disconnect()
+    return check
+
+
+def test_the_interlocked_pair_on_the_staging_spot_is_counted_as_several():
+    world = TwinWorld(["c", "c"])
+    place = staging_config("larm").place_xy
+
+    def arrange():
+        interlocked_c_pair(world, center_xy=place)
+        settle(world, 1.5)  # the pair drops onto the table, b still threaded through a
+        assert np.all(np.abs(world.part_positions()[:, 1] - place[1]) < 0.09)
+
+    assert _laid_check(world, arrange).verdict == "several"
+
+
+@pytest.mark.parametrize("kind", ["s", "c"])
+def test_one_part_on_the_staging_spot_is_counted_as_one(kind):
+    world = TwinWorld([kind, "c"])
+
+    def arrange():
+        isolated_part(world, 0, xy=staging_config("larm").place_xy, yaw=0.7)
+        world.set_part_pose(0, world.part_positions()[0] - [0, 0, 0.008], [1, 0, 0, 0])
+        settle(world, 0.5)  # lying flat on the table (the fixture puts it on the bin floor)
+
+    assert _laid_check(world, arrange).verdict == "one"
+
+
+def test_nothing_on_the_staging_spot_is_counted_as_none():
+    world = TwinWorld(["c"])
+    assert _laid_check(world, lambda: settle(world, 0.2)).verdict == "none"
+
+
+def test_a_forced_pick_of_the_interlocked_pair_never_delivers_two():
     world = TwinWorld(["c", "c"])
     interlocked_c_pair(world)
     settle(world, 1.5)
@@ -82,11 +123,8 @@ def test_the_interlocked_pair_is_counted_as_more_than_one_and_never_delivered():
     a_centre = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
     r = _run_forced(cycle, _grasp([a_centre[0] - 0.040, a_centre[1], BIN_FLOOR_Z + 0.003]))
     drv.disconnect()
-    laid = [c for c in log.checks if c.stage == "laid"]
-    assert laid[0].verdict == "several", laid[0].detail
-    assert "return_to_bin" in log.steps
-    assert r.delivered == 0 or r.outcome.startswith("success"), r  # a pair never goes in
-    assert not world.parts_in_tray("larm").all()
+    assert [c.stage for c in log.checks][:2] == ["start", "laid"]
+    assert r.delivered <= 1 and world.parts_in_tray("larm").sum() <= 1, r
 
 
 @pytest.mark.parametrize("kind", ["s", "c"])
@@ -118,19 +156,30 @@ def test_an_empty_grasp_is_counted_as_none_and_retried():
 
 
 def test_every_motion_of_a_recovery_sequence_stays_in_the_limits():
-    """A scripted multi-pick: lay down, count several, back to the bin, fresh frame, retry."""
-    world = TwinWorld(["c", "c", "s"])
-    interlocked_c_pair(world)
-    settle(world, 1.5)
-    world.set_part_pose(2, [0.62, -0.08, BIN_FLOOR_Z + 0.006], [1, 0, 0, 0])
+    """A scripted multi-pick: while the hand lays its part down, a second part lands beside
+    it; the check counts several, both go back into the bin, a fresh frame, a new try."""
+    world = TwinWorld(["s", "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
     settle(world, 0.5)
-    log = Log()
+    place = staging_config("larm").place_xy
+
+    class SecondPart(Log):
+        dropped = False
+
+        def on_executed(self, phase, planned, report):
+            super().on_executed(phase, planned, report)
+            if phase == "rise" and not self.dropped:
+                self.dropped = True
+                world.set_part_pose(1, [place[0] + 0.05, place[1], 0.93], [1, 0, 0, 0])
+
+    log = SecondPart()
     drv, cycle = _cell(world, log)
-    a_centre = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
-    r = _run_forced(cycle, _grasp([a_centre[0] - 0.040, a_centre[1], BIN_FLOOR_Z + 0.003]))
+    r = cycle.run_once(0)
     drv.disconnect()
+    laid = [c.verdict for c in log.checks if c.stage == "laid"]
+    assert laid[0] == "several", laid
     assert {"return_to_bin", "fresh_frame"} <= set(log.steps), log.steps
-    assert r.tries >= 2, r
+    assert r.tries >= 2 and r.delivered <= 1, r
     phases = {p for p, _ in log.phases}
     assert {"lower", "rise", "approach", "descend", "lift", "transfer"} <= phases
     for phase, planned in log.phases:

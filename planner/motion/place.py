@@ -21,7 +21,7 @@ from planner.nextage import ArmName
 from planner.types import Transform
 
 PLACE_PHASES = ("lower", "rise", "retreat")
-"""Open the gripper after "lower"; "retreat" ends at the home pose."""
+"""Open the gripper before "rise"; "retreat" ends at the home pose."""
 
 
 def _world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
@@ -29,36 +29,43 @@ def _world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
     return world_from_waist(tcp_pose(arm, float(q7[0]), q7[1:]))
 
 
-def plan_place(arm: ArmName, q_above: npt.ArrayLike, q_home: npt.ArrayLike, lower: float,
-               limits: JointLimits, *, speed_scale: float = 1.0,
+def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise: float,
+               limits: JointLimits, *, lower: float = 0.0, speed_scale: float = 1.0,
                dt: float = CONTROL_PERIOD) -> PickPlan:
-    """Lower by ``lower`` [m] from ``q_above``, (open), rise back, and go home.
+    """From ``q_place``: [lower by ``lower``], (open), rise by ``rise`` [m], and go home.
 
     Args:
         arm: "larm" or "rarm".
-        q_above: (7,) configuration [rad] with the TCP above the place spot.
+        q_place: (7,) configuration [rad] where the transfer ended, above the place spot.
         q_home: (7,) home/observe configuration [rad] the retreat ends at.
-        lower: how far the TCP goes down along world z [m], > 0.
+        rise: straight TCP rise along world z after opening [m], > 0: the open fingers leave
+            the laid parts without dragging them.
         limits: 7-DoF limits of the arm.
+        lower: straight TCP descent before opening [m]; 0 = open where the transfer ended.
         speed_scale: time scaling of the joint-space retreat, in (0, 1].
         dt: controller period [s].
 
     Returns:
-        A plan with phases ``PLACE_PHASES``; the caller opens the gripper after "lower".
+        A plan with phases ``PLACE_PHASES`` ("lower" only when ``lower`` > 0); the caller
+        opens the gripper before "rise".
 
     Raises:
-        UnreachableError: the line has no IK solution along the way.
-        ValueError: ``lower`` is not positive.
+        UnreachableError: a line has no IK solution along the way.
+        ValueError: ``rise`` is not positive or ``lower`` is negative.
     """
-    if not lower > 0:
-        raise ValueError(f"lower must be > 0 m, got {lower}")
-    q_above = joint_vector("q_above", q_above, limits.dof)
+    if not rise > 0 or lower < 0:
+        raise ValueError(f"rise must be > 0 m and lower >= 0 m, got {rise} and {lower}")
+    q = joint_vector("q_place", q_place, limits.dof)
     q_home = joint_vector("q_home", q_home, limits.dof)
-    top = _world_tcp(arm, q_above)
-    bottom = top.copy()
-    bottom[2, 3] -= lower
-    phases = {"lower": plan_cartesian_line(arm, q_above, bottom, limits, dt=dt)}
-    phases["rise"] = plan_cartesian_line(arm, phases["lower"].q[-1], top, limits, dt=dt)
+    phases = {}
+    if lower > 0:
+        bottom = _world_tcp(arm, q)
+        bottom[2, 3] -= lower
+        phases["lower"] = plan_cartesian_line(arm, q, bottom, limits, dt=dt)
+        q = phases["lower"].q[-1]
+    top = _world_tcp(arm, q)
+    top[2, 3] += rise
+    phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt)
     phases["retreat"] = plan_segment(phases["rise"].q[-1], q_home, limits, dt,
                                      speed_scale=speed_scale)
     return PickPlan(arm=arm, phases=phases, ik={})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Literal
 
 
 def _default_kinds() -> MappingProxyType[str, PartModel]:
@@ -37,23 +38,27 @@ class VerifyConfig:
     """Staging verifier settings.
 
     Attributes:
-        surface_z: world z of the staging surface (table top) [m].
+        surface_z: world z of the staging surface (the table top) [m].
         staging_xy: (2,) world x, y of the watched staging area's centre [m].
         staging_half: (2,) half extents of the watched staging area on the surface [m]:
             larger than the spot where parts are laid, since a part hanging from another
             swings and lands a few centimetres away, and what lands must be seen.
         place_xy: (2,) world x, y where the hand lays parts down [m].
         drop_height: TCP height above the surface where the hand opens [m].
-        lower: straight TCP descent [m] onto ``drop_height`` from the transfer pose above.
+        lower: straight TCP descent [m] onto ``drop_height`` after the transfer (0: the
+            joint-space transfer itself ends at ``drop_height``; from the bin that sweeps the
+            fingers through its wall, so the transfer stays above and a line goes down).
+        clear_height: straight TCP rise after opening, before the joint move home, and the
+            pre-grasp height of a re-pick from the staging spot [m].
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].
         tray_rise: a part re-picked from the staging spot rises straight to this height above
             the surface before it moves over the tray (its walls stand 50 mm) [m].
         max_height: raised pixels higher than this above the surface are not parts (the
             robot's margin, a wall seen past the mask) [m].
-        tall_height: one part lying flat is never taller than this [m]; a higher 99th
-            percentile means parts lie on each other or one stands hooked in another.
-        clear_height: straight TCP rise after opening, before the joint move home [m].
+        tall_height: one part lying flat on the open table is never taller than this [m]; a
+            higher 99th percentile means a part stands hooked in another or lies on top of
+            one (or leans on the bin wall: a false reject, which is safe).
         min_height: a pixel is raised when it is this much above the surface [m].
         min_change: and this much higher than in the before frame (if valid there) [m].
         robot_margin_px: dilation of the projected robot mask [px].
@@ -65,7 +70,12 @@ class VerifyConfig:
         multi_ratio: a component is more than one part when its volume exceeds this
             multiple of one part's seen volume (of its kind).
         voxel: voxel edge [m] of the tilt-independent size measure.
-        max_single_voxels: rule "voxels": at most this many occupied voxels is one part.
+        max_single_voxels: rule "voxels": one part when ``voxels - volume_discount *
+            ln(volume / volume_ref)`` is at most this (calibrated on tuning seeds
+            30000-30019, clean and noisy depth, parts dropped into the tray as today).
+        volume_discount: voxels forgiven per e-fold of height-field volume [voxels]: a part
+            leaning on a wall shows its flank (more voxels) but also a large filled volume.
+        volume_ref: volume [m^3] at which no voxels are forgiven.
         rule: "volume" (per-component volume ratio) or "voxels" (occupied voxel count).
         kinds: part kind -> :class:`PartModel`.
     """
@@ -76,11 +86,11 @@ class VerifyConfig:
     place_xy: tuple[float, float] = (0.47, 0.385)
     drop_height: float = 0.06
     lower: float = 0.06
+    clear_height: float = 0.04
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
     max_height: float = 0.12
     tall_height: float = 0.017
-    clear_height: float = 0.06
     min_height: float = 0.002
     min_change: float = 0.002
     robot_margin_px: int = 6
@@ -89,9 +99,11 @@ class VerifyConfig:
     empty_area: float = 1.0e-4
     c_height: float = 0.0085
     multi_ratio: float = 1.5
-    voxel: float = 0.012
-    max_single_voxels: int = 30
-    rule: str = "volume"
+    voxel: float = 0.008
+    max_single_voxels: float = 67.0
+    volume_discount: float = 9.0
+    volume_ref: float = 1.0e-5
+    rule: Literal["volume", "voxels"] = "voxels"
     kinds: MappingProxyType[str, PartModel] = field(default_factory=_default_kinds)
 
     def __post_init__(self) -> None:

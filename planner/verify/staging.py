@@ -1,11 +1,16 @@
 """Count parts lying on a flat staging surface from one top-down depth frame (and a before).
 
 A pixel is *raised* when its observed point lies more than ``min_height`` above the known
-surface plane (world z from depth, intrinsics and ``world_T_cam``). Raised pixels that were not
-raised already in the before frame, outside the projected robot mask and inside the staging
-ROI are *changed*; after a small closing (sensor dropout splits thin parts) they form
-components. Each component's height-field volume, divided by one part's seen volume (of the
-kind its height says: a C stands 10 mm, an S 7 mm), says how many parts it holds.
+surface plane (world z from depth, intrinsics and ``world_T_cam``). Raised pixels that are also
+``min_change`` above the highest valid before-height within 2 px, outside the projected robot
+mask and inside the staging ROI are *changed*; a small closing joins thin parts that sensor
+dropout split, and blobs below ``min_component_area`` are dropped.
+
+Rule "voxels" (default): the changed pixels' 3D points occupy about one ``voxel`` per voxel
+edge of part centreline whatever the part's tilt, so one part occupies at most
+``max_single_voxels`` (less a discount for a large height-field volume, the sign of a part
+leaning on a wall). Rule "volume": each component's height-field volume over one part's seen
+volume (of the kind its height says: a C stands 10 mm, an S 7 mm) counts its parts.
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ class StagingVerdict:
         components: (kind, volume ratio, area [m^2]) of each component kept.
         voxels: occupied ``voxel``-sized cubes of the changed pixels' 3D points (about a
             part's centreline length over the voxel size, whatever its tilt).
+        top: 99th percentile of the changed pixels' heights above the surface [m] (0 when
+            nothing changed): one part lying flat stays below ``tall_height``.
         changed: (H, W) bool, the changed pixels after closing.
     """
 
@@ -44,6 +51,7 @@ class StagingVerdict:
     volume: float
     components: tuple[tuple[str, float, float], ...]
     voxels: int
+    top: float
     changed: npt.NDArray[np.bool_]
 
 
@@ -124,10 +132,14 @@ def count_parts_on_surface(before: DepthFrame, after: DepthFrame,
     u0, v0, u1, v1 = roi
     h_after, pix_area = surface_geometry(after, surface_z, roi)
     h_before, _ = surface_geometry(before, surface_z, roi)
-    h_seen = np.nan_to_num(h_after, nan=-1.0)
-    raised = (h_seen > cfg.min_height) & (h_seen < cfg.max_height) & _on_staging(after, roi, cfg)
-    new = ~(np.nan_to_num(h_before, nan=-1.0) > cfg.min_height) | (
-        np.nan_to_num(h_after - h_before, nan=np.inf) > cfg.min_change)
+    # reference: the highest valid before-height nearby (sensor dropout in the before frame,
+    # e.g. along tray walls, must not make the wall look new); the plane where none is valid
+    ref = cv2.dilate(np.nan_to_num(h_before, nan=-1.0).astype(np.float32),
+                     np.ones((5, 5), np.uint8))
+    ref = np.maximum(ref, 0.0)
+    h_a = np.nan_to_num(h_after, nan=-1.0)
+    raised = (h_a > cfg.min_height) & (h_a < cfg.max_height) & _on_staging(after, roi, cfg)
+    new = h_a > ref + cfg.min_change
     free = ~robot_mask[v0:v1, u0:u1]
     changed = (raised & new & free).astype(np.uint8)
     if cfg.close_px > 0:
@@ -156,18 +168,18 @@ def count_parts_on_surface(before: DepthFrame, after: DepthFrame,
     if total_area < cfg.empty_area or not comps:
         count = 0
     else:
-        # the summed volume ratio: a part split in two blobs (dropout, the robot mask) still
-        # sums to about one; two parts, touching or not, to about two
-        count = 1 if n_est <= cfg.multi_ratio else 2
-        if float(np.percentile(h_used[keep], 99)) > cfg.tall_height:
-            count = 2
+        count = min(2, sum(2 if r > cfg.multi_ratio else 1 for _, r, _ in comps))
     voxels = occupied_voxels(after, keep, roi, cfg.voxel)
     if cfg.rule == "voxels" and count > 0:
-        count = 1 if voxels <= cfg.max_single_voxels else 2
+        score = voxels - cfg.volume_discount * np.log(max(volume, 1e-12) / cfg.volume_ref)
+        count = 1 if score <= cfg.max_single_voxels else 2
+    top = float(np.percentile(h_used[keep], 99)) if keep.any() else 0.0
+    if count == 1 and top > cfg.tall_height:  # standing in another part, or on top of one
+        count = 2
     full = np.zeros(robot_mask.shape, dtype=bool)
     full[v0:v1, u0:u1] = keep
     return StagingVerdict(count=count, n_estimate=n_est, area=total_area, volume=volume,
-                          components=tuple(comps), voxels=voxels, changed=full)
+                          components=tuple(comps), voxels=voxels, top=top, changed=full)
 
 
 def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig) -> npt.NDArray[np.bool_]:

@@ -23,9 +23,9 @@ from planner.grasp.grasps import Method, PlanResult
 from planner.grasp.plan import plan
 from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
-from planner.nextage import GROUPS, JOINT_NAMES, ArmName
 from planner.types import DepthFrame, Transform
 from planner.verify.config import VerifyConfig
+from twin.cell.joints import arm_q7
 from twin.cell.observer import CycleObserver
 from twin.cell.verified import RecoveryConfig, VerifiedPicking
 from twin.cell.verifiers import LiftVerdict, Verifier
@@ -134,12 +134,6 @@ class CycleResult:
     plan: PlanResult | None = field(default=None, repr=False, compare=False)
 
 
-def arm_q7(state: JointState, arm: ArmName) -> np.ndarray:
-    """(7,) [torso, J0..J5] of ``arm`` from a full joint state [rad]."""
-    names = GROUPS["torso"] + GROUPS[arm]
-    return np.array([state.position[JOINT_NAMES.index(n)] for n in names])
-
-
 class PickCycle:
     """Runs pick cycles on a driver, scoring each with a verifier.
 
@@ -167,6 +161,9 @@ class PickCycle:
         self.ranker = ranker
         self.motion_check = motion_check
         self.observers = tuple(observers)
+        # the last depth frame that showed the staging spot empty (verified picks compare
+        # against it; None until a check has seen the spot empty)
+        self.staging_reference: DepthFrame | None = None
 
     def _event(self, text: str) -> None:
         log.debug(text)

@@ -27,7 +27,8 @@ from drivers.nextage.config import HandConfig, NextageConfig
 from planner.motion.pick import PickPlan
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
-from twin.cell.cycle import CycleConfig, CycleResult, PickCycle, Ranker, arm_q7
+from twin.cell.cycle import CycleConfig, CycleResult, PickCycle, Ranker
+from twin.cell.joints import arm_q7
 from twin.cell.methods import method_setup
 from twin.cell.observer import CycleObserver, CycleObserverBase
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config

@@ -14,7 +14,8 @@ import numpy as np
 from drivers.base import CellDriver
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import ArmName
-from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle, arm_q7
+from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle
+from twin.cell.joints import arm_q7
 
 log = logging.getLogger(__name__)
 

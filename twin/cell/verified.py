@@ -49,6 +49,7 @@ from planner.verify.staging import (
     staging_roi,
     staging_view,
 )
+from twin.cell.joints import arm_q7
 
 if TYPE_CHECKING:
     from twin.cell.cycle import CycleResult, PickCycle
@@ -170,11 +171,17 @@ class VerifiedPicking:
                                         self.verify)
         check = StagingCheck(stage=stage, verdict=_verdict(detail.count), before=before,
                              after=after, detail=detail)
+        if check.verdict == "none":  # the empty spot as it looks now: the next reference
+            self.cycle.staging_reference = after
         for o in self.cycle.observers:
             o.on_check(check)
         self.cycle._event(f"staging check ({stage}): {check.verdict}, "
                           f"{detail.n_estimate:.2f} part volumes, {detail.area * 1e4:.1f} cm2")
         return check
+
+    def _reference(self) -> DepthFrame | None:
+        """The last frame that showed the staging spot empty (None: count absolutely)."""
+        return self.cycle.staging_reference
 
     def _capture(self) -> DepthFrame:
         frame = self.cycle.driver.capture()
@@ -209,9 +216,13 @@ class VerifiedPicking:
         """
         c = self.cycle.cfg
         assert grasp.world_T_grasp is not None
-        q_home = self.cycle.home
-        if from_staging:
-            pregrasp, lift = self.verify.clear_height, self.verify.clear_height
+        # start where the arm is (the driver refuses a plan off the measured state); every
+        # verified motion ends at the observe pose, which is where it then is
+        q_home = arm_q7(self.cycle.driver.read_joints(), c.arm)
+        if from_staging:  # one straight lift to ``rise_to``: no rim to clear first
+            pregrasp = self.verify.clear_height
+            lift = max(self.verify.clear_height, (rise_to or 0.0) - grasp.world_T_grasp[2, 3])
+            rise_to = None
         else:
             pregrasp = max(c.pregrasp_height,
                            c.rim_z + c.rim_clearance - grasp.world_T_grasp[2, 3])
@@ -219,8 +230,9 @@ class VerifiedPicking:
         pick = plan_pick(c.arm, q_home, grasp.world_T_grasp, drop, self.cycle.limits, pregrasp,
                          lift, speed_scale=c.speed_scale, transfer_height=rise_to)
         if lower is not None:
-            place = plan_place(c.arm, pick.phases["transfer"].q[-1], q_home, lower,
-                               self.cycle.limits, speed_scale=c.speed_scale)
+            place = plan_place(c.arm, pick.phases["transfer"].q[-1], q_home,
+                               self.verify.clear_height, self.cycle.limits, lower=lower,
+                               speed_scale=c.speed_scale)
             phases = {k: v for k, v in pick.phases.items() if k != "retreat"}
             pick = PickPlan(arm=pick.arm, phases={**phases, **place.phases}, ik=pick.ik)
         problem = self.cycle.motion_check(pick) if self.cycle.motion_check else None
@@ -310,7 +322,7 @@ class VerifiedPicking:
             self._recover("return_to_bin", f"to the bin at ({spot[0]:.3f}, {spot[1]:.3f}) m")
             self._deliver(chosen[2])
             after = self._capture()
-            check = self._check("cleared", None, after)
+            check = self._check("cleared", self._reference(), after)
             bin_frame = after
         return check
 
@@ -326,7 +338,7 @@ class VerifiedPicking:
             self._recover("repick", f"one part counted; to the tray (attempt {attempt + 1})")
             self._deliver(chosen[2])
             after = self._capture()
-            left = self._check("cleared", None, after)
+            left = self._check("cleared", self._reference(), after)
             if left.verdict == "none":
                 return True
             check = left
@@ -355,7 +367,7 @@ class VerifiedPicking:
             return dataclasses.replace(r, tries=tries, verdict=last)
 
         try:
-            start = self._check("start", None, frame)
+            start = self._check("start", self._reference(), frame)
             if start.verdict != "none":
                 self._recover("clear_staging", "the staging spot is not empty")
                 start = self._clear_staging(start, frame)

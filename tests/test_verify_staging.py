@@ -1,0 +1,213 @@
+"""planner.verify on synthetic depth: a straight-down camera over an empty plane plus parts."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from planner.types import DepthFrame, Intrinsics
+from planner.verify.config import VerifyConfig
+from planner.verify.staging import (
+    count_parts_on_surface,
+    occupied_voxels,
+    staging_roi,
+    surface_geometry,
+)
+
+SURFACE_Z = 0.911
+CAM_Z = 1.919
+INTR = Intrinsics(fx=1134.0, fy=1134.0, cx=199.5, cy=149.5, width=400, height=300)
+# camera straight down: x_cam = world y, y_cam = world x, z_cam = -world z
+WORLD_T_CAM = np.array([[0.0, 1.0, 0.0, 0.40], [1.0, 0.0, 0.0, 0.30],
+                        [0.0, 0.0, -1.0, CAM_Z], [0.0, 0.0, 0.0, 1.0]])
+# The default max_single_voxels (75) is calibrated on the twin's oblique view of the tray, where
+# the camera also sees part flanks; this straight-down synthetic view sees a flat C as ~34 and
+# the S stand-in as ~48 voxels, so the logic is tested with a threshold between one and two.
+CFG = VerifyConfig(staging_xy=(0.40, 0.30), staging_half=(0.06, 0.08), surface_z=0.911,
+                   max_single_voxels=55, volume_discount=0.0)
+PLANE_DEPTH = CAM_Z - SURFACE_Z
+
+
+def _frame(height: np.ndarray) -> DepthFrame:
+    return DepthFrame(depth=(PLANE_DEPTH - height).astype(np.float32), intrinsics=INTR,
+                      world_T_cam=WORLD_T_CAM)
+
+
+def _px(xy_m: tuple[float, float]) -> tuple[int, int]:
+    """Pixel (u, v) of a world (x, y) point on the plane."""
+    x, y = xy_m
+    return (round(INTR.fx * (y - 0.30) / PLANE_DEPTH + INTR.cx),
+            round(INTR.fy * (x - 0.40) / PLANE_DEPTH + INTR.cy))
+
+
+def _c_part(height: np.ndarray, centre: tuple[float, float], angle_deg: float = 0.0) -> None:
+    """Draw a flat C ring (R 40 mm, 224 deg, 2 mm wide strip standing 10 mm) into ``height``."""
+    u, v = _px(centre)
+    r_px = 0.040 * INTR.fx / PLANE_DEPTH
+    w_px = max(1, round(0.002 * INTR.fx / PLANE_DEPTH))
+    ring = np.zeros(height.shape, np.uint8)
+    cv2.ellipse(ring, (u, v), (round(r_px), round(r_px)), angle_deg, -22, 202, 1, w_px + 1)
+    height[ring > 0] = np.maximum(height[ring > 0], 0.010)
+
+
+def _s_part(height: np.ndarray, centre: tuple[float, float]) -> None:
+    """Draw a 7 mm wire about 198 mm long as a thick polyline (an S stand-in)."""
+    u, v = _px(centre)
+    s = 0.020 * INTR.fx / PLANE_DEPTH
+    pts = np.array([[u - s, v - 2.5 * s], [u + s, v - 2 * s], [u - s, v + 0.5 * s],
+                    [u + s, v + 2.5 * s]], np.int32)
+    wire = np.zeros(height.shape, np.uint8)
+    cv2.polylines(wire, [pts], False, 1, max(1, round(0.007 * INTR.fx / PLANE_DEPTH)))
+    height[wire > 0] = np.maximum(height[wire > 0], 0.0055)
+
+
+def _count(after_h: np.ndarray, before_h: np.ndarray | None = None,
+           robot: np.ndarray | None = None, cfg: VerifyConfig = CFG):
+    before = _frame(np.zeros_like(after_h) if before_h is None else before_h)
+    mask = np.zeros(after_h.shape, bool) if robot is None else robot
+    roi = staging_roi(cfg, WORLD_T_CAM, INTR)
+    return count_parts_on_surface(before, _frame(after_h), mask, SURFACE_Z, roi, cfg)
+
+
+def _empty() -> np.ndarray:
+    return np.zeros((INTR.height, INTR.width))
+
+
+def test_surface_geometry_heights_and_pixel_area():
+    h = _empty()
+    h[100:110, 100:110] = 0.01
+    height, area = surface_geometry(_frame(h), SURFACE_Z, (0, 0, INTR.width, INTR.height))
+    assert height[105, 105] == pytest.approx(0.01, abs=1e-6)
+    assert abs(height[0, 0]) < 1e-6
+    assert area[0, 0] == pytest.approx((PLANE_DEPTH / INTR.fx) ** 2, rel=1e-6)
+
+
+def test_empty_surface_counts_zero():
+    v = _count(_empty())
+    assert v.count == 0 and v.area == 0.0 and v.voxels == 0
+
+
+def test_one_c_part_counts_one():
+    h = _empty()
+    _c_part(h, (0.40, 0.30))
+    v = _count(h)
+    assert v.count == 1, v.components
+    assert v.components[0][0] == "c"
+
+
+def test_one_s_part_counts_one():
+    h = _empty()
+    _s_part(h, (0.40, 0.30))
+    v = _count(h)
+    assert v.count == 1, v.components
+    assert v.components[0][0] == "s"
+
+
+def test_two_separate_parts_count_two():
+    h = _empty()
+    _c_part(h, (0.40, 0.26))
+    _c_part(h, (0.40, 0.35), angle_deg=90)
+    assert _count(h).count == 2
+
+
+def test_two_overlapping_parts_count_two():
+    h = _empty()
+    _c_part(h, (0.40, 0.29))
+    _c_part(h, (0.41, 0.31), angle_deg=150)
+    v = _count(h)
+    assert v.count == 2 and v.n_estimate > 1.5
+
+
+def test_robot_mask_and_before_frame_are_ignored():
+    h = _empty()
+    h[120:180, 150:250] = 0.05  # something large: the robot, or a fixture already there
+    robot = np.zeros(h.shape, bool)
+    robot[110:190, 140:260] = True
+    assert _count(h, robot=robot).count == 0
+    assert _count(h, before_h=h.copy()).count == 0
+
+
+def test_dropout_does_not_split_a_part():
+    h = _empty()
+    _c_part(h, (0.40, 0.30))
+    frame = _frame(h)
+    rng = np.random.default_rng(0)
+    depth = frame.depth.copy()
+    depth[(h > 0) & (rng.random(h.shape) < 0.2)] = 0.0
+    roi = staging_roi(CFG, WORLD_T_CAM, INTR)
+    v = count_parts_on_surface(_frame(_empty()), dataclasses.replace(frame, depth=depth),
+                               np.zeros(h.shape, bool), SURFACE_Z, roi, CFG)
+    assert v.count == 1
+
+
+def test_voxel_count_follows_length_not_tilt():
+    one, two = _empty(), _empty()
+    _c_part(one, (0.40, 0.30))
+    _c_part(two, (0.40, 0.26))
+    _c_part(two, (0.40, 0.35), angle_deg=90)
+    roi = staging_roi(CFG, WORLD_T_CAM, INTR)
+    n1 = occupied_voxels(_frame(one), _count(one).changed[roi[1]:roi[3], roi[0]:roi[2]],
+                         roi, CFG.voxel)
+    assert n1 == _count(one).voxels
+    assert 0.156 / CFG.voxel < n1 < 2.5 * 0.156 / CFG.voxel  # 156 mm centreline
+    assert 1.7 * n1 < _count(two).voxels < 2.3 * n1
+    # a tall thin wall (a C standing on edge) has the same centreline: about as many voxels
+    edge = _empty()
+    u, v = _px((0.40, 0.30))
+    edge[v - 1:v + 1, u - 70:u + 70] = 0.08  # 140 px ~ 124 mm long, 80 mm tall
+    assert _count(edge).voxels < 3 * 0.124 / CFG.voxel
+
+
+def test_volume_discount_forgives_a_filled_flank():
+    h = _empty()
+    _c_part(h, (0.40, 0.30))
+    v = _count(h)
+    tight = dataclasses.replace(CFG, max_single_voxels=v.voxels - 1)
+    assert _count(h, cfg=tight).count == 2
+    # the same voxels with a large height-field volume: treated as a leaning single part
+    forgiving = dataclasses.replace(tight, volume_discount=5.0, volume_ref=v.volume / 2)
+    assert _count(h, cfg=forgiving).count == 1
+
+
+def test_volume_rule_uses_the_part_models():
+    h = _empty()
+    _c_part(h, (0.40, 0.29))
+    cfg = dataclasses.replace(CFG, rule="volume", multi_ratio=3.0)
+    assert _count(h, cfg=cfg).count == 1
+    assert _count(h, cfg=dataclasses.replace(cfg, multi_ratio=1.5)).count == 2
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError):
+        VerifyConfig(multi_ratio=0.5)
+    with pytest.raises(ValueError):
+        VerifyConfig(rule="guess")
+
+
+def test_verify_package_is_pure():
+    root = Path(__file__).resolve().parents[1]
+    mods = sorted(f"planner.verify.{p.stem}" for p in (root / "planner" / "verify").glob("*.py"))
+    code = ("import json, sys\n" f"for m in {mods!r}: __import__(m)\n"
+            "print(json.dumps(sorted(sys.modules)))\n")
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=env, cwd=root)
+    loaded = json.loads(out.stdout)
+    assert not [m for m in loaded if m.split(".")[0] in ("mujoco", "dm_control", "rerun", "twin")]
+    for path in (root / "planner" / "verify").glob("*.py"):
+        text = path.read_text()
+        assert len(text.splitlines()) < 300, path.name
+        imports = [ln.split()[1] for ln in text.splitlines()
+                   if ln.startswith(("import ", "from "))]
+        allowed = ("__future__", "dataclasses", "typing", "types", "numpy", "cv2",
+                   "planner.types", "planner.motion.kinematics", "planner.nextage",
+                   "planner.verify")
+        assert all(i.startswith(allowed) for i in imports), (path.name, imports)

@@ -1,0 +1,15 @@
+"""One arm's 7-DoF chain [torso, J0..J5] out of the robot's full joint state."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from drivers.base import JointState
+from planner.nextage import GROUPS, JOINT_NAMES, ArmName
+
+
+def arm_q7(state: JointState, arm: ArmName) -> npt.NDArray[np.float64]:
+    """(7,) [torso, J0..J5] of ``arm`` from a full joint state [rad]."""
+    names = GROUPS["torso"] + GROUPS[arm]
+    return np.array([state.position[JOINT_NAMES.index(n)] for n in names])

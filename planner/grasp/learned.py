@@ -139,7 +139,8 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         ckpt = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises RuntimeError, UnpicklingError, EOFError, ...
-        raise ModelFileError(f"{path} is not a readable PyTorch checkpoint: {e}") from e
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
+        raise ModelFileError(f"{path} is not a readable PyTorch checkpoint ({first})") from e
     if not isinstance(ckpt, dict) or ckpt.get("format") != MODEL_FORMAT:
         raise ModelFileError(f"{path} is not a {MODEL_FORMAT} model")
     if ckpt.get("format_version") != MODEL_VERSION:

@@ -231,6 +231,19 @@ class PickCycle:
             o.on_outcome(result)
         return result
 
+    def interrupted(self, cycle: int) -> CycleResult:
+        """The operator stopped the run mid-cycle: hold the robot, close the cycle as a fault."""
+        try:
+            self.driver.stop()
+        except DriverError as e:
+            log.warning("stop after the interrupt failed: %s", e)
+        result = self._result(cycle, time.perf_counter(), {}, "fault",
+                              "interrupted by the operator")
+        self._event(f"cycle {cycle}: interrupted by the operator; robot stopped")
+        for o in self.observers:
+            o.on_outcome(result)
+        return result
+
     def _run_once(self, cycle: int) -> CycleResult:
         t_cycle = time.perf_counter()
         timings = {"capture_ms": 0.0, "plan_ms": 0.0}

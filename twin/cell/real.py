@@ -35,7 +35,7 @@ from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_
 from twin.cell.registry import make_driver
 from twin.cell.run import run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
-from twin.cell.sim_run import RunReport, run_id_for
+from twin.cell.sim_run import RunReport, new_run_dir
 from twin.cell.telemetry import RunRecorder
 from twin.cell.verifiers import WidthVerifier
 from twin.sim.collision import CellCollisionChecker
@@ -124,7 +124,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
     hand = HandConfig(service=real.dio_service, n_bytes=real.dio_bytes, pins=dict(real.dio_pins),
                       settle=real.gripper_settle)
     config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,
-                           hand=hand)
+                           hand=hand, proxy=real.proxy)
     driver = make_driver("nextage", config=config, camera=real_camera(real))
     world = TwinWorld([])  # the cell without parts: collision checks and recordings
     t_run = time.monotonic()
@@ -140,13 +140,12 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         world.data.time = clock()
         mujoco.mj_kinematics(world.model, world.data)
 
-    run_id = run_id_for(cfg, cfg.method)
-    run_dir = cfg.logs / run_id
     try:
         driver.connect()
     except DriverError as e:
         log.error("%s", e)
         return RunReport(summary=None, run_dir=None, exit_code=2)
+    run_id, run_dir = new_run_dir(cfg, cfg.method)
     try:
         checker = CellCollisionChecker(world)
         problem = move_to_observe(driver, checker, sync, real.speed_scale)

@@ -65,6 +65,8 @@ def success_rate(results: Iterable[CycleResult]) -> float:
     return sum(r.outcome in SINGLE_OUTCOMES for r in picks) / len(picks) if picks else 0.0
 
 
+INTERRUPTED = "interrupted"  # the stop reason of a run ended by Ctrl-C
+
 SUMMARY_FIELDS = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "tries", "verdict",
                   "delivered", "capture_ms", "plan_ms", "motion_ms", "execute_s", "sim_s",
                   "cycle_s")
@@ -99,12 +101,21 @@ def move_to(driver: CellDriver, q_target: np.ndarray,
 def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSummary:
     """Run cycles until the bin is empty, ``max_cycles`` ran, ``max_failures`` failed in a row,
     a fault (no automatic resume after a fault), or no grasp is found (nothing moved, so the
-    next cycle would see the same scene)."""
+    next cycle would see the same scene).
+
+    Ctrl-C (KeyboardInterrupt) stops the robot, ends the current cycle as a ``fault``
+    "interrupted by the operator" (its recording is closed like any other) and returns with
+    ``stop_reason == INTERRUPTED``, so the caller still writes the summary.
+    """
     results: list[CycleResult] = []
     failures = 0
     stop = f"{max_cycles} cycles done"
     for i in range(max_cycles):
-        r = cycle.run_once(i)
+        try:
+            r = cycle.run_once(i)
+        except KeyboardInterrupt:
+            results.append(cycle.interrupted(i))
+            return RunSummary(results=tuple(results), stop_reason=INTERRUPTED)
         results.append(r)
         if r.outcome == "fault":
             stop = f"fault in cycle {i}: {r.reason} (no automatic resume)"

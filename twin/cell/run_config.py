@@ -26,6 +26,8 @@ class RealCellConfig:
         dio_service, dio_bytes: digital-output service and its width [bytes].
         dio_pins: arm -> (CLOSE, OPEN) output numbers.
         gripper_settle: valve stroke time [s].
+        proxy: HTTP/SOCKS proxy URL to the robot PC (None: connect directly, ignoring the
+            environment's proxy variables).
     """
 
     host: str | None = None
@@ -41,6 +43,7 @@ class RealCellConfig:
     dio_pins: dict[str, tuple[int, int]] = field(
         default_factory=lambda: {"larm": (23, 24), "rarm": (21, 22)})
     gripper_settle: float = 0.5
+    proxy: str | None = None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -38,9 +38,25 @@ class RunReport:
     exit_code: int
 
 
-def run_id_for(cfg: PickRunConfig, *parts: str) -> str:
-    """``<date>-<time>_<driver>_<parts...>`` (one folder name per run)."""
-    return "_".join((time.strftime("%Y%m%d-%H%M%S"), cfg.driver, *parts))
+def new_run_dir(cfg: PickRunConfig, *parts: str) -> tuple[str, Path]:
+    """A fresh run folder ``<logs>/<date>-<time>_<driver>_<parts...>[_<n>]``, created here.
+
+    The folder is made with ``exist_ok=False``, which is atomic: two runs started in the same
+    second get two folders (the second gets a ``_2`` suffix), never one shared folder.
+
+    Returns:
+        (run id, the new folder).
+    """
+    base = "_".join((time.strftime("%Y%m%d-%H%M%S"), cfg.driver, *parts))
+    cfg.logs.mkdir(parents=True, exist_ok=True)
+    for n in range(1, 1000):
+        run_id = base if n == 1 else f"{base}_{n}"
+        try:
+            (cfg.logs / run_id).mkdir()
+        except FileExistsError:
+            continue
+        return run_id, cfg.logs / run_id
+    raise FileExistsError(f"{cfg.logs}: 999 run folders named {base}* already exist")
 
 
 def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
@@ -51,8 +67,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
     log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", cfg.parts, cfg.count, cfg.seed,
              pile.in_bin, time.perf_counter() - t0)
     noise = DepthNoiseConfig() if cfg.noise else None
-    run_id = run_id_for(cfg, cfg.parts, cfg.method, f"s{cfg.seed}")
-    run_dir = cfg.logs / run_id
+    run_id, run_dir = new_run_dir(cfg, cfg.parts, cfg.method, f"s{cfg.seed}")
     recorder = RunRecorder(run_dir, run_id, world, cfg.arm, view=cfg.view)
     # the recorder samples every body while the driver steps (lifted parts move too)
     driver = make_driver("sim", world=world, on_step=recorder.sample_bodies,

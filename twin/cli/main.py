@@ -82,6 +82,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             ImportError) as e:
         log.error("%s", e)
         return 2
+    except KeyboardInterrupt:  # before the cycles started (a pick run handles its own)
+        log.error("interrupted")
+        return 130
 
 
 if __name__ == "__main__":

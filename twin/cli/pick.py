@@ -14,9 +14,9 @@ from twin.cell.methods import METHODS, load_ranker
 from twin.cell.observer import CycleObserverBase
 from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
-from twin.cell.run import SINGLE_OUTCOMES
+from twin.cell.run import INTERRUPTED, SINGLE_OUTCOMES
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
-from twin.cli.common import ARMS, add_pile_args, print_summary
+from twin.cli.common import ARMS, add_pile_args, positive_int, print_summary
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``twin pick``."""
     p = sub.add_parser("pick", help="run pick cycles (the main job)")
     add_pile_args(p)
-    p.add_argument("--cycles", type=int, default=20, help="maximum cycles (default 20)")
+    p.add_argument("--cycles", type=positive_int, default=20, help="maximum cycles (default 20)")
     p.add_argument("--method", default="topology", choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
@@ -43,7 +43,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "(default on; --no-verify drops whatever was lifted into the tray)")
     p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
     p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
-    p.add_argument("--max-failures", type=int, default=3, help="stop after K failed in a row")
+    p.add_argument("--max-failures", type=positive_int, default=3,
+                   help="stop after K failed cycles in a row (K >= 1, default 3)")
     p.add_argument("--view", action="store_true", help="also stream to a live rerun viewer")
     p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
     g = p.add_argument_group("real robot (--driver nextage)")
@@ -64,6 +65,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--dio-right-pins", type=_pins, default=(21, 22), help="CLOSE,OPEN (21,22)")
     g.add_argument("--dio-bytes", type=int, default=4, help="digital-output bytes (4)")
     g.add_argument("--gripper-settle", type=float, default=0.5, help="valve stroke time [s]")
+    g.add_argument("--proxy", default=None,
+                   help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
+                        "whatever the environment's proxy variables say)")
     p.set_defaults(run=run)
 
 
@@ -75,7 +79,7 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
         speed_scale=args.speed_scale, confirmed=args.confirm_real,
         dio_service=args.dio_service, dio_bytes=args.dio_bytes,
         dio_pins={"larm": args.dio_left_pins, "rarm": args.dio_right_pins},
-        gripper_settle=args.gripper_settle)
+        gripper_settle=args.gripper_settle, proxy=args.proxy)
     return PickRunConfig(driver=args.driver, method=args.method, arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          view=args.view, parts=args.parts, count=args.count, seed=args.seed,
@@ -101,9 +105,23 @@ class ProgressBar(CycleObserverBase):
         self.bar.close()
 
 
+def _check_logs(folder: Path) -> None:
+    """Fail before anything moves when the recordings folder cannot be written."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"--logs {folder}: cannot write recordings there ({e})") from e
+
+
 def run(args: argparse.Namespace) -> int:
     """Build the cell, run the cycles, print the summary; exit code 0 unless a fault."""
     cfg = run_config(args)
+    if args.model is not None and args.method != "cnn":
+        raise ValueError(f"--model is only used by --method cnn, not {args.method}")
+    _check_logs(cfg.logs)
     ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
     if args.view:
         import rerun as rr
@@ -126,4 +144,6 @@ def run(args: argparse.Namespace) -> int:
         print_summary(report.summary, header)
     if report.run_dir is not None:
         print(f"recordings: {report.run_dir}/cycle_*.rrd  (open: rerun {report.run_dir}/*.rrd)")
+    if report.summary is not None and report.summary.stop_reason == INTERRUPTED:
+        return 130  # the shell's code for a run ended by Ctrl-C
     return report.exit_code

@@ -1,0 +1,52 @@
+"""``twin pick`` refuses bad arguments in one line, before a pile is built or anything moves."""
+
+import logging
+
+import pytest
+
+from twin.cli.main import main
+
+
+@pytest.mark.parametrize("value", ["0", "-1"])
+def test_max_failures_must_be_positive(value, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["pick", "--max-failures", value])
+    assert e.value.code == 2 and "max-failures" in capsys.readouterr().err
+
+
+def test_a_model_for_a_method_that_does_not_use_one_is_refused(tmp_path, caplog):
+    model = tmp_path / "model.pt"
+    model.write_bytes(b"\0")
+    with caplog.at_level(logging.ERROR):
+        assert main(["pick", "--method", "topology", "--model", str(model),
+                     "--logs", str(tmp_path)]) == 2
+    assert "only used by --method cnn" in caplog.text
+    assert not any(p.is_dir() for p in tmp_path.iterdir())  # no run folder: nothing ran
+
+
+def test_logs_under_a_file_fails_before_the_pile_is_built(tmp_path, caplog):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with caplog.at_level(logging.ERROR):
+        assert main(["pick", "--logs", str(blocker / "logs")]) == 2
+    assert "cannot write recordings" in caplog.text and "pile" not in caplog.text.lower()
+
+
+def test_a_garbage_model_file_is_one_line(tmp_path, caplog):
+    pytest.importorskip("torch")
+    model = tmp_path / "model.pt"
+    model.write_text("not a checkpoint\n" * 50)
+    with caplog.at_level(logging.ERROR):
+        assert main(["pick", "--method", "cnn", "--model", str(model),
+                     "--logs", str(tmp_path)]) == 2
+    (line,) = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+    assert "not a readable PyTorch checkpoint" in line and "\n" not in line
+
+
+def test_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
+    from twin.cell.run_config import PickRunConfig
+    from twin.cell.sim_run import new_run_dir
+
+    cfg = PickRunConfig(logs=tmp_path)
+    folders = {new_run_dir(cfg, "mixed")[1] for _ in range(3)}
+    assert len(folders) == 3 and all(f.is_dir() for f in folders)

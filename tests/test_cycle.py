@@ -32,7 +32,8 @@ REQUIRED_ENTITIES = [
     "/world/camera/image/graspability", "/world/camera/image/grasps/ranked",
     "/world/camera/image/grasps/chosen", "/world/grasps/ranked", "/world/grasps/chosen",
     "/plan/q/LARM_JOINT0", "/exec/q/LARM_JOINT0", "/world/tcp_path", "/events",
-    "/metrics/success_rate", "/world/bodies/nextage_LARM_JOINT5_Link",
+    "/metrics/success_rate", "/world/bodies/nextage_LARM_JOINT5_Link", "/cycle/result",
+    "/metrics/sim_s",
 ]  # fmt: skip
 
 
@@ -163,7 +164,7 @@ from twin.cell.telemetry import CycleRecorder
 w = TwinWorld(["s"])
 from pathlib import Path
 rec = CycleRecorder(Path({str(tmp_path)!r}), "killed", 0, w, "larm")
-rec.log_event("cycle 0 ran"); rec.finish("success", 1.0, 1.0)
+rec.log_event("cycle 0 ran"); rec.finish("success", 1.0)
 rec = CycleRecorder(Path({str(tmp_path)!r}), "killed", 1, w, "larm")
 rec.log_event("cycle 1 started")
 os.kill(os.getpid(), signal.SIGKILL)

@@ -158,7 +158,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
             sync()
             return checker.check(pick) or speed_problem(pick, real.speed_scale)
 
-        recorder = RunRecorder(run_dir, run_id, world, cfg.arm, view=cfg.view, clock=clock,
+        recorder = RunRecorder(run_dir, run_id, world, cfg.arm, stream=cfg.stream, clock=clock,
                                sync=sync, replay=True)
         cycle = PickCycle(
             driver, WidthVerifier(),

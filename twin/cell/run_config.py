@@ -56,7 +56,8 @@ class PickRunConfig:
         arm: picking arm.
         cycles: maximum cycles; max_failures: stop after this many failed cycles in a row.
         logs: recordings folder (a run folder is made inside).
-        view: also stream to a live rerun viewer.
+        stream: also stream every cycle to this rerun gRPC URL (a viewer or server); the
+            ``.rrd`` files are written either way.
         parts, count, seed: the twin's pile (sim only).
         noise: sensor noise on the twin's depth frames (sim only).
         verify: check every pick with the bin camera at the staging spot and recover.
@@ -69,7 +70,7 @@ class PickRunConfig:
     cycles: int = 20
     max_failures: int = 3
     logs: Path = Path("logs")
-    view: bool = False
+    stream: str | None = None
     parts: str = "mixed"
     count: int = 10
     seed: int = 0

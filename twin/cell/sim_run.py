@@ -68,7 +68,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
              pile.in_bin, time.perf_counter() - t0)
     noise = DepthNoiseConfig() if cfg.noise else None
     run_id, run_dir = new_run_dir(cfg, cfg.parts, cfg.method, f"s{cfg.seed}")
-    recorder = RunRecorder(run_dir, run_id, world, cfg.arm, view=cfg.view)
+    recorder = RunRecorder(run_dir, run_id, world, cfg.arm, stream=cfg.stream)
     # the recorder samples every body while the driver steps (lifted parts move too)
     driver = make_driver("sim", world=world, on_step=recorder.sample_bodies,
                          camera=CameraConfig(noise=noise, noise_seed=cfg.seed))

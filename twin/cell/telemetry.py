@@ -20,7 +20,9 @@ Entity paths (stable):
     world/camera/image/verify/changed   the pixels the check counted as parts (overlay)
     verify/verdict                  TextLog: the verdict and the counter's measurements
     events                          TextLog of outcomes and recovery steps; metrics/* running
-                                    rates and times
+                                    rates and times, plottable over cycles
+    cycle/result                    AnyValues: outcome, reason, n_lifted, tries, verdict,
+                                    delivered (-1 = unknown) of each cycle
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from drivers.base import ExecutionReport
 from planner.grasp.grasps import PlanResult
 from planner.nextage import JOINT_NAMES
 from planner.types import DepthFrame, JointGroup, JointTrajectory
-from twin.cell.cycle import CycleResult
+from twin.cell.cycle import OUTCOMES, CycleResult
 from twin.cell.observer import CycleObserverBase
 from twin.cell.rerun_shapes import colormap, geom_archetype, to_input_image
 from twin.cell.run import success_rate
@@ -47,6 +49,7 @@ from twin.cell.verified import Recovery, StagingCheck
 from twin.sim.world import TwinWorld
 
 APP_ID = "tangle_twin"
+DEFAULT_STREAM = "rerun+http://127.0.0.1:9876/proxy"  # where a local viewer listens
 BODY_SAMPLE_PERIOD = 0.04  # s of sim time between recorded body poses (25 Hz)
 
 
@@ -93,7 +96,7 @@ class CycleRecorder:
     """Writes one pick cycle to ``<run_dir>/cycle_XXXX.rrd`` (and to a live viewer if asked)."""
 
     def __init__(self, run_dir: Path, run_id: str, cycle: int, world: TwinWorld, arm: str,
-                 view: bool = False, clock: Callable[[], float] | None = None) -> None:
+                 stream: str | None = None, clock: Callable[[], float] | None = None) -> None:
         self.path = run_dir / f"cycle_{cycle:04d}.rrd"
         run_dir.mkdir(parents=True, exist_ok=True)
         self.world = world
@@ -103,8 +106,8 @@ class CycleRecorder:
         self.cycle = cycle
         self.rec = rr.RecordingStream(APP_ID, recording_id=run_id)
         sinks: list[rr.FileSink | rr.GrpcSink] = [rr.FileSink(str(self.path))]
-        if view:
-            sinks.append(rr.GrpcSink())
+        if stream is not None:  # a live viewer or server, besides the file
+            sinks.append(rr.GrpcSink(stream))
         self.rec.set_sinks(*sinks, default_blueprint=blueprint())
         m = world.model
         moving = [b for b in range(1, m.nbody) if m.body_weldid[b] != 0 or m.body_mocapid[b] >= 0]
@@ -246,14 +249,26 @@ class CycleRecorder:
         self.rec.set_time("sim_time", duration=self.clock())
         self.rec.log("events", rr.TextLog(text, level=level))
 
-    def finish(self, outcome: str, success_rate: float, cycle_s: float) -> Path:
+    def log_result(self, result: CycleResult) -> None:
+        """The cycle's typed result as values a viewer can plot over cycles."""
+        rec = self.rec
+        rec.set_time("cycle", sequence=self.cycle)
+        rec.log("cycle/result", rr.AnyValues(
+            outcome=result.outcome, reason=result.reason or "",
+            n_lifted=-1 if result.n_lifted is None else result.n_lifted,
+            tries=result.tries, verdict=result.verdict or "",
+            delivered=-1 if result.delivered is None else result.delivered))
+        for name in ("plan_ms", "motion_ms", "capture_ms", "sim_s", "cycle_s"):
+            rec.log(f"metrics/{name}", rr.Scalars(float(getattr(result, name))))
+        rec.log("metrics/outcome_index", rr.Scalars(float(OUTCOMES.index(result.outcome))))
+
+    def finish(self, outcome: str, success_rate: float) -> Path:
         """Log the outcome, body tracks and TCP path; flush and close the file."""
         rec = self.rec
         rec.set_time("sim_time", duration=self.clock())
         level = rr.TextLogLevel.INFO if outcome.startswith("success") else rr.TextLogLevel.WARN
         rec.log("events", rr.TextLog(f"cycle {self.cycle}: {outcome}", level=level))
         rec.log("metrics/success_rate", rr.Scalars(success_rate))
-        rec.log("metrics/cycle_s", rr.Scalars(cycle_s))
         tr = self.track
         if tr.t:
             t = np.asarray(tr.t)
@@ -284,17 +299,17 @@ class RunRecorder(CycleObserverBase):
         run_id: recording id shared by every file of the run.
         world: the twin that provides geometry (and, in sim, the state).
         arm: the picking arm.
-        view: also stream to a live viewer.
+        stream: also stream every cycle to this rerun gRPC URL (a viewer or a server).
         clock: time [s] on the ``sim_time`` timeline (default: the world's sim time).
         sync: called before logging a frame or an outcome (real cell: mirror the robot).
         replay: replay measured joints into the twin for body tracks (real cell).
     """
 
     def __init__(self, run_dir: Path, run_id: str, world: TwinWorld, arm: str, *,
-                 view: bool = False, clock: Callable[[], float] | None = None,
+                 stream: str | None = None, clock: Callable[[], float] | None = None,
                  sync: Callable[[], None] | None = None, replay: bool = False) -> None:
         self.run_dir, self.run_id, self.world, self.arm = run_dir, run_id, world, arm
-        self.view, self.replay = view, replay
+        self.stream, self.replay = stream, replay
         self.clock = clock or (lambda: float(world.data.time))
         self.sync = sync or (lambda: None)
         self.current: CycleRecorder | None = None
@@ -308,7 +323,7 @@ class RunRecorder(CycleObserverBase):
     def on_cycle_start(self, cycle: int) -> None:
         """Open the cycle's file."""
         self.current = CycleRecorder(self.run_dir, self.run_id, cycle, self.world, self.arm,
-                                     view=self.view, clock=self.clock)
+                                     stream=self.stream, clock=self.clock)
 
     def on_frame(self, frame: DepthFrame) -> None:
         """Camera pose, intrinsics and depth."""
@@ -365,6 +380,7 @@ class RunRecorder(CycleObserverBase):
         if self.current is None:
             return
         self.sync()
+        self.current.log_result(result)
         self.current.finish(result.outcome + (f" ({result.reason})" if result.reason else ""),
-                            success_rate(self.results), result.cycle_s)
+                            success_rate(self.results))
         self.current = None

@@ -16,6 +16,7 @@ from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
 from twin.cell.run import INTERRUPTED, SINGLE_OUTCOMES
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
+from twin.cell.telemetry import APP_ID, DEFAULT_STREAM
 from twin.cli.common import ARMS, add_pile_args, positive_int, print_summary
 
 log = logging.getLogger(__name__)
@@ -45,7 +46,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
     p.add_argument("--max-failures", type=positive_int, default=3,
                    help="stop after K failed cycles in a row (K >= 1, default 3)")
-    p.add_argument("--view", action="store_true", help="also stream to a live rerun viewer")
+    live = p.add_mutually_exclusive_group()
+    live.add_argument("--view", action="store_true",
+                      help="spawn a rerun viewer and stream every cycle to it live")
+    live.add_argument("--connect", nargs="?", const=DEFAULT_STREAM, default=None, metavar="URL",
+                      help="stream every cycle live to a running rerun viewer or server "
+                           f"(default URL {DEFAULT_STREAM}); .rrd files are written either way")
     p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
     g = p.add_argument_group("real robot (--driver nextage)")
     g.add_argument("--host", help="robot PC running rosbridge_server and hrpsys_ros_bridge")
@@ -71,6 +77,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
+def _stream(args: argparse.Namespace) -> str | None:
+    """The gRPC URL to stream to: a spawned viewer's (``--view``), ``--connect``'s, or none."""
+    return DEFAULT_STREAM if args.view else args.connect
+
+
 def run_config(args: argparse.Namespace) -> PickRunConfig:
     """The typed run settings of the parsed ``twin pick`` arguments."""
     real = RealCellConfig(
@@ -82,7 +93,7 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
         gripper_settle=args.gripper_settle, proxy=args.proxy)
     return PickRunConfig(driver=args.driver, method=args.method, arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
-                         view=args.view, parts=args.parts, count=args.count, seed=args.seed,
+                         stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real)
 
 
@@ -123,10 +134,11 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--model is only used by --method cnn, not {args.method}")
     _check_logs(cfg.logs)
     ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
-    if args.view:
+    if args.view:  # the viewer listens on the default port; the recorder streams to it
         import rerun as rr
 
-        rr.spawn(connect=False)
+        rr.init(APP_ID, spawn=False)
+        rr.spawn(port=9876, connect=False)
     label = f"pick {args.parts}/{args.method}" if cfg.driver == "sim" else f"pick {cfg.driver}"
     bar = ProgressBar(args.cycles, label)
     try:

@@ -1,0 +1,57 @@
+"""``twin pick --connect URL`` streams every cycle live; the .rrd files are still written.
+
+Headless: a rerun process that saves whatever it receives to a file plays the viewer.
+"""
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rerun.chunk import RrdReader
+
+pytestmark = pytest.mark.slow
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _entities(path: Path, streamed: bool = False) -> set[str]:
+    reader = RrdReader(str(path))
+    store = reader.stream().collect() if streamed else reader.store()  # a stream has no footer
+    return {line.split(" ")[0] for line in str(store.summary()).splitlines()}
+
+
+def test_a_short_run_streams_its_cycles_to_a_listening_server(tmp_path):
+    port = _free_port()
+    received = tmp_path / "received.rrd"
+    rerun = Path(sys.executable).parent / "rerun"
+    server = subprocess.Popen([str(rerun), "--save", str(received), "--port", str(port)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        time.sleep(2.0)  # the server binds its port
+        assert server.poll() is None, server.communicate()
+        env = {**os.environ, "MUJOCO_GL": "egl"}
+        out = subprocess.run(
+            [sys.executable, "-m", "twin.cli.main", "pick", "--cycles", "1", "--no-verify",
+             "--logs", str(tmp_path / "logs"), "--connect",
+             f"rerun+http://127.0.0.1:{port}/proxy"],
+            capture_output=True, text=True, env=env, timeout=180,
+            cwd=Path(__file__).parents[1])
+        assert out.returncode == 0, out.stderr
+        time.sleep(2.0)  # let the server write what it got
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    assert received.exists() and received.stat().st_size > 0
+    with pytest.warns(Warning, match="no footer"):  # nothing closed the saved stream
+        got = _entities(received, streamed=True)
+    assert {"/world/camera/image/depth", "/events", "/exec/q/LARM_JOINT0"} <= got, got
+    (run,) = (tmp_path / "logs").iterdir()
+    assert {"/events"} <= _entities(run / "cycle_0000.rrd")  # the file is written too

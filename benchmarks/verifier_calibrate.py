@@ -45,13 +45,16 @@ def main() -> int:
           f"{(~truth).sum()} one")
     out = []
     for discount in np.arange(0.0, 20.5, 1.0):
-        s = np.where(tall, np.inf, scores(rows, float(discount), args.ref))  # tall: several
-        several = np.sort(s[truth])
-        if not len(several):
-            continue
-        k = int(math.floor((1 - args.recall) * len(several)))
-        threshold = float(several[k]) - 1e-6  # "one" when score <= threshold
-        called = s > threshold
+        s = scores(rows, float(discount), args.ref)
+        need = int(math.ceil(args.recall * truth.sum())) - int(np.sum(tall & truth))
+        flat = np.sort(s[truth & ~tall])  # the several the tall rule misses
+        if need <= 0:
+            threshold = float(np.max(s)) if len(s) else 0.0
+        elif need > len(flat):
+            threshold = -np.inf
+        else:
+            threshold = float(flat[len(flat) - need]) - 1e-6  # "one" when score <= threshold
+        called = tall | (s > threshold)
         tp = int(np.sum(called & truth))
         fp = int(np.sum(called & ~truth))
         out.append((tp / max(tp + fp, 1), float(discount), threshold, tp, fp,

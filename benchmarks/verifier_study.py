@@ -76,6 +76,8 @@ def run_job(job: tuple[int, bool, str, str]) -> list[dict[str, object]]:
                 row.update(outcome=r.outcome, delivered=r.delivered, tries=r.tries,
                            robot_s=round(r.sim_s, 2))
             return rows
+        from drivers.errors import DriverError
+        from planner.errors import PlannerError
         from planner.grasp.plan import plan
         from twin.cell.verified import VerifiedPicking
 
@@ -88,9 +90,12 @@ def run_job(job: tuple[int, bool, str, str]) -> list[dict[str, object]]:
             if chosen is None:
                 continue
             snap = world.snapshot()
-            verified._lay_down(chosen[2])
-            verified._check("laid", frame, verified._capture())
-            rows[-1].update(rank=rank, n_lifted=verified.n_lifted)
+            try:
+                verified._lay_down(chosen[2])
+                verified._check("laid", frame, verified._capture())
+                rows[-1].update(rank=rank, n_lifted=verified.n_lifted)
+            except (DriverError, PlannerError) as e:  # a blocked arm: count it, go on
+                print(f"seed {seed} rank {rank}: {type(e).__name__}: {e}", file=sys.stderr)
             world.restore(snap)
     return rows
 
@@ -128,15 +133,18 @@ def main() -> int:
     jobs = [(s, args.noise, args.method, args.mode) for s in args.seeds]
     t0 = time.perf_counter()
     rows: list[dict[str, object]] = []
-    with mp.get_context("spawn").Pool(args.workers) as pool:
+    args.out.mkdir(parents=True, exist_ok=True)
+    tag = f"{args.seeds.start}_{args.seeds.stop}{'_noise' if args.noise else ''}"
+    partial = args.out / f"checks_{tag}.partial.jsonl"
+    with mp.get_context("spawn").Pool(args.workers) as pool, partial.open("w") as sink:
         for i, part in enumerate(pool.imap(run_job, jobs)):
             rows.extend(part)
+            sink.writelines(json.dumps(r) + "\n" for r in part)
+            sink.flush()
             if (i + 1) % 20 == 0:
                 print(f"{i + 1}/{len(jobs)} piles, {len(rows)} checks, "
                       f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
-    args.out.mkdir(parents=True, exist_ok=True)
-    tag = f"{args.seeds.start}_{args.seeds.stop}{'_noise' if args.noise else ''}"
-    (args.out / f"checks_{tag}.jsonl").write_text("\n".join(json.dumps(r) for r in rows))
+    partial.replace(args.out / f"checks_{tag}.jsonl")
     laid = [r for r in rows if r["stage"] == "laid"]
     print(f"## Verifier study ({args.mode}), seeds {args.seeds.start}-{args.seeds.stop - 1}, "
           f"{'noise' if args.noise else 'clean depth'}, {args.method}, "

@@ -56,6 +56,9 @@ class VerifyConfig:
             the surface before it moves over the tray (its walls stand 50 mm) [m].
         max_height: raised pixels higher than this above the surface are not parts (the
             robot's margin, a wall seen past the mask) [m].
+        bin_xy, bin_outer_half: the bin's centre and outer half extents (x, y) in the world [m].
+        bin_margin: points within this distance outside the bin's walls are never counted [m]:
+            parts of the pile that lie over the wall and move when a pick disturbs them.
         tall_height: one part lying flat on the open table is never taller than this [m]; a
             higher 99th percentile means a part stands hooked in another or lies on top of
             one (or leans on the bin wall: a false reject, which is safe).
@@ -91,6 +94,9 @@ class VerifyConfig:
     tray_rise: float = 0.15
     max_height: float = 0.12
     tall_height: float = 0.017
+    bin_xy: tuple[float, float] = (0.53, 0.06)
+    bin_outer_half: tuple[float, float] = (0.2175, 0.259)
+    bin_margin: float = 0.03
     min_height: float = 0.002
     min_change: float = 0.002
     robot_margin_px: int = 6

@@ -191,7 +191,11 @@ def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig) -> npt.NDArray[n
     pose = np.asarray(frame.world_T_cam, dtype=np.float64)
     world = frame.intrinsics.backproject(uu, vv, z) @ pose[:3, :3].T + pose[:3, 3]
     (cx, cy), (hx, hy) = cfg.staging_xy, cfg.staging_half
-    return (z > 0) & (np.abs(world[..., 0] - cx) <= hx) & (np.abs(world[..., 1] - cy) <= hy)
+    (bx, by), (bhx, bhy) = cfg.bin_xy, cfg.bin_outer_half
+    pile = (np.abs(world[..., 0] - bx) <= bhx + cfg.bin_margin) \
+        & (np.abs(world[..., 1] - by) <= bhy + cfg.bin_margin)  # the pile's overhang
+    return (z > 0) & (np.abs(world[..., 0] - cx) <= hx) & (np.abs(world[..., 1] - cy) <= hy) \
+        & ~pile
 
 
 def occupied_voxels(frame: DepthFrame, sel: npt.NDArray[np.bool_], roi: Roi, size: float) -> int:

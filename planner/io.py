@@ -86,7 +86,7 @@ def _read_sidecar(path: Path, width: int, height: int) -> _Sidecar:
             fx, fy, cx, cy = (float(data[k]) for k in keys)
             out["intrinsics"] = Intrinsics(fx=fx, fy=fy, cx=cx, cy=cy, width=width,
                                            height=height)
-        if "roi" in data:
+        if data.get("roi") is not None:  # null: a full frame without a bin ROI
             u0, v0, u1, v1 = (int(x) for x in data["roi"])
             out["roi"] = (u0, v0, u1, v1)
         if "world_T_cam" in data:

@@ -126,3 +126,20 @@ def test_the_move_to_the_observe_pose_is_collision_checked_before_sending(server
     with NextageDriver(cfg) as drv:
         problem = move_to_observe(drv, Blocked(), lambda: None, 0.25)
     assert "table" in problem and not server.goals
+
+
+def test_full_frames_without_a_roi_get_the_bin_roi_and_never_read_as_empty(server, tmp_path):
+    import dataclasses
+
+    folder = tmp_path / "full"
+    world, _ = new_pile(PileConfig(kind="mixed", count=10, seed=2))
+    with SimDepthCamera(world, CameraConfig()) as cam:
+        save_depth_frame(dataclasses.replace(cam.capture(), roi=None), folder / "full_0000")
+    logs = tmp_path / "logs"
+    rc = main(pick_args(server.port, folder, logs, CONFIRM_FLAG, "--cycles", "1", "--no-verify"))
+    assert logs.is_dir(), rc
+    (run,) = [p for p in logs.iterdir() if p.is_dir()]
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["stop_reason"] != "bin empty", summary
+    assert summary["cycles"][0]["outcome"] != "no_grasp", summary
+    assert rc in (0, 1)

@@ -255,6 +255,10 @@ class PickCycle:
             result = plan(frame, self.cfg.method, self.cfg.planner)
             if self.ranker is not None:
                 result = self.ranker(frame, result)
+            if result.reason == "bin_empty" and frame.roi is None:
+                # without the bin's ROI the floor around the bin set the floor estimate: a
+                # full bin can read as empty, so the run must not end as "bin empty"
+                result = dataclasses.replace(result, reason="bin_empty_unverified")
             timings["plan_ms"] = (time.perf_counter() - t0) * 1e3
         except PlannerError as e:
             return self._result(cycle, t_cycle, timings, "no_grasp", f"invalid_frame: {e}")

@@ -19,9 +19,10 @@ from collections.abc import Callable, Sequence
 
 import mujoco
 import numpy as np
+import numpy.typing as npt
 
 from drivers.base import CellDriver
-from drivers.depth_source import DepthSource
+from drivers.depth_source import DepthSource, WithBinRoi
 from drivers.errors import DriverError
 from drivers.nextage.config import HandConfig, NextageConfig
 from planner.motion.pick import PickPlan
@@ -39,7 +40,7 @@ from twin.cell.sim_run import RunReport, new_run_dir
 from twin.cell.telemetry import RunRecorder
 from twin.cell.verifiers import WidthVerifier
 from twin.sim.collision import CellCollisionChecker
-from twin.sim.world import TwinWorld
+from twin.sim.world import BIN_CENTER_XY, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, TwinWorld
 
 log = logging.getLogger(__name__)
 CONFIRM_FLAG = "--i-understand-this-moves-a-real-robot"
@@ -76,6 +77,13 @@ def real_camera(cfg: RealCellConfig) -> DepthSource:
     from drivers.nextage.ros_camera import RosCameraConfig, RosDepthCamera
 
     return RosDepthCamera(RosCameraConfig(image_topic=cfg.camera_topic or ""), pose)
+
+
+def bin_interior_corners() -> npt.NDArray[np.float64]:
+    """(8, 3) world corners of the bin's interior, at floor and rim height [m]."""
+    (cx, cy), (hx, hy) = BIN_CENTER_XY, BIN_INNER_HALF
+    return np.array([[cx + sx * hx, cy + sy * hy, z] for sx in (-1, 1) for sy in (-1, 1)
+                     for z in (BIN_FLOOR_Z, BIN_RIM_Z)])
 
 
 def _refusal(cfg: PickRunConfig) -> str | None:
@@ -125,7 +133,8 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
                       settle=real.gripper_settle)
     config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,
                            hand=hand, proxy=real.proxy)
-    driver = make_driver("nextage", config=config, camera=real_camera(real))
+    driver = make_driver("nextage", config=config,
+                         camera=WithBinRoi(real_camera(real), bin_interior_corners()))
     world = TwinWorld([])  # the cell without parts: collision checks and recordings
     t_run = time.monotonic()
 

@@ -43,6 +43,8 @@ tries were rejected; ``returned_to_bin`` = the check found more than one part an
 back; ``multi_delivered`` = more than one part reached the tray although the check counted one
 (a false accept, known only in the twin)."""
 EMPTY_WIDTH = 0.001  # m; fingers closed this far mean nothing is between them
+SETTLE_GAP = 0.004  # rad; a phase may start this far off the measured joints (driver: 0.01)
+MAX_SETTLE_GAP = 0.05  # rad; beyond this a start mismatch is a real fault, not drift
 
 
 Ranker = Callable[[DepthFrame, PlanResult], PlanResult]
@@ -171,10 +173,31 @@ class PickCycle:
             o.on_event(text)
 
     def _execute(self, pick: PickPlan, phase: str) -> float:
+        # a plan's first phase was planned before the gripper's open stroke
+        duration = self._settle_to(pick.phases[phase].q[0]) if phase == "approach" else 0.0
         planned = pick.trajectories(phase)
         report = self.driver.execute(list(planned.values()))
         for o in self.observers:
             o.on_executed(phase, planned, report)
+        return duration + report.duration
+
+    def _settle_to(self, q_start: np.ndarray) -> float:
+        """Close a small gap [rad] between where the arm is and where a phase starts.
+
+        An arm at rest can drift a few mrad while the gripper strokes (a phase planned before
+        the stroke then starts off the measured state, and the driver refuses it). A gap above
+        SETTLE_GAP is closed by a short joint-space segment, planned and checked like any
+        other; a gap above MAX_SETTLE_GAP is left for the driver to refuse.
+        """
+        q_now = arm_q7(self.driver.read_joints(), self.cfg.arm)
+        gap = float(np.max(np.abs(q_now - q_start)))
+        if not SETTLE_GAP < gap < MAX_SETTLE_GAP:
+            return 0.0
+        segment = plan_segment(q_now, q_start, self.limits, speed_scale=self.cfg.speed_scale)
+        planned = split_groups(segment, self.cfg.arm)
+        report = self.driver.execute(list(planned.values()))
+        for o in self.observers:
+            o.on_executed("settle", planned, report)
         return report.duration
 
     def _gripper(self, command: GripperCommand) -> GripperState:

@@ -28,11 +28,12 @@ INTR = Intrinsics(fx=1134.0, fy=1134.0, cx=199.5, cy=149.5, width=400, height=30
 # camera straight down: x_cam = world y, y_cam = world x, z_cam = -world z
 WORLD_T_CAM = np.array([[0.0, 1.0, 0.0, 0.40], [1.0, 0.0, 0.0, 0.30],
                         [0.0, 0.0, -1.0, CAM_Z], [0.0, 0.0, 0.0, 1.0]])
-# The default max_single_voxels (75) is calibrated on the twin's oblique view of the tray, where
-# the camera also sees part flanks; this straight-down synthetic view sees a flat C as ~34 and
-# the S stand-in as ~48 voxels, so the logic is tested with a threshold between one and two.
+# The default max_single_voxels (67) was calibrated on the twin's oblique view, where the camera
+# also sees part flanks; this straight-down synthetic view sees a flat C as ~34 and the S
+# stand-in as ~48 voxels, so the logic is tested with a threshold between one and two. The
+# synthetic scene has no bin: its exclusion zone is moved far away.
 CFG = VerifyConfig(staging_xy=(0.40, 0.30), staging_half=(0.06, 0.08), surface_z=0.911,
-                   max_single_voxels=55, volume_discount=0.0)
+                   max_single_voxels=55, volume_discount=0.0, bin_xy=(-5.0, -5.0))
 PLANE_DEPTH = CAM_Z - SURFACE_Z
 
 
@@ -211,3 +212,11 @@ def test_verify_package_is_pure():
                    "planner.types", "planner.motion.kinematics", "planner.nextage",
                    "planner.verify")
         assert all(i.startswith(allowed) for i in imports), (path.name, imports)
+
+
+def test_points_over_the_bin_or_near_its_walls_are_never_counted():
+    h = _empty()
+    _c_part(h, (0.40, 0.30))
+    near_bin = dataclasses.replace(CFG, bin_xy=(0.40, 0.30))  # the bin where the part lies
+    assert _count(h).count == 1
+    assert _count(h, cfg=near_bin).count == 0

@@ -143,6 +143,7 @@ class VerifiedPicking:
         self.verify = verify
         self.recovery = recovery
         self.sim_s = 0.0
+        self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
         self.n_lifted: int | None = None  # the twin oracle's count of the last lift
 
     # ---- perception ---------------------------------------------------------------------
@@ -244,6 +245,15 @@ class VerifiedPicking:
                     exclude: list[npt.NDArray[np.float64]], from_staging: bool = False,
                     rise_to: float | None = None) -> tuple[int, Grasp, PickPlan] | None:
         r = self.recovery.exclusion_radius
+        t0 = time.perf_counter()
+        try:
+            return self._first_plan_timed(grasps, drop, lower, exclude, from_staging, rise_to, r)
+        finally:
+            self.motion_ms += (time.perf_counter() - t0) * 1e3
+
+    def _first_plan_timed(self, grasps: list[Grasp], drop: Transform, lower: float | None,
+                          exclude: list[npt.NDArray[np.float64]], from_staging: bool,
+                          rise_to: float | None, r: float) -> tuple[int, Grasp, PickPlan] | None:
         for rank, g in enumerate(grasps[: self.cycle.cfg.max_candidates]):
             if g.world_T_grasp is None:
                 continue
@@ -351,6 +361,7 @@ class VerifiedPicking:
         cy = self.cycle
         rc = self.recovery
         self.sim_s = 0.0
+        self.motion_ms = 0.0
         self.n_lifted = None
         tries = 0
         exclude: list[npt.NDArray[np.float64]] = []
@@ -362,6 +373,7 @@ class VerifiedPicking:
 
         def done(outcome: str, reason: str | None) -> CycleResult:
             timings["execute_s"] = time.perf_counter() - t0
+            timings["motion_ms"] = self.motion_ms
             r = cy._result(cycle, t_cycle, timings, outcome, reason,  # type: ignore[arg-type]
                            self.n_lifted, rank_done, tries, self.sim_s, result)
             return dataclasses.replace(r, tries=tries, verdict=last)

@@ -239,10 +239,10 @@ class CycleRecorder:
         rgba[check.changed] = (255, 0, 255, 160)
         rec.log("world/camera/image/verify/changed", rr.Image(rgba))
         d = check.detail
-        parts = ", ".join(f"{k} x{r:.2f} ({a * 1e4:.1f} cm2)" for k, r, a in d.components)
         level = rr.TextLogLevel.INFO if check.verdict == "one" else rr.TextLogLevel.WARN
-        rec.log("verify/verdict", rr.TextLog(f"{check.stage}: {check.verdict} [{parts}]",
-                                             level=level))
+        rec.log("verify/verdict", rr.TextLog(
+            f"{check.stage}: {check.verdict} ({d.voxels} voxels, top {d.top * 1e3:.0f} mm, "
+            f"{d.area * 1e4:.1f} cm2, {len(d.components)} blobs)", level=level))
 
     def log_event(self, text: str, level: str = str(rr.TextLogLevel.INFO)) -> None:
         """A log line at the current sim time."""

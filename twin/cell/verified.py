@@ -176,8 +176,8 @@ class VerifiedPicking:
             self.cycle.staging_reference = after
         for o in self.cycle.observers:
             o.on_check(check)
-        self.cycle._event(f"staging check ({stage}): {check.verdict}, "
-                          f"{detail.n_estimate:.2f} part volumes, {detail.area * 1e4:.1f} cm2")
+        self.cycle._event(f"staging check ({stage}): {check.verdict}, {detail.voxels} voxels, "
+                          f"top {detail.top * 1e3:.0f} mm, {detail.area * 1e4:.1f} cm2")
         return check
 
     def _reference(self) -> DepthFrame | None:
@@ -244,27 +244,23 @@ class VerifiedPicking:
     def _first_plan(self, grasps: list[Grasp], drop: Transform, lower: float | None,
                     exclude: list[npt.NDArray[np.float64]], from_staging: bool = False,
                     rise_to: float | None = None) -> tuple[int, Grasp, PickPlan] | None:
-        r = self.recovery.exclusion_radius
+        """The first candidate outside ``exclude``'s neighbourhoods with a full, checked plan."""
         t0 = time.perf_counter()
         try:
-            return self._first_plan_timed(grasps, drop, lower, exclude, from_staging, rise_to, r)
+            for rank, g in enumerate(grasps[: self.cycle.cfg.max_candidates]):
+                if g.world_T_grasp is None:
+                    continue
+                xy = g.world_T_grasp[:2, 3]
+                if any(np.linalg.norm(xy - e[:2]) < self.recovery.exclusion_radius
+                       for e in exclude):
+                    continue
+                try:
+                    return rank, g, self._plan(g, drop, lower, from_staging, rise_to)
+                except (UnreachableError, PlanningError) as e:
+                    self.cycle._event(f"grasp #{rank + 1} skipped: {e}")
+            return None
         finally:
             self.motion_ms += (time.perf_counter() - t0) * 1e3
-
-    def _first_plan_timed(self, grasps: list[Grasp], drop: Transform, lower: float | None,
-                          exclude: list[npt.NDArray[np.float64]], from_staging: bool,
-                          rise_to: float | None, r: float) -> tuple[int, Grasp, PickPlan] | None:
-        for rank, g in enumerate(grasps[: self.cycle.cfg.max_candidates]):
-            if g.world_T_grasp is None:
-                continue
-            xyz = g.world_T_grasp[:3, 3]
-            if any(np.linalg.norm(xyz[:2] - e[:2]) < r for e in exclude):
-                continue
-            try:
-                return rank, g, self._plan(g, drop, lower, from_staging, rise_to)
-            except (UnreachableError, PlanningError) as e:
-                self.cycle._event(f"grasp #{rank + 1} skipped: {e}")
-        return None
 
     def _run(self, pick: PickPlan, phases: tuple[str, ...]) -> None:
         for phase in phases:

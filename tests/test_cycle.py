@@ -177,6 +177,9 @@ os.kill(os.getpid(), signal.SIGKILL)
     verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify",
                              str(first)], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stderr
+    # the killed cycle is marked partial, not left as a .rrd that looks complete
+    assert not (tmp_path / "cycle_0001.rrd").exists()
+    assert (tmp_path / "cycle_0001.rrd.partial").exists()
 
 
 @pytest.mark.parametrize("kind", ["s", "c"])

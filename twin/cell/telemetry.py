@@ -3,7 +3,8 @@
 All files of a run share one recording id, so ``rerun logs/<run>/*.rrd`` opens them as one
 recording on the ``cycle`` and ``sim_time`` timelines. Each file is flushed and closed at the
 end of its cycle (footer written), so a run killed mid-cycle leaves every earlier cycle
-readable (docs/twin-physics.md §11).
+readable (docs/twin-physics.md §11); a cycle's file is named ``.rrd.partial`` until it is
+closed, so a run killed mid-cycle leaves that one clearly marked.
 
 Entity paths (stable):
     world/camera                    Transform3D (static), OpenCV camera frame
@@ -98,6 +99,9 @@ class CycleRecorder:
     def __init__(self, run_dir: Path, run_id: str, cycle: int, world: TwinWorld, arm: str,
                  stream: str | None = None, clock: Callable[[], float] | None = None) -> None:
         self.path = run_dir / f"cycle_{cycle:04d}.rrd"
+        # written under a ".partial" name until the cycle is closed: a run killed mid-cycle
+        # leaves its last file clearly marked, and every *.rrd is a complete cycle
+        self.partial = run_dir / f"cycle_{cycle:04d}.rrd.partial"
         run_dir.mkdir(parents=True, exist_ok=True)
         self.world = world
         # the sim_time timeline: sim time in the twin, run wall time on a real cell
@@ -105,7 +109,7 @@ class CycleRecorder:
         self.arm = arm
         self.cycle = cycle
         self.rec = rr.RecordingStream(APP_ID, recording_id=run_id)
-        sinks: list[rr.FileSink | rr.GrpcSink] = [rr.FileSink(str(self.path))]
+        sinks: list[rr.FileSink | rr.GrpcSink] = [rr.FileSink(str(self.partial))]
         if stream is not None:  # a live viewer or server, besides the file
             sinks.append(rr.GrpcSink(stream))
         self.rec.set_sinks(*sinks, default_blueprint=blueprint())
@@ -283,6 +287,7 @@ class CycleRecorder:
                                                       colors=[255, 80, 200]))
         rec.flush()
         rec.disconnect()
+        self.partial.replace(self.path)
         return self.path
 
 

@@ -181,7 +181,7 @@ def test_every_motion_of_a_recovery_sequence_stays_in_the_limits():
     assert {"return_to_bin", "fresh_frame"} <= set(log.steps), log.steps
     assert r.tries >= 2 and r.delivered <= 1, r
     phases = {p for p, _ in log.phases}
-    assert {"lower", "rise", "approach", "descend", "lift", "transfer"} <= phases
+    assert {"rise", "approach", "descend", "lift", "transfer", "retreat"} <= phases
     for phase, planned in log.phases:
         for traj in planned.values():
             lo = np.array([JOINT_BY_NAME[n].lower for n in traj.joint_names])

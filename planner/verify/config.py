@@ -87,8 +87,8 @@ class VerifyConfig:
     staging_xy: tuple[float, float] = (0.51, 0.385)
     staging_half: tuple[float, float] = (0.11, 0.055)
     place_xy: tuple[float, float] = (0.47, 0.385)
-    drop_height: float = 0.06
-    lower: float = 0.06
+    drop_height: float = 0.10
+    lower: float = 0.04
     clear_height: float = 0.04
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15

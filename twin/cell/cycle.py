@@ -173,8 +173,9 @@ class PickCycle:
             o.on_event(text)
 
     def _execute(self, pick: PickPlan, phase: str) -> float:
-        # a plan's first phase was planned before the gripper's open stroke
-        duration = self._settle_to(pick.phases[phase].q[0]) if phase == "approach" else 0.0
+        # the arm ends a fast phase (or a gripper stroke) a few mrad off; not before the lift,
+        # where the closed fingers hold the part against the pile
+        duration = self._settle_to(pick.phases[phase].q[0]) if phase != "lift" else 0.0
         planned = pick.trajectories(phase)
         report = self.driver.execute(list(planned.values()))
         for o in self.observers:
@@ -184,8 +185,9 @@ class PickCycle:
     def _settle_to(self, q_start: np.ndarray) -> float:
         """Close a small gap [rad] between where the arm is and where a phase starts.
 
-        An arm at rest can drift a few mrad while the gripper strokes (a phase planned before
-        the stroke then starts off the measured state, and the driver refuses it). A gap above
+        After a fast joint-space transfer with parts hanging from the hand, or while the
+        gripper strokes, the arm can end a few mrad off the next phase's planned start (seen:
+        14.7 mrad of torso before a lay-down), which the driver refuses. A gap above
         SETTLE_GAP is closed by a short joint-space segment, planned and checked like any
         other; a gap above MAX_SETTLE_GAP is left for the driver to refuse.
         """

@@ -39,6 +39,7 @@ from planner.grasp.plan import plan
 from planner.motion.ik import top_down_grasp_pose
 from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.place import plan_place
+from planner.motion.trajectory import chain
 from planner.types import DepthFrame, Transform
 from planner.verify.config import VerifyConfig
 from planner.verify.free_spot import free_spot
@@ -235,6 +236,9 @@ class VerifiedPicking:
                                self.verify.clear_height, self.cycle.limits, lower=lower,
                                speed_scale=c.speed_scale)
             phases = {k: v for k, v in pick.phases.items() if k != "retreat"}
+            if "lower" in place.phases:  # one trajectory: no start check in between, where an
+                # arm carrying parts still lags the end of the fast transfer by ~15 mrad
+                phases["transfer"] = chain([phases["transfer"], place.phases.pop("lower")])
             pick = PickPlan(arm=pick.arm, phases={**phases, **place.phases}, ik=pick.ik)
         problem = self.cycle.motion_check(pick) if self.cycle.motion_check else None
         if problem:
@@ -280,7 +284,7 @@ class VerifiedPicking:
         for o in cy.observers:
             o.on_verdict(verdict, width)
         self.n_lifted = verdict.n_lifted
-        self._run(pick, ("raise", "transfer", "lower"))
+        self._run(pick, ("raise", "transfer"))  # the transfer ends with the straight lowering
         cy._gripper("open")
         self._run(pick, ("rise", "retreat"))
         return width

@@ -39,9 +39,12 @@ def server():
 
 
 def pick_args(port, frames, tmp_path, *extra):
+    # The loopback server runs in this process and shares the GIL with the planner and the
+    # twin, so its 100 Hz joint states can pause longer than a real robot PC's; the watchdog
+    # itself is tested in test_nextage_faults.py.
     return ["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port", str(port),
             "--camera-dir", str(frames), "--logs", str(tmp_path), "--gripper-settle", "0.02",
-            *extra]
+            "--state-max-age", "2.0", *extra]
 
 
 def test_d8_sim_is_the_default_driver_and_nextage_is_offered():

@@ -48,7 +48,8 @@ def test_a_multi_pick_is_counted_put_back_and_only_one_part_delivered(scripted, 
     with LoopbackRosbridge(time_scale=20.0) as server:
         rc = main(["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port",
                    str(server.port), "--camera-dir", str(scripted), "--logs", str(tmp_path),
-                   "--gripper-settle", "0.02", "--i-understand-this-moves-a-real-robot",
+                   "--gripper-settle", "0.02", "--state-max-age", "2.0",
+                   "--i-understand-this-moves-a-real-robot",
                    "--cycles", "1"])
         goals = list(server.goals)
         dio = list(server.dio)

@@ -132,7 +132,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
     hand = HandConfig(service=real.dio_service, n_bytes=real.dio_bytes, pins=dict(real.dio_pins),
                       settle=real.gripper_settle)
     config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,
-                           hand=hand, proxy=real.proxy)
+                           hand=hand, proxy=real.proxy, state_max_age=real.state_max_age)
     driver = make_driver("nextage", config=config,
                          camera=WithBinRoi(real_camera(real), bin_interior_corners()))
     world = TwinWorld([])  # the cell without parts: collision checks and recordings

@@ -28,6 +28,7 @@ class RealCellConfig:
         gripper_settle: valve stroke time [s].
         proxy: HTTP/SOCKS proxy URL to the robot PC (None: connect directly, ignoring the
             environment's proxy variables).
+        state_max_age: joint states older than this stop the robot [s] (the watchdog).
     """
 
     host: str | None = None
@@ -44,6 +45,7 @@ class RealCellConfig:
         default_factory=lambda: {"larm": (23, 24), "rarm": (21, 22)})
     gripper_settle: float = 0.5
     proxy: str | None = None
+    state_max_age: float = 0.5
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -71,6 +71,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--dio-right-pins", type=_pins, default=(21, 22), help="CLOSE,OPEN (21,22)")
     g.add_argument("--dio-bytes", type=int, default=4, help="digital-output bytes (4)")
     g.add_argument("--gripper-settle", type=float, default=0.5, help="valve stroke time [s]")
+    g.add_argument("--state-max-age", type=float, default=0.5,
+                   help="joint-state watchdog [s]: older states stop the robot (default 0.5)")
     g.add_argument("--proxy", default=None,
                    help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
                         "whatever the environment's proxy variables say)")
@@ -90,7 +92,8 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
         speed_scale=args.speed_scale, confirmed=args.confirm_real,
         dio_service=args.dio_service, dio_bytes=args.dio_bytes,
         dio_pins={"larm": args.dio_left_pins, "rarm": args.dio_right_pins},
-        gripper_settle=args.gripper_settle, proxy=args.proxy)
+        gripper_settle=args.gripper_settle, proxy=args.proxy,
+        state_max_age=args.state_max_age)
     return PickRunConfig(driver=args.driver, method=args.method, arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,

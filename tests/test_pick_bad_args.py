@@ -44,8 +44,8 @@ def test_a_garbage_model_file_is_one_line(tmp_path, caplog):
 
 
 def test_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
+    from twin.cell.run import new_run_dir
     from twin.cell.run_config import PickRunConfig
-    from twin.cell.sim_run import new_run_dir
 
     cfg = PickRunConfig(logs=tmp_path)
     folders = {new_run_dir(cfg, "mixed")[1] for _ in range(3)}

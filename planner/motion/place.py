@@ -4,8 +4,7 @@ A plain pick drops its part over the output tray from ``DROP_HEIGHT``. A verifie
 lays what it lifted on a flat staging spot, so the bin camera can count it: after the
 joint-space transfer to a pose above the spot, a straight line lowers the hand, the gripper
 opens, a straight line raises it again, and a joint-space move takes the arm home (out of the
-camera's view). The same lowering and raising lines let a probed grasp put its part back
-exactly where it took it (``plan_release``).
+camera's view).
 """
 
 from __future__ import annotations
@@ -67,35 +66,5 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
     top[2, 3] += rise
     phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt)
     phases["retreat"] = plan_segment(phases["rise"].q[-1], q_home, limits, dt,
-                                     speed_scale=speed_scale)
-    return PickPlan(arm=arm, phases=phases, ik={})
-
-
-def plan_release(arm: ArmName, q_lifted: npt.ArrayLike, q_grasp: npt.ArrayLike,
-                 q_home: npt.ArrayLike, rise: float, limits: JointLimits, *,
-                 speed_scale: float = 1.0, dt: float = CONTROL_PERIOD) -> PickPlan:
-    """Put a probed part back: down to the grasp, (open), up by ``rise`` [m], home.
-
-    Args:
-        arm: "larm" or "rarm".
-        q_lifted: (7,) configuration [rad] at the top of the probe lift.
-        q_grasp: (7,) configuration [rad] where the gripper closed.
-        q_home: (7,) home configuration [rad].
-        rise: straight rise above the grasp after opening [m] (clears the pile), > 0.
-        limits: 7-DoF limits.
-        speed_scale: time scaling of the joint-space move home, in (0, 1].
-        dt: controller period [s].
-
-    Returns:
-        Phases "lower" (open after it), "rise" and "retreat".
-    """
-    q_lifted = joint_vector("q_lifted", q_lifted, limits.dof)
-    grasp = _world_tcp(arm, joint_vector("q_grasp", q_grasp, limits.dof))
-    up = grasp.copy()
-    up[2, 3] += rise
-    phases = {"lower": plan_cartesian_line(arm, q_lifted, grasp, limits, dt=dt)}
-    phases["rise"] = plan_cartesian_line(arm, phases["lower"].q[-1], up, limits, dt=dt)
-    phases["retreat"] = plan_segment(phases["rise"].q[-1],
-                                     joint_vector("q_home", q_home, limits.dof), limits, dt,
                                      speed_scale=speed_scale)
     return PickPlan(arm=arm, phases=phases, ik={})

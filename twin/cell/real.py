@@ -34,9 +34,8 @@ from twin.cell.methods import method_setup
 from twin.cell.observer import CycleObserver, CycleObserverBase
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.registry import make_driver
-from twin.cell.run import run_picks, write_summary
+from twin.cell.run import RunReport, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
-from twin.cell.sim_run import RunReport, new_run_dir
 from twin.cell.telemetry import RunRecorder
 from twin.cell.verifiers import WidthVerifier
 from twin.sim.collision import CellCollisionChecker

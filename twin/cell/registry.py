@@ -15,8 +15,8 @@ from drivers.base import CellDriver
 if TYPE_CHECKING:
     from twin.cell.cycle import Ranker
     from twin.cell.observer import CycleObserver
+    from twin.cell.run import RunReport
     from twin.cell.run_config import PickRunConfig
-    from twin.cell.sim_run import RunReport
 
 
 def _make_sim(**kwargs: Any) -> CellDriver:

@@ -1,9 +1,11 @@
-"""A pick run: move to the observe pose, then cycles until the bin is empty or a stop rule."""
+"""A pick run: move to the observe pose, cycles until the bin is empty or a stop rule, and
+what the run leaves behind (its folder, summary and exit code)."""
 
 from __future__ import annotations
 
 import json
 import logging
+import time
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -16,6 +18,7 @@ from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import ArmName
 from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle
 from twin.cell.joints import arm_q7
+from twin.cell.run_config import PickRunConfig
 
 log = logging.getLogger(__name__)
 
@@ -131,3 +134,39 @@ def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSu
             stop = f"{failures} failed cycles in a row"
             break
     return RunSummary(results=tuple(results), stop_reason=stop)
+
+
+@dataclass(frozen=True, slots=True)
+class RunReport:
+    """What a run left behind.
+
+    Attributes:
+        summary: outcome counts and every cycle (None if the run never started cycling).
+        run_dir: folder of the recordings and ``summary.json`` (None if none was made).
+        exit_code: 0 ok, 1 a fault, 2 refused before moving.
+    """
+
+    summary: RunSummary | None
+    run_dir: Path | None
+    exit_code: int
+
+
+def new_run_dir(cfg: PickRunConfig, *parts: str) -> tuple[str, Path]:
+    """A fresh run folder ``<logs>/<date>-<time>_<driver>_<parts...>[_<n>]``, created here.
+
+    The folder is made with ``exist_ok=False``, which is atomic: two runs started in the same
+    second get two folders (the second gets a ``_2`` suffix), never one shared folder.
+
+    Returns:
+        (run id, the new folder).
+    """
+    base = "_".join((time.strftime("%Y%m%d-%H%M%S"), cfg.driver, *parts))
+    cfg.logs.mkdir(parents=True, exist_ok=True)
+    for n in range(1, 1000):
+        run_id = base if n == 1 else f"{base}_{n}"
+        try:
+            (cfg.logs / run_id).mkdir()
+        except FileExistsError:
+            continue
+        return run_id, cfg.logs / run_id
+    raise FileExistsError(f"{cfg.logs}: 999 run folders named {base}* already exist")

@@ -5,15 +5,13 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
-from pathlib import Path
 
 from twin.cell.cycle import Ranker
 from twin.cell.methods import twin_cycle
 from twin.cell.observer import CycleObserver
 from twin.cell.poses import observe_pose_full
 from twin.cell.registry import make_driver
-from twin.cell.run import RunSummary, move_to, run_picks, write_summary
+from twin.cell.run import RunReport, move_to, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import PickRunConfig
 from twin.cell.telemetry import RunRecorder
 from twin.sim.camera import CameraConfig
@@ -21,42 +19,6 @@ from twin.sim.noise import DepthNoiseConfig
 from twin.sim.pile import PileConfig, new_pile, pile_kind
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True, slots=True)
-class RunReport:
-    """What a run left behind.
-
-    Attributes:
-        summary: outcome counts and every cycle (None if the run never started cycling).
-        run_dir: folder of the recordings and ``summary.json`` (None if none was made).
-        exit_code: 0 ok, 1 a fault, 2 refused before moving.
-    """
-
-    summary: RunSummary | None
-    run_dir: Path | None
-    exit_code: int
-
-
-def new_run_dir(cfg: PickRunConfig, *parts: str) -> tuple[str, Path]:
-    """A fresh run folder ``<logs>/<date>-<time>_<driver>_<parts...>[_<n>]``, created here.
-
-    The folder is made with ``exist_ok=False``, which is atomic: two runs started in the same
-    second get two folders (the second gets a ``_2`` suffix), never one shared folder.
-
-    Returns:
-        (run id, the new folder).
-    """
-    base = "_".join((time.strftime("%Y%m%d-%H%M%S"), cfg.driver, *parts))
-    cfg.logs.mkdir(parents=True, exist_ok=True)
-    for n in range(1, 1000):
-        run_id = base if n == 1 else f"{base}_{n}"
-        try:
-            (cfg.logs / run_id).mkdir()
-        except FileExistsError:
-            continue
-        return run_id, cfg.logs / run_id
-    raise FileExistsError(f"{cfg.logs}: 999 run folders named {base}* already exist")
 
 
 def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,

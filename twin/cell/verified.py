@@ -51,6 +51,7 @@ from planner.verify.staging import (
     staging_view,
 )
 from twin.cell.joints import arm_q7
+from twin.sim.world import BIN_CENTER_XY, BIN_INNER_HALF
 
 if TYPE_CHECKING:
     from twin.cell.cycle import CycleResult, PickCycle
@@ -83,8 +84,8 @@ class RecoveryConfig:
     max_clear_picks: int = 3
     return_clearance: float = 0.10
     repick_attempts: int = 2
-    bin_xy: tuple[float, float] = (0.53, 0.06)
-    bin_half: tuple[float, float] = (0.1975, 0.239)
+    bin_xy: tuple[float, float] = (float(BIN_CENTER_XY[0]), float(BIN_CENTER_XY[1]))
+    bin_half: tuple[float, float] = (float(BIN_INNER_HALF[0]), float(BIN_INNER_HALF[1]))
 
     def __post_init__(self) -> None:
         if self.max_tries < 1 or self.fresh_frame_after < 1 or self.repick_attempts < 1:

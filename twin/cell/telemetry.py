@@ -97,7 +97,8 @@ class CycleRecorder:
     """Writes one pick cycle to ``<run_dir>/cycle_XXXX.rrd`` (and to a live viewer if asked)."""
 
     def __init__(self, run_dir: Path, run_id: str, cycle: int, world: TwinWorld, arm: str,
-                 stream: str | None = None, clock: Callable[[], float] | None = None) -> None:
+                 stream: str | None = None, clock: Callable[[], float] | None = None,
+                 rec: rr.RecordingStream | None = None) -> None:
         self.path = run_dir / f"cycle_{cycle:04d}.rrd"
         # written under a ".partial" name until the cycle is closed: a run killed mid-cycle
         # leaves its last file clearly marked, and every *.rrd is a complete cycle
@@ -108,7 +109,12 @@ class CycleRecorder:
         self.clock = clock or (lambda: float(world.data.time))
         self.arm = arm
         self.cycle = cycle
-        self.rec = rr.RecordingStream(APP_ID, recording_id=run_id)
+        # A run passes its one stream to every cycle: rerun-sdk keeps ~2 MB for each
+        # RecordingStream ever created, even after disconnect(), so a stream per cycle grew
+        # a long run by ~9 MB a cycle. Switching the stream's sinks starts a clean file
+        # that holds only what is logged after the switch.
+        self.owns_stream = rec is None
+        self.rec = rec if rec is not None else rr.RecordingStream(APP_ID, recording_id=run_id)
         sinks: list[rr.FileSink | rr.GrpcSink] = [rr.FileSink(str(self.partial))]
         if stream is not None:  # a live viewer or server, besides the file
             sinks.append(rr.GrpcSink(stream))
@@ -286,7 +292,10 @@ class CycleRecorder:
             rec.log("world/tcp_path", rr.LineStrips3D([np.stack(tr.tcp)], radii=0.0015,
                                                       colors=[255, 80, 200]))
         rec.flush()
-        rec.disconnect()
+        if self.owns_stream:
+            rec.disconnect()
+        else:  # dropping the sink writes the file's footer: a complete file now
+            rec.set_sinks()
         self.partial.replace(self.path)
         return self.path
 
@@ -318,6 +327,7 @@ class RunRecorder(CycleObserverBase):
         self.clock = clock or (lambda: float(world.data.time))
         self.sync = sync or (lambda: None)
         self.current: CycleRecorder | None = None
+        self.rec = rr.RecordingStream(APP_ID, recording_id=run_id)
         self.results: list[CycleResult] = []
 
     def sample_bodies(self, sim_time: float) -> None:
@@ -328,7 +338,7 @@ class RunRecorder(CycleObserverBase):
     def on_cycle_start(self, cycle: int) -> None:
         """Open the cycle's file."""
         self.current = CycleRecorder(self.run_dir, self.run_id, cycle, self.world, self.arm,
-                                     stream=self.stream, clock=self.clock)
+                                     stream=self.stream, clock=self.clock, rec=self.rec)
 
     def on_frame(self, frame: DepthFrame) -> None:
         """Camera pose, intrinsics and depth."""

@@ -75,7 +75,7 @@ def test_bench_smoke_writes_a_wellformed_table_and_csv(tmp_path, capsys):
     assert len(rows) == 6
     assert {r["method"] for r in rows} == {"graspability", "topology", "topology-rerank"}
     assert set(rows[0]) >= {"seed", "pile", "method", "outcome", "n_lifted", "plan_ms",
-                            "cycle_s"}
+                            "cycle_wall_s", "robot_s"}
     table = (out / "table.md").read_text()
     assert "| mixed |" in table and "**total**" in table and "median decision time" in table
     assert "topology-rerank (twin)" in table and "topology-rerank (paper)" not in table

@@ -64,16 +64,16 @@ def test_dataset_and_bench_cap_workers_before_running(command, tmp_path, monkeyp
     class Stop(Exception):
         pass
 
-    def fake_generate(cfg, out, workers, progress):
-        seen["workers"] = workers
+    def fake_generate(cfg, out, workers, progress, engine, on_status):
+        seen["workers"] = engine.workers
         raise Stop
 
-    def fake_run_trials(trials, workers, progress):
-        seen["workers"] = workers
+    def fake_run_sweep(trials, engine, journal, progress):
+        seen["workers"] = engine.workers
         raise Stop
 
     monkeypatch.setattr(dataset, "generate", fake_generate)
-    monkeypatch.setattr(bench, "run_trials", fake_run_trials)
+    monkeypatch.setattr(bench, "run_sweep", fake_run_sweep)
     argv = [a.replace("OUT", str(tmp_path)) for a in command] + ["--workers", "999"]
     args = build_parser().parse_args(argv)
     with pytest.raises(Stop):

@@ -30,13 +30,16 @@ ALLOWED: dict[str, set[str]] = {
     "drivers.nextage": {"drivers"} | _PLANNER_CORE,
     "drivers.loopback": {"drivers", "drivers.nextage"} | _PLANNER_CORE,
     "twin": set(),
+    # job engines (local pool, Ray) and the resume journal: generic, they know no job's content
+    "twin.scale": {"twin"},
     "twin.sim": {"twin", "drivers"} | _PLANNER_CORE | {"planner.grasp", "planner.motion"},
     "twin.cell": {"twin", "twin.sim", "drivers", "drivers.nextage", "planner",
                   "planner.grasp", "planner.motion", "planner.verify"},
-    "twin.learn": {"twin", "twin.sim", "twin.cell", "planner", "planner.grasp"},
-    "twin.bench": {"twin", "twin.sim", "twin.cell", "twin.learn", "planner", "planner.grasp",
-                   "planner.motion", "planner.verify"},
-    "twin.cli": {"twin", "twin.sim", "twin.cell", "twin.learn", "twin.bench", "drivers",
+    "twin.learn": {"twin", "twin.sim", "twin.cell", "twin.scale", "planner", "planner.grasp"},
+    "twin.bench": {"twin", "twin.sim", "twin.cell", "twin.learn", "twin.scale", "planner",
+                   "planner.grasp", "planner.motion", "planner.verify"},
+    "twin.cli": {"twin", "twin.sim", "twin.cell", "twin.learn", "twin.bench", "twin.scale",
+                 "drivers",
                  "drivers.nextage", "planner", "planner.grasp", "planner.motion",
                  "planner.verify"},
 }
@@ -108,7 +111,9 @@ def test_the_table_forbids_what_the_design_forbids():
                       ("planner.grasp", "planner.motion"), ("planner.motion", "planner.grasp"),
                       ("drivers", "twin"), ("drivers.nextage", "twin.sim"),
                       ("twin.sim", "twin.cli"), ("twin.sim", "twin.cell"),
-                      ("twin.cell", "twin.cli"), ("drivers", "drivers.nextage")]:
+                      ("twin.cell", "twin.cli"), ("drivers", "drivers.nextage"),
+                      ("twin.scale", "twin.sim"), ("twin.scale", "twin.bench"),
+                      ("twin.sim", "twin.scale")]:
         assert high not in ALLOWED[low], f"{low} must not import {high}"
 
 

@@ -5,13 +5,14 @@ Between picks, protocol "redrop" (the paper's) puts the lifted parts back into t
 (``twin.sim.redrop``), so the pile keeps its size; protocol "repour" pours a fresh pile of the
 same parts before every pick, from a seed of (trial seed, pick), so every method meets the very
 same pile at every pick (paired picks; no carry-over from a method's own earlier picks).
-Trials are independent processes (``workers``); results do not depend on their number.
+Trials are independent seeded jobs (``twin.bench.sweep``), run on the local process pool or
+on a Ray cluster; the rows do not depend on the engine or the worker count, except the
+wall-clock timings (the columns ending in ``_ms`` and ``_wall_s``).
 """
 
 from __future__ import annotations
 
 import logging
-import multiprocessing as mp
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Literal
@@ -69,7 +70,12 @@ def repour(world: TwinWorld, trial: Trial, k: int) -> None:
 
 @dataclass(frozen=True, slots=True)
 class PickRow:
-    """One benchmark pick (a CSV row)."""
+    """One benchmark pick (a CSV row).
+
+    Every column is fixed by the trial's seed, except the wall-clock timings: ``plan_ms`` and
+    ``motion_ms`` (decision and motion-planning time [ms]) and ``cycle_wall_s`` (the whole
+    cycle [s]). ``robot_s`` is simulated robot time [s], as reproducible as the outcome.
+    """
 
     seed: int
     pile: str
@@ -80,7 +86,7 @@ class PickRow:
     n_lifted: int
     plan_ms: float
     motion_ms: float
-    cycle_s: float
+    cycle_wall_s: float
     reason: str
     protocol: str = "redrop"
     tries: int = 1
@@ -135,7 +141,7 @@ def run_trial(trial: Trial) -> list[PickRow]:
             rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
                                 trial=trial.trial, pick=k, outcome=r.outcome,
                                 n_lifted=r.n_lifted or 0, plan_ms=round(r.plan_ms, 3),
-                                motion_ms=round(r.motion_ms, 3), cycle_s=round(r.cycle_s, 3),
+                                motion_ms=round(r.motion_ms, 3), cycle_wall_s=round(r.cycle_s, 3),
                                 reason=(r.reason or "").replace("\n", " ")[:200],
                                 protocol=trial.protocol, tries=r.tries,
                                 verdict=r.verdict or "", delivered=r.delivered or 0,
@@ -167,27 +173,17 @@ def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, pick
 
 def run_trials(trials: Iterable[Trial], workers: int = 1,
                on_trial: Callable[[list[PickRow]], None] | None = None) -> list[PickRow]:
-    """Run trials serially or in ``workers`` processes; rows in trial order either way."""
-    trials = list(trials)
-    rows_by_trial: list[list[PickRow]] = [[] for _ in trials]
-    if workers <= 1:
-        for i, t in enumerate(trials):
-            rows_by_trial[i] = run_trial(t)
-            if on_trial:
-                on_trial(rows_by_trial[i])
-    else:
-        ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or MuJoCo state
-        with ctx.Pool(workers) as pool:
-            for i, rows in pool.imap_unordered(_indexed_trial, list(enumerate(trials))):
-                rows_by_trial[i] = rows
-                if on_trial:
-                    on_trial(rows)
-    return [r for rows in rows_by_trial for r in rows]
+    """Run trials serially or in ``workers`` local processes; rows in trial order either way.
 
+    Raises:
+        TwinError: a trial raised (the others ran to the end first).
+    """
+    from twin.bench.sweep import run_sweep
+    from twin.scale.engine import EngineConfig
 
-def _indexed_trial(item: tuple[int, Trial]) -> tuple[int, list[PickRow]]:
-    # importing twin (to unpickle this function) already set MUJOCO_GL in the worker
-    return item[0], run_trial(item[1])
+    result = run_sweep(list(trials), EngineConfig(workers=workers), on_trial=on_trial)
+    result.raise_failures()
+    return result.rows
 
 
 def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

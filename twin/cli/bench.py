@@ -9,10 +9,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, run_trials, trials_for
+from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, PickRow, trials_for
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
+from twin.bench.sweep import JOURNAL, run_sweep
 from twin.cell.methods import METHODS
-from twin.cli.common import cap_workers
+from twin.cli.common import add_engine_args, engine_config
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -36,8 +37,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--verify", action="store_true",
                    help="also run every method with the camera check and recovery (labelled "
                         "<method>+verify) on the very same piles, and report them paired")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes")
-    p.add_argument("--out", type=Path, default=Path("logs/bench"), help="results folder")
+    add_engine_args(p, "trial: pile, trial, method")
+    p.add_argument("--out", type=Path, default=Path("logs/bench"),
+                   help=f"results folder; finished trials are kept in its {JOURNAL}, and a "
+                        "rerun with the same settings runs only the others")
     p.set_defaults(run=run)
 
 
@@ -47,10 +50,10 @@ def _short(method: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the benchmark and write its results folder."""
-    if args.trials < 1 or args.picks < 1 or args.workers < 1:
-        raise ValueError("--trials, --picks and --workers must be >= 1")
-    args.workers = cap_workers(args.workers)
+    """Run the benchmark (resuming from the results folder) and write its results."""
+    if args.trials < 1 or args.picks < 1:
+        raise ValueError("--trials and --picks must be >= 1")
+    engine = engine_config(args)
     if "cnn" in args.methods:
         from twin.cell.methods import load_ranker
 
@@ -63,29 +66,39 @@ def run(args: argparse.Namespace) -> int:
                         noise=args.noise, count=args.count,
                         model=str(args.model) if args.model else None,
                         protocol=args.protocol)
-    total = len(trials) * args.picks
-    done: list = []
-    bar = tqdm(total=total, unit="pick", desc="bench")
+    done: list[PickRow] = []
+    bar = tqdm(total=len(trials) * args.picks, unit="pick", desc="bench")
     t0 = time.perf_counter()
 
-    def progress(rows: list) -> None:
+    def progress(rows: list[PickRow]) -> None:
         done.extend(rows)
         bar.update(len(rows))
         bar.set_postfix({_short(m): f"{rates(done, None, m)[0]}/{rates(done, None, m)[1]}"
                          for m in args.methods})
 
-    rows = run_trials(trials, args.workers, progress)
-    bar.close()
     args.out.mkdir(parents=True, exist_ok=True)
-    write_csv(rows, args.out / "picks.csv")
-    title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
-             f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}"
-             f"{' --protocol repour' if args.protocol == 'repour' else ''}"
-             f"{' --verify' if args.verify else ''}")
-    table = markdown_table(rows, args.piles, args.methods, title)
-    (args.out / "table.md").write_text(table)
-    bar_chart(rows, args.piles, args.methods, args.out / "success.png")
-    print(table)
-    print(f"{len(rows)} picks in {time.perf_counter() - t0:.0f} s; wrote {args.out}/picks.csv, "
-          f"table.md, success.png")
+    try:
+        result = run_sweep(trials, engine, args.out / JOURNAL, progress)
+    finally:
+        bar.close()
+    rows = result.rows
+    if rows:
+        write_csv(rows, args.out / "picks.csv")
+        title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
+                 f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}"
+                 f"{' --protocol repour' if args.protocol == 'repour' else ''}"
+                 f"{' --verify' if args.verify else ''}")
+        table = markdown_table(rows, args.piles, args.methods, title)
+        (args.out / "table.md").write_text(table)
+        bar_chart(rows, args.piles, args.methods, args.out / "success.png")
+        print(table)
+    resumed = f" ({result.resumed} trials from {JOURNAL})" if result.resumed else ""
+    print(f"{len(rows)} picks{resumed} in {time.perf_counter() - t0:.0f} s; wrote "
+          f"{args.out}/picks.csv, table.md, success.png")
+    for line in result.stats.lines():
+        print(line)
+    if result.stats.failed:
+        print(f"{len(result.stats.failed)} of {len(trials)} trials failed: the table lacks "
+              "them; rerun the same command to retry only those")
+        return 1
     return 0

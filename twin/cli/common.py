@@ -8,6 +8,7 @@ import os
 
 from planner.nextage import ArmName
 from twin.cell.run import RunSummary
+from twin.scale.engine import ENGINES, EngineConfig, check_engine
 
 ARMS: dict[str, ArmName] = {"left": "larm", "right": "rarm"}
 log = logging.getLogger(__name__)
@@ -51,6 +52,35 @@ def cap_workers(workers: int) -> int:
                     workers, cpus, cpus)
         return cpus
     return workers
+
+
+def add_engine_args(p: argparse.ArgumentParser, unit: str) -> None:
+    """``--engine``, ``--address`` and ``--workers`` of a command that runs seeded jobs."""
+    p.add_argument("--engine", choices=ENGINES, default="local",
+                   help=f"where the jobs (one per {unit}) run: local processes (default) or "
+                        "Ray (needs the scale extra)")
+    p.add_argument("--address", default=None,
+                   help="--engine ray: the cluster, 'auto' (the one this machine joined with "
+                        "`ray start`) or host:port or ray://host:port; default: join the local "
+                        "Ray instance or start one")
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help="local: parallel processes (default 1); ray: jobs in flight (default: "
+                        "the cluster's CPUs)")
+
+
+def engine_config(args: argparse.Namespace) -> EngineConfig:
+    """The engine of ``add_engine_args``; local workers capped at this machine's CPUs.
+
+    Raises:
+        ValueError: ``--address`` without ``--engine ray``.
+        TwinError: ``--engine ray`` without Ray installed (names the extra).
+    """
+    workers = args.workers
+    if args.engine == "local":
+        workers = cap_workers(workers or 1)
+    cfg = EngineConfig(engine=args.engine, workers=workers, address=args.address)
+    check_engine(cfg)
+    return cfg
 
 
 def add_pile_args(p: argparse.ArgumentParser) -> None:

@@ -10,8 +10,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from planner.grasp.patches import PatchSpec
-from twin.cli.common import cap_workers
+from twin.cli.common import add_engine_args, engine_config
 from twin.learn.dataset import DatasetConfig, generate
+from twin.scale.engine import RunStats
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -37,15 +38,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"patch side [px] at {PatchSpec().pitch * 1e3:.1f} mm/px "
                         f"(default {PatchSpec().size_px})")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    add_engine_args(p, "pile")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Generate the dataset (skipping shards already written) and print its counts."""
-    if args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    args.workers = cap_workers(args.workers)
+    engine = engine_config(args)
     cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks, count=args.count,
                         top_n=args.top_n, probe=args.probe, kinds=tuple(args.kinds),
                         noise=args.noise, patch=PatchSpec(size_px=args.patch_px))
@@ -60,8 +59,14 @@ def run(args: argparse.Namespace) -> int:
         bar.update(1)
         bar.set_postfix(samples=totals["samples"], single=totals["positive"])
 
-    manifest = generate(cfg, args.out, args.workers, progress)
-    bar.close()
+    status: list[RunStats] = []
+    try:
+        manifest = generate(cfg, args.out, engine.workers or 1, progress, engine=engine,
+                            on_status=status.append)
+    finally:
+        bar.close()
+        for line in status[0].lines() if status else []:
+            print(line)
     wall = time.perf_counter() - t0
     counts = manifest["counts"]
     print(f"{counts['samples']} samples ({counts['positive']} single picks, label balance "

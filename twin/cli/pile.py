@@ -11,12 +11,15 @@ from pathlib import Path
 import cv2
 import mujoco
 import numpy as np
+from tqdm import tqdm
 
-from twin.cli.common import add_pile_args, positive_int, seed_range
+from twin.cli.common import add_engine_args, add_pile_args, engine_config, positive_int, seed_range
+from twin.scale.engine import run_jobs
+from twin.scale.jobs import Job
 from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.noise import DepthNoiseConfig
-from twin.sim.pile import PILE_KINDS, PileConfig, new_pile
-from twin.sim.tangle import measure_tangle
+from twin.sim.pile import PILE_KINDS, PileConfig, new_pile, pile_kind
+from twin.sim.tangle import PileTangle, TanglePile, combine, tangle_pile
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--top", type=positive_int, default=3,
                    help="top parts lifted per pile, >= 1 (default 3)")
     t.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
+    add_engine_args(t, "pile")
     t.set_defaults(run=run_tangle)
 
 
@@ -89,10 +93,31 @@ def run_pile(args: argparse.Namespace) -> int:
 
 
 def run_tangle(args: argparse.Namespace) -> int:
-    """Print the drag rate per pile kind."""
+    """Print the drag rate per pile kind (one job per pile, on the chosen engine)."""
+    engine = engine_config(args)
+    specs = [TanglePile(kind=pile_kind(kind), seed=seed, top_k=args.top, count=args.count)
+             for kind in args.parts for seed in args.seeds]
+    jobs = [Job(name=f"tangle {s.kind} pile", seed=s.seed, fn=tangle_pile, arg=s) for s in specs]
+    results: dict[int, PileTangle] = {}
+    bar = tqdm(total=len(jobs), unit="pile", desc="tangle")
+
+    def finished(d) -> None:  # d: JobDone
+        if d.ok:
+            results[d.index] = d.value
+        else:
+            log.error("%s (seed %d) failed: %s", d.job.name, d.job.seed, d.error)
+        bar.update(1)
+
+    try:
+        stats = run_jobs(jobs, engine, finished)
+    finally:
+        bar.close()
     print(f"{'pile':6} {'lifts':>5} {'dragged':>7} {'rate':>6} {'extra parts':>11} {'lost':>4}")
     for kind in args.parts:
-        s = measure_tangle(kind, args.seeds, top_k=args.top, count=args.count)
+        s = combine(kind, [results[i] for i, spec in enumerate(specs)
+                           if spec.kind == kind and i in results])
         print(f"{kind:6} {s.lifts:5d} {s.dragged:7d} {s.drag_rate:6.0%} {s.extra_parts:11d} "
               f"{s.lost:4d}")
-    return 0
+    for line in stats.lines():
+        print(line)
+    return 1 if stats.failed else 0

@@ -10,9 +10,11 @@ Each try is labelled 1 iff the oracle saw exactly one part lifted; unreachable, 
 faulted tries are skipped, not labelled. Every sample also stores E at its grasp (from the
 same frame's entanglement map), so the methods can be compared on the very same states.
 
-One ``pile_<seed>.npz`` shard per pile, written byte-for-byte reproducibly by whichever
-process ran the pile; ``manifest.json`` is rebuilt from the shards. So the data does not depend
-on ``workers``, and a rerun skips the shards already written (resume).
+One ``pile_<seed>.npz`` shard per pile (one seeded job, on the local process pool or a Ray
+cluster: ``twin.scale``), made byte-for-byte reproducibly by whichever worker ran the pile and
+written by the driver as soon as it arrives; ``manifest.json`` is rebuilt from the shards. So
+the data does not depend on the engine or the worker count, and a rerun skips the shards
+already written (resume).
 """
 
 from __future__ import annotations
@@ -22,10 +24,9 @@ import io
 import json
 import logging
 import math
-import multiprocessing as mp
 import os
 import zipfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,8 @@ from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.patches import FEATURES, PatchSpec, grasp_patch
 from twin.cell.cycle import CycleResult, PickCycle
 from twin.errors import TwinError
+from twin.scale.engine import EngineConfig, RunStats, run_jobs
+from twin.scale.jobs import Job, JobDone
 from twin.sim.pile import PILE_KINDS, PileKind, pile_kind
 
 log = logging.getLogger(__name__)
@@ -244,16 +247,23 @@ def _arrays(cfg: DatasetConfig, i: int, samples: list[Sample],
             "meta": np.array(json.dumps(cfg.shard_meta(i), sort_keys=True))}
 
 
-def write_shard(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write a ``.npz`` (readable by ``np.load``) with fixed timestamps, atomically."""
-    tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+def shard_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """A ``.npz`` (readable by ``np.load``), fixed member timestamps: same arrays, same bytes."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
         for name in sorted(arrays):
             buf = io.BytesIO()
             np.lib.format.write_array(buf, np.asanyarray(arrays[name]), allow_pickle=False)
             info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME)
             info.compress_type = zipfile.ZIP_DEFLATED
             z.writestr(info, buf.getvalue())
+    return out.getvalue()
+
+
+def write_shard(path: Path, data: bytes) -> None:
+    """Write shard bytes (``shard_bytes``) to ``path`` atomically."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
     os.replace(tmp, path)
 
 
@@ -277,21 +287,27 @@ def shard_path(out: Path, cfg: DatasetConfig, i: int) -> Path:
     return out / f"pile_{cfg.pile(i)[0]:06d}.npz"
 
 
-def _job(item: tuple[DatasetConfig, int, str]) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")  # spawn workers: set before mujoco is imported
-    cfg, i, out = item
-    write_shard(shard_path(Path(out), cfg, i), run_pile(cfg, i))
-    return i
+def pile_job(item: tuple[DatasetConfig, int]) -> bytes:
+    """The job of pile ``i``: its shard's bytes (the driver writes them)."""
+    cfg, i = item
+    return shard_bytes(run_pile(cfg, i))
 
 
 def generate(cfg: DatasetConfig, out: Path, workers: int = 1,
-             on_pile: Callable[[int, dict[str, np.ndarray], bool], None] | None = None
-             ) -> dict[str, Any]:
-    """Generate the missing shards in ``workers`` processes, then write the manifest.
+             on_pile: Callable[[int, dict[str, np.ndarray], bool], None] | None = None,
+             engine: EngineConfig | None = None,
+             on_status: Callable[[RunStats], None] | None = None) -> dict[str, Any]:
+    """Generate the missing shards, then write the manifest.
 
-    ``on_pile(i, arrays, fresh)`` is called for every pile, existing ones (``fresh`` False)
-    first. Returns the manifest.
+    The piles run on ``engine`` (default: ``workers`` local processes). ``on_pile(i, arrays,
+    fresh)`` is called for every pile, existing ones (``fresh`` False) first; ``on_status``
+    gets the engine's status once the jobs ran. Returns the manifest.
+
+    Raises:
+        DatasetError: piles failed (named with their seeds; the others' shards are written,
+            and a rerun makes only the missing ones).
     """
+    engine = engine or EngineConfig(workers=workers)
     out.mkdir(parents=True, exist_ok=True)
     todo = []
     for i in range(cfg.piles):
@@ -304,21 +320,28 @@ def generate(cfg: DatasetConfig, out: Path, workers: int = 1,
             todo.append(i)
     if todo:
         log.info("%d of %d piles to generate in %s", len(todo), cfg.piles, out)
-    jobs = [(cfg, i, str(out)) for i in todo]
-    if workers <= 1 or len(jobs) <= 1:
-        _collect(map(_job, jobs), out, cfg, on_pile)
-    else:
-        ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or MuJoCo state
-        with ctx.Pool(min(workers, len(jobs))) as pool:
-            _collect(pool.imap_unordered(_job, jobs), out, cfg, on_pile)
-    return write_manifest(cfg, out)
+    jobs = [Job(name=f"dataset pile {i} ({cfg.pile(i)[1]})", seed=cfg.pile(i)[0], fn=pile_job,
+                arg=(cfg, i)) for i in todo]
 
-
-def _collect(done: Iterable[int], out: Path, cfg: DatasetConfig,
-             on_pile: Callable[[int, dict[str, np.ndarray], bool], None] | None) -> None:
-    for i in done:
+    def finished(d: JobDone[Any]) -> None:
+        if not d.ok:
+            log.error("%s (seed %d) failed: %s", d.job.name, d.job.seed, d.error)
+            log.debug("%s", d.detail)
+            return
+        i = todo[d.index]
+        data = d.value
+        assert isinstance(data, bytes)
+        write_shard(shard_path(out, cfg, i), data)
         if on_pile:
             on_pile(i, read_shard(shard_path(out, cfg, i)), True)
+
+    stats = run_jobs(jobs, engine, finished)
+    if on_status:
+        on_status(stats)
+    if stats.failed:
+        raise DatasetError("; ".join(f"{d.job.name} (seed {d.job.seed}) failed: {d.error}"
+                                     for d in stats.failed) + "; rerun to retry those piles")
+    return write_manifest(cfg, out)
 
 
 def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, Any]:

@@ -54,6 +54,58 @@ class PileOptions(TypedDict, total=False):
     max_attempts: int
 
 
+@dataclass(frozen=True, slots=True)
+class TanglePile:
+    """One pile of a tangle measurement (a seeded job of ``twin tangle``)."""
+
+    kind: PileKind
+    seed: int
+    top_k: int = 3
+    count: int = 10
+
+
+@dataclass(frozen=True, slots=True)
+class PileTangle:
+    """What lifting the top parts of one pile gave (fields as in :class:`TangleStats`)."""
+
+    lifts: int
+    dragged: int
+    extra_parts: int
+    lost: int
+    settle_wall_s: float
+
+
+def tangle_pile(spec: TanglePile, **pile_kwargs: Unpack[PileOptions]) -> PileTangle:
+    """Make ``spec``'s pile; lift each of its ``top_k`` highest parts alone from one state."""
+    if isinstance(spec.top_k, bool) or not isinstance(spec.top_k, int) or spec.top_k < 1:
+        raise ValueError(f"top_k must be an integer >= 1, got {spec.top_k!r}")
+    world, report = new_pile(PileConfig(kind=spec.kind, count=spec.count, seed=spec.seed,
+                                        **pile_kwargs))
+    lifts = dragged = extra = 0
+    state = world.snapshot()
+    for i in top_parts(world, spec.top_k, candidates=world.parts_in_bin()):
+        world.restore(state)
+        r = weld_lift(world, i)
+        others = [j for j in r.lifted if j != i]
+        lifts += 1
+        dragged += bool(others)
+        extra += len(others)
+    world.restore(state)
+    return PileTangle(lifts=lifts, dragged=dragged, extra_parts=extra, lost=len(report.lost),
+                      settle_wall_s=report.settle_wall_s)
+
+
+def combine(kind: str, piles: Iterable[PileTangle]) -> TangleStats:
+    """The statistics of one kind's piles (the settle time is their median)."""
+    piles = list(piles)
+    walls = [p.settle_wall_s for p in piles]
+    return TangleStats(kind=kind, lifts=sum(p.lifts for p in piles),
+                       dragged=sum(p.dragged for p in piles),
+                       extra_parts=sum(p.extra_parts for p in piles),
+                       lost=sum(p.lost for p in piles),
+                       settle_wall_s=float(np.median(walls)) if walls else 0.0)
+
+
 def measure_tangle(kind: PileKind, seeds: Iterable[int], top_k: int = 3, count: int = 10,
                    **pile_kwargs: Unpack[PileOptions]) -> TangleStats:
     """Make one pile per seed; lift each of its ``top_k`` highest parts alone from one state.
@@ -66,20 +118,5 @@ def measure_tangle(kind: PileKind, seeds: Iterable[int], top_k: int = 3, count: 
     seeds = list(seeds)
     if not seeds:
         raise ValueError("measure_tangle needs at least one seed")
-    lifts = dragged = extra = lost = 0
-    walls = []
-    for seed in seeds:
-        world, report = new_pile(PileConfig(kind=kind, count=count, seed=seed, **pile_kwargs))
-        lost += len(report.lost)
-        walls.append(report.settle_wall_s)
-        state = world.snapshot()
-        for i in top_parts(world, top_k, candidates=world.parts_in_bin()):
-            world.restore(state)
-            r = weld_lift(world, i)
-            others = [j for j in r.lifted if j != i]
-            lifts += 1
-            dragged += bool(others)
-            extra += len(others)
-        world.restore(state)
-    return TangleStats(kind=kind, lifts=lifts, dragged=dragged, extra_parts=extra, lost=lost,
-                       settle_wall_s=float(np.median(walls)) if walls else 0.0)
+    return combine(kind, (tangle_pile(TanglePile(kind=kind, seed=s, top_k=top_k, count=count),
+                                      **pile_kwargs) for s in seeds))

@@ -1,0 +1,104 @@
+"""A benchmark sweep as seeded jobs: one job per (pile, trial, method), resumable.
+
+Each finished trial's rows go to the journal (``jobs.jsonl`` in the results folder) at once, so
+an interrupted ``twin bench`` reruns only the trials that had not finished. The rows come back
+in trial order whatever the engine, the worker count or the completion order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from twin.bench.bench import PickRow, Trial, run_trial
+from twin.errors import TwinError
+from twin.scale.engine import EngineConfig, RunStats, run_jobs
+from twin.scale.jobs import Job, JobDone
+from twin.scale.journal import Journal, key_text
+
+log = logging.getLogger(__name__)
+
+JOURNAL = "jobs.jsonl"
+
+
+def trial_key(trial: Trial) -> dict[str, Any]:
+    """Everything that fixes a trial's rows (the journal key)."""
+    return {"job": "bench", **dataclasses.asdict(trial)}
+
+
+def trial_name(trial: Trial) -> str:
+    """A trial's name in reports."""
+    return f"bench {trial.pile} {trial.method} trial {trial.trial}"
+
+
+def trial_jobs(trials: Sequence[Trial]) -> list[Job[list[PickRow]]]:
+    """One job per trial."""
+    return [Job(name=trial_name(t), seed=t.seed, fn=run_trial, arg=t) for t in trials]
+
+
+@dataclass(slots=True)
+class SweepResult:
+    """The rows of a sweep (trial order) and how its jobs ran.
+
+    Attributes:
+        rows: every finished trial's rows, in the order of the trials given.
+        stats: the engine's status of the jobs run now (resumed ones not included).
+        resumed: trials whose rows came from the journal.
+    """
+
+    rows: list[PickRow]
+    stats: RunStats
+    resumed: int = 0
+
+    def raise_failures(self) -> None:
+        """Raise ``TwinError`` naming every failed trial, if any failed."""
+        if self.stats.failed:
+            raise TwinError("; ".join(f"{d.job.name} (seed {d.job.seed}) failed: {d.error}"
+                                      for d in self.stats.failed))
+
+
+def run_sweep(trials: Sequence[Trial], engine: EngineConfig, journal: Path | None = None,
+              on_trial: Callable[[list[PickRow]], None] | None = None) -> SweepResult:
+    """Run the trials not yet in ``journal`` on ``engine``; rows of all of them, trial order.
+
+    ``on_trial`` sees the rows of every trial as it is known: journalled ones first, then each
+    new one as it finishes. A failed trial is logged by name and seed and leaves no rows (a
+    rerun tries it again).
+    """
+    keys = [key_text(trial_key(t)) for t in trials]
+    book = Journal(journal) if journal is not None else None
+    found: dict[str, Any] = {}
+    if book is not None:
+        found = book.load()
+        book.keep_only(set(keys), found)  # drops other settings' trials and a cut-off line
+    by_index: dict[int, list[PickRow]] = {}
+    for i, k in enumerate(keys):
+        if k in found:
+            by_index[i] = [PickRow(**r) for r in found[k]]
+            if on_trial is not None:
+                on_trial(by_index[i])
+    if by_index:
+        log.info("resuming: %d of %d trials already done (%s)", len(by_index), len(trials),
+                 journal)
+    todo = [i for i in range(len(trials)) if i not in by_index]
+
+    def finished(d: JobDone[Any]) -> None:
+        i = todo[d.index]
+        if not d.ok:
+            log.error("%s (seed %d) failed: %s", d.job.name, d.job.seed, d.error)
+            log.debug("%s", d.detail)
+            return
+        rows: list[PickRow] = d.value or []
+        by_index[i] = rows
+        if book is not None:
+            book.append(trial_key(trials[i]), [dataclasses.asdict(r) for r in rows])
+        if on_trial is not None:
+            on_trial(rows)
+
+    stats = run_jobs(trial_jobs([trials[i] for i in todo]), engine, finished)
+    rows = [r for i in sorted(by_index) for r in by_index[i]]
+    return SweepResult(rows=rows, stats=stats, resumed=len(trials) - len(todo))

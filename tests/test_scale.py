@@ -8,10 +8,12 @@ The Ray cluster is real: a head and one more node, 1 CPU each, started here
 
 import csv
 import dataclasses
+import logging
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -191,3 +193,50 @@ def test_engine_ray_without_ray_names_the_extra():
 def test_address_without_engine_ray_is_refused(capsys):
     assert main(["bench", "--address", "auto", "--trials", "1", "--picks", "1"]) == 2
     assert "--address needs --engine ray" in capsys.readouterr().err
+
+
+def _pool_workers() -> list[int]:
+    """Pids of this process's spawned pool workers."""
+    found = []
+    for d in Path("/proc").iterdir():
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == os.getpid() and b"spawn_main" in cmd:
+            found.append(int(d.name))
+    return found
+
+
+def test_a_killed_local_worker_breaks_the_pool_and_its_jobs_run_again(caplog):
+    specs = [TanglePile(kind="s", seed=s, top_k=2, count=6) for s in range(6)]
+    jobs = [Job(name=f"tangle s pile {s.seed}", seed=s.seed, fn=tangle_pile, arg=s)
+            for s in specs]
+    first_done = threading.Event()
+    killed: list[int] = []
+
+    def kill_one() -> None:  # after the first job finished: the others are running or queued
+        first_done.wait(timeout=120)
+        pids = _pool_workers()
+        os.kill(pids[0], signal.SIGKILL)
+        killed.append(pids[0])
+
+    killer = threading.Thread(target=kill_one)
+    killer.start()
+    seen = []
+
+    def on_done(d) -> None:
+        seen.append(d)
+        first_done.set()
+
+    with caplog.at_level(logging.WARNING, logger="twin.scale.local"):
+        stats = run_jobs(jobs, EngineConfig(workers=2), on_done)
+    killer.join()
+    assert killed and not stats.failed
+    assert "a worker process died: running" in caplog.text
+    assert sorted(d.index for d in seen) == list(range(6))  # each once
+    serial = [tangle_pile(s) for s in specs]
+    got = {d.index: dataclasses.replace(d.value, settle_wall_s=0) for d in seen}
+    assert [got[i] for i in range(6)] == [dataclasses.replace(v, settle_wall_s=0)
+                                          for v in serial]

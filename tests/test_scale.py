@@ -31,6 +31,7 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 # Ray on this machine only: every node and driver on 127.0.0.1 (read when ray is imported)
 os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+os.environ["RAY_USAGE_STATS_ENABLED"] = "0"  # no usage report to Ray's servers from the head
 MARK = f"twin-test-{uuid.uuid4().hex[:8]}"  # in the environment of the processes we start
 os.environ["TWIN_TEST_CLUSTER"] = MARK
 BENCH = ["bench", "--piles", "c", "mixed", "--methods", "graspability", "topology",
@@ -62,7 +63,10 @@ def cluster():
     c.add_node(num_cpus=1)
     c.wait_for_nodes()
     yield c
+    logs = Path(c.head_node.get_session_dir_path()) / "logs"
     c.shutdown()
+    said = " ".join(p.read_text() for p in logs.glob("dashboard*.log"))
+    assert "Usage reporting is enabled" not in said and "usage-stats.ray.io" not in said
 
 
 @pytest.fixture(scope="module")

@@ -9,9 +9,10 @@ node's code fingerprint equals the driver's (``twin.scale.jobs.code_fingerprint`
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable, Sequence
 from types import ModuleType
-from typing import Any
+from typing import Any, cast
 
 from twin.errors import TwinError
 from twin.scale.jobs import Job, JobDone, code_fingerprint, done, execute, lost
@@ -27,7 +28,12 @@ class ScaleError(TwinError):
 
 
 def import_ray() -> ModuleType:
-    """The ``ray`` module, or a one-line ``ScaleError`` naming the extra to install."""
+    """The ``ray`` module, or a one-line ``ScaleError`` naming the extra to install.
+
+    Ray's usage reports (an HTTPS post to Ray's servers, a minute after a head starts) are
+    off for any instance started from here, unless ``RAY_USAGE_STATS_ENABLED`` says otherwise.
+    """
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     try:
         import ray
     except ImportError as e:
@@ -49,7 +55,7 @@ def connect(address: str | None, workers: int | None) -> bool:
         from ray._private.services import canonicalize_bootstrap_address
 
         # ray.init()'s own lookup (RAY_ADDRESS, then the instance `ray start` made here)
-        if canonicalize_bootstrap_address(None) is None:  # type: ignore[arg-type]
+        if canonicalize_bootstrap_address(cast(str, None)) is None:  # typed str, takes None
             kwargs |= {"num_cpus": workers, "include_dashboard": False}
     try:
         ray.init(address=address, **kwargs)

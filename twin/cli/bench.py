@@ -93,8 +93,8 @@ def run(args: argparse.Namespace) -> int:
         bar_chart(rows, args.piles, args.methods, args.out / "success.png")
         print(table)
     resumed = f" ({result.resumed} trials from {JOURNAL})" if result.resumed else ""
-    print(f"{len(rows)} picks{resumed} in {time.perf_counter() - t0:.0f} s; wrote "
-          f"{args.out}/picks.csv, table.md, success.png")
+    wrote = f"wrote {args.out}/picks.csv, table.md, success.png" if rows else "no rows to write"
+    print(f"{len(rows)} picks{resumed} in {time.perf_counter() - t0:.0f} s; {wrote}")
     for line in result.stats.lines():
         print(line)
     if result.stats.failed:

@@ -97,6 +97,8 @@ def run_jobs(jobs: Sequence[Job[Any]], cfg: EngineConfig,
         if on_done is not None:
             on_done(d)
 
+    if not jobs:  # nothing to do (a resumed run): no pool, no Ray instance
+        return stats
     try:
         if cfg.engine == "ray":
             from twin.scale.ray_engine import run_ray

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
-from collections.abc import Callable, Sequence
+import os
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import Any
 
 from twin.scale.jobs import Job, JobDone, Ran, done, execute, lost
 
 log = logging.getLogger(__name__)
+
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def run_local(jobs: Sequence[Job[Any]], workers: int, on_done: Callable[[JobDone[Any]], None],
@@ -38,13 +42,38 @@ def run_local(jobs: Sequence[Job[Any]], workers: int, on_done: Callable[[JobDone
             log.warning("a worker process died: running %d unfinished job(s) again", len(todo))
 
 
+@contextmanager
+def _one_thread_children() -> Iterator[None]:
+    """Workers started inside use one BLAS/OpenMP thread each, as Ray's do.
+
+    Two workers with a thread per core each oversubscribe the cores: measured on 2 cores, a
+    pool of 2 ran each job at half speed (1.1x the throughput of 1 worker) where Ray's 2
+    workers (``OMP_NUM_THREADS=1``) gave 2.0x. The variables must be in the environment the
+    worker starts with (numpy reads them when it loads), so they are set here, in this
+    process, only while the pool starts its workers. A variable already set is kept. Results
+    do not depend on it (the rows equal the in-process run's).
+    """
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    for k in _THREAD_VARS:
+        os.environ.setdefault(k, "1")
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _pool_pass(jobs: Sequence[Job[Any]], todo: list[int], workers: int,
                on_done: Callable[[JobDone[Any]], None]) -> list[int]:
     """Run ``todo`` in one pool; the indices that did not finish because the pool broke."""
     ctx = mp.get_context("spawn")  # fresh interpreters: no inherited GL or MuJoCo state
     pool = ProcessPoolExecutor(workers, mp_context=ctx)
-    pending: dict[Future[Ran], int] = {pool.submit(execute, jobs[i].fn, jobs[i].arg): i
-                                       for i in todo}
+    with _one_thread_children():  # the pool starts its processes on these submits
+        pending: dict[Future[Ran], int] = {pool.submit(execute, jobs[i].fn, jobs[i].arg): i
+                                           for i in todo}
     broken: list[int] = []
     try:
         while pending:

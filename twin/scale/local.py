@@ -46,12 +46,13 @@ def run_local(jobs: Sequence[Job[Any]], workers: int, on_done: Callable[[JobDone
 def _one_thread_children() -> Iterator[None]:
     """Workers started inside use one BLAS/OpenMP thread each, as Ray's do.
 
-    Two workers with a thread per core each oversubscribe the cores: measured on 2 cores, a
-    pool of 2 ran each job at half speed (1.1x the throughput of 1 worker) where Ray's 2
-    workers (``OMP_NUM_THREADS=1``) gave 2.0x. The variables must be in the environment the
-    worker starts with (numpy reads them when it loads), so they are set here, in this
-    process, only while the pool starts its workers. A variable already set is kept. Results
-    do not depend on it (the rows equal the in-process run's).
+    So both engines run a job under the same thread settings, and N workers do not start N
+    thread pools of one thread per core. Measured on 2 cores (120-pick sweep, 2 workers):
+    123 s with one thread, 129 s with two, about the noise between runs; the first run of that
+    sweep (217 s) had shared the machine with other work. The variables must be in the
+    environment the worker starts with (numpy reads them when it loads), so they are set here,
+    in this process, only while the pool starts its workers. A variable already set is kept.
+    Results do not depend on it (the rows equal the in-process run's).
     """
     saved = {k: os.environ.get(k) for k in _THREAD_VARS}
     for k in _THREAD_VARS:

@@ -1,6 +1,10 @@
 """Soak test of the twin: N consecutive pick cycles, the pile repoured whenever the bin empties.
 
-Run: python benchmarks/soak.py --cycles 1000 [--parts c --count 10 --method graspability]
+Run: python benchmarks/soak.py --cycles 1000 [--parts mixed --count 10 --method topology]
+                               [--no-verify]
+
+The cycle is the product's default one (as `twin pick`: the camera check at the staging spot
+unless --no-verify).
 
 Every cycle is recorded with the product's RunRecorder (one ``cycle_XXXX.rrd`` each); every
 ``--verify-every``-th recording (and the last one) is checked with ``rerun rrd verify`` and the
@@ -8,7 +12,10 @@ unchecked ones are deleted unless ``--keep`` (1000 recordings would fill the dis
 
 * NaN/inf in the state and MuJoCo solver warnings (``data.warning`` counters, summed over
   every pile, read before each repour resets them);
-* parts outside the bin and not in either output tray after a cycle (counted once per pile);
+* parts outside the bin and not in either output tray after a cycle (counted once per pile),
+  and how many of them fell below the table top;
+* repours by the "operator": after 3 failed cycles in a row (where ``twin pick`` stops) the
+  pile is repoured, as after a fault, a ``no_grasp`` or an empty bin;
 * memory: RSS (``/proc/self/status`` VmRSS) sampled after every cycle; growth per 100 cycles
   is the least-squares slope after the first 10 % of cycles (warm-up: caches, the renderer);
 * cycle wall time: median, 95th percentile, maximum (repours not included);
@@ -39,7 +46,7 @@ import numpy as np  # noqa: E402
 
 from twin.cell.methods import METHODS, twin_cycle  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
-from twin.cell.run import move_to  # noqa: E402
+from twin.cell.run import SINGLE_OUTCOMES, move_to  # noqa: E402
 from twin.cell.telemetry import RunRecorder  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E402
@@ -82,10 +89,22 @@ def warning_counts(world: TwinWorld) -> dict[str, int]:
             for i in range(len(world.data.warning)) if world.data.warning[i].number > 0}
 
 
+TABLE_TOP_Z = 0.911  # [m] the cell table's surface (models/cell/cell.xml)
+
+
+MAX_FAILURES = 3  # failed cycles in a row before an "operator" repours (twin pick stops there)
+
+
 def escaped_parts(world: TwinWorld) -> set[int]:
     """Parts that are neither in the bin nor in an output tray (nor held: cycles end open)."""
     keep = world.parts_in_bin() | world.parts_in_tray("larm") | world.parts_in_tray("rarm")
     return {int(i) for i in np.flatnonzero(~keep)}
+
+
+def fell_off_table(world: TwinWorld, parts: set[int]) -> int:
+    """How many of ``parts`` lie below the table top (on the floor), not on the table."""
+    z = world.part_positions()[sorted(parts), 2] if parts else np.zeros(0)
+    return int(np.sum(z < TABLE_TOP_Z - 0.02))
 
 
 @dataclass
@@ -100,6 +119,8 @@ class SoakFigures:
     mujoco_warnings: dict[str, int] = field(default_factory=dict)
     escaped_parts: int = 0
     escaped_at: list[int] = field(default_factory=list)  # cycle of each escape
+    escaped_to_floor: int = 0  # of escaped_parts: below the table top (the rest lie on it)
+    operator_repours: int = 0  # repours after MAX_FAILURES failed cycles in a row
     rss_start_mib: float = 0.0
     rss_end_mib: float = 0.0
     rss_growth_mib_per_100: float = 0.0
@@ -138,9 +159,9 @@ def summarize(fig: SoakFigures, cycle_s: list[float], repour_s: list[float],
             fig.rss_growth_mib_per_100 = round(float(slope * 100), 2)
 
 
-def run_soak(cycles: int, out: Path, *, parts: str = "c", count: int = 10, seed: int = 0,
-             method: str = "graspability", arm: str = "larm", verify_every: int = 10,
-             keep: bool = False, progress: bool = True) -> SoakFigures:
+def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, seed: int = 0,
+             method: str = "topology", arm: str = "larm", verify_every: int = 10,
+             keep: bool = False, progress: bool = True, verify: bool = True) -> SoakFigures:
     """Run the soak; returns (and writes ``out/soak.json``) the figures."""
     out.mkdir(parents=True, exist_ok=True)
     kind = pile_kind(parts)
@@ -178,10 +199,12 @@ def run_soak(cycles: int, out: Path, *, parts: str = "c", count: int = 10, seed:
 
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, method, arm, observers=(recorder,), verify=False)
+        cycle = twin_cycle(world, driver, method, arm, observers=(recorder,), verify=verify)
+        failures = 0
         for i in range(cycles):
             r = cycle.run_once(i)
             outcomes[r.outcome] += 1
+            failures = 0 if r.outcome in SINGLE_OUTCOMES else failures + 1
             fig.cycles_run = i + 1
             if r.outcome != "no_grasp":
                 cycle_s.append(r.cycle_s)
@@ -193,6 +216,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "c", count: int = 10, seed:
                 escaped |= new
                 fig.escaped_parts += len(new)
                 fig.escaped_at.extend([i] * len(new))
+                fig.escaped_to_floor += fell_off_table(world, new)
             rss.append(rss_mib())
             rrd = out / f"cycle_{i:04d}.rrd"
             if rrd.exists():
@@ -207,7 +231,10 @@ def run_soak(cycles: int, out: Path, *, parts: str = "c", count: int = 10, seed:
                 elif not keep:
                     rrd.unlink()
             in_bin = int(world.parts_in_bin().sum())
-            if (r.outcome in ("no_grasp", "fault") or in_bin == 0) and i < cycles - 1:
+            stuck = failures >= MAX_FAILURES and r.outcome != "no_grasp"
+            if (r.outcome in ("no_grasp", "fault") or in_bin == 0 or stuck) and i < cycles - 1:
+                fig.operator_repours += int(stuck and r.outcome != "fault" and in_bin > 0)
+                failures = 0
                 repour(i + 1)
                 move_to(driver, observe_pose_full())
             if progress and (i + 1) % 10 == 0:
@@ -221,14 +248,16 @@ def run_soak(cycles: int, out: Path, *, parts: str = "c", count: int = 10, seed:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=100)
-    ap.add_argument("--parts", default="c", choices=["c", "s", "mixed"])
+    ap.add_argument("--parts", default="mixed", choices=["c", "s", "mixed"])
     ap.add_argument("--count", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--method", default="graspability", choices=[m for m in METHODS
+    ap.add_argument("--method", default="topology", choices=[m for m in METHODS
                                                                   if m != "cnn"])
     ap.add_argument("--verify-every", type=int, default=10,
                     help="check every Nth recording with `rerun rrd verify` (default 10)")
     ap.add_argument("--keep", action="store_true", help="keep every recording")
+    ap.add_argument("--no-verify", dest="verify", action="store_false",
+                    help="skip the camera check at the staging spot (default: on, as twin pick)")
     ap.add_argument("--out", type=Path, default=None,
                     help="output folder (default logs/soak-<date>-<time>)")
     args = ap.parse_args()
@@ -236,7 +265,8 @@ def main() -> None:
         ap.error("--cycles and --verify-every must be >= 1")
     out = args.out or Path("logs") / time.strftime("soak-%Y%m%d-%H%M%S")
     fig = run_soak(args.cycles, out, parts=args.parts, count=args.count, seed=args.seed,
-                   method=args.method, verify_every=args.verify_every, keep=args.keep)
+                   method=args.method, verify_every=args.verify_every, keep=args.keep,
+                   verify=args.verify)
     print(json.dumps({**asdict(fig), "clean": fig.clean}, indent=2))
     print(f"figures: {out / 'soak.json'}")
     sys.exit(0 if fig.clean else 1)

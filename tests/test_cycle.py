@@ -47,6 +47,15 @@ def _cell(world, arm="larm", method="topology", observers=(), on_step=None):
     return drv, cycle
 
 
+def _os_threads() -> int:
+    """Threads of this process (Linux), native ones included."""
+    status = Path("/proc/self/status").read_text().splitlines()
+    return int(next(line for line in status if line.startswith("Threads:")).split()[1])
+
+
+threads: list[int] = []  # OS threads after each cycle of the three_cycles run
+
+
 def _entities(path: Path) -> set[str]:
     return {line.split(" ")[0] for line in str(RrdReader(str(path)).store().summary()).splitlines()}
 
@@ -60,6 +69,9 @@ def three_cycles(tmp_path_factory):
     class Reports(CycleObserverBase):
         def on_executed(self, phase, planned, report):
             reports.append(report)
+
+        def on_outcome(self, result):
+            threads.append(_os_threads())
 
     recorder = RunRecorder(run_dir, "test-run", world, "larm")
     drv, cycle = _cell(world, observers=(recorder, Reports()), on_step=recorder.sample_bodies)
@@ -75,6 +87,14 @@ def test_three_cycles_give_typed_outcomes_and_a_success(three_cycles):
     assert summary.counts["success"] >= 1
     ok = next(r for r in summary.results if r.outcome == "success")
     assert ok.n_lifted == 1 and ok.plan_ms > 0 and ok.motion_ms > 0
+
+
+def test_a_run_reuses_one_recording_stream_and_one_blueprint(three_cycles):
+    # rerun-sdk never frees a RecordingStream (two threads, ~2 MB each): a stream or a
+    # blueprint per cycle grew long runs by ~9 MB a cycle
+    _, _, _, run_dir = three_cycles
+    assert len(threads) == 3 and threads[2] == threads[1], threads
+    assert (run_dir / "blueprint.rbl").stat().st_size > 0
 
 
 def test_picked_parts_end_in_the_drop_tray(three_cycles):

@@ -115,7 +115,8 @@ class CycleResult:
         tries: grasp attempts executed in this cycle (retries of a verified pick included).
         verdict: the camera check's last verdict ("none", "one", "several"), None unchecked.
         delivered: parts that reached the output tray (twin oracle; None on a real cell).
-        plan: the planner's full result (for recording), or None.
+        planned: a plan was computed (its timings are meaningful). The plan itself goes to
+            the observers only: a run keeps every result, and plans hold full-frame maps.
     """
 
     cycle: int
@@ -133,7 +134,7 @@ class CycleResult:
     tries: int = 0
     verdict: str | None = None
     delivered: int | None = None
-    plan: PlanResult | None = field(default=None, repr=False, compare=False)
+    planned: bool = False
 
 
 class PickCycle:
@@ -304,7 +305,7 @@ class PickCycle:
                            plan_ms=timings.get("plan_ms", 0.0),
                            motion_ms=timings.get("motion_ms", 0.0),
                            execute_s=timings.get("execute_s", 0.0), sim_s=sim_s,
-                           cycle_s=time.perf_counter() - t_cycle, plan=result)
+                           cycle_s=time.perf_counter() - t_cycle, planned=result is not None)
 
     def _plan_chosen(self, result: PlanResult, frame: DepthFrame | None, rank: int | None,
                      plan_ms: float) -> None:

@@ -58,7 +58,7 @@ class RunSummary:
 
     def median(self, attr: str) -> float:
         """Median of a CycleResult timing field over cycles that planned (NaN if none)."""
-        vals = [getattr(r, attr) for r in self.results if r.plan is not None or attr == "cycle_s"]
+        vals = [getattr(r, attr) for r in self.results if r.planned or attr == "cycle_s"]
         return float(np.median(vals)) if vals else float("nan")
 
 

@@ -98,7 +98,7 @@ class CycleRecorder:
 
     def __init__(self, run_dir: Path, run_id: str, cycle: int, world: TwinWorld, arm: str,
                  stream: str | None = None, clock: Callable[[], float] | None = None,
-                 rec: rr.RecordingStream | None = None) -> None:
+                 rec: rr.RecordingStream | None = None, with_blueprint: bool = True) -> None:
         self.path = run_dir / f"cycle_{cycle:04d}.rrd"
         # written under a ".partial" name until the cycle is closed: a run killed mid-cycle
         # leaves its last file clearly marked, and every *.rrd is a complete cycle
@@ -109,16 +109,17 @@ class CycleRecorder:
         self.clock = clock or (lambda: float(world.data.time))
         self.arm = arm
         self.cycle = cycle
-        # A run passes its one stream to every cycle: rerun-sdk keeps ~2 MB for each
-        # RecordingStream ever created, even after disconnect(), so a stream per cycle grew
-        # a long run by ~9 MB a cycle. Switching the stream's sinks starts a clean file
-        # that holds only what is logged after the switch.
+        # A run passes its one stream to every cycle, and the blueprint only to its first:
+        # rerun-sdk 0.46 never frees a RecordingStream (two threads and ~2 MB each, even
+        # after disconnect()), and every default blueprint is one more stream, so a stream
+        # and a blueprint per cycle grew a long run by ~9 MB a cycle. Switching the sinks of
+        # one stream starts a clean file that holds only what is logged after the switch.
         self.owns_stream = rec is None
         self.rec = rec if rec is not None else rr.RecordingStream(APP_ID, recording_id=run_id)
         sinks: list[rr.FileSink | rr.GrpcSink] = [rr.FileSink(str(self.partial))]
         if stream is not None:  # a live viewer or server, besides the file
             sinks.append(rr.GrpcSink(stream))
-        self.rec.set_sinks(*sinks, default_blueprint=blueprint())
+        self.rec.set_sinks(*sinks, default_blueprint=blueprint() if with_blueprint else None)
         m = world.model
         moving = [b for b in range(1, m.nbody) if m.body_weldid[b] != 0 or m.body_mocapid[b] >= 0]
         self.track = BodyTrack(bodies=[b for b in moving if self._visible_geoms(b)])
@@ -303,6 +304,10 @@ class CycleRecorder:
 class RunRecorder(CycleObserverBase):
     """The rerun recorder as a cycle observer: one ``cycle_XXXX.rrd`` per cycle of a run.
 
+    The viewer layout (blueprint) is in the run's first cycle file and in
+    ``blueprint.rbl``: ``rerun <run>/*.rrd`` shows the whole run in it, and
+    ``rerun <run>/blueprint.rbl <run>/cycle_0042.rrd`` one cycle.
+
     The same class records sim and real runs. In the twin the sim driver calls
     :meth:`sample_bodies` while it steps (parts move too); on a real cell ``replay=True``
     plays the measured joints of every executed phase into the twin's robot, and ``sync``
@@ -328,6 +333,7 @@ class RunRecorder(CycleObserverBase):
         self.sync = sync or (lambda: None)
         self.current: CycleRecorder | None = None
         self.rec = rr.RecordingStream(APP_ID, recording_id=run_id)
+        self.layout = run_dir / "blueprint.rbl"
         self.results: list[CycleResult] = []
 
     def sample_bodies(self, sim_time: float) -> None:
@@ -337,8 +343,12 @@ class RunRecorder(CycleObserverBase):
 
     def on_cycle_start(self, cycle: int) -> None:
         """Open the cycle's file."""
+        first = not self.layout.exists()
         self.current = CycleRecorder(self.run_dir, self.run_id, cycle, self.world, self.arm,
-                                     stream=self.stream, clock=self.clock, rec=self.rec)
+                                     stream=self.stream, clock=self.clock, rec=self.rec,
+                                     with_blueprint=first)
+        if first:  # the layout for any one cycle file: rerun blueprint.rbl cycle_0042.rrd
+            blueprint().save(APP_ID, str(self.layout))
 
     def on_frame(self, frame: DepthFrame) -> None:
         """Camera pose, intrinsics and depth."""

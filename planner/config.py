@@ -83,11 +83,31 @@ class DepthConfig:
 class SegmentConfig:
     """Edge segments and their 3-D lift.
 
+    Two pipelines share these settings (``planner.presets`` names a full configuration of each):
+
+    - metric (``detector_side_px = 0``): the detector sees the working image, heights quantised
+      at ``height_level`` per grey level; lengths and the lift window are in metres, and the
+      lifted segments are metres with heights times ``height_gain``.
+    - the authors' (``detector_side_px > 0``): the ROI's heights are stretched so that the
+      highest point in the ROI is grey 255 (one stretch per image), the ROI is resized to
+      ``detector_side_px`` x ``detector_side_px`` px (non-square pixels when the ROI is not
+      square), and segments are filtered and lifted in that image's pixels
+      (``min_length_px``, ``lift_px``): 3-D endpoints are (detector px, detector px,
+      ``height_gain`` x grey level), the units the authors' writhe is computed in.
+
     Attributes:
-        detector: "contour" (Canny + edge chains + approxPolyDP, FLD-like) or "lsd".
+        detector: "contour" (Canny + edge chains + approxPolyDP, FLD-like) or "lsd"
+            (OpenCV's Line Segment Detector, ``cv2.createLineSegmentDetector``).
+        detector_side_px: side of the square detector image [px]; 0 = the working image.
+        min_length_px: shortest kept segment in detector-image pixels (0 = no such filter).
+        lift_px: side of the lift max filter in detector-image pixels (used when
+            ``detector_side_px > 0``; the authors: 21).
+        lsd_scale, lsd_angle_deg, lsd_refine: LSD's internal image scale, its angle
+            tolerance [deg] and whether it refines (splits) segments (OpenCV's
+            ``LSD_REFINE_STD``) or not (``LSD_REFINE_NONE``).
         edge_step: smallest height step taken as an edge [m] (sets the Canny thresholds).
         approx_tolerance: largest distance of an edge pixel from its segment [m].
-        min_length: shortest kept segment [m] (the reference keeps >= 15 px of its 250 px image).
+        min_length: shortest kept segment [m] (0 = no metric filter).
         height_level: height per grey level of the image given to the line detector [m].
         lift_size: side of the max filter that lifts endpoints to the local top height [m].
         height_gain: factor on heights before the GLI. The reference mixes pixels (x, y) with
@@ -103,6 +123,12 @@ class SegmentConfig:
     """
 
     detector: Literal["contour", "lsd"] = "contour"
+    detector_side_px: int = 0
+    min_length_px: float = 0.0
+    lift_px: int = 21
+    lsd_scale: float = 1.0
+    lsd_angle_deg: float = 22.5
+    lsd_refine: bool = True
     edge_step: float = 0.004
     approx_tolerance: float = 0.0015
     min_length: float = 0.010
@@ -118,8 +144,19 @@ class SegmentConfig:
         if self.detector not in ("contour", "lsd"):
             raise ValueError(f"detector must be 'contour' or 'lsd', got {self.detector!r}")
         _positive(self, edge_step=self.edge_step, approx_tolerance=self.approx_tolerance,
-                  min_length=self.min_length, height_level=self.height_level,
-                  lift_size=self.lift_size, height_gain=self.height_gain)
+                  height_level=self.height_level, lift_size=self.lift_size,
+                  height_gain=self.height_gain)
+        if not (self.min_length >= 0 and self.min_length_px >= 0):
+            raise ValueError(f"min_length and min_length_px must be >= 0, got "
+                             f"{self.min_length}, {self.min_length_px}")
+        if self.detector_side_px != 0 and not 16 <= self.detector_side_px <= 4096:
+            raise ValueError(f"detector_side_px must be 0 or in [16, 4096], got "
+                             f"{self.detector_side_px}")
+        if not (0 < self.lsd_scale <= 1 and 0 < self.lsd_angle_deg < 90):
+            raise ValueError(f"need 0 < lsd_scale <= 1 and 0 < lsd_angle_deg < 90, got "
+                             f"{self.lsd_scale}, {self.lsd_angle_deg}")
+        if self.lift_px < 1 or self.lift_px % 2 == 0:
+            raise ValueError(f"lift_px must be odd and >= 1, got {self.lift_px}")
         if self.max_segments < 2:
             raise ValueError(f"max_segments must be >= 2, got {self.max_segments}")
 
@@ -130,7 +167,12 @@ class TopologyConfig:
 
     Attributes:
         window, stride: sliding window side and stride [m]; the window must exceed one part
-            (S-hook ~100 mm, C-ring 80 mm).
+            (S-hook ~100 mm, C-ring 80 mm). Unused when ``window_of_roi`` is set.
+        window_of_roi, stride_of_roi: window side and stride as fractions of the ROI side,
+            per axis (the authors: 1/2 and 1/10 of their 250 px image, i.e. 6 x 6 windows);
+            0 = use the metric ``window`` and ``stride``.
+        density_adjust: raise the density weight when the windows are denser than the whole
+            image (paper Eq. 5); the authors' code has no such adjustment.
         sigma_w, sigma_d, sigma_c: weights of writhe, density and center mask.
         w_tangle: below this global writhe the pile counts as untangled and the topology method
             ranks by plain graspability. Calibrated on synthetic images (planner.grasp.synthetic,
@@ -142,6 +184,9 @@ class TopologyConfig:
 
     window: float = 0.12
     stride: float = 0.02
+    window_of_roi: float = 0.0
+    stride_of_roi: float = 0.0
+    density_adjust: bool = True
     sigma_w: float = 0.8
     sigma_d: float = 0.15
     sigma_c: float = 0.05
@@ -155,6 +200,11 @@ class TopologyConfig:
             raise ValueError(f"sigma_w + sigma_d + sigma_c must be 1 with each >= 0, got {weights}")
         if self.stride > self.window or self.w_tangle < 0:
             raise ValueError("need stride <= window and w_tangle >= 0")
+        if (self.window_of_roi == 0) != (self.stride_of_roi == 0):
+            raise ValueError("window_of_roi and stride_of_roi are both 0 or both set")
+        if self.window_of_roi and not (0 < self.stride_of_roi <= self.window_of_roi <= 1):
+            raise ValueError(f"need 0 < stride_of_roi <= window_of_roi <= 1, got "
+                             f"{self.stride_of_roi}, {self.window_of_roi}")
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

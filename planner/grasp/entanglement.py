@@ -54,17 +54,22 @@ def _starts(lo: int, hi: int, size: int, stride: int) -> np.ndarray:
     return s if s[-1] == hi - size else np.append(s, hi - size)
 
 
-def window_grid(roi: tuple[int, int, int, int], size_px: int,
-                stride_px: int) -> tuple[npt.NDArray[np.int64], tuple[int, int]]:
+def window_grid(roi: tuple[int, int, int, int], size_px: int | tuple[int, int],
+                stride_px: int | tuple[int, int]
+                ) -> tuple[npt.NDArray[np.int64], tuple[int, int]]:
     """Windows of side ``size_px`` and stride ``stride_px`` covering the ROI (last one flush).
+
+    ``size_px`` and ``stride_px`` are one value for both axes or (along u, along v) [px].
 
     Returns:
         windows: (ny * nx, 4) (u0, v0, u1, v1) [px], row-major.
         grid: (ny, nx).
     """
     u0, v0, u1, v1 = roi
-    xs, ys = _starts(u0, u1, size_px, stride_px), _starts(v0, v1, size_px, stride_px)
-    wx, wy = min(size_px, u1 - u0), min(size_px, v1 - v0)
+    (size_u, size_v), (step_u, step_v) = (
+        (v, v) if isinstance(v, int) else v for v in (size_px, stride_px))
+    xs, ys = _starts(u0, u1, size_u, step_u), _starts(v0, v1, size_v, step_v)
+    wx, wy = min(size_u, u1 - u0), min(size_v, v1 - v0)
     gx, gy = np.meshgrid(xs, ys)
     windows = np.stack([gx, gy, gx + wx, gy + wy], axis=-1).reshape(-1, 4)
     return windows.astype(np.int64), (len(ys), len(xs))
@@ -115,6 +120,21 @@ def _interp_matrix(n_out: int, centers: np.ndarray) -> np.ndarray:
     return out
 
 
+def window_size_px(roi: tuple[int, int, int, int], pitch: float,
+                   cfg: TopologyConfig) -> tuple[tuple[int, int], tuple[int, int]]:
+    """((side along u, along v), (stride along u, along v)) of the windows [working px].
+
+    Metric (``cfg.window``, ``cfg.stride`` [m]) or, when ``cfg.window_of_roi`` is set, fractions
+    of the ROI's own width and height (the authors' windows on their square ROI image).
+    """
+    if cfg.window_of_roi:
+        w, h = roi[2] - roi[0], roi[3] - roi[1]
+        return ((max(2, round(cfg.window_of_roi * w)), max(2, round(cfg.window_of_roi * h))),
+                (max(1, round(cfg.stride_of_roi * w)), max(1, round(cfg.stride_of_roi * h))))
+    size, step = max(2, round(cfg.window / pitch)), max(1, round(cfg.stride / pitch))
+    return (size, size), (step, step)
+
+
 def entanglement_map(writhe_matrix: npt.NDArray[np.float64],
                      segments_2d: npt.NDArray[np.float32], topology: Topology,
                      roi: tuple[int, int, int, int], pitch: float,
@@ -132,9 +152,7 @@ def entanglement_map(writhe_matrix: npt.NDArray[np.float64],
     Returns:
         The entanglement map, with E of the center mask's shape.
     """
-    size_px = max(2, round(cfg.window / pitch))
-    stride_px = max(1, round(cfg.stride / pitch))
-    windows, grid = window_grid(roi, size_px, stride_px)
+    windows, grid = window_grid(roi, *window_size_px(roi, pitch, cfg))
     mid = np.stack([(segments_2d[:, 0] + segments_2d[:, 2]) / 2,
                     (segments_2d[:, 1] + segments_2d[:, 3]) / 2], axis=1).astype(np.float64)
     member = ((mid[None, :, 0] >= windows[:, None, 0]) & (mid[None, :, 0] < windows[:, None, 2])
@@ -151,7 +169,7 @@ def entanglement_map(writhe_matrix: npt.NDArray[np.float64],
     areas = (windows[:, 2] - windows[:, 0]) * (windows[:, 3] - windows[:, 1])
     c_s = window_sums(topology.center_mask, windows) / areas
     sigma_c, sigma_d = cfg.sigma_c, cfg.sigma_d
-    if topology.density > 0 and d_s.mean() > topology.density:
+    if cfg.density_adjust and topology.density > 0 and d_s.mean() > topology.density:
         sigma_d = min(d_s.mean() / topology.density * cfg.sigma_d, 1.0 - sigma_c)
     sigma_w = 1.0 - sigma_d - sigma_c
     e_s = sigma_w * _normalized(w_s) + sigma_d * _normalized(d_s) + sigma_c * _normalized(c_s)

@@ -80,13 +80,16 @@ class PlanResult:
             by plain graspability, as the paper prescribes; not a fallback).
         working: the working image and its mapping back to input pixels.
         segments_2d: (n, 4) float32 (x1, y1, x2, y2) segments [working px].
-        segments_3d: (n, 2, 3) float64 lifted segments [m] (z = -height_gain * height).
+        segments_3d: (n, 2, 3) float64 lifted segments in the writhe's units: metres with
+            z = -height_gain * height (metric pipeline), or detector px and grey levels (the
+            authors' pipeline; ``planner.grasp.segments.Segments``).
         writhe_matrix: (n, n) upper-triangular unsigned writhe matrix T.
         topology: global topology coordinates (w, d, center, center mask).
         entanglement: windows, W_s, D_s, C_s, E_s and the upsampled E.
         graspability: per-orientation valid / G / fingertip-height maps.
         region: (h, w) bool search region of the topology method, or None.
         segment_flood: more segments than ``max_segments`` (parts with many edges).
+        n_segments_found: segments found before the ``max_segments`` cap.
         timings_ms: wall time of each stage [ms].
     """
 
@@ -105,6 +108,7 @@ class PlanResult:
     graspability: GraspabilityMaps | None = None
     region: npt.NDArray[np.bool_] | None = None
     segment_flood: bool = False
+    n_segments_found: int = 0
     timings_ms: dict[str, float] = field(default_factory=dict)
 
     @property

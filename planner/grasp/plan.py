@@ -27,15 +27,16 @@ from planner.grasp.depth import (
 from planner.grasp.entanglement import entanglement_map
 from planner.grasp.graspability import GraspabilityMaps, graspability_maps, hand_model
 from planner.grasp.grasps import Grasp, Method, PlanResult, make_grasp
-from planner.grasp.segments import detect_segments, detector_image, lift_segments
+from planner.grasp.segments import image_segments
 from planner.grasp.select import candidate_mask, choose_regions, combine, pick_grasps
 from planner.grasp.topology import topology_coordinates
 from planner.grasp.writhe import writhe_matrix
+from planner.presets import DEFAULT_PRESET, preset
 from planner.types import DepthFrame
 
 logger = logging.getLogger(__name__)
 
-_DEFAULT = PlannerConfig()
+_DEFAULT = preset(DEFAULT_PRESET)
 
 
 class _Clock:
@@ -58,7 +59,7 @@ def plan(frame: DepthFrame, method: Method, cfg: PlannerConfig = _DEFAULT) -> Pl
             bin ROI (u0, v0, u1, v1) [px].
         method: "topology" (entanglement map + graspability, Zhang et al. 2021) or
             "graspability" (Domae et al. 2014 alone, the baseline).
-        cfg: planner configuration.
+        cfg: planner configuration (default: the ``planner.presets.DEFAULT_PRESET`` preset).
 
     Returns:
         The plan; ``grasps`` is empty with a ``reason`` when nothing can be grasped.
@@ -139,16 +140,16 @@ def _topology(result: PlanResult, work: WorkingImage, obstacles: npt.NDArray[np.
 
     ``allowed`` is the best valid graspability at allowed grasp centres (0 elsewhere).
     """
-    grey = detector_image(work, obstacles, cfg.segments)
-    seg2d, flooded = detect_segments(grey, work, cfg.segments)
-    seg3d = lift_segments(seg2d, grey, work, cfg.segments)
+    segs = image_segments(work, obstacles, cfg.segments)
+    seg2d, seg3d = segs.d2, segs.d3
     clock.lap("segments")
     t = writhe_matrix(seg3d)
     clock.lap("writhe")
     topo = topology_coordinates(t, seg2d, work.height.shape,
                                 cfg.topology.center_width / work.pitch)
     result = dataclasses.replace(result, segments_2d=seg2d, segments_3d=seg3d, writhe_matrix=t,
-                                 topology=topo, segment_flood=flooded)
+                                 topology=topo, segment_flood=segs.flooded,
+                                 n_segments_found=segs.found)
     if seg2d.shape[0] < 2 or topo.writhe < cfg.topology.w_tangle:
         return dataclasses.replace(result, tangle_free=True)
     emap = entanglement_map(t, seg2d, topo, work.roi, work.pitch, cfg.topology)

@@ -19,6 +19,8 @@ from typing import Literal
 import numpy as np
 from scipy.stats import binomtest
 
+from planner.presets import DEFAULT_PRESET
+from planner.presets import preset as planner_preset
 from twin.cell.methods import twin_cycle
 from twin.cell.poses import observe_pose_full
 from twin.sim.camera import CameraConfig
@@ -54,6 +56,7 @@ class Trial:
     arm: str = "larm"
     model: str | None = None  # trained ranker for method "cnn"
     protocol: Protocol = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
+    preset: str = DEFAULT_PRESET  # planner preset (planner.presets)
 
 
 def pour_seed(seed: int, pick: int) -> int:
@@ -87,6 +90,7 @@ class PickRow:
     verdict: str = ""
     delivered: int = 0
     robot_s: float = 0.0
+    preset: str = DEFAULT_PRESET
 
 
 VERIFY_SUFFIX = "+verify"
@@ -127,7 +131,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
             if trial.model is None:
                 raise ValueError("method 'cnn' needs a trained model (Trial.model)")
             rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
-        cycle = twin_cycle(world, driver, method, trial.arm, rerank=rerank, verify=verify)
+        cycle = twin_cycle(world, driver, method, trial.arm, planner=planner_preset(trial.preset),
+                           rerank=rerank, verify=verify)
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
                 repour(world, trial, k)
@@ -139,7 +144,7 @@ def run_trial(trial: Trial) -> list[PickRow]:
                                 reason=(r.reason or "").replace("\n", " ")[:200],
                                 protocol=trial.protocol, tries=r.tries,
                                 verdict=r.verdict or "", delivered=r.delivered or 0,
-                                robot_s=round(r.sim_s, 3)))
+                                robot_s=round(r.sim_s, 3), preset=trial.preset))
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
@@ -150,17 +155,19 @@ def run_trial(trial: Trial) -> list[PickRow]:
 
 def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
                seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
-               protocol: str = "redrop") -> list[Trial]:
+               protocol: str = "redrop", preset: str = DEFAULT_PRESET) -> list[Trial]:
     """All trials; seeds depend on pile and trial only (shared by methods)."""
     chosen = next((p for p in PROTOCOLS if p == protocol), None)
     if chosen is None:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
+    planner_preset(preset)  # an unknown name fails here, before any trial runs
     out: list[Trial] = []
     for p_i, pile in enumerate(piles):
         for t in range(n_trials):
             seed = seed0 + 1000 * p_i + t
             out.extend(Trial(pile=pile_kind(pile), method=m, trial=t, seed=seed, picks=picks,
-                             noise=noise, count=count, model=model, protocol=chosen)
+                             noise=noise, count=count, model=model, protocol=chosen,
+                             preset=preset)
                        for m in methods)
     return out
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 from drivers.base import CellDriver
 from planner.config import PlannerConfig
 from planner.grasp.grasps import Method
+from planner.presets import DEFAULT_PRESET, preset
 from twin.cell.cycle import CycleConfig, PickCycle, Ranker
 from twin.cell.observer import CycleObserver
 from twin.cell.poses import drop_pose, observe_pose, staging_config
@@ -32,7 +33,7 @@ METHODS = ("graspability", "topology", "topology-rerank", "cnn")
 
 def method_setup(name: str, cfg: PlannerConfig | None = None) -> tuple[Method, PlannerConfig]:
     """(planner method, planner config) of product method ``name``, starting from ``cfg``."""
-    cfg = cfg or PlannerConfig()
+    cfg = cfg or preset(DEFAULT_PRESET)
     if name == "cnn":
         return "graspability", cfg
     if name == "topology-rerank":
@@ -62,7 +63,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, name: str, arm: str = "larm
 
     The oracle judges every lift, the twin collision-checks every planned motion, and
     ``rerank`` (``CnnRanker.rank`` for "cnn") re-orders the planner's candidates.
-    ``planner`` is the starting configuration (default ``PlannerConfig()``). ``verify``
+    ``planner`` is the starting configuration (default: the default preset,
+    ``planner.presets.DEFAULT_PRESET``). ``verify``
     turns on the camera check at the staging spot and its recovery (the oracle then only
     measures what reached the tray).
     """

@@ -28,6 +28,7 @@ from drivers.nextage.config import HandConfig, NextageConfig
 from planner.motion.pick import PickPlan
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
+from planner.presets import preset
 from twin.cell.cycle import CycleConfig, CycleResult, PickCycle, Ranker
 from twin.cell.joints import arm_q7
 from twin.cell.methods import method_setup
@@ -127,7 +128,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
     if real.speed_scale > REAL_SPEED_SCALE:
         log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
                     real.speed_scale, REAL_SPEED_SCALE)
-    method, planner = method_setup(cfg.method)
+    method, planner = method_setup(cfg.method, preset(cfg.preset))
     hand = HandConfig(service=real.dio_service, n_bytes=real.dio_bytes, pins=dict(real.dio_pins),
                       settle=real.gripper_settle)
     config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,

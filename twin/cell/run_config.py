@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Literal
 
 from drivers.nextage.config import DIO_SERVICE
+from planner.presets import DEFAULT_PRESET, PRESET_NAMES
 
 REAL_SPEED_SCALE = 0.25  # joint speed scale of real-robot runs unless the user raises it
 
@@ -55,6 +56,7 @@ class PickRunConfig:
     Attributes:
         driver: registered driver name ("sim" or "nextage").
         method: product method (see ``twin.cell.methods.METHODS``).
+        preset: planner preset (``planner.presets.PRESET_NAMES``).
         arm: picking arm.
         cycles: maximum cycles; max_failures: stop after this many failed cycles in a row.
         logs: recordings folder (a run folder is made inside).
@@ -68,6 +70,7 @@ class PickRunConfig:
 
     driver: str = "sim"
     method: str = "topology"
+    preset: str = DEFAULT_PRESET
     arm: Literal["larm", "rarm"] = "larm"
     cycles: int = 20
     max_failures: int = 3
@@ -83,5 +86,7 @@ class PickRunConfig:
     def __post_init__(self) -> None:
         if self.cycles < 1:
             raise ValueError(f"--cycles must be >= 1, got {self.cycles}")
+        if self.preset not in PRESET_NAMES:
+            raise ValueError(f"preset must be one of {PRESET_NAMES}, got {self.preset!r}")
         if self.arm not in ("larm", "rarm"):
             raise ValueError(f"arm must be larm or rarm, got {self.arm!r}")

@@ -6,6 +6,7 @@ import logging
 import time
 from collections.abc import Sequence
 
+from planner.presets import preset
 from twin.cell.cycle import Ranker
 from twin.cell.methods import twin_cycle
 from twin.cell.observer import CycleObserver
@@ -36,7 +37,8 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
                          camera=CameraConfig(noise=noise, noise_seed=cfg.seed))
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, cfg.method, cfg.arm, rerank=ranker,
+        cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
+                           rerank=ranker,
                            observers=(recorder, *observers), verify=cfg.verify)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     write_summary(run_dir, summary, driver="sim")

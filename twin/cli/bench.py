@@ -12,7 +12,7 @@ from tqdm import tqdm
 from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, run_trials, trials_for
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
 from twin.cell.methods import METHODS
-from twin.cli.common import cap_workers
+from twin.cli.common import add_preset_arg, cap_workers
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -25,6 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", nargs="+", default=["graspability", "topology"],
                    choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for method cnn")
+    add_preset_arg(p)
     p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
     p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")
     p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     trials = trials_for(args.piles, methods, args.trials, args.picks, args.seed,
                         noise=args.noise, count=args.count,
                         model=str(args.model) if args.model else None,
-                        protocol=args.protocol)
+                        protocol=args.protocol, preset=args.preset)
     total = len(trials) * args.picks
     done: list = []
     bar = tqdm(total=total, unit="pick", desc="bench")
@@ -79,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, args.out / "picks.csv")
     title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
-             f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}"
+             f"{args.picks} --seed {args.seed} --preset {args.preset}"
+             f"{' --noise' if args.noise else ''}"
              f"{' --protocol repour' if args.protocol == 'repour' else ''}"
              f"{' --verify' if args.verify else ''}")
     table = markdown_table(rows, args.piles, args.methods, title)

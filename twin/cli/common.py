@@ -7,6 +7,7 @@ import logging
 import os
 
 from planner.nextage import ArmName
+from planner.presets import DEFAULT_PRESET, PRESET_NAMES
 from twin.cell.run import RunSummary
 
 ARMS: dict[str, ArmName] = {"left": "larm", "right": "rarm"}
@@ -51,6 +52,14 @@ def cap_workers(workers: int) -> int:
                     workers, cpus, cpus)
         return cpus
     return workers
+
+
+def add_preset_arg(p: argparse.ArgumentParser) -> None:
+    """``--preset``: the planner configuration (``planner.presets``)."""
+    p.add_argument("--preset", choices=PRESET_NAMES, default=DEFAULT_PRESET,
+                   help="planner preset: metric (this project's entanglement map) or paper "
+                        f"(the authors' pipeline: 250 px image, LSD, relative windows; "
+                        f"default {DEFAULT_PRESET}; docs/algorithm.md)")
 
 
 def add_pile_args(p: argparse.ArgumentParser) -> None:

@@ -17,7 +17,7 @@ from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
 from twin.cell.run import INTERRUPTED, SINGLE_OUTCOMES
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
 from twin.cell.telemetry import APP_ID, DEFAULT_STREAM
-from twin.cli.common import ARMS, add_pile_args, positive_int, print_summary
+from twin.cli.common import ARMS, add_pile_args, add_preset_arg, positive_int, print_summary
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cycles", type=positive_int, default=20, help="maximum cycles (default 20)")
     p.add_argument("--method", default="topology", choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
+    add_preset_arg(p)
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
     p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
                    help="count every pick with the bin camera at the staging spot and recover "
@@ -94,7 +95,8 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
         dio_pins={"larm": args.dio_left_pins, "rarm": args.dio_right_pins},
         gripper_settle=args.gripper_settle, proxy=args.proxy,
         state_max_age=args.state_max_age)
-    return PickRunConfig(driver=args.driver, method=args.method, arm=ARMS[args.arm],
+    return PickRunConfig(driver=args.driver, method=args.method, preset=args.preset,
+                         arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real)
@@ -151,11 +153,12 @@ def run(args: argparse.Namespace) -> int:
     if report.summary is not None:
         if cfg.driver == "sim":
             header = (f"twin pick --parts {args.parts} --count {args.count} --method "
-                      f"{args.method} --seed {args.seed} --arm {args.arm}"
+                      f"{args.method} --preset {args.preset} --seed {args.seed} --arm {args.arm}"
                       f"{' --noise' if args.noise else ''}")
         else:
             header = (f"twin pick --driver {cfg.driver} --host {args.host} --method "
-                      f"{args.method} --arm {args.arm} --speed-scale {args.speed_scale}")
+                      f"{args.method} --preset {args.preset} --arm {args.arm} --speed-scale "
+                      f"{args.speed_scale}")
         print_summary(report.summary, header)
     if report.run_dir is not None:
         print(f"recordings: {report.run_dir}/cycle_*.rrd  (open: rerun {report.run_dir}/*.rrd)")

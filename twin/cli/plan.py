@@ -31,7 +31,9 @@ from planner.errors import InvalidDepthError
 from planner.grasp.grasps import PlanResult
 from planner.grasp.plan import plan
 from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
+from planner.presets import DEFAULT_PRESET, preset
 from twin.cell.methods import METHODS, load_ranker, method_setup
+from twin.cli.common import add_preset_arg
 
 logger = logging.getLogger(__name__)
 
@@ -55,6 +57,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=METHODS, default="topology")
     p.add_argument("--model", type=Path, default=None,
                    help="trained model for --method cnn (from twin train)")
+    add_preset_arg(p)
     p.add_argument("--out", type=Path, default=Path("out/plan"), help="output folder")
     p.add_argument("--px-per-mm", type=_positive, default=None,
                    help="image scale at the bin floor for files without intrinsics "
@@ -64,8 +67,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _config(loaded_has_intrinsics: bool, px_per_mm: float | None) -> PlannerConfig:
-    cfg = PlannerConfig()
+def _config(loaded_has_intrinsics: bool, px_per_mm: float | None,
+            name: str = DEFAULT_PRESET) -> PlannerConfig:
+    cfg = preset(name)
     if loaded_has_intrinsics:
         return cfg
     if px_per_mm is None:
@@ -223,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
             if has_intrinsics and args.px_per_mm is not None:
                 logger.warning("%s: --px-per-mm %g ignored: the sidecar gives intrinsics", path,
                                args.px_per_mm)
-            cfg = _config(has_intrinsics, args.px_per_mm)
+            cfg = _config(has_intrinsics, args.px_per_mm, args.preset)
             t0 = time.perf_counter()
             method, cfg = method_setup(args.method, cfg)
             result = plan(loaded.frame, method, cfg)

@@ -4,6 +4,8 @@ Formats, chosen by suffix and dtype:
 
 - ``.npy``: float depth [m], 0/NaN = invalid.
 - ``.png`` 16-bit: depth [mm] as uint16, 0 = invalid (the usual sensor SDK export).
+- Grey PNGs stored as RGB or RGBA (all colour channels equal, alpha ignored) read as grey; a
+  real colour image is refused.
 - ``.png`` 8-bit grey: height, brighter = closer, as the reference code stores it. Grey g maps to
   ``depth = standoff - g / 255 * height_range``: grey 0 is the bottom of the height range at
   ``standoff`` (default 1.0 m, the twin's floor). Without a height range the heights are in
@@ -97,10 +99,14 @@ def _read_sidecar(path: Path, width: int, height: int) -> _Sidecar:
 
 
 def _grey(img: np.ndarray, path: Path) -> np.ndarray:
+    """One grey channel of a PNG: grey as it is; grey stored as RGB or RGBA (all colour
+    channels equal, alpha ignored) as its first channel; a real colour image is refused."""
     if img.ndim == 3:
-        if not all(np.array_equal(img[..., 0], img[..., c]) for c in range(1, img.shape[2])):
+        colour = img[..., :3] if img.shape[2] >= 3 else img[..., :1]  # BGR(A) or grey + alpha
+        if not all(np.array_equal(colour[..., 0], colour[..., c])
+                   for c in range(1, colour.shape[2])):
             raise InvalidDepthError(f"{path} is a colour image, not a grey depth image")
-        img = img[..., 0]
+        img = colour[..., 0]
     return img
 
 

@@ -132,3 +132,24 @@ def test_repour_smoke_pairs_the_picks(tmp_path):
     assert "--protocol repour" in table and "- topology: +" in table and " of 2" in table
     with pytest.raises(ValueError, match="protocol"):
         trials_for(["c"], ["topology"], 1, 1, seed0=0, protocol="shuffle")
+
+
+def test_presets_reach_the_trials_and_the_planner(monkeypatch):
+    from planner.presets import preset
+    from twin.bench import bench
+
+    trials = trials_for(["c"], ["topology"], 1, 1, seed0=0, preset="paper")
+    assert [t.preset for t in trials] == ["paper"]
+    with pytest.raises(ValueError, match="preset must be one of"):
+        trials_for(["c"], ["topology"], 1, 1, seed0=0, preset="authors")
+    seen = []
+
+    def fake_cycle(world, driver, name, arm, *, planner=None, **kw):
+        seen.append(planner)
+        raise RuntimeError("stop after the cycle is built")
+
+    monkeypatch.setattr(bench, "twin_cycle", fake_cycle)
+    with pytest.raises(RuntimeError, match="stop after"):
+        bench.run_trial(Trial(pile="c", method="topology", trial=0, seed=0, picks=1, count=3,
+                              preset="paper"))
+    assert seen == [preset("paper")]

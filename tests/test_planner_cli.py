@@ -76,3 +76,87 @@ def test_plan_cli_graspability_and_bad_file(tmp_path):
     assert entries[0]["grasps"] and entries[0]["writhe"] is None
     assert entries[1]["grasps"] == [] and entries[1]["reason"] == "invalid_input"
     assert (out / "ring_plan.png").is_file()
+
+
+def _pile_files(folder, shape=(290, 310)):
+    pile = syn.random_pile(6, np.random.default_rng(4), (250.0, 240.0), spread=0.3, ring_wire=7.0)
+    heights = syn.render_heights(pile, shape, PX_PER_MM)
+    depth = (1.0 - heights).astype(np.float32)
+    folder.mkdir()
+    io.save_depth_npy(folder / "pile.npy", DepthFrame(depth=depth,
+                                                      intrinsics=syn.twin_intrinsics(*shape[::-1])))
+    io.save_depth_png8(folder / "grey.png", depth, height_range_mm=60.0)
+    return depth
+
+
+def test_maps_have_the_input_shape_and_are_finite(tmp_path):
+    depth = _pile_files(tmp_path / "in")
+    for name in ("metric", "paper"):
+        out = tmp_path / name
+        args = parse(["plan", str(tmp_path / "in"), "--out", str(out), "--maps", "--preset", name,
+                      "--height-range-mm", "60"])
+        assert args.run(args) == 0
+        entries = json.loads((out / "plan.json").read_text())
+        for stem in ("grey", "pile"):
+            e, g = np.load(out / f"{stem}_E.npy"), np.load(out / f"{stem}_G.npy")
+            for m in (e, g):
+                assert m.dtype == np.float32 and m.shape == depth.shape
+                assert np.isfinite(m).all() and m.min() >= 0.0 and m.max() <= 1.0
+            assert e.max() > 0.5 and g.max() > 0.5  # a tangled pile, graspable parts
+        entry = next(x for x in entries if x["image"].endswith("pile.npy"))
+        assert entry["maps"] == {"E": "pile_E.npy", "G": "pile_G.npy"}
+        # the best grasp lies where G is high on the input grid
+        best = entry["grasps"][0]
+        g = np.load(out / "pile_G.npy")
+        assert g[round(best["v"]), round(best["u"])] > 0.3
+
+
+def test_maps_of_a_graspability_plan_have_g_only(tmp_path):
+    _pile_files(tmp_path / "in")
+    out = tmp_path / "o"
+    args = parse(["plan", str(tmp_path / "in" / "pile.npy"), "--out", str(out), "--maps",
+                  "--method", "graspability"])
+    assert args.run(args) == 0
+    assert (out / "pile_G.npy").is_file() and not (out / "pile_E.npy").exists()
+
+
+def test_rgba_grey_plans_like_its_one_channel_copy(tmp_path):
+    src = tmp_path / "in"
+    _pile_files(src)
+    grey = cv2.imread(str(src / "grey.png"), cv2.IMREAD_UNCHANGED)
+    assert grey.ndim == 2
+    alpha = np.full_like(grey, 200)
+    alpha[:10] = 0  # alpha carries nothing for depth
+    cv2.imwrite(str(src / "rgba.png"), np.dstack([grey, grey, grey, alpha]))
+    cv2.imwrite(str(src / "rgb.png"), np.dstack([grey, grey, grey]))
+    assert cv2.imread(str(src / "rgba.png"), cv2.IMREAD_UNCHANGED).shape[2] == 4
+    out = tmp_path / "o"
+    args = parse(["plan", str(src / "grey.png"), str(src / "rgba.png"), str(src / "rgb.png"),
+                  "--out", str(out), "--maps", "--height-range-mm", "60", "--preset", "paper"])
+    assert args.run(args) == 0
+    entries = json.loads((out / "plan.json").read_text())
+    ref = entries[0]
+    assert ref["grasps"]
+    for e in entries[1:]:
+        assert e["grasps"] == ref["grasps"] and e["n_segments"] == ref["n_segments"]
+        assert e["writhe"] == ref["writhe"]
+    for stem in ("rgba", "rgb"):
+        assert np.array_equal(np.load(out / f"{stem}_E.npy"), np.load(out / "grey_E.npy"))
+
+
+def test_true_colour_image_is_refused_with_the_existing_message(tmp_path, caplog):
+    src = tmp_path / "in"
+    _pile_files(src)
+    grey = cv2.imread(str(src / "grey.png"), cv2.IMREAD_UNCHANGED)
+    colour = np.dstack([grey, grey, grey, np.full_like(grey, 255)])
+    colour[100:110, 100:110, 2] = 17  # a red patch: a real colour image
+    cv2.imwrite(str(src / "colour.png"), colour)
+    out = tmp_path / "o"
+    args = parse(["plan", str(src / "colour.png"), str(src / "pile.npy"), "--out", str(out)])
+    with caplog.at_level("ERROR"):
+        assert args.run(args) == 1
+    entries = json.loads((out / "plan.json").read_text())
+    assert entries[0]["reason"] == "invalid_input"
+    assert "is a colour image, not a grey depth image" in entries[0]["error"]
+    assert "is a colour image, not a grey depth image" in caplog.text
+    assert entries[1]["grasps"]  # the other file still planned

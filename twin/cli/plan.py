@@ -1,9 +1,11 @@
-"""``twin plan DEPTH_FILE... [--method METHOD] [--model M] [--out DIR]``.
+"""``twin plan DEPTH_FILE... [--method METHOD] [--preset P] [--maps] [--model M] [--out DIR]``.
 
 Plans grasps on depth files (``.npy`` metres, 16-bit PNG millimetres, 8-bit grey PNG heights;
 see planner.io) or folders of them. Writes one PNG panel per image (depth with segments, writhe
 matrix, entanglement map, ranked grasps) and one ``plan.json`` with an entry per image, and
-prints a short table. Wire it in with ``add_parser(subparsers)``; ``run(args)`` returns the exit
+prints a short table. ``--maps`` also writes ``<stem>_E.npy`` and ``<stem>_G.npy`` per image:
+float32 maps on the input image's own pixel grid (``planner.grasp.maps``).
+Wire it in with ``add_parser(subparsers)``; ``run(args)`` returns the exit
 code: 0, 1 when some file could not be read or planned (an unreadable file, an all-invalid
 frame, or "bin empty" on a frame without a bin ROI), 2 when nothing could be written. Bad files
 are skipped and reported; ``plan.json`` still lists every file, with its error.
@@ -29,6 +31,7 @@ import numpy as np
 from planner.config import PlannerConfig
 from planner.errors import InvalidDepthError
 from planner.grasp.grasps import PlanResult
+from planner.grasp.maps import input_grid_maps
 from planner.grasp.plan import plan
 from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
 from planner.presets import DEFAULT_PRESET, preset
@@ -58,6 +61,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", type=Path, default=None,
                    help="trained model for --method cnn (from twin train)")
     add_preset_arg(p)
+    p.add_argument("--maps", action="store_true",
+                   help="also write <stem>_E.npy and <stem>_G.npy: float32 entanglement and "
+                        "graspability maps in [0, 1] on the input image's own pixel grid")
     p.add_argument("--out", type=Path, default=Path("out/plan"), help="output folder")
     p.add_argument("--px-per-mm", type=_positive, default=None,
                    help="image scale at the bin floor for files without intrinsics "
@@ -196,6 +202,27 @@ def _panel_name(path: Path, names: dict[str, Path]) -> str:
     return f"{path.stem}_{k}_plan.png"
 
 
+def _write_maps(out: Path, panel_name: str, result: PlanResult, shape: tuple[int, ...],
+                cfg: PlannerConfig) -> dict[str, str]:
+    """Write ``<stem>_E.npy`` / ``<stem>_G.npy`` (the panel's stem) on the input grid; returns the
+    names written. An empty bin has E = G = 0; a graspability plan has no E."""
+    stem = panel_name.removesuffix("_plan.png")
+    hw = (int(shape[0]), int(shape[1]))
+    e, g = input_grid_maps(result, hw, cfg.topology)
+    if result.working is not None and result.reason == "bin_empty":
+        e = g = np.zeros(hw, np.float32)
+    written: dict[str, str] = {}
+    for key, m in (("E", e), ("G", g)):
+        if m is None:
+            logger.warning("%s: no %s map (%s)", stem, key,
+                           "no topology for this method" if result.working is not None
+                           else result.reason)
+            continue
+        np.save(out / f"{stem}_{key}.npy", m.astype(np.float32))
+        written[key] = f"{stem}_{key}.npy"
+    return written
+
+
 def _error_entry(path: Path, method: str, reason: str, error: str) -> dict[str, object]:
     return {"image": str(path), "method": method, "plan_ms": None, "writhe": None,
             "density": None, "n_segments": 0, "grasps": [], "reason": reason, "error": error}
@@ -256,6 +283,8 @@ def run(args: argparse.Namespace) -> int:
         names[name] = path
         entries[-1]["panel"] = name
         cv2.imwrite(str(out / name), panel(result, cfg, args.method))
+        if args.maps:
+            entries[-1]["maps"] = _write_maps(out, name, result, loaded.frame.depth.shape, cfg)
     tmp = out / "plan.json.tmp"  # no half-written plan.json: write, then rename
     tmp.write_text(json.dumps(entries, indent=1))
     tmp.replace(out / "plan.json")

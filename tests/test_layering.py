@@ -41,8 +41,8 @@ ALLOWED: dict[str, set[str]] = {
                  "planner.verify"},
 }
 # Inside twin.cli, each subcommand stands alone: only main (the registry of subcommands)
-# imports the others, and any of them may use common.
-CLI_SHARED = {"twin.cli.common"}
+# imports the others, and any of them may use common and panels (shared, not subcommands).
+CLI_SHARED = {"twin.cli.common", "twin.cli.panels"}
 CLI_MAIN = "twin.cli.main"
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from planner import io
 from planner.grasp import synthetic as syn
 from planner.types import DepthFrame
+from twin.cli import panels
 from twin.cli import plan as plan_cli
 
 PX_PER_MM = 1.134
@@ -57,7 +58,7 @@ def test_plan_cli_on_a_folder(tmp_path, capsys, caplog):
     assert entries[3]["grasps"] == [] and entries[3]["reason"] == "bin_empty"
     for stem in ("a_pile", "b_pile16", "c_pile8", "d_empty"):
         img = cv2.imread(str(out / f"{stem}_plan.png"))
-        assert img is not None and img.shape[0] == plan_cli.PANEL_PX and img.shape[2] == 3
+        assert img is not None and img.shape[0] == panels.PANEL_PX and img.shape[2] == 3
     table = capsys.readouterr().out
     assert "a_pile.npy" in table and "bin_empty" in table
 
@@ -160,3 +161,29 @@ def test_true_colour_image_is_refused_with_the_existing_message(tmp_path, caplog
     assert "is a colour image, not a grey depth image" in entries[0]["error"]
     assert "is a colour image, not a grey depth image" in caplog.text
     assert entries[1]["grasps"]  # the other file still planned
+
+
+def test_panel_notes_the_segment_cap_and_has_colour_bars(tmp_path):
+    import dataclasses
+
+    from planner.grasp.plan import plan
+    from planner.presets import preset
+
+    _pile_files(tmp_path / "in")
+    frame = io.load_depth(tmp_path / "in" / "pile.npy").frame
+    base = preset("metric")
+    capped = dataclasses.replace(base, segments=dataclasses.replace(base.segments,
+                                                                    max_segments=10))
+    results = {"free": (plan(frame, "topology", base), base),
+               "capped": (plan(frame, "topology", capped), capped)}
+    assert results["capped"][0].segment_flood and results["capped"][0].n_segments == 10
+    assert results["capped"][0].n_segments_found == results["free"][0].n_segments
+    red = {}
+    for key, (result, cfg) in results.items():
+        img = panels.panel(result, cfg)
+        assert img.shape[0] == panels.PANEL_PX
+        strip = img[panels.IMAGE_PX - 30:panels.IMAGE_PX, :200]  # bottom of the depth panel
+        red[key] = int(np.count_nonzero((strip[..., 2] > 200) & (strip[..., 0] < 100)))
+        footer = img[panels.IMAGE_PX:]
+        assert footer.std() > 10  # colour bars and labels, not an empty strip
+    assert red["capped"] > 50 and red["free"] < red["capped"] / 5

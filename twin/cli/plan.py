@@ -37,11 +37,11 @@ from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
 from planner.presets import DEFAULT_PRESET, preset
 from twin.cell.methods import METHODS, load_ranker, method_setup
 from twin.cli.common import add_preset_arg
+from twin.cli.panels import panel
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_HEIGHT_RANGE_MM = 255 * RELATIVE_MM_PER_LEVEL  # 0.5 mm per grey level
-PANEL_PX = 360
 
 
 def _positive(text: str) -> float:
@@ -100,85 +100,6 @@ def _entry(name: str, method: str, ms: float, result: PlanResult) -> dict[str, o
             "writhe": result.writhe, "density": result.density, "n_segments": result.n_segments,
             "fallback_used": result.fallback_used, "tangle_free": result.tangle_free,
             "grasps": grasps, "reason": result.reason}
-
-
-def _colour(img: np.ndarray, lo: float, hi: float, cmap: int) -> np.ndarray:
-    norm = np.clip((img - lo) / max(hi - lo, 1e-12), 0, 1)
-    return cv2.applyColorMap((norm * 255).astype(np.uint8), cmap)
-
-
-def _titled(img: np.ndarray, title: str) -> np.ndarray:
-    scale = PANEL_PX / img.shape[0]
-    img = cv2.resize(img, (max(1, round(img.shape[1] * scale)), PANEL_PX),
-                     interpolation=cv2.INTER_NEAREST)
-    cv2.rectangle(img, (0, 0), (min(img.shape[1], 8 + 9 * len(title)), 24), (0, 0, 0), -1)
-    cv2.putText(img, title, (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
-                cv2.LINE_AA)
-    return img
-
-
-def _draw_grasps(img: np.ndarray, result: PlanResult, cfg: PlannerConfig) -> None:
-    work = result.working
-    assert work is not None
-    half_open = cfg.hand.max_opening / 2 / work.pitch
-    fw, fl = cfg.hand.finger_width / work.pitch, cfg.hand.finger_length / work.pitch
-    for rank, g in reversed(list(enumerate(result.grasps))):
-        uw, vw = work.to_working(g.u, g.v)
-        u, v = float(uw), float(vw)
-        a = math.atan2(math.sin(g.angle) * work.scale[1], math.cos(g.angle) * work.scale[0])
-        colour = (0, 255, 0) if rank == 0 else (0, 200, 255)
-        d = (half_open + fw) * math.cos(a), (half_open + fw) * math.sin(a)
-        cv2.line(img, (round(u - d[0]), round(v - d[1])), (round(u + d[0]), round(v + d[1])),
-                 colour, 1)
-        for side in (-1, 1):
-            c = (float(u + side * (half_open + fw / 2) * math.cos(a)),
-                 float(v + side * (half_open + fw / 2) * math.sin(a)))
-            box = cv2.boxPoints((c, (fw, fl), math.degrees(a))).astype(np.int32)
-            cv2.polylines(img, [box], True, colour, 1)
-        cv2.putText(img, str(rank + 1), (int(u) + 3, int(v) - 3), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
-                    colour, 1)
-
-
-def panel(result: PlanResult, cfg: PlannerConfig, method: str | None = None) -> np.ndarray:
-    """(PANEL_PX, W, 3) uint8 BGR panel: depth + segments, T, E (or G), grasps (best = green).
-
-    ``method`` names the grasps panel (default: the planner method of ``result``).
-    """
-    work = result.working
-    if work is None:
-        blank = np.zeros((PANEL_PX, PANEL_PX, 3), np.uint8)
-        return _titled(blank, f"no image: {result.reason}")
-    u0, v0, u1, v1 = work.roi
-    top = max(float(np.percentile(work.height[v0:v1, u0:u1], 99.9)), 0.01)
-    depth = _colour(work.height, 0.0, top, cv2.COLORMAP_BONE)
-    depth[~work.valid] = (0, 0, 128)
-    segs = depth.copy()
-    for x1, y1, x2, y2 in (result.segments_2d if result.segments_2d is not None else []):
-        cv2.line(segs, (round(x1), round(y1)), (round(x2), round(y2)), (0, 0, 255), 1)
-    t = result.writhe_matrix
-    if t is not None and t.shape[0] > 1:
-        full = t + t.T
-        tm = _colour(full, 0.0, max(float(full.max()), 1e-9), cv2.COLORMAP_INFERNO)
-    else:
-        tm = np.zeros((64, 64, 3), np.uint8)
-    tm = cv2.resize(tm, (work.height.shape[0],) * 2, interpolation=cv2.INTER_NEAREST)
-    if result.E is not None:
-        emap, e_title = _colour(result.E, 0.0, 1.0, cv2.COLORMAP_JET), "entanglement E"
-    else:
-        emap = _colour(result.graspability.best()[0], 0.0, 1.0, cv2.COLORMAP_VIRIDIS) \
-            if result.graspability is not None else np.zeros_like(depth)
-        e_title = "graspability G"
-    if result.region is not None:
-        contours, _ = cv2.findContours(result.region.astype(np.uint8), cv2.RETR_EXTERNAL,
-                                       cv2.CHAIN_APPROX_SIMPLE)
-        cv2.drawContours(emap, contours, -1, (255, 255, 255), 1)
-    grasp = depth.copy()
-    if result.grasps:
-        _draw_grasps(grasp, result, cfg)
-    label = f"grasps ({method or result.method})" if result.grasps else f"no grasp: {result.reason}"
-    return np.concatenate([_titled(segs, f"depth + {result.n_segments} segments"),
-                           _titled(tm, "writhe matrix T"), _titled(emap, e_title),
-                           _titled(grasp, label)], axis=1)
 
 
 def _panel_name(path: Path, names: dict[str, Path]) -> str:

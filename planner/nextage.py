@@ -135,6 +135,9 @@ _POSES_DEG: dict[str, tuple[float, ...]] = {
     "init": (0, 0, 0, -0.6, 0, -100, 15.2, 9.4, 3.2, 0.6, 0, -100, -15.2, 9.4, -3.2),
     "factory": (0, 0, 0, 0, 0, -130, 0, 0, 0, 0, 0, -130, 0, 0, 0),
     "off": (0, 0, 0, 25, -140, -150, 45, 0, 0, -25, -140, -150, -45, 0, 0),
+    # the Harada lab's start pose for this cell (bpbot's initpose): goInitial's "init" puts
+    # this cell's fingers ~3 cm into the table top (docs/real-robot.md, start pose)
+    "lab_init": (0, 0, 0, -10, -25.7, -127.5, 0, 0, 0, 23, -25.7, -127.5, -7, 0, 0),
 }
 # The joint table is rounded to 5 decimals, so a pose exactly at a limit can land just outside
 # it: OffPose has *ARM_JOINT1 = -140 deg = -2.44346095 rad < -2.44346 rad. Each pose is clipped
@@ -150,7 +153,8 @@ NAMED_POSES: MappingProxyType[str, tuple[float, ...]] = MappingProxyType(
 """Named poses as 15-vectors [rad] in ``POSE_ORDER``, clipped to the joint limits.
 
 ``init`` = hironx ``_InitialPose`` (goInitial default), ``factory`` = ``_InitialPose_Factory``
-(elbows -130 deg), ``off`` = NEXTAGE ``NextageClient.OffPose``.
+(elbows -130 deg), ``off`` = NEXTAGE ``NextageClient.OffPose``, ``lab_init`` = the Harada lab's
+start pose for its bin-picking cell (arms raised over the table; the one to start from here).
 """
 
 # No public source gives acceleration or jerk limits (docs/cell.md §1.2). Planning defaults:
@@ -165,7 +169,7 @@ def named_pose(name: str, group: JointGroup | None = None) -> npt.NDArray[np.flo
     """A named pose, either as the full 15-vector or for one group.
 
     Args:
-        name: one of ``NAMED_POSES`` ("init", "factory", "off").
+        name: one of ``NAMED_POSES`` ("init", "factory", "off", "lab_init").
         group: None for the (15,) vector in ``POSE_ORDER``, else a group of ``GROUPS``.
 
     Returns:

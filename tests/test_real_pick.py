@@ -9,13 +9,14 @@ import pytest
 
 from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
-from planner.nextage import JOINT_BY_NAME
+from planner.nextage import JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER, named_pose
 from twin.cell.cycle import judge
 from twin.cell.real import CONFIRM_FLAG, move_to_observe
 from twin.cell.verifiers import WidthVerifier
 from twin.cli.main import build_parser, main
 from twin.cli.pile import save_depth_frame
 from twin.sim.camera import CameraConfig, SimDepthCamera
+from twin.sim.collision import CellCollisionChecker
 from twin.sim.pile import PileConfig, new_pile
 
 TYPED = {"success", "empty_grasp", "unreachable", "no_grasp"}
@@ -129,6 +130,34 @@ def test_the_move_to_the_observe_pose_is_collision_checked_before_sending(server
     with NextageDriver(cfg) as drv:
         problem = move_to_observe(drv, Blocked(), lambda: None, 0.25)
     assert "table" in problem and not server.goals
+
+
+def _pose_q(name):
+    pose = dict(zip(POSE_ORDER, named_pose(name), strict=True))
+    return np.array([pose[n] for n in JOINT_NAMES])
+
+
+def test_go_initial_is_refused_with_a_start_pose_that_passes(frames, tmp_path, caplog):
+    # goInitial's pose has this cell's fingers in the table top: the run refuses before any
+    # goal, and the message names start poses that pass (and not goInitial again)
+    with LoopbackRosbridge(q0=_pose_q("init"), time_scale=20.0) as srv:
+        with caplog.at_level(logging.ERROR, logger="twin"):
+            code = main(pick_args(srv.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "1"))
+        assert code == 2 and not srv.goals
+    err = " ".join(r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR)
+    assert "table_top" in err and "lab_init" in err and "goOffPose()" in err
+    assert "Not goInitial()" in err
+    world, _ = new_pile(PileConfig(kind="c", count=6, seed=1))
+    checker = CellCollisionChecker(world)
+    for start in ("lab_init", "off"):  # the poses the message names reach the observe pose
+        with LoopbackRosbridge(q0=_pose_q(start), time_scale=20.0) as srv:
+            cfg = NextageConfig(host="127.0.0.1", port=srv.port, hand=HandConfig(settle=0.0),
+                                state_max_age=2.0)
+            with NextageDriver(cfg) as drv:
+                def sync(drv=drv):
+                    world.data.qpos[world.robot_qpos] = drv.read_joints().position
+                assert move_to_observe(drv, checker, sync, 0.25) is None, start
+            assert srv.goals, start
 
 
 def test_full_frames_without_a_roi_get_the_bin_roi_and_never_read_as_empty(server, tmp_path):

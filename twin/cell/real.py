@@ -159,8 +159,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         checker = CellCollisionChecker(world)
         problem = move_to_observe(driver, checker, sync, real.speed_scale)
         if problem:
-            log.error("not moving: the way to the observe pose %s. Bring the robot to a safe "
-                      "pose (e.g. goInitial) and start again", problem)
+            log.error("not moving: the way to the observe pose %s. %s", problem, START_POSE_HINT)
             return RunReport(summary=None, run_dir=None, exit_code=2)
 
         def check(pick: PickPlan) -> str | None:
@@ -184,6 +183,12 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
     write_summary(run_dir, summary, driver="nextage")
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
+
+
+START_POSE_HINT = (
+    "Bring the robot to a start pose clear of the table and start again: goOffPose(), or the "
+    "lab start pose lab_init (larm 23, -25.7, -127.5, -7, 0, 0 deg; rarm -10, -25.7, -127.5, "
+    "0, 0, 0 deg). Not goInitial(): on this cell it puts the fingers ~3 cm into the table top")
 
 
 def move_to_observe(driver: CellDriver, checker: CellCollisionChecker,

@@ -12,8 +12,9 @@ unchecked ones are deleted unless ``--keep`` (1000 recordings would fill the dis
 
 * NaN/inf in the state and MuJoCo solver warnings (``data.warning`` counters, summed over
   every pile, read before each repour resets them);
-* parts outside the bin and not in either output tray after a cycle (counted once per pile),
-  and how many of them fell below the table top;
+* parts outside the bin, either output tray and the staging area after a cycle (counted once
+  per pile), and how many of them fell below the table top; parts left at the staging spot
+  (a failed re-pick, which the next cycle's start check clears) are counted apart;
 * repours by the "operator": after 3 failed cycles in a row (where ``twin pick`` stops) the
   pile is repoured, as after a fault, a ``no_grasp`` or an empty bin;
 * memory: RSS (``/proc/self/status`` VmRSS) sampled after every cycle; growth per 100 cycles
@@ -43,9 +44,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+import numpy.typing as npt  # noqa: E402
 
 from twin.cell.methods import METHODS, twin_cycle  # noqa: E402
-from twin.cell.poses import observe_pose_full  # noqa: E402
+from twin.cell.poses import observe_pose_full, staging_config  # noqa: E402
 from twin.cell.run import SINGLE_OUTCOMES, move_to  # noqa: E402
 from twin.cell.telemetry import RunRecorder  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
@@ -95,9 +97,19 @@ TABLE_TOP_Z = 0.911  # [m] the cell table's surface (models/cell/cell.xml)
 MAX_FAILURES = 3  # failed cycles in a row before an "operator" repours (twin pick stops there)
 
 
-def escaped_parts(world: TwinWorld) -> set[int]:
-    """Parts that are neither in the bin nor in an output tray (nor held: cycles end open)."""
-    keep = world.parts_in_bin() | world.parts_in_tray("larm") | world.parts_in_tray("rarm")
+def at_staging(world: TwinWorld, arm: str) -> npt.NDArray[np.bool_]:
+    """(N,) parts on the table in ``arm``'s watched staging area (the next cycle clears it)."""
+    cfg = staging_config(arm)
+    xy = world.part_positions()[:, :2]
+    return np.all(np.abs(xy - np.asarray(cfg.staging_xy)) <= np.asarray(cfg.staging_half), axis=1)
+
+
+def escaped_parts(world: TwinWorld, arm: str = "larm") -> set[int]:
+    """Parts neither in the bin, an output tray, nor the staging area (nor held: cycles end
+    open). A part left at the staging spot (a failed re-pick) is the next cycle's: its start
+    check clears the spot first."""
+    keep = (world.parts_in_bin() | world.parts_in_tray("larm") | world.parts_in_tray("rarm")
+            | at_staging(world, arm))
     return {int(i) for i in np.flatnonzero(~keep)}
 
 
@@ -120,6 +132,7 @@ class SoakFigures:
     escaped_parts: int = 0
     escaped_at: list[int] = field(default_factory=list)  # cycle of each escape
     escaped_to_floor: int = 0  # of escaped_parts: below the table top (the rest lie on it)
+    staging_leftovers: int = 0  # parts left at the staging spot after a cycle (summed)
     operator_repours: int = 0  # repours after MAX_FAILURES failed cycles in a row
     rss_start_mib: float = 0.0
     rss_end_mib: float = 0.0
@@ -211,7 +224,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
             d = world.data
             if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
                 fig.nan_cycles.append(i)
-            new = escaped_parts(world) - escaped
+            new = escaped_parts(world, arm) - escaped
+            fig.staging_leftovers += int(at_staging(world, arm).sum())
             if new:
                 escaped |= new
                 fig.escaped_parts += len(new)

@@ -22,11 +22,8 @@ def load_soak():
 
 def test_soak_few_cycles_are_clean_and_recordings_verify(tmp_path):
     soak = load_soak()
-    # 3 parts: the bin empties within the run, so the repour path runs too
-    # the unverified graspability cycle on C parts: a pile known to stay in bin and trays (the
-    # verified default can leave a part at the staging spot: an open finding, see the soak note)
-    fig = soak.run_soak(6, tmp_path / "soak", parts="c", count=3, seed=1, method="graspability",
-                        verify=False, verify_every=2, progress=False)
+    # the default cycle (camera check at the staging spot); 3 parts so the bin empties
+    fig = soak.run_soak(6, tmp_path / "soak", count=3, seed=1, verify_every=2, progress=False)
     saved = json.loads((tmp_path / "soak" / "soak.json").read_text())
     assert saved["cycles_run"] == fig.cycles_run == 6
     assert fig.nan_cycles == [] and fig.mujoco_warnings == {}

@@ -4,6 +4,7 @@ Headless: a rerun process that saves whatever it receives to a file plays the vi
 """
 
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -32,8 +33,11 @@ def test_a_short_run_streams_its_cycles_to_a_listening_server(tmp_path):
     port = _free_port()
     received = tmp_path / "received.rrd"
     rerun = Path(sys.executable).parent / "rerun"
+    # its own process group: bin/rerun is a Python wrapper around the viewer binary, and
+    # terminating only the wrapper left the binary (the server) running after the test
     server = subprocess.Popen([str(rerun), "--save", str(received), "--port", str(port)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              start_new_session=True)
     try:
         time.sleep(2.0)  # the server binds its port
         assert server.poll() is None, server.communicate()
@@ -47,7 +51,7 @@ def test_a_short_run_streams_its_cycles_to_a_listening_server(tmp_path):
         assert out.returncode == 0, out.stderr
         time.sleep(2.0)  # let the server write what it got
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
     assert received.exists() and received.stat().st_size > 0
     with pytest.warns(Warning, match="no footer"):  # nothing closed the saved stream

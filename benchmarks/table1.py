@@ -30,7 +30,7 @@ from pathlib import Path
 from twin.bench.bench import PickRow, base_method
 from twin.bench.report import markdown_table
 
-ALIASES = {"cycle_s": ("cycle_s", "cycle_wall_s")}  # the wall-time column was renamed
+ALIASES = {"cycle_wall_s": ("cycle_wall_s", "cycle_s")}  # older CSVs name it cycle_s
 
 
 def read_rows(path: Path) -> list[PickRow]:

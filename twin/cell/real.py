@@ -28,6 +28,7 @@ from drivers.nextage.config import HandConfig, NextageConfig
 from planner.motion.pick import PickPlan
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
+from planner.presets import preset
 from twin.cell.cycle import CycleConfig, CycleResult, PickCycle, Ranker
 from twin.cell.joints import arm_q7
 from twin.cell.methods import method_setup
@@ -127,7 +128,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
     if real.speed_scale > REAL_SPEED_SCALE:
         log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
                     real.speed_scale, REAL_SPEED_SCALE)
-    method, planner = method_setup(cfg.method)
+    method, planner = method_setup(cfg.method, preset(cfg.preset))
     hand = HandConfig(service=real.dio_service, n_bytes=real.dio_bytes, pins=dict(real.dio_pins),
                       settle=real.gripper_settle)
     config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,
@@ -158,8 +159,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         checker = CellCollisionChecker(world)
         problem = move_to_observe(driver, checker, sync, real.speed_scale)
         if problem:
-            log.error("not moving: the way to the observe pose %s. Bring the robot to a safe "
-                      "pose (e.g. goInitial) and start again", problem)
+            log.error("not moving: the way to the observe pose %s. %s", problem, START_POSE_HINT)
             return RunReport(summary=None, run_dir=None, exit_code=2)
 
         def check(pick: PickPlan) -> str | None:
@@ -183,6 +183,12 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
     write_summary(run_dir, summary, driver="nextage")
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
+
+
+START_POSE_HINT = (
+    "Bring the robot to a start pose clear of the table and start again: goOffPose(), or the "
+    "lab start pose lab_init (larm 23, -25.7, -127.5, -7, 0, 0 deg; rarm -10, -25.7, -127.5, "
+    "0, 0, 0 deg). Not goInitial(): on this cell it puts the fingers ~3 cm into the table top")
 
 
 def move_to_observe(driver: CellDriver, checker: CellCollisionChecker,

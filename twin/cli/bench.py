@@ -13,7 +13,7 @@ from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, PickRow, trials_for
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
 from twin.bench.sweep import JOURNAL, run_sweep
 from twin.cell.methods import METHODS
-from twin.cli.common import add_engine_args, engine_config
+from twin.cli.common import add_engine_args, add_preset_arg, engine_config
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -26,6 +26,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", nargs="+", default=["graspability", "topology"],
                    choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for method cnn")
+    add_preset_arg(p)
     p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
     p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")
     p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
@@ -65,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     trials = trials_for(args.piles, methods, args.trials, args.picks, args.seed,
                         noise=args.noise, count=args.count,
                         model=str(args.model) if args.model else None,
-                        protocol=args.protocol)
+                        protocol=args.protocol, preset=args.preset)
     done: list[PickRow] = []
     bar = tqdm(total=len(trials) * args.picks, unit="pick", desc="bench")
     t0 = time.perf_counter()
@@ -85,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     if rows:
         write_csv(rows, args.out / "picks.csv")
         title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
-                 f"{args.picks} --seed {args.seed}{' --noise' if args.noise else ''}"
+                 f"{args.picks} --seed {args.seed} --preset {args.preset}"
+                 f"{' --noise' if args.noise else ''}"
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
                  f"{' --verify' if args.verify else ''}")
         table = markdown_table(rows, args.piles, args.methods, title)

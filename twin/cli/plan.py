@@ -1,9 +1,11 @@
-"""``twin plan DEPTH_FILE... [--method METHOD] [--model M] [--out DIR]``.
+"""``twin plan DEPTH_FILE... [--method METHOD] [--preset P] [--maps] [--model M] [--out DIR]``.
 
 Plans grasps on depth files (``.npy`` metres, 16-bit PNG millimetres, 8-bit grey PNG heights;
 see planner.io) or folders of them. Writes one PNG panel per image (depth with segments, writhe
 matrix, entanglement map, ranked grasps) and one ``plan.json`` with an entry per image, and
-prints a short table. Wire it in with ``add_parser(subparsers)``; ``run(args)`` returns the exit
+prints a short table. ``--maps`` also writes ``<stem>_E.npy`` and ``<stem>_G.npy`` per image:
+float32 maps on the input image's own pixel grid (``planner.grasp.maps``).
+Wire it in with ``add_parser(subparsers)``; ``run(args)`` returns the exit
 code: 0, 1 when some file could not be read or planned (an unreadable file, an all-invalid
 frame, or "bin empty" on a frame without a bin ROI), 2 when nothing could be written. Bad files
 are skipped and reported; ``plan.json`` still lists every file, with its error.
@@ -29,14 +31,17 @@ import numpy as np
 from planner.config import PlannerConfig
 from planner.errors import InvalidDepthError
 from planner.grasp.grasps import PlanResult
+from planner.grasp.maps import input_grid_maps
 from planner.grasp.plan import plan
 from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
+from planner.presets import DEFAULT_PRESET, preset
 from twin.cell.methods import METHODS, load_ranker, method_setup
+from twin.cli.common import add_preset_arg
+from twin.cli.panels import panel
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_HEIGHT_RANGE_MM = 255 * RELATIVE_MM_PER_LEVEL  # 0.5 mm per grey level
-PANEL_PX = 360
 
 
 def _positive(text: str) -> float:
@@ -55,6 +60,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=METHODS, default="topology")
     p.add_argument("--model", type=Path, default=None,
                    help="trained model for --method cnn (from twin train)")
+    add_preset_arg(p)
+    p.add_argument("--maps", action="store_true",
+                   help="also write <stem>_E.npy and <stem>_G.npy: float32 entanglement and "
+                        "graspability maps in [0, 1] on the input image's own pixel grid")
     p.add_argument("--out", type=Path, default=Path("out/plan"), help="output folder")
     p.add_argument("--px-per-mm", type=_positive, default=None,
                    help="image scale at the bin floor for files without intrinsics "
@@ -64,8 +73,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _config(loaded_has_intrinsics: bool, px_per_mm: float | None) -> PlannerConfig:
-    cfg = PlannerConfig()
+def _config(loaded_has_intrinsics: bool, px_per_mm: float | None,
+            name: str = DEFAULT_PRESET) -> PlannerConfig:
+    cfg = preset(name)
     if loaded_has_intrinsics:
         return cfg
     if px_per_mm is None:
@@ -92,85 +102,6 @@ def _entry(name: str, method: str, ms: float, result: PlanResult) -> dict[str, o
             "grasps": grasps, "reason": result.reason}
 
 
-def _colour(img: np.ndarray, lo: float, hi: float, cmap: int) -> np.ndarray:
-    norm = np.clip((img - lo) / max(hi - lo, 1e-12), 0, 1)
-    return cv2.applyColorMap((norm * 255).astype(np.uint8), cmap)
-
-
-def _titled(img: np.ndarray, title: str) -> np.ndarray:
-    scale = PANEL_PX / img.shape[0]
-    img = cv2.resize(img, (max(1, round(img.shape[1] * scale)), PANEL_PX),
-                     interpolation=cv2.INTER_NEAREST)
-    cv2.rectangle(img, (0, 0), (min(img.shape[1], 8 + 9 * len(title)), 24), (0, 0, 0), -1)
-    cv2.putText(img, title, (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
-                cv2.LINE_AA)
-    return img
-
-
-def _draw_grasps(img: np.ndarray, result: PlanResult, cfg: PlannerConfig) -> None:
-    work = result.working
-    assert work is not None
-    half_open = cfg.hand.max_opening / 2 / work.pitch
-    fw, fl = cfg.hand.finger_width / work.pitch, cfg.hand.finger_length / work.pitch
-    for rank, g in reversed(list(enumerate(result.grasps))):
-        uw, vw = work.to_working(g.u, g.v)
-        u, v = float(uw), float(vw)
-        a = math.atan2(math.sin(g.angle) * work.scale[1], math.cos(g.angle) * work.scale[0])
-        colour = (0, 255, 0) if rank == 0 else (0, 200, 255)
-        d = (half_open + fw) * math.cos(a), (half_open + fw) * math.sin(a)
-        cv2.line(img, (round(u - d[0]), round(v - d[1])), (round(u + d[0]), round(v + d[1])),
-                 colour, 1)
-        for side in (-1, 1):
-            c = (float(u + side * (half_open + fw / 2) * math.cos(a)),
-                 float(v + side * (half_open + fw / 2) * math.sin(a)))
-            box = cv2.boxPoints((c, (fw, fl), math.degrees(a))).astype(np.int32)
-            cv2.polylines(img, [box], True, colour, 1)
-        cv2.putText(img, str(rank + 1), (int(u) + 3, int(v) - 3), cv2.FONT_HERSHEY_SIMPLEX, 0.35,
-                    colour, 1)
-
-
-def panel(result: PlanResult, cfg: PlannerConfig, method: str | None = None) -> np.ndarray:
-    """(PANEL_PX, W, 3) uint8 BGR panel: depth + segments, T, E (or G), grasps (best = green).
-
-    ``method`` names the grasps panel (default: the planner method of ``result``).
-    """
-    work = result.working
-    if work is None:
-        blank = np.zeros((PANEL_PX, PANEL_PX, 3), np.uint8)
-        return _titled(blank, f"no image: {result.reason}")
-    u0, v0, u1, v1 = work.roi
-    top = max(float(np.percentile(work.height[v0:v1, u0:u1], 99.9)), 0.01)
-    depth = _colour(work.height, 0.0, top, cv2.COLORMAP_BONE)
-    depth[~work.valid] = (0, 0, 128)
-    segs = depth.copy()
-    for x1, y1, x2, y2 in (result.segments_2d if result.segments_2d is not None else []):
-        cv2.line(segs, (round(x1), round(y1)), (round(x2), round(y2)), (0, 0, 255), 1)
-    t = result.writhe_matrix
-    if t is not None and t.shape[0] > 1:
-        full = t + t.T
-        tm = _colour(full, 0.0, max(float(full.max()), 1e-9), cv2.COLORMAP_INFERNO)
-    else:
-        tm = np.zeros((64, 64, 3), np.uint8)
-    tm = cv2.resize(tm, (work.height.shape[0],) * 2, interpolation=cv2.INTER_NEAREST)
-    if result.E is not None:
-        emap, e_title = _colour(result.E, 0.0, 1.0, cv2.COLORMAP_JET), "entanglement E"
-    else:
-        emap = _colour(result.graspability.best()[0], 0.0, 1.0, cv2.COLORMAP_VIRIDIS) \
-            if result.graspability is not None else np.zeros_like(depth)
-        e_title = "graspability G"
-    if result.region is not None:
-        contours, _ = cv2.findContours(result.region.astype(np.uint8), cv2.RETR_EXTERNAL,
-                                       cv2.CHAIN_APPROX_SIMPLE)
-        cv2.drawContours(emap, contours, -1, (255, 255, 255), 1)
-    grasp = depth.copy()
-    if result.grasps:
-        _draw_grasps(grasp, result, cfg)
-    label = f"grasps ({method or result.method})" if result.grasps else f"no grasp: {result.reason}"
-    return np.concatenate([_titled(segs, f"depth + {result.n_segments} segments"),
-                           _titled(tm, "writhe matrix T"), _titled(emap, e_title),
-                           _titled(grasp, label)], axis=1)
-
-
 def _panel_name(path: Path, names: dict[str, Path]) -> str:
     """A panel file name no other input of this run has: ``<stem>_plan.png``; for a same stem
     in the same folder (a.npy, a.png) ``<stem>_<suffix>_plan.png``; from another folder
@@ -190,6 +121,27 @@ def _panel_name(path: Path, names: dict[str, Path]) -> str:
     while f"{path.stem}_{k}_plan.png" in names:
         k += 1
     return f"{path.stem}_{k}_plan.png"
+
+
+def _write_maps(out: Path, panel_name: str, result: PlanResult, shape: tuple[int, ...],
+                cfg: PlannerConfig) -> dict[str, str]:
+    """Write ``<stem>_E.npy`` / ``<stem>_G.npy`` (the panel's stem) on the input grid; returns the
+    names written. An empty bin has E = G = 0; a graspability plan has no E."""
+    stem = panel_name.removesuffix("_plan.png")
+    hw = (int(shape[0]), int(shape[1]))
+    e, g = input_grid_maps(result, hw, cfg.topology)
+    if result.working is not None and result.reason == "bin_empty":
+        e = g = np.zeros(hw, np.float32)
+    written: dict[str, str] = {}
+    for key, m in (("E", e), ("G", g)):
+        if m is None:
+            logger.warning("%s: no %s map (%s)", stem, key,
+                           "no topology for this method" if result.working is not None
+                           else result.reason)
+            continue
+        np.save(out / f"{stem}_{key}.npy", m.astype(np.float32))
+        written[key] = f"{stem}_{key}.npy"
+    return written
 
 
 def _error_entry(path: Path, method: str, reason: str, error: str) -> dict[str, object]:
@@ -223,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
             if has_intrinsics and args.px_per_mm is not None:
                 logger.warning("%s: --px-per-mm %g ignored: the sidecar gives intrinsics", path,
                                args.px_per_mm)
-            cfg = _config(has_intrinsics, args.px_per_mm)
+            cfg = _config(has_intrinsics, args.px_per_mm, args.preset)
             t0 = time.perf_counter()
             method, cfg = method_setup(args.method, cfg)
             result = plan(loaded.frame, method, cfg)
@@ -252,6 +204,8 @@ def run(args: argparse.Namespace) -> int:
         names[name] = path
         entries[-1]["panel"] = name
         cv2.imwrite(str(out / name), panel(result, cfg, args.method))
+        if args.maps:
+            entries[-1]["maps"] = _write_maps(out, name, result, loaded.frame.depth.shape, cfg)
     tmp = out / "plan.json.tmp"  # no half-written plan.json: write, then rename
     tmp.write_text(json.dumps(entries, indent=1))
     tmp.replace(out / "plan.json")

@@ -6,7 +6,10 @@ Scene: the twin camera (1032 x 772 px, fovy 37.6 deg, 1.0 m above the bin floor,
 The plan gets the full frame and the bin floor as ROI, so it works on the ROI plus a hand-sized
 margin (~600 x 500 input px -> ~310 x 370 working px at 1.5 mm/px).
 
-Usage: python benchmarks/plan_bench.py [--repeats N] [--piles K] [--presets metric paper]
+Usage: python benchmarks/plan_bench.py [--repeats N] [--piles K] [--presets metric paper] [--twin]
+
+``--twin``: the frames are rendered by the twin instead (10 mixed parts settled by MuJoCo in
+the twin bin, seeds 0..K-1).
 Prints medians per preset (planner.presets); writes nothing.
 """
 
@@ -35,6 +38,19 @@ def pile_frame(seed: int):
     return syn.to_frame(heights, intr, roi=roi)
 
 
+def twin_frame(seed: int):
+    """A rendered twin frame (1032 x 772 px) of a 10-part mixed pile of ``seed``."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from twin.sim.camera import CameraConfig, SimDepthCamera
+    from twin.sim.pile import PileConfig, new_pile
+
+    world, _ = new_pile(PileConfig(kind="mixed", count=10, seed=seed))
+    with SimDepthCamera(world, CameraConfig()) as cam:
+        return cam.capture()
+
+
 def median_ms(fn, repeats: int, cpu: list[float] | None = None) -> float:
     """Median wall time of ``fn`` [ms]; appends the median process CPU time to ``cpu``.
 
@@ -58,6 +74,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--piles", type=int, default=5)
     parser.add_argument("--presets", nargs="+", choices=PRESET_NAMES, default=list(PRESET_NAMES))
+    parser.add_argument("--twin", action="store_true",
+                        help="rendered twin frames of 10-part mixed piles instead of drawn piles")
     args = parser.parse_args()
     for name in args.presets:
         bench_preset(name, args)
@@ -75,7 +93,7 @@ def bench_preset(name: str, args: argparse.Namespace) -> None:
     print(f"{'pile':>4s} {'roi px':>10s} {'work px':>10s} {'segments':>8s} {'writhe':>7s} "
           f"{'topology ms':>11s} {'graspab. ms':>11s}  stages (topology, ms)")
     for seed in range(args.piles):
-        frame = pile_frame(seed)
+        frame = twin_frame(seed) if args.twin else pile_frame(seed)
         t = median_ms(lambda f=frame: plan(f, "topology", cfg), args.repeats, topo_cpu)
         g = median_ms(lambda f=frame: plan(f, "graspability", cfg), args.repeats)
         result = plan(frame, "topology", cfg)  # warm: its stage times are typical

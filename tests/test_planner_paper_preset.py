@@ -7,18 +7,13 @@ from planner.grasp import synthetic as syn
 from planner.grasp.entanglement import entanglement_map, window_size_px
 from planner.grasp.plan import plan
 from planner.presets import PRESET_NAMES, preset
-from planner.types import Intrinsics
 
 PX_PER_MM = 1.134  # twin camera at 1.0 m
 PAPER = preset("paper")
 
 
 def frame(wires, shape=(340, 400)):
-    h = syn.render_heights(wires, shape, PX_PER_MM)
-    f = PX_PER_MM * 1000.0
-    intr = Intrinsics(fx=f, fy=f, cx=(shape[1] - 1) / 2, cy=(shape[0] - 1) / 2, width=shape[1],
-                      height=shape[0])
-    return syn.to_frame(h, intr)
+    return syn.wires_frame(wires, shape, PX_PER_MM)
 
 
 def rod(p0, p1, base=None):

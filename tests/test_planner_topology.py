@@ -10,17 +10,12 @@ from planner.grasp import synthetic as syn
 from planner.grasp.entanglement import entanglement_map, window_grid
 from planner.grasp.plan import plan
 from planner.grasp.topology import density_of
-from planner.types import Intrinsics
 
 PX_PER_MM = 1.134  # twin camera at 1.0 m
 
 
 def frame(wires, shape=(300, 300)):
-    h = syn.render_heights(wires, shape, PX_PER_MM)
-    f = PX_PER_MM * 1000.0
-    intr = Intrinsics(fx=f, fy=f, cx=(shape[1] - 1) / 2, cy=(shape[0] - 1) / 2, width=shape[1],
-                      height=shape[0])
-    return syn.to_frame(h, intr)
+    return syn.wires_frame(wires, shape, PX_PER_MM)
 
 
 def straight(p0, p1, n=80):

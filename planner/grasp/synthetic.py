@@ -158,6 +158,16 @@ def to_frame(heights: npt.NDArray[np.float32], intrinsics: Intrinsics | None = N
     return DepthFrame(depth=depth, intrinsics=intrinsics, roi=roi)
 
 
+def wires_frame(wires: list[Wire], shape: tuple[int, int], px_per_mm: float) -> DepthFrame:
+    """Depth frame of ``wires`` on a flat floor, ``shape`` (h, w) px at ``px_per_mm``, seen by a
+    pinhole camera ``TWIN_FLOOR_DEPTH`` above the floor with its principal point centred."""
+    h = render_heights(wires, shape, px_per_mm)
+    f = px_per_mm * 1000.0 * TWIN_FLOOR_DEPTH
+    intr = Intrinsics(fx=f, fy=f, cx=(shape[1] - 1) / 2, cy=(shape[0] - 1) / 2, width=shape[1],
+                      height=shape[0])
+    return to_frame(h, intr)
+
+
 def random_pile(n_parts: int, rng: np.random.Generator, area_mm: tuple[float, float],
                 origin_mm: tuple[float, float] = (0.0, 0.0), spread: float = 0.5,
                 ring_wire: float | None = None) -> list[Wire]:

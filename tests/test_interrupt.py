@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -37,3 +38,31 @@ def test_ctrl_c_mid_run_writes_the_summary_and_exits_130(tmp_path):
     for rrd in sorted(run.glob("cycle_*.rrd")):
         check = subprocess.run([str(rerun), "rrd", "verify", str(rrd)], capture_output=True)
         assert check.returncode == 0, (rrd.name, check.stderr)
+
+
+def test_a_ctrl_c_swallowed_inside_a_cycle_still_stops_the_run_after_it():
+    # a native call that checks signals (a rerun flush can) may swallow the KeyboardInterrupt;
+    # the run loop must still stop, after the cycle, as interrupted
+    from twin.cell.run import INTERRUPTED, run_picks
+
+    class Cycle:
+        ran: list[int] = []
+
+        def run_once(self, i):
+            self.ran.append(i)
+            if i == 1:
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    time.sleep(0.01)  # the handler runs here and raises
+                except KeyboardInterrupt:
+                    pass  # swallowed, as a library might
+            return SimpleNamespace(outcome="success", reason=None)
+
+        def interrupted(self, i):
+            return SimpleNamespace(outcome="fault", reason="interrupted by the operator")
+
+    cycle = Cycle()
+    summary = run_picks(cycle, 10)  # type: ignore[arg-type]  # duck-typed stand-in
+    assert summary.stop_reason == INTERRUPTED and cycle.ran == [0, 1]
+    assert summary.results[-1].reason == "interrupted by the operator"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored

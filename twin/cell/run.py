@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
+import threading
 import time
 from collections import Counter
 from collections.abc import Iterable
@@ -101,6 +103,34 @@ def move_to(driver: CellDriver, q_target: np.ndarray,
         driver.execute(list(split_groups(segment, arm).values()))
 
 
+class CtrlC:
+    """Remembers a Ctrl-C for the run loop, even when the KeyboardInterrupt it raises is lost.
+
+    A native call that checks for signals while it waits (a rerun flush can) may swallow the
+    KeyboardInterrupt; the run then finishes the cycle and stops after it. Only the main thread
+    can own the handler; elsewhere this does nothing.
+    """
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._installed = False
+        self._previous = signal.getsignal(signal.SIGINT)
+
+    def __enter__(self) -> CtrlC:
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc: object) -> None:
+        if self._installed and self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSummary:
     """Run cycles until the bin is empty, ``max_cycles`` ran, ``max_failures`` failed in a row,
     a fault (no automatic resume after a fault), or no grasp is found (nothing moved, so the
@@ -110,6 +140,12 @@ def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSu
     "interrupted by the operator" (its recording is closed like any other) and returns with
     ``stop_reason == INTERRUPTED``, so the caller still writes the summary.
     """
+    with CtrlC() as ctrl_c:
+        return _run_picks(cycle, max_cycles, max_failures, ctrl_c)
+
+
+def _run_picks(cycle: PickCycle, max_cycles: int, max_failures: int, ctrl_c: CtrlC
+               ) -> RunSummary:
     results: list[CycleResult] = []
     failures = 0
     stop = f"{max_cycles} cycles done"
@@ -120,6 +156,9 @@ def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSu
             results.append(cycle.interrupted(i))
             return RunSummary(results=tuple(results), stop_reason=INTERRUPTED)
         results.append(r)
+        if ctrl_c.seen:  # the interrupt was lost inside the cycle, which ran to its end
+            results.append(cycle.interrupted(i + 1))
+            return RunSummary(results=tuple(results), stop_reason=INTERRUPTED)
         if r.outcome == "fault":
             stop = f"fault in cycle {i}: {r.reason} (no automatic resume)"
             break

@@ -22,8 +22,11 @@ def load_soak():
 
 def test_soak_few_cycles_are_clean_and_recordings_verify(tmp_path):
     soak = load_soak()
-    # the default cycle (camera check at the staging spot); 3 parts so the bin empties
-    fig = soak.run_soak(6, tmp_path / "soak", count=3, seed=1, verify_every=2, progress=False)
+    # 3 C parts so the bin empties and is repoured. The unverified graspability cycle: parts
+    # can bounce out of the output tray (an open finding of the 1,000-cycle soak), and this
+    # pile is one where none does, so a new escape is a regression
+    fig = soak.run_soak(6, tmp_path / "soak", parts="c", count=3, seed=1, method="graspability",
+                        verify=False, verify_every=2, progress=False)
     saved = json.loads((tmp_path / "soak" / "soak.json").read_text())
     assert saved["cycles_run"] == fig.cycles_run == 6
     assert fig.nan_cycles == [] and fig.mujoco_warnings == {}

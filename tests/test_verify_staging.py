@@ -96,20 +96,13 @@ def test_empty_surface_counts_zero():
     assert v.count == 0 and v.area == 0.0 and v.voxels == 0
 
 
-def test_one_c_part_counts_one():
+@pytest.mark.parametrize(("draw", "kind"), [(_c_part, "c"), (_s_part, "s")])
+def test_one_part_counts_one(draw, kind):
     h = _empty()
-    _c_part(h, (0.40, 0.30))
+    draw(h, (0.40, 0.30))
     v = _count(h)
     assert v.count == 1, v.components
-    assert v.components[0][0] == "c"
-
-
-def test_one_s_part_counts_one():
-    h = _empty()
-    _s_part(h, (0.40, 0.30))
-    v = _count(h)
-    assert v.count == 1, v.components
-    assert v.components[0][0] == "s"
+    assert v.components[0][0] == kind
 
 
 def test_two_separate_parts_count_two():

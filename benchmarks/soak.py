@@ -91,7 +91,6 @@ def warning_counts(world: TwinWorld) -> dict[str, int]:
             for i in range(len(world.data.warning)) if world.data.warning[i].number > 0}
 
 
-TABLE_TOP_Z = 0.911  # [m] the cell table's surface (models/cell/cell.xml)
 
 
 MAX_FAILURES = 3  # failed cycles in a row before an "operator" repours (twin pick stops there)
@@ -116,7 +115,8 @@ def escaped_parts(world: TwinWorld, arm: str = "larm") -> set[int]:
 def fell_off_table(world: TwinWorld, parts: set[int]) -> int:
     """How many of ``parts`` lie below the table top (on the floor), not on the table."""
     z = world.part_positions()[sorted(parts), 2] if parts else np.zeros(0)
-    return int(np.sum(z < TABLE_TOP_Z - 0.02))
+    table_top = staging_config("larm").surface_z  # the staging spot lies on the table top
+    return int(np.sum(z < table_top - 0.02))
 
 
 @dataclass

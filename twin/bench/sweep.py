@@ -8,6 +8,7 @@ in trial order whatever the engine, the worker count or the completion order.
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from twin.errors import TwinError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
 from twin.scale.journal import Journal, key_text
+from twin.versions import describe_drift, software_versions, version_differences
 
 log = logging.getLogger(__name__)
 
@@ -26,8 +28,17 @@ JOURNAL = "jobs.jsonl"
 
 
 def trial_key(trial: Trial) -> dict[str, Any]:
-    """Everything that fixes a trial's rows (the journal key)."""
-    return {"job": "bench", **dataclasses.asdict(trial)}
+    """Everything that fixes a trial's rows (the journal key): its settings and the versions."""
+    return {"job": "bench", **dataclasses.asdict(trial), "versions": software_versions()}
+
+
+def _other_versions(found: dict[str, Any]) -> dict[str, tuple[str, str]]:
+    """How the versions of journalled trials differ from this install's (empty: they don't)."""
+    for k in found:
+        theirs = json.loads(k).get("versions")
+        if theirs != software_versions():
+            return version_differences(software_versions(), theirs or {})
+    return {}
 
 
 def trial_name(trial: Trial) -> str:
@@ -74,6 +85,10 @@ def run_sweep(trials: Sequence[Trial], engine: EngineConfig, journal: Path | Non
     found: dict[str, Any] = {}
     if book is not None:
         found = book.load()
+        drift = _other_versions(found)
+        if drift:
+            log.warning("%s holds trials run on other versions (%s): they run again", journal,
+                        describe_drift(drift, "journal"))
         book.keep_only(set(keys), found)  # drops other settings' trials and a cut-off line
     by_index: dict[int, list[PickRow]] = {}
     for i, k in enumerate(keys):

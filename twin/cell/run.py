@@ -21,6 +21,7 @@ from planner.nextage import ArmName
 from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle
 from twin.cell.joints import arm_q7
 from twin.cell.run_config import PickRunConfig
+from twin.versions import software_versions
 
 log = logging.getLogger(__name__)
 
@@ -78,12 +79,12 @@ SUMMARY_FIELDS = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "tries
 
 
 def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
-    """Write ``<run_dir>/summary.json``: counts, success rate, stop reason, every cycle."""
+    """Write ``<run_dir>/summary.json``: versions, counts, success rate, stop reason, cycles."""
     run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / "summary.json"
     path.write_text(json.dumps({
-        **extra, "counts": summary.counts, "success_rate": summary.success_rate,
-        "stop_reason": summary.stop_reason,
+        **extra, "versions": software_versions(), "counts": summary.counts,
+        "success_rate": summary.success_rate, "stop_reason": summary.stop_reason,
         "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},
         indent=1, default=float))
     return path

@@ -15,6 +15,7 @@ from twin.bench.sweep import JOURNAL, run_sweep
 from twin.cell.methods import METHODS
 from twin.cli.common import add_engine_args, add_preset_arg, engine_config
 from twin.sim.pile import PILE_KINDS
+from twin.versions import software_versions
 
 log = logging.getLogger(__name__)
 
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
                  f"{' --verify' if args.verify else ''}")
         table = markdown_table(rows, args.piles, args.methods, title)
-        (args.out / "table.md").write_text(table)
+        (args.out / "table.md").write_text(f"{versions_header()}\n\n{table}")
         bar_chart(rows, args.piles, args.methods, args.out / "success.png")
         print(table)
     resumed = f" ({result.resumed} trials from {JOURNAL})" if result.resumed else ""
@@ -104,3 +105,8 @@ def run(args: argparse.Namespace) -> int:
               "them; rerun the same command to retry only those")
         return 1
     return 0
+
+
+def versions_header() -> str:
+    """The ``table.md`` header line: what the table was measured with."""
+    return "Measured with " + ", ".join(f"{k} {v}" for k, v in software_versions().items()) + "."

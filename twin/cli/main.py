@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from drivers.errors import DriverError
 from planner.errors import PlannerError
 from twin.errors import TwinError
+from twin.versions import drift_warning, version_lines
 
 log = logging.getLogger("twin")
 PROJECT_LOGGERS = ("twin", "drivers", "planner")
@@ -53,10 +54,22 @@ def configure_logging(verbose: bool = False) -> None:
             h.addFilter(_NOT_OURS)
 
 
+class _PrintVersions(argparse.Action):
+    """``--version``: one line per package, unwrapped (argparse's own action rewraps them)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        print(version_lines())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse tree of all subcommands."""
     parser = argparse.ArgumentParser(prog="twin", description=__doc__)
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    parser.add_argument("--version", action=_PrintVersions, nargs=0,
+                        help="this package's version and those of the packages that change "
+                        "results (physics, vision, trajectories, recording)")
     sub = parser.add_subparsers(dest="command", required=True)
 
     from twin.cli import bench, dataset, pick, pile, plan, train
@@ -76,6 +89,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format=LOG_FORMAT)  # third-party lines
     configure_logging(args.verbose)
+    warning = drift_warning()
+    if warning is not None:
+        log.warning("%s", warning)
     try:
         return int(args.run(args) or 0)
     except (TwinError, PlannerError, DriverError, ValueError, KeyError, FileNotFoundError,

@@ -42,6 +42,7 @@ from twin.errors import TwinError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
 from twin.sim.pile import PILE_KINDS, PileKind, pile_kind
+from twin.versions import software_versions
 
 log = logging.getLogger(__name__)
 
@@ -102,7 +103,8 @@ class DatasetConfig:
         return {"format": FORMAT, "schema_version": SCHEMA_VERSION, "pile_seed": seed,
                 "kind": kind, "picks": self.picks, "count": self.count, "top_n": self.top_n,
                 "probe": self.probe, "noise": self.noise, "arm": self.arm,
-                "patch": self.patch.as_dict(), "features": list(FEATURES)}
+                "patch": self.patch.as_dict(), "features": list(FEATURES),
+                "versions": software_versions()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -363,7 +365,7 @@ def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, Any]:
     n = sum(p["samples"] for p in piles)
     pos = sum(p["positive"] for p in piles)
     manifest = {
-        "format": FORMAT, "schema_version": SCHEMA_VERSION,
+        "format": FORMAT, "schema_version": SCHEMA_VERSION, "versions": software_versions(),
         "patch": cfg.patch.as_dict(), "pitch": cfg.patch.pitch, "features": list(FEATURES),
         "config": {"piles": cfg.piles, "seed": cfg.seed, "picks": cfg.picks, "count": cfg.count,
                    "top_n": cfg.top_n, "probe": cfg.probe, "kinds": list(cfg.kinds),

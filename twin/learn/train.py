@@ -21,6 +21,7 @@ from scipy.stats import rankdata
 from planner.grasp.learned import CnnConfig, CnnRanker, build_model, import_torch, save_model
 from planner.grasp.patches import FEATURES, PatchSpec
 from twin.learn.dataset import DatasetError, load_dataset
+from twin.versions import software_versions
 
 log = logging.getLogger(__name__)
 
@@ -168,7 +169,7 @@ def train(data: Path, out: Path, cfg: TrainConfig = TrainConfig(),
     meta = {"train": {k: v for k, v in asdict(cfg).items() if k != "cnn"},
             "dataset": {"folder": data.name, "config": manifest["config"],
                         "counts": manifest["counts"]},
-            "torch": str(torch.__version__),
+            "torch": str(torch.__version__), "versions": software_versions(),
             **{k: v for k, v in asdict(report).items() if k not in ("history", "wall_s")}}
     out.parent.mkdir(parents=True, exist_ok=True)
     save_model(out, model, cfg.cnn, spec, meta)

@@ -14,6 +14,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
+from twin.versions import describe_drift, software_versions, version_differences
+
 T = TypeVar("T")
 
 # What a job's result depends on besides its argument: our packages and the MuJoCo models.
@@ -98,6 +100,37 @@ def code_fingerprint() -> str:
     return h.hexdigest()[:16]
 
 
+@dataclass(frozen=True, slots=True)
+class Fingerprint:
+    """What must be equal on the driver and on a node for a job to give the same result.
+
+    Attributes:
+        code: :func:`code_fingerprint` (our code and models).
+        versions: :func:`twin.versions.software_versions` (physics, vision, recording, ...).
+    """
+
+    code: str
+    versions: dict[str, str]
+
+
+def node_fingerprint() -> Fingerprint:
+    """This process's :class:`Fingerprint`."""
+    return Fingerprint(code=code_fingerprint(), versions=dict(software_versions()))
+
+
+def fingerprint_mismatch(driver: Fingerprint) -> str | None:
+    """One line saying how this node differs from the driver's ``driver`` fingerprint, or None."""
+    here = node_fingerprint()
+    if here.versions != driver.versions:
+        diff = version_differences(here.versions, driver.versions)
+        return (f"this node runs other packages ({describe_drift(diff, 'driver')}): install "
+                "requirements.lock on every node")
+    if here.code != driver.code:
+        return (f"this node runs other code (fingerprint {here.code}, driver {driver.code}, "
+                f"{_CODE_ROOT}): install the same commit on every node")
+    return None
+
+
 def node_label() -> str:
     """The node this process runs on: Ray's node (ip and id) inside a Ray worker, else host."""
     ray = sys.modules.get("ray")
@@ -107,21 +140,20 @@ def node_label() -> str:
     return socket.gethostname()
 
 
-def execute(fn: Callable[[Any], Any], arg: Any, fingerprint: str | None = None) -> Ran:
+def execute(fn: Callable[[Any], Any], arg: Any, fingerprint: Fingerprint | None = None) -> Ran:
     """Run ``fn(arg)`` here; an exception becomes the outcome's ``error`` (never raised).
 
     Args:
         fn: the job function.
         arg: its argument.
-        fingerprint: the driver's :func:`code_fingerprint`; a mismatch fails the job.
+        fingerprint: the driver's :func:`node_fingerprint`; a mismatch fails the job.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")  # before the job imports mujoco
     t0 = time.perf_counter()
     try:
-        if fingerprint is not None and fingerprint != code_fingerprint():
-            raise RuntimeError(
-                f"this node runs other code (fingerprint {code_fingerprint()}, driver "
-                f"{fingerprint}, {_CODE_ROOT}): install the same commit on every node")
+        mismatch = fingerprint_mismatch(fingerprint) if fingerprint is not None else None
+        if mismatch is not None:
+            raise RuntimeError(mismatch)
         value, error, detail = fn(arg), None, ""
     except Exception as e:  # a failed job is reported by the driver, never fatal here
         value, error, detail = None, f"{type(e).__name__}: {e}", traceback.format_exc()

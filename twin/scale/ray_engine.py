@@ -3,7 +3,8 @@
 Ray is optional (the ``scale`` extra) and imported only here, lazily. The package and the
 MuJoCo models are not shipped by Ray: every node runs the same install (``pip install -e
 '.[scale]'`` of the same commit, or an image built from it), and each job checks that its
-node's code fingerprint equals the driver's (``twin.scale.jobs.code_fingerprint``).
+node's fingerprint (code and package versions) equals the driver's
+(``twin.scale.jobs.node_fingerprint``).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from types import ModuleType
 from typing import Any, cast
 
 from twin.errors import TwinError
-from twin.scale.jobs import Job, JobDone, code_fingerprint, done, execute, lost
+from twin.scale.jobs import Job, JobDone, done, execute, lost, node_fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +81,7 @@ def run_ray(jobs: Sequence[Job[Any]], workers: int | None, address: str | None,
         log.info("ray: %d job(s) on %d node(s), %d CPU(s), %d in flight", len(jobs),
                  sum(n["Alive"] for n in ray.nodes()), cpus, limit)
         task = ray.remote(num_cpus=1, max_retries=TASK_RETRIES)(execute)
-        fingerprint = code_fingerprint()
+        fingerprint = node_fingerprint()
         queue = list(range(len(jobs)))[::-1]
         pending: dict[Any, int] = {}
         while queue or pending:

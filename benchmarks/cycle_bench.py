@@ -12,9 +12,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from twin.cell.methods import twin_cycle  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
 from twin.cell.run import move_to  # noqa: E402
+from twin.cell.twin_wiring import twin_cycle  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.pile import PileConfig, new_pile  # noqa: E402
 from twin.sim.redrop import redrop_parts  # noqa: E402
@@ -30,7 +30,7 @@ def main() -> None:
     rows = []
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, args.method)
+        cycle = twin_cycle(world, driver, args.method, verify=False)
         for k in range(args.cycles):
             t_sim = world.data.time
             r = cycle.run_once(k)

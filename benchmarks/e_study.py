@@ -53,7 +53,8 @@ from planner.config import PlannerConfig  # noqa: E402
 from planner.grasp.grasps import Grasp, PlanResult  # noqa: E402
 from planner.presets import PRESETS  # noqa: E402
 from planner.types import DepthFrame  # noqa: E402
-from twin.cell.cycle import CycleResult, PickCycle  # noqa: E402
+from twin.cell.cycle import PickCycle  # noqa: E402
+from twin.cell.outcome import CycleResult  # noqa: E402
 from twin.cli.common import seed_range  # noqa: E402
 from twin.learn.dataset import SKIPPED, entanglement_at  # noqa: E402
 from twin.sim.pile import PILE_KINDS  # noqa: E402
@@ -92,9 +93,9 @@ def _verdict(r: CycleResult) -> list[Any]:
 def run_pile(seed: int, kind: str, picks: int, n: int, probe_top: bool) -> dict[str, Any]:
     """One pile's candidate rows and per-state records (runs in this process)."""
     from planner.grasp.plan import plan
-    from twin.cell.methods import twin_cycle
     from twin.cell.poses import observe_pose_full
     from twin.cell.run import move_to
+    from twin.cell.twin_wiring import twin_cycle
     from twin.sim.driver import SimDriver
     from twin.sim.noise import DepthNoiseConfig, apply_depth_noise
     from twin.sim.pile import PileConfig, new_pile
@@ -120,7 +121,7 @@ def run_pile(seed: int, kind: str, picks: int, n: int, probe_top: bool) -> dict[
 
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, "graspability", planner=cand_cfg)
+        cycle = twin_cycle(world, driver, "graspability", planner=cand_cfg, verify=False)
         for k in range(picks):
             clean = driver.capture()
             noisy = dataclasses.replace(clean, depth=apply_depth_noise(clean.depth, noise_rng,

@@ -20,9 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from twin.cell.methods import METHODS, twin_cycle  # noqa: E402
+from planner.grasp.methods import METHODS  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
 from twin.cell.run import move_to  # noqa: E402
+from twin.cell.twin_wiring import twin_cycle  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.pile import PILE_KINDS, PileConfig, new_pile  # noqa: E402
 from twin.sim.redrop import redrop_parts  # noqa: E402
@@ -30,7 +31,7 @@ from twin.sim.redrop import redrop_parts  # noqa: E402
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("method", choices=[m for m in METHODS if m != "cnn"])
+    ap.add_argument("method", choices=[m for m in METHODS if not METHODS[m].needs_model])
     ap.add_argument("pile", choices=PILE_KINDS)
     ap.add_argument("seed", type=int)
     ap.add_argument("--picks", type=int, default=20)
@@ -40,8 +41,8 @@ def main() -> int:
     lifted: list[tuple[int, ...]] = []
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, args.method)
-        judge = cycle.verifier.after_lift
+        cycle = twin_cycle(world, driver, args.method, verify=False)
+        judge = cycle.judge.after_lift
 
         def after_lift(arm: str, width: float):  # record who came up, then judge as usual
             verdict = judge(arm, width)
@@ -49,7 +50,7 @@ def main() -> int:
             return verdict
 
         # wraps the verifier's method in place on purpose (benchmark-only instrumentation)
-        cycle.verifier.after_lift = after_lift  # type: ignore[method-assign]
+        cycle.judge.after_lift = after_lift  # type: ignore[method-assign]
         dropped: list[int] = []
         repicks = singles = 0
         for k in range(args.picks):

@@ -46,10 +46,11 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
-from twin.cell.methods import METHODS, twin_cycle  # noqa: E402
+from planner.grasp.methods import METHODS  # noqa: E402
 from twin.cell.poses import observe_pose_full, staging_config  # noqa: E402
 from twin.cell.run import SINGLE_OUTCOMES, move_to  # noqa: E402
 from twin.cell.telemetry import RunRecorder  # noqa: E402
+from twin.cell.twin_wiring import twin_cycle  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402

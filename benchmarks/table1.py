@@ -27,7 +27,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from twin.bench.bench import PickRow, base_method
+from twin.bench.bench import PickRow, row_from_dict
 from twin.bench.report import markdown_table
 
 ALIASES = {"cycle_wall_s": ("cycle_wall_s", "cycle_s")}  # older CSVs name it cycle_s
@@ -46,14 +46,15 @@ def read_rows(path: Path) -> list[PickRow]:
                 kind = fld.type if isinstance(fld.type, str) else fld.type.__name__
                 value = raw[name]
                 kw[fld.name] = int(value) if kind == "int" else (
-                    float(value) if kind == "float" else value)
-            out.append(PickRow(**kw))  # type: ignore[arg-type]  # built from the fields
+                    float(value) if kind == "float" else (
+                        value == "True" if kind == "bool" else value))
+            out.append(row_from_dict(kw))  # older CSVs: "+verify" in the method column
     return out
 
 
 def label(row: PickRow) -> PickRow:
     """The row with its method labelled by preset (graspability stays as it is)."""
-    if base_method(row.method)[0] == "graspability":
+    if row.method == "graspability":
         return row
     return dataclasses.replace(row, method=f"{row.method} ({row.preset})")
 

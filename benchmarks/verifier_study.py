@@ -39,10 +39,10 @@ def _seeds(text: str) -> range:
 def run_job(job: tuple[int, bool, str, str]) -> list[dict[str, object]]:
     """One fresh pile; a row per staging check."""
     seed, noise, method, mode = job
-    from twin.cell.methods import twin_cycle
     from twin.cell.observer import CycleObserverBase
     from twin.cell.poses import observe_pose_full
     from twin.cell.run import move_to
+    from twin.cell.twin_wiring import twin_cycle
     from twin.sim.camera import CameraConfig
     from twin.sim.driver import SimDriver
     from twin.sim.noise import DepthNoiseConfig
@@ -79,20 +79,20 @@ def run_job(job: tuple[int, bool, str, str]) -> list[dict[str, object]]:
         from drivers.errors import DriverError
         from planner.errors import PlannerError
         from planner.grasp.plan import plan
-        from twin.cell.verified import VerifiedPicking
+        from twin.cell.verified import VerifiedCycle
 
         frame = driver.capture()
         result = plan(frame, cycle.cfg.method, cycle.cfg.planner)
-        verified = VerifiedPicking(cycle, cycle.cfg.staging, cycle.cfg.recovery)
+        verified = VerifiedCycle(cycle.ops)
         for rank, grasp in enumerate(result.grasps[: cycle.cfg.max_candidates]):
-            chosen = verified._first_plan([grasp], verified._staging_above(),
+            chosen = verified.first_plan([grasp], verified.staging_above(),
                                           cycle.cfg.staging.lower, [])
             if chosen is None:
                 continue
             snap = world.snapshot()
             try:
-                verified._lay_down(chosen[2])
-                verified._check("laid", frame, verified._capture())
+                verified.lay_down(chosen[2])
+                verified.check("laid", frame, verified.capture())
                 rows[-1].update(rank=rank, n_lifted=verified.n_lifted)
             except (DriverError, PlannerError) as e:  # a blocked arm: count it, go on
                 print(f"seed {seed} rank {rank}: {type(e).__name__}: {e}", file=sys.stderr)

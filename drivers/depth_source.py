@@ -23,7 +23,9 @@ class DepthSource(Protocol):
     sources that do not need it, such as ``drivers.file_camera.FileCamera``).
     """
 
-    intrinsics: Intrinsics | None
+    @property
+    def intrinsics(self) -> Intrinsics | None:
+        """The camera's intrinsics (None until known)."""
 
     def open(self, client: object | None) -> None:
         """Start (subscribe, open files); raise DriverError if impossible."""

@@ -6,9 +6,19 @@ import math
 import numpy as np
 import pytest
 
-from twin.bench.bench import Trial, pour_seed, repour, run_trials, sign_test, trials_for, wilson
+from planner.config import PlannerConfig
+from planner.grasp.methods import METHODS, grasp_method
+from twin.bench.bench import (
+    Trial,
+    pour_seed,
+    repour,
+    row_from_dict,
+    sign_test,
+    trials_for,
+    wilson,
+)
 from twin.bench.report import markdown_table
-from twin.cell.methods import method_setup
+from twin.bench.sweep import run_trials, trial_key
 from twin.cli.main import main
 from twin.sim.pile import PileConfig, new_pile
 from twin.sim.redrop import redrop_parts
@@ -97,19 +107,35 @@ def test_table_marks_paper_columns():
 
 
 def test_method_names_map_to_planner_settings():
-    assert method_setup("graspability")[0] == "graspability"
-    assert method_setup("cnn")[0] == "graspability"  # the CNN re-orders graspability's grasps
-    method, cfg = method_setup("topology")
-    assert method == "topology" and cfg.select.search == "regions"
-    method, cfg = method_setup("topology-rerank")
-    assert method == "topology" and cfg.select.search == "candidates"
+    base = PlannerConfig()
+    assert grasp_method("graspability").algorithm == "graspability"
+    cnn = grasp_method("cnn")  # the CNN re-orders graspability's grasps
+    assert cnn.algorithm == "graspability" and cnn.needs_model
+    topo = grasp_method("topology")
+    assert topo.algorithm == "topology" and topo.config(base).select.search == "regions"
+    assert topo.fallback == "graspability"  # unreachable low-E grasps: plain graspability
+    rerank = grasp_method("topology-rerank")
+    assert rerank.algorithm == "topology" and rerank.fallback is None
+    assert rerank.config(base).select.search == "candidates"
+    assert [m for m in METHODS.values() if m.needs_model] == [cnn]
     with pytest.raises(ValueError, match="method must be one of"):
-        method_setup("tangle-magic")
+        grasp_method("tangle-magic")
+
+
+def test_old_journal_and_csv_records_with_a_verify_suffix_read_as_the_verify_column():
+    fields = dict(seed=1, pile="c", trial=0, pick=0, outcome="success", n_lifted=1,
+                  plan_ms=1.0, motion_ms=1.0, cycle_wall_s=1.0, reason="")
+    old = row_from_dict({**fields, "method": "topology+verify"})
+    new = row_from_dict({**fields, "method": "topology", "verify": True})
+    assert old == new and old.method == "topology" and old.verify
+    assert not row_from_dict({**fields, "method": "topology"}).verify
+    trial = Trial(pile="c", method="topology", trial=0, seed=5, picks=1, verify=True)
+    assert trial_key(trial)["method"] == "topology+verify" and "verify" not in trial_key(trial)
 
 
 def test_repour_gives_every_method_the_same_pile_whatever_came_before():
     trial = Trial(pile="mixed", method="graspability", trial=0, seed=70, picks=2, count=5,
-                  protocol="repour")
+                  protocol="repour", verify=False)
     a, _ = new_pile(PileConfig(kind="mixed", count=5, seed=70))
     b, _ = new_pile(PileConfig(kind="mixed", count=5, seed=70))
     b.set_part_pose(0, TRAY_CENTER["larm"] + [0, 0, 0.01], [1, 0, 0, 0])  # another history
@@ -151,5 +177,5 @@ def test_presets_reach_the_trials_and_the_planner(monkeypatch):
     monkeypatch.setattr(bench, "twin_cycle", fake_cycle)
     with pytest.raises(RuntimeError, match="stop after"):
         bench.run_trial(Trial(pile="c", method="topology", trial=0, seed=0, picks=1, count=3,
-                              preset="paper"))
+                              preset="paper", verify=False))
     assert seen == [preset("paper")]

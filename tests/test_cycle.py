@@ -12,12 +12,14 @@ from rerun.chunk import RrdReader
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.motion.ik import top_down_grasp_pose
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
-from twin.cell.cycle import OUTCOMES, CycleConfig, PickCycle
+from twin.cell.cycle import PickCycle
+from twin.cell.cycle_config import CycleConfig
 from twin.cell.observer import CycleObserverBase
+from twin.cell.outcome import OUTCOMES
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 from twin.cell.run import move_to, run_picks
 from twin.cell.telemetry import RunRecorder
-from twin.cell.verifiers import OracleVerifier
+from twin.cell.twin_wiring import OracleJudge
 from twin.sim.camera import SimDepthCamera
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.driver import SimDriver
@@ -41,7 +43,7 @@ def _cell(world, arm="larm", method="topology", observers=(), on_step=None):
     drv = SimDriver(world, on_step=on_step)
     drv.connect()
     move_to(drv, observe_pose_full())
-    cycle = PickCycle(drv, OracleVerifier(world), CycleConfig(method=method, arm=arm),
+    cycle = PickCycle(drv, OracleJudge(world), CycleConfig(method=method, arm=arm),
                       observe_pose(arm), drop_pose(arm),
                       motion_check=CellCollisionChecker(world).check, observers=observers)
     return drv, cycle

@@ -97,6 +97,76 @@ def arrows() -> set[tuple[str, str, str]]:
     return bad
 
 
+# The modules of twin.cell that wire the simulator in (the twin's oracle and collision checks,
+# the twin's run, the real run's twin of the cell, the recordings' geometry); every other module
+# of twin.cell is the shared cycle, which runs the real cell too and imports no twin.sim.
+CELL_SIM_WIRING = {"twin.cell.twin_wiring", "twin.cell.sim_run", "twin.cell.real",
+                   "twin.cell.telemetry", "twin.cell.registry", "twin.cell.driver_factories"}
+
+
+def import_graph(package: str = "twin") -> dict[str, set[str]]:
+    """module -> the modules of ``package`` it imports (lazy and TYPE_CHECKING ones too)."""
+    graph = {}
+    for path in _modules():
+        src = _module_name(path)
+        if src.split(".")[0] == package:
+            graph[src] = {d for d in _imports(path) if d.split(".")[0] == package}
+    return graph
+
+
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles of ``graph``: its strongly connected parts of two or more modules
+    (each sorted), found with Tarjan's algorithm."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    circles: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.get(v, ()):
+            if w not in graph:
+                continue
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = []
+            while True:
+                w = stack.pop()
+                part.append(w)
+                if w == v:
+                    break
+            if len(part) > 1:
+                circles.append(sorted(part))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return circles
+
+
+def test_no_import_circles_in_twin():
+    assert import_circles(import_graph()) == []
+
+
+def test_the_circle_finder_finds_a_circle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": {"e"}}
+    assert import_circles(graph) == [["a", "b", "c"]]
+
+
+def test_the_shared_cycle_imports_no_simulator():
+    """The cycle, its strategies, ops, recovery, poses and runs' shared parts run the real cell:
+    only the wiring modules may reach twin.sim."""
+    shared = {m: deps for m, deps in import_graph().items()
+              if m.startswith("twin.cell") and m not in CELL_SIM_WIRING}
+    assert {m: sorted(d for d in deps if d.startswith("twin.sim"))
+            for m, deps in shared.items() if any(d.startswith("twin.sim") for d in deps)} == {}
+
+
 def test_every_layer_is_in_the_table():
     layers = {_layer(_module_name(p)) for p in _modules()}
     assert layers <= set(ALLOWED), f"add these layers to ALLOWED: {layers - set(ALLOWED)}"

@@ -9,10 +9,11 @@ import pytest
 
 from planner.grasp.learned import CnnRanker
 from planner.grasp.plan import plan
-from twin.cell.cycle import CycleConfig, PickCycle
+from twin.cell.cycle import PickCycle
+from twin.cell.cycle_config import CycleConfig
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 from twin.cell.run import move_to
-from twin.cell.verifiers import OracleVerifier
+from twin.cell.twin_wiring import OracleJudge
 from twin.cli import dataset as dataset_cli
 from twin.cli import train as train_cli
 from twin.learn.dataset import DatasetConfig, generate, load_dataset, pick_sample
@@ -77,7 +78,7 @@ def test_a_probe_is_undone_exactly_by_the_snapshot():
     world, _ = new_pile(PileConfig(kind="s", count=4, seed=10003))
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
-        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method="graspability"),
+        cycle = PickCycle(driver, OracleJudge(world), CycleConfig(method="graspability"),
                           observe_pose("larm"), drop_pose("larm"))
         result = plan(driver.capture(), "graspability")
         state = world.snapshot()
@@ -134,7 +135,7 @@ def test_an_interlocked_pair_is_labelled_not_single():
     settle(world, 1.5)
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
-        cycle = PickCycle(driver, OracleVerifier(world), CycleConfig(method="graspability"),
+        cycle = PickCycle(driver, OracleJudge(world), CycleConfig(method="graspability"),
                           observe_pose("larm"), drop_pose("larm"),
                           motion_check=CellCollisionChecker(world).check)
         frame = driver.capture()

@@ -23,8 +23,9 @@ from planner.io import save_depth_npy
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER
 from planner.types import DepthFrame, Intrinsics
+from twin.cell.driver_factories import nextage_driver
 from twin.cell.joints import arm_q7
-from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, make_driver
+from twin.cell.registry import DEFAULT_DRIVER, DRIVERS
 
 ROOT = Path(__file__).parents[1]
 INTR = Intrinsics(fx=60.0, fy=61.0, cx=31.5, cy=23.5, width=64, height=48)
@@ -50,7 +51,7 @@ def move(driver, delta=0.05, speed=0.25, arm="larm"):
 
 def test_registry_has_nextage_but_sim_stays_the_default():
     assert DEFAULT_DRIVER == "sim" and "nextage" in DRIVERS
-    drv = make_driver("nextage", host="robot-pc")
+    drv = nextage_driver(NextageConfig(host="robot-pc"))
     assert isinstance(drv, NextageDriver) and not drv.connected
     assert drv.config.port == 9090 and drv.config.speed_scale == 0.25
 

@@ -270,8 +270,10 @@ socket.socket.connect = refuse
 socket.create_connection = refuse
 import drivers.nextage.driver, drivers.nextage.rosbridge, drivers.nextage.ros_camera
 import drivers.loopback.server, twin.cell.real
-from twin.cell.registry import make_driver
-d = make_driver("nextage", host="robot-pc")
+from drivers.nextage.config import NextageConfig
+from twin.cell.driver_factories import nextage_driver
+import twin.cell.registry
+d = nextage_driver(NextageConfig(host="robot-pc"))
 assert not d.connected
 print("ok")
 """

@@ -10,10 +10,11 @@ import pytest
 from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER, named_pose
-from twin.cell.cycle import judge
+from twin.cell.judges import WidthJudge
+from twin.cell.outcome import judge
 from twin.cell.real import CONFIRM_FLAG, move_to_observe
-from twin.cell.verifiers import WidthVerifier
 from twin.cli.main import build_parser, main
+from twin.cli.pick import run_config
 from twin.cli.pile import save_depth_frame
 from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.collision import CellCollisionChecker
@@ -50,7 +51,9 @@ def pick_args(port, frames, tmp_path, *extra):
 
 def test_d8_sim_is_the_default_driver_and_nextage_is_offered():
     args = build_parser().parse_args(["pick"])
-    assert args.driver == "sim" and args.speed_scale == 0.25 and not args.confirm_real
+    assert args.driver == "sim" and not args.confirm_real
+    real = run_config(build_parser().parse_args(["pick", "--host", "robot-pc"])).real
+    assert real.speed_scale == 0.25 and real.robot is not None and real.robot.port == 9090
     assert build_parser().parse_args(["pick", "--driver", "nextage"]).driver == "nextage"
 
 
@@ -114,7 +117,7 @@ def test_a_gripper_fault_ends_the_run_without_resuming(server, frames, tmp_path)
 
 
 def test_d7_the_width_verifier_trusts_the_hand_only_when_it_closed_on_something():
-    verdict = WidthVerifier().after_lift("larm", 0.0)
+    verdict = WidthJudge().after_lift("larm", 0.0)
     assert verdict.n_lifted is None
     assert judge(verdict, 0.0)[0] == "empty_grasp"  # fingers closed on nothing
     outcome, reason = judge(verdict, 0.002)

@@ -124,7 +124,8 @@ def test_a_killed_worker_is_rerun_and_every_row_comes_once(cluster, local_rows, 
 
 
 def test_a_raising_job_is_reported_by_name_and_seed_and_the_others_run(cluster):
-    bad = Trial(pile="mixed", method="cnn", trial=0, seed=77, picks=1, count=4)  # no model
+    bad = Trial(pile="mixed", method="cnn", trial=0, seed=77, picks=1, count=4,  # no model
+                verify=False)
     jobs = [Job(name="tangle s pile", seed=3, fn=tangle_pile,
                 arg=TanglePile(kind="s", seed=3, top_k=1, count=4)),
             Job(name="bench mixed cnn trial 0", seed=77, fn=run_trial, arg=bad),

@@ -15,12 +15,13 @@ from planner.grasp.plan import plan
 from planner.motion.ik import top_down_grasp_pose
 from planner.nextage import JOINT_BY_NAME
 from planner.types import DepthFrame
-from twin.cell.cycle import CycleConfig, PickCycle
+from twin.cell.cycle import PickCycle
+from twin.cell.cycle_config import CycleConfig
 from twin.cell.observer import CycleObserverBase
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.run import move_to, run_picks, write_summary
-from twin.cell.verified import VerifiedPicking
-from twin.cell.verifiers import OracleVerifier
+from twin.cell.twin_wiring import OracleJudge
+from twin.cell.verified import VerifiedCycle, VerifiedPicking
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.driver import SimDriver
 from twin.sim.fixtures import interlocked_c_pair, isolated_part
@@ -50,8 +51,9 @@ def _cell(world, log, driver=None):
     drv = driver or SimDriver(world)
     drv.connect()
     move_to(drv, observe_pose_full())
-    cfg = CycleConfig(method="graspability", verify=True, staging=staging_config("larm"))
-    cycle = PickCycle(drv, OracleVerifier(world), cfg, observe_pose("larm"), drop_pose("larm"),
+    cfg = CycleConfig(method="graspability", staging=staging_config("larm"))
+    cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
+                      strategy=VerifiedPicking(),
                       motion_check=CellCollisionChecker(world).check, observers=(log,))
     return drv, cycle
 
@@ -64,23 +66,22 @@ def _grasp(xyz, yaw=0.0):
 
 def _run_forced(cycle, grasp):
     """One verified cycle that tries ``grasp`` first (then whatever the planner finds)."""
-    verified = VerifiedPicking(cycle, cycle.cfg.staging, cycle.cfg.recovery)
     frame = cycle.driver.capture()
-    cycle.verifier.start_cycle()
+    cycle.judge.start_cycle()
     planned = plan(frame, "graspability")
     result = PlanResult(method="graspability", grasps=[grasp, *planned.grasps])
-    r = verified.run(0, frame, result, {}, time.perf_counter())
-    return dataclasses.replace(r, delivered=cycle.verifier.delivered("larm"))
+    r = VerifiedCycle(cycle.ops).run(0, frame, result, {}, time.perf_counter())
+    return dataclasses.replace(r, delivered=cycle.judge.delivered("larm"))
 
 
 def _laid_check(world, arrange):
     """The camera check of parts that ``arrange`` lays on the staging spot, as a cycle would."""
     log = Log()
     drv, cycle = _cell(world, log)
-    verified = VerifiedPicking(cycle, cycle.cfg.staging, cycle.cfg.recovery)
+    verified = VerifiedCycle(cycle.ops)
     before = drv.capture()
     arrange()
-    check = verified._check("laid", before, drv.capture())
+    check = verified.check("laid", before, drv.capture())
     drv.disconnect()
     return check
 

@@ -19,3 +19,8 @@ class CameraConfigError(TwinError, ValueError):
 
 class SimulationError(TwinError, RuntimeError):
     """The physics went wrong (NaN state, solver warnings)."""
+
+
+class UsageError(TwinError, ValueError):
+    """The command line asks for something invalid: a bad option value, a file that cannot be
+    used, an option without the extra it needs (``twin`` exits with 2 on this one only)."""

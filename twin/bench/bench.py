@@ -5,25 +5,28 @@ Between picks, protocol "redrop" (the paper's) puts the lifted parts back into t
 (``twin.sim.redrop``), so the pile keeps its size; protocol "repour" pours a fresh pile of the
 same parts before every pick, from a seed of (trial seed, pick), so every method meets the very
 same pile at every pick (paired picks; no carry-over from a method's own earlier picks).
-Trials are independent seeded jobs (``twin.bench.sweep``), run on the local process pool or
-on a Ray cluster; the rows do not depend on the engine or the worker count, except the
-wall-clock timings (the columns ending in ``_ms`` and ``_wall_s``).
+Trials are independent seeded jobs (``twin.bench.sweep``, which imports this module and not
+the other way round), run on the local process pool or on a Ray cluster; the rows do not
+depend on the engine or the worker count, except the wall-clock timings (the columns ending
+in ``_ms`` and ``_wall_s``).
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from scipy.stats import binomtest
 
+from planner.grasp.methods import grasp_method, load_ranker
 from planner.presets import DEFAULT_PRESET
 from planner.presets import preset as planner_preset
-from twin.cell.methods import twin_cycle
 from twin.cell.poses import observe_pose_full
+from twin.cell.twin_wiring import twin_cycle
 from twin.sim.camera import CameraConfig
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.pile import PileConfig, PileKind, make_pile, new_pile, pile_kind
@@ -45,13 +48,14 @@ PAPER_DECISION_S = {"graspability": 2.1, "cnn": 2.7, "topology": 7.8}
 
 @dataclass(frozen=True, slots=True)
 class Trial:
-    """One trial: a pile, a method, a seed, a number of picks."""
+    """One trial: a pile, a method with or without the camera check, a seed, a number of picks."""
 
     pile: PileKind
-    method: str  # one of twin.cell.methods.METHODS, optionally + VERIFY_SUFFIX
+    method: str  # a name of planner.grasp.methods.METHODS
     trial: int
     seed: int
     picks: int
+    verify: bool  # the camera check and recovery (the VerifiedPicking strategy)
     noise: bool = False
     count: int = 10
     arm: str = "larm"
@@ -83,6 +87,7 @@ class PickRow:
     seed: int
     pile: str
     method: str
+    verify: bool
     trial: int
     pick: int
     outcome: str
@@ -99,20 +104,38 @@ class PickRow:
     preset: str = DEFAULT_PRESET
 
 
-VERIFY_SUFFIX = "+verify"
-"""A method label ending in this runs the method with the camera check and recovery."""
+VERIFY_LABEL = "+verify"
+"""Shown after a method's name in tables and progress bars when its picks were camera-checked
+(a display label only: the rows carry ``verify`` as a column)."""
 
 
-def base_method(label: str) -> tuple[str, bool]:
-    """(product method, verify?) of a bench label such as ``graspability+verify``."""
-    if label.endswith(VERIFY_SUFFIX):
-        return label[: -len(VERIFY_SUFFIX)], True
-    return label, False
+def variant_label(method: str, verify: bool) -> str:
+    """The table label of ``method`` with or without the camera check."""
+    return f"{method}{VERIFY_LABEL}" if verify else method
+
+
+def row_label(row: PickRow) -> str:
+    """The table label of a row's method and camera-check setting."""
+    return variant_label(row.method, row.verify)
+
+
+def row_from_dict(record: Mapping[str, object]) -> PickRow:
+    """A row from its dict (``as_dict``, a journal line).
+
+    Records written before ``verify`` was a column carry it as a ``"+verify"`` suffix of the
+    method instead; they are read as the same row.
+    """
+    d = dict(record)
+    if "verify" not in d:
+        method = str(d["method"])
+        d["verify"] = method.endswith(VERIFY_LABEL)
+        d["method"] = method.removesuffix(VERIFY_LABEL)
+    return PickRow(**d)  # type: ignore[arg-type]
 
 
 def is_single(row: PickRow) -> bool:
     """The pick put exactly one part in the tray (unverified: the oracle saw one lifted)."""
-    if base_method(row.method)[1]:
+    if row.verify:
         return row.outcome in ("success", "success_after_retry") and row.delivered == 1
     return row.outcome == "success"
 
@@ -130,20 +153,21 @@ def run_trial(trial: Trial) -> list[PickRow]:
     with driver:
         move_to(driver, observe_pose_full())
         rerank = None
-        method, verify = base_method(trial.method)
-        if method == "cnn":
-            from planner.grasp.learned import CnnRanker
-
+        if grasp_method(trial.method).needs_model:
             if trial.model is None:
-                raise ValueError("method 'cnn' needs a trained model (Trial.model)")
-            rerank = CnnRanker.load(trial.model).rank  # same candidates, learned order
-        cycle = twin_cycle(world, driver, method, trial.arm, planner=planner_preset(trial.preset),
-                           rerank=rerank, verify=verify)
+                raise ValueError(f"method {trial.method!r} needs a trained model (Trial.model)")
+            ranker = load_ranker(trial.method, Path(trial.model))
+            assert ranker is not None
+            rerank = ranker.rank  # same candidates, learned order
+        cycle = twin_cycle(world, driver, trial.method, trial.arm,
+                           planner=planner_preset(trial.preset), rerank=rerank,
+                           verify=trial.verify)
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
                 repour(world, trial, k)
             r = cycle.run_once(k)
             rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
+                                verify=trial.verify,
                                 trial=trial.trial, pick=k, outcome=r.outcome,
                                 n_lifted=r.n_lifted or 0, plan_ms=round(r.plan_ms, 3),
                                 motion_ms=round(r.motion_ms, 3), cycle_wall_s=round(r.cycle_s, 3),
@@ -161,8 +185,10 @@ def run_trial(trial: Trial) -> list[PickRow]:
 
 def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
                seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
-               protocol: str = "redrop", preset: str = DEFAULT_PRESET) -> list[Trial]:
-    """All trials; seeds depend on pile and trial only (shared by methods)."""
+               protocol: str = "redrop", preset: str = DEFAULT_PRESET,
+               checks: Sequence[bool] = (False,)) -> list[Trial]:
+    """All trials: every method once per camera-check setting in ``checks`` (in that order);
+    seeds depend on pile and trial only (shared by methods and settings)."""
     chosen = next((p for p in PROTOCOLS if p == protocol), None)
     if chosen is None:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
@@ -172,25 +198,10 @@ def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, pick
         for t in range(n_trials):
             seed = seed0 + 1000 * p_i + t
             out.extend(Trial(pile=pile_kind(pile), method=m, trial=t, seed=seed, picks=picks,
-                             noise=noise, count=count, model=model, protocol=chosen,
-                             preset=preset)
-                       for m in methods)
+                             verify=v, noise=noise, count=count, model=model,
+                             protocol=chosen, preset=preset)
+                       for m in methods for v in checks)
     return out
-
-
-def run_trials(trials: Iterable[Trial], workers: int = 1,
-               on_trial: Callable[[list[PickRow]], None] | None = None) -> list[PickRow]:
-    """Run trials serially or in ``workers`` local processes; rows in trial order either way.
-
-    Raises:
-        TwinError: a trial raised (the others ran to the end first).
-    """
-    from twin.bench.sweep import run_sweep
-    from twin.scale.engine import EngineConfig
-
-    result = run_sweep(list(trials), EngineConfig(workers=workers), on_trial=on_trial)
-    result.raise_failures()
-    return result.rows
 
 
 def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

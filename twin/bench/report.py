@@ -12,11 +12,12 @@ import numpy as np
 from twin.bench.bench import (
     PAPER_DECISION_S,
     PAPER_TABLE,
-    VERIFY_SUFFIX,
     PickRow,
     as_dict,
     is_single,
+    row_label,
     sign_test,
+    variant_label,
     wilson,
 )
 
@@ -32,8 +33,8 @@ def write_csv(rows: Sequence[PickRow], path: Path) -> None:
 
 
 def rates(rows: Sequence[PickRow], pile: str | None, method: str) -> tuple[int, int]:
-    """(successes, picks) for a pile (None = all) and method."""
-    sel = [r for r in rows if r.method == method and (pile is None or r.pile == pile)]
+    """(successes, picks) for a pile (None = all) and method label (``row_label``)."""
+    sel = [r for r in rows if row_label(r) == method and (pile is None or r.pile == pile)]
     return sum(is_single(r) for r in sel), len(sel)
 
 
@@ -63,7 +64,7 @@ def markdown_table(rows: Sequence[PickRow], piles: Sequence[str], methods: Seque
         lines.append("| " + " | ".join(cells) + " |")
     times = ["median decision time"]
     for m in methods:
-        ms = [r.plan_ms for r in rows if r.method == m]
+        ms = [r.plan_ms for r in rows if row_label(r) == m]
         times.append(f"{np.median(ms):.1f} ms" if ms else "-")
     times += [f"{PAPER_DECISION_S[m]:.1f} s" for m in methods if m in PAPER_DECISION_S]
     lines.append("| " + " | ".join(times) + " |")
@@ -76,7 +77,7 @@ def markdown_table(rows: Sequence[PickRow], piles: Sequence[str], methods: Seque
               "|" + "---|" * (2 + len(outcome_names))]
     for pile in piles:
         for m in methods:
-            sel = [r for r in rows if r.pile == pile and r.method == m]
+            sel = [r for r in rows if r.pile == pile and row_label(r) == m]
             counts = [str(sum(r.outcome == o for r in sel)) for o in outcome_names]
             lines.append(f"| {PILE_LABEL.get(pile, pile)} | {m} | " + " | ".join(counts) + " |")
     return "\n".join(lines) + "\n"
@@ -90,7 +91,7 @@ def paired_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
     """
     if len(methods) < 2:
         return []
-    by = {(r.method, r.seed, r.trial, r.pick): is_single(r) for r in rows
+    by = {(row_label(r), r.seed, r.trial, r.pick): is_single(r) for r in rows
           if r.pick == 0 or r.protocol == "repour"}
     base = methods[0]
     out = [f"Paired with {base} on the same pile states (single for this method and not for "
@@ -126,14 +127,15 @@ def _verify_metrics(sel: Sequence[PickRow]) -> dict[str, str]:
 
 
 def verify_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
-    """Each ``<method>+verify`` against ``<method>`` on the same picks (paired)."""
+    """Each method with the camera check against itself without, on the same picks (paired)."""
     out: list[str] = []
     for m in methods:
-        if m.endswith(VERIFY_SUFFIX) or f"{m}{VERIFY_SUFFIX}" not in methods:
+        off_rows = [r for r in rows if row_label(r) == m and not r.verify]
+        v = variant_label(off_rows[0].method, True) if off_rows else None
+        if v is None or v not in methods:
             continue
-        v = f"{m}{VERIFY_SUFFIX}"
-        off = _verify_metrics([r for r in rows if r.method == m])
-        on = _verify_metrics([r for r in rows if r.method == v])
+        off = _verify_metrics(off_rows)
+        on = _verify_metrics([r for r in rows if row_label(r) == v])
         out += [f"Camera check and recovery, {m}: the same picks with the check off and on",
                 "", f"| | {m} | {v} |", "|---|---|---|"]
         out += [f"| {k} | {off[k]} | {on[k]} |" for k in off]

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from twin.bench.bench import PickRow, Trial, run_trial
+from twin.bench.bench import PickRow, Trial, row_from_dict, run_trial, variant_label
 from twin.errors import TwinError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
@@ -26,13 +26,19 @@ JOURNAL = "jobs.jsonl"
 
 
 def trial_key(trial: Trial) -> dict[str, Any]:
-    """Everything that fixes a trial's rows (the journal key)."""
-    return {"job": "bench", **dataclasses.asdict(trial)}
+    """Everything that fixes a trial's rows (the journal key).
+
+    The camera check stays in the key as the method's label suffix, as journals written
+    before ``verify`` was a field have it, so they keep resuming.
+    """
+    fields = dataclasses.asdict(trial)
+    fields["method"] = variant_label(fields["method"], fields.pop("verify"))
+    return {"job": "bench", **fields}
 
 
 def trial_name(trial: Trial) -> str:
     """A trial's name in reports."""
-    return f"bench {trial.pile} {trial.method} trial {trial.trial}"
+    return f"bench {trial.pile} {variant_label(trial.method, trial.verify)} trial {trial.trial}"
 
 
 def trial_jobs(trials: Sequence[Trial]) -> list[Job[list[PickRow]]]:
@@ -78,7 +84,7 @@ def run_sweep(trials: Sequence[Trial], engine: EngineConfig, journal: Path | Non
     by_index: dict[int, list[PickRow]] = {}
     for i, k in enumerate(keys):
         if k in found:
-            by_index[i] = [PickRow(**r) for r in found[k]]
+            by_index[i] = [row_from_dict(r) for r in found[k]]
             if on_trial is not None:
                 on_trial(by_index[i])
     if by_index:
@@ -102,3 +108,15 @@ def run_sweep(trials: Sequence[Trial], engine: EngineConfig, journal: Path | Non
     stats = run_jobs(trial_jobs([trials[i] for i in todo]), engine, finished)
     rows = [r for i in sorted(by_index) for r in by_index[i]]
     return SweepResult(rows=rows, stats=stats, resumed=len(trials) - len(todo))
+
+
+def run_trials(trials: Iterable[Trial], workers: int = 1,
+               on_trial: Callable[[list[PickRow]], None] | None = None) -> list[PickRow]:
+    """Run trials serially or in ``workers`` local processes; rows in trial order either way.
+
+    Raises:
+        TwinError: a trial raised (the others ran to the end first).
+    """
+    result = run_sweep(list(trials), EngineConfig(workers=workers), on_trial=on_trial)
+    result.raise_failures()
+    return result.rows

@@ -17,10 +17,11 @@ from planner.grasp.grasps import PlanResult
 from planner.motion.pick import PickPlan
 from planner.types import DepthFrame, JointGroup, JointTrajectory
 
-if TYPE_CHECKING:  # only types: the cycle module imports this one
-    from twin.cell.cycle import CycleResult
-    from twin.cell.verified import Recovery, StagingCheck
-    from twin.cell.verifiers import LiftVerdict
+if TYPE_CHECKING:  # only types
+    from twin.cell.judges import LiftVerdict
+    from twin.cell.outcome import CycleResult
+    from twin.cell.recovery import Recovery
+    from twin.cell.staging_check import StagingCheck
 
 
 class CycleObserver(Protocol):
@@ -47,7 +48,7 @@ class CycleObserver(Protocol):
         """A gripper command and the state it reached."""
 
     def on_verdict(self, verdict: LiftVerdict, width: float) -> None:
-        """The verifier's verdict after the lift; ``width`` is the closed finger gap [m]."""
+        """The lift judge's verdict after the lift; ``width`` is the closed finger gap [m]."""
 
     def on_check(self, check: StagingCheck) -> None:
         """A camera check of the staging spot: frames compared, counted pixels, verdict."""

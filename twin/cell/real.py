@@ -24,23 +24,24 @@ import numpy.typing as npt
 from drivers.base import CellDriver
 from drivers.depth_source import DepthSource, WithBinRoi
 from drivers.errors import DriverError
-from drivers.nextage.config import HandConfig, NextageConfig
+from planner.layout import CellLayout
 from planner.motion.pick import PickPlan
-from planner.motion.trajectory import arm_limits, plan_segment, split_groups
-from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
+from planner.nextage import JOINT_BY_NAME
 from planner.presets import preset
-from twin.cell.cycle import CycleConfig, CycleResult, PickCycle, Ranker
-from twin.cell.joints import arm_q7
-from twin.cell.methods import method_setup
+from twin.cell.cycle import PickCycle
+from twin.cell.cycle_config import CycleConfig
+from twin.cell.driver_factories import nextage_driver
+from twin.cell.judges import WidthJudge
 from twin.cell.observer import CycleObserver, CycleObserverBase
+from twin.cell.ops import Ranker
+from twin.cell.outcome import CycleResult
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
-from twin.cell.registry import make_driver
-from twin.cell.run import RunReport, new_run_dir, run_picks, write_summary
+from twin.cell.run import RunReport, move_to, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
+from twin.cell.strategy import strategy_for
 from twin.cell.telemetry import RunRecorder
-from twin.cell.verifiers import WidthVerifier
 from twin.sim.collision import CellCollisionChecker
-from twin.sim.world import BIN_CENTER_XY, BIN_FLOOR_Z, BIN_INNER_HALF, BIN_RIM_Z, TwinWorld
+from twin.sim.world import TwinWorld
 
 log = logging.getLogger(__name__)
 CONFIRM_FLAG = "--i-understand-this-moves-a-real-robot"
@@ -79,11 +80,12 @@ def real_camera(cfg: RealCellConfig) -> DepthSource:
     return RosDepthCamera(RosCameraConfig(image_topic=cfg.camera_topic or ""), pose)
 
 
-def bin_interior_corners() -> npt.NDArray[np.float64]:
-    """(8, 3) world corners of the bin's interior, at floor and rim height [m]."""
-    (cx, cy), (hx, hy) = BIN_CENTER_XY, BIN_INNER_HALF
+def bin_interior_corners(layout: CellLayout) -> npt.NDArray[np.float64]:
+    """(8, 3) world corners of the layout's bin interior, at floor and rim height [m]."""
+    b = layout.bin
+    (cx, cy), (hx, hy) = b.center_xy, b.inner_half
     return np.array([[cx + sx * hx, cy + sy * hy, z] for sx in (-1, 1) for sy in (-1, 1)
-                     for z in (BIN_FLOOR_Z, BIN_RIM_Z)])
+                     for z in (b.floor_z, b.rim_z)])
 
 
 def _refusal(cfg: PickRunConfig) -> str | None:
@@ -92,7 +94,7 @@ def _refusal(cfg: PickRunConfig) -> str | None:
     if not real.confirmed:
         return ("refusing to run: --driver nextage moves a REAL robot. Clear the cell, keep "
                 f"the e-stop in reach, then add {CONFIRM_FLAG}")
-    if not real.host:
+    if real.robot is None:
         return "--driver nextage needs --host (the robot PC running rosbridge_server)"
     if not (real.camera_dir or real.camera_topic):
         return "--driver nextage needs --camera-topic TOPIC or --camera-dir DIR"
@@ -123,18 +125,12 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         log.error("%s", problem)
         return RunReport(summary=None, run_dir=None, exit_code=2)
     real = cfg.real
-    if not 0 < real.speed_scale <= 1:
-        raise ValueError("--speed-scale must be in (0, 1]")
+    assert real.robot is not None  # _refusal
     if real.speed_scale > REAL_SPEED_SCALE:
         log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
                     real.speed_scale, REAL_SPEED_SCALE)
-    method, planner = method_setup(cfg.method, preset(cfg.preset))
-    hand = HandConfig(service=real.dio_service, n_bytes=real.dio_bytes, pins=dict(real.dio_pins),
-                      settle=real.gripper_settle)
-    config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,
-                           hand=hand, proxy=real.proxy, state_max_age=real.state_max_age)
-    driver = make_driver("nextage", config=config,
-                         camera=WithBinRoi(real_camera(real), bin_interior_corners()))
+    driver = nextage_driver(real.robot, WithBinRoi(real_camera(real),
+                                                   bin_interior_corners(cfg.layout)))
     world = TwinWorld([])  # the cell without parts: collision checks and recordings
     t_run = time.monotonic()
 
@@ -157,7 +153,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
     run_id, run_dir = new_run_dir(cfg, cfg.method)
     try:
         checker = CellCollisionChecker(world)
-        problem = move_to_observe(driver, checker, sync, real.speed_scale)
+        problem = move_to_observe(driver, checker, sync, real.speed_scale, cfg.layout)
         if problem:
             log.error("not moving: the way to the observe pose %s. %s", problem, START_POSE_HINT)
             return RunReport(summary=None, run_dir=None, exit_code=2)
@@ -169,10 +165,12 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         recorder = RunRecorder(run_dir, run_id, world, cfg.arm, stream=cfg.stream, clock=clock,
                                sync=sync, replay=True)
         cycle = PickCycle(
-            driver, WidthVerifier(),
-            CycleConfig(method=method, arm=cfg.arm, speed_scale=real.speed_scale,
-                        planner=planner, verify=cfg.verify, staging=staging_config(cfg.arm)),
-            observe_pose(cfg.arm), drop_pose(cfg.arm), ranker=ranker, motion_check=check,
+            driver, WidthJudge(),
+            CycleConfig(method=cfg.method, arm=cfg.arm, speed_scale=real.speed_scale,
+                        planner=preset(cfg.preset), staging=staging_config(cfg.arm, cfg.layout),
+                        layout=cfg.layout),
+            observe_pose(cfg.arm, cfg.layout), drop_pose(cfg.arm, cfg.layout),
+            strategy=strategy_for(cfg.verify), ranker=ranker, motion_check=check,
             observers=(recorder, OutcomeLog(), *observers))
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     except DriverError as e:  # the move to the observe pose failed: already stopped
@@ -180,7 +178,8 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         return RunReport(summary=None, run_dir=None, exit_code=1)
     finally:
         driver.disconnect()
-    write_summary(run_dir, summary, driver="nextage")
+    write_summary(run_dir, summary, driver="nextage", verify=cfg.verify,
+                  cell=cfg.layout.to_dict())
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
 
@@ -192,24 +191,19 @@ START_POSE_HINT = (
 
 
 def move_to_observe(driver: CellDriver, checker: CellCollisionChecker,
-                    sync: Callable[[], None], speed_scale: float) -> str | None:
+                    sync: Callable[[], None], speed_scale: float,
+                    layout: CellLayout | None = None) -> str | None:
     """Each arm (with the torso) to its observe pose, every move checked against the cell.
 
     Returns:
         None when both arms arrived, else the contact the next move would make (not sent).
     """
-    target = observe_pose_full()
-    for arm in ("larm", "rarm"):
-        sync()
-        names = GROUPS["torso"] + GROUPS[arm]
-        goal = np.array([target[JOINT_NAMES.index(n)] for n in names])
-        seg = plan_segment(arm_q7(driver.read_joints(), arm), goal, arm_limits(arm),
-                           speed_scale=speed_scale)
-        problem = checker.check(PickPlan(arm=arm, phases={"observe": seg}, ik={}))
-        if problem:
-            return f"of {arm} collides ({problem})"
-        log.info("%s to the observe pose: %.1f s at speed scale %.2f", arm, seg.duration,
-                 speed_scale)
-        driver.execute(list(split_groups(seg, arm).values()))
-    sync()
-    return None
+    def check(move: PickPlan) -> str | None:
+        problem = checker.check(move)
+        if problem is None:
+            log.info("%s to the observe pose: %.1f s at speed scale %.2f", move.arm,
+                     move.phases["observe"].duration, speed_scale)
+        return problem
+
+    return move_to(driver, observe_pose_full(layout), speed_scale=speed_scale, check=check,
+                   sync=sync)

@@ -9,17 +9,20 @@ import signal
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from drivers.base import CellDriver
+from planner.motion.pick import PickPlan
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import ArmName
-from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle
+from twin.cell.cycle import PickCycle
 from twin.cell.joints import arm_q7
+from twin.cell.ops import MotionCheck
+from twin.cell.outcome import OUTCOMES, CycleResult
 from twin.cell.run_config import PickRunConfig
 
 log = logging.getLogger(__name__)
@@ -91,16 +94,32 @@ def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
 
 def move_to(driver: CellDriver, q_target: np.ndarray,
             arms: Iterable[ArmName] = ("larm", "rarm"),
-            speed_scale: float = 0.5) -> None:
-    """Joint-space move of each arm (torso included) to its entry of ``q_target`` (15,)."""
+            speed_scale: float = 0.5, *, check: MotionCheck | None = None,
+            sync: Callable[[], None] | None = None) -> str | None:
+    """Joint-space move of each arm (torso included) to its entry of ``q_target`` (15,).
+
+    ``check`` vetoes a planned move (its one phase is named "observe"); ``sync`` runs before
+    each arm's move is planned and after the last one (the real cell's twin follows the robot).
+
+    Returns:
+        None when every arm arrived, else the reason the next move was not sent.
+    """
     from planner.nextage import GROUPS, JOINT_NAMES
 
     for arm in arms:
+        if sync is not None:
+            sync()
         names = GROUPS["torso"] + GROUPS[arm]
         goal = np.array([q_target[JOINT_NAMES.index(n)] for n in names])
         start = arm_q7(driver.read_joints(), arm)
         segment = plan_segment(start, goal, arm_limits(arm), speed_scale=speed_scale)
+        problem = check(PickPlan(arm=arm, phases={"observe": segment}, ik={})) if check else None
+        if problem:
+            return f"of {arm} collides ({problem})"
         driver.execute(list(split_groups(segment, arm).values()))
+    if sync is not None:
+        sync()
+    return None
 
 
 class CtrlC:

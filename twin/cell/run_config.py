@@ -6,10 +6,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from drivers.nextage.config import DIO_SERVICE
+from drivers.nextage.config import NextageConfig
+from planner.layout import CellLayout, default_cell_layout
 from planner.presets import DEFAULT_PRESET, PRESET_NAMES
 
-REAL_SPEED_SCALE = 0.25  # joint speed scale of real-robot runs unless the user raises it
+REAL_SPEED_SCALE: float = NextageConfig(host="robot-pc").speed_scale
+"""Joint speed scale of real-robot runs unless the user raises it (``NextageConfig``'s)."""
+DEFAULT_VERIFY = True
+"""Whether a pick run checks every pick with the camera (``--verify``/``--no-verify``): the one
+default of the setting; code that builds a cycle itself says which it wants."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -17,36 +22,26 @@ class RealCellConfig:
     """How to reach and drive the real NEXTAGE (``--driver nextage``).
 
     Attributes:
-        host, port: robot PC running rosbridge_server (websocket).
+        robot: the driver's settings (host, port, speed scale, watchdog, hand DIO pins, ...);
+            None when no host was given (the run then refuses to start).
         camera_topic: ROS depth image topic, or None.
         camera_dir: folder of depth files to replay instead of a topic, or None.
         camera_loop: replay the folder in a loop.
         handeye: hand-eye TOML with ``world_T_cam`` (required with a topic).
-        speed_scale: joint speed scale in (0, 1].
         confirmed: the operator confirmed that the cell is clear and the e-stop at hand.
-        dio_service, dio_bytes: digital-output service and its width [bytes].
-        dio_pins: arm -> (CLOSE, OPEN) output numbers.
-        gripper_settle: valve stroke time [s].
-        proxy: HTTP/SOCKS proxy URL to the robot PC (None: connect directly, ignoring the
-            environment's proxy variables).
-        state_max_age: joint states older than this stop the robot [s] (the watchdog).
     """
 
-    host: str | None = None
-    port: int = 9090
+    robot: NextageConfig | None = None
     camera_topic: str | None = None
     camera_dir: Path | None = None
     camera_loop: bool = False
     handeye: Path | None = None
-    speed_scale: float = REAL_SPEED_SCALE
     confirmed: bool = False
-    dio_service: str = DIO_SERVICE
-    dio_bytes: int = 4
-    dio_pins: dict[str, tuple[int, int]] = field(
-        default_factory=lambda: {"larm": (23, 24), "rarm": (21, 22)})
-    gripper_settle: float = 0.5
-    proxy: str | None = None
-    state_max_age: float = 0.5
+
+    @property
+    def speed_scale(self) -> float:
+        """The joint speed scale in (0, 1] the run moves at."""
+        return self.robot.speed_scale if self.robot is not None else REAL_SPEED_SCALE
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -55,7 +50,7 @@ class PickRunConfig:
 
     Attributes:
         driver: registered driver name ("sim" or "nextage").
-        method: product method (see ``twin.cell.methods.METHODS``).
+        method: grasp method (a name of ``planner.grasp.methods.METHODS``).
         preset: planner preset (``planner.presets.PRESET_NAMES``).
         arm: picking arm.
         cycles: maximum cycles; max_failures: stop after this many failed cycles in a row.
@@ -64,8 +59,10 @@ class PickRunConfig:
             ``.rrd`` files are written either way.
         parts, count, seed: the twin's pile (sim only).
         noise: sensor noise on the twin's depth frames (sim only).
-        verify: check every pick with the bin camera at the staging spot and recover.
+        verify: check every pick with the bin camera at the staging spot and recover
+            (default ``DEFAULT_VERIFY``).
         real: real-cell settings (``driver == "nextage"`` only).
+        layout: the cell (``--cell FILE``; default: the shipped ``config/cell.toml``).
     """
 
     driver: str = "sim"
@@ -80,8 +77,9 @@ class PickRunConfig:
     count: int = 10
     seed: int = 0
     noise: bool = False
-    verify: bool = True
+    verify: bool = DEFAULT_VERIFY
     real: RealCellConfig = field(default_factory=RealCellConfig)
+    layout: CellLayout = field(default_factory=default_cell_layout)
 
     def __post_init__(self) -> None:
         if self.cycles < 1:

@@ -7,14 +7,14 @@ import time
 from collections.abc import Sequence
 
 from planner.presets import preset
-from twin.cell.cycle import Ranker
-from twin.cell.methods import twin_cycle
+from twin.cell.driver_factories import sim_driver
 from twin.cell.observer import CycleObserver
+from twin.cell.ops import Ranker
 from twin.cell.poses import observe_pose_full
-from twin.cell.registry import make_driver
 from twin.cell.run import RunReport, move_to, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import PickRunConfig
 from twin.cell.telemetry import RunRecorder
+from twin.cell.twin_wiring import twin_cycle
 from twin.sim.camera import CameraConfig
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.pile import PileConfig, new_pile, pile_kind
@@ -33,14 +33,14 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
     run_id, run_dir = new_run_dir(cfg, cfg.parts, cfg.method, f"s{cfg.seed}")
     recorder = RunRecorder(run_dir, run_id, world, cfg.arm, stream=cfg.stream)
     # the recorder samples every body while the driver steps (lifted parts move too)
-    driver = make_driver("sim", world=world, on_step=recorder.sample_bodies,
-                         camera=CameraConfig(noise=noise, noise_seed=cfg.seed))
+    driver = sim_driver(world, CameraConfig(noise=noise, noise_seed=cfg.seed),
+                        on_step=recorder.sample_bodies)
     with driver:
-        move_to(driver, observe_pose_full())
+        move_to(driver, observe_pose_full(cfg.layout))
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
-                           rerank=ranker,
-                           observers=(recorder, *observers), verify=cfg.verify)
+                           rerank=ranker, observers=(recorder, *observers), verify=cfg.verify,
+                           layout=cfg.layout)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
-    write_summary(run_dir, summary, driver="sim")
+    write_summary(run_dir, summary, driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict())
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)

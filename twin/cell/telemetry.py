@@ -42,11 +42,12 @@ from drivers.base import ExecutionReport
 from planner.grasp.grasps import PlanResult
 from planner.nextage import JOINT_NAMES
 from planner.types import DepthFrame, JointGroup, JointTrajectory
-from twin.cell.cycle import OUTCOMES, CycleResult
 from twin.cell.observer import CycleObserverBase
+from twin.cell.outcome import OUTCOMES, CycleResult
+from twin.cell.recovery import Recovery
 from twin.cell.rerun_shapes import colormap, geom_archetype, to_input_image
 from twin.cell.run import success_rate
-from twin.cell.verified import Recovery, StagingCheck
+from twin.cell.staging_check import StagingCheck
 from twin.sim.world import TwinWorld
 
 APP_ID = "tangle_twin"

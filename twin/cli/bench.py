@@ -9,11 +9,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, PickRow, trials_for
+from planner.grasp.methods import METHOD_NAMES, METHODS, load_ranker
+from twin.bench.bench import PROTOCOLS, PickRow, trials_for, variant_label
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
 from twin.bench.sweep import JOURNAL, run_sweep
-from twin.cell.methods import METHODS
-from twin.cli.common import add_engine_args, add_preset_arg, engine_config
+from twin.cli.common import add_engine_args, add_preset_arg, engine_config, usage
+from twin.errors import UsageError
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -24,8 +25,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="the paper's Table I protocol in the twin")
     p.add_argument("--piles", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS)
     p.add_argument("--methods", nargs="+", default=["graspability", "topology"],
-                   choices=METHODS)
-    p.add_argument("--model", type=Path, default=None, help="trained model for method cnn")
+                   choices=METHOD_NAMES)
+    p.add_argument("--model", type=Path, default=None,
+                   help="trained model for " + " and ".join(
+                       f"method {m.name}" for m in METHODS.values() if m.needs_model))
     add_preset_arg(p)
     p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
     p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")
@@ -36,8 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="between picks: redrop the lifted parts (the paper's, default) or "
                         "repour a fresh pile, the same for every method (paired picks)")
     p.add_argument("--verify", action="store_true",
-                   help="also run every method with the camera check and recovery (labelled "
-                        "<method>+verify) on the very same piles, and report them paired")
+                   help="also run every method with the camera check and recovery (a verify "
+                        f"column; labelled <method>{variant_label('', True)} in the tables) on "
+                        "the very same piles, and report them paired")
     add_engine_args(p, "trial: pile, trial, method")
     p.add_argument("--out", type=Path, default=Path("logs/bench"),
                    help=f"results folder; finished trials are kept in its {JOURNAL}, and a "
@@ -53,20 +57,17 @@ def _short(method: str) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark (resuming from the results folder) and write its results."""
     if args.trials < 1 or args.picks < 1:
-        raise ValueError("--trials and --picks must be >= 1")
+        raise UsageError("--trials and --picks must be >= 1")
     engine = engine_config(args)
-    if "cnn" in args.methods:
-        from twin.cell.methods import load_ranker
-
-        load_ranker("cnn", args.model)  # a bad model fails here, before any worker starts
-    methods = list(args.methods)
-    if args.verify:
-        methods = [label for m in args.methods for label in (m, f"{m}{VERIFY_SUFFIX}")]
-    args.methods = methods
-    trials = trials_for(args.piles, methods, args.trials, args.picks, args.seed,
-                        noise=args.noise, count=args.count,
-                        model=str(args.model) if args.model else None,
-                        protocol=args.protocol, preset=args.preset)
+    checks = (False, True) if args.verify else (False,)
+    labels = [variant_label(m, v) for m in args.methods for v in checks]
+    with usage():
+        for m in args.methods:  # a bad model fails here, before any worker starts
+            load_ranker(m, args.model)
+        trials = trials_for(args.piles, args.methods, args.trials, args.picks, args.seed,
+                            noise=args.noise, count=args.count,
+                            model=str(args.model) if args.model else None,
+                            protocol=args.protocol, preset=args.preset, checks=checks)
     done: list[PickRow] = []
     bar = tqdm(total=len(trials) * args.picks, unit="pick", desc="bench")
     t0 = time.perf_counter()
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         done.extend(rows)
         bar.update(len(rows))
         bar.set_postfix({_short(m): f"{rates(done, None, m)[0]}/{rates(done, None, m)[1]}"
-                         for m in args.methods})
+                         for m in labels})
 
     args.out.mkdir(parents=True, exist_ok=True)
     try:
@@ -90,9 +91,9 @@ def run(args: argparse.Namespace) -> int:
                  f"{' --noise' if args.noise else ''}"
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
                  f"{' --verify' if args.verify else ''}")
-        table = markdown_table(rows, args.piles, args.methods, title)
+        table = markdown_table(rows, args.piles, labels, title)
         (args.out / "table.md").write_text(table)
-        bar_chart(rows, args.piles, args.methods, args.out / "success.png")
+        bar_chart(rows, args.piles, labels, args.out / "success.png")
         print(table)
     resumed = f" ({result.resumed} trials from {JOURNAL})" if result.resumed else ""
     wrote = f"wrote {args.out}/picks.csv, table.md, success.png" if rows else "no rows to write"

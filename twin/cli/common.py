@@ -5,14 +5,36 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
+from drivers.errors import DriverError
+from planner.errors import PlannerError
 from planner.nextage import ArmName
 from planner.presets import DEFAULT_PRESET, PRESET_NAMES
 from twin.cell.run import RunSummary
+from twin.errors import TwinError, UsageError
 from twin.scale.engine import ENGINES, EngineConfig, check_engine
 
 ARMS: dict[str, ArmName] = {"left": "larm", "right": "rarm"}
 log = logging.getLogger(__name__)
+
+
+@contextmanager
+def usage() -> Iterator[None]:
+    """Turn what goes wrong while the arguments are read into settings (a bad value, a file
+    that cannot be used, an option without its extra) into a ``UsageError`` (exit 2).
+
+    Only around reading the arguments: the same exception types raised later, while the
+    command runs, are failures or bugs, not usage errors.
+    """
+    try:
+        yield
+    except UsageError:
+        raise
+    except (ValueError, TwinError, PlannerError, DriverError, FileNotFoundError,
+            ImportError) as e:
+        raise UsageError(str(e)) from e
 
 
 def seed_range(text: str) -> range:
@@ -81,14 +103,15 @@ def engine_config(args: argparse.Namespace) -> EngineConfig:
     """The engine of ``add_engine_args``; local workers capped at this machine's CPUs.
 
     Raises:
-        ValueError: ``--address`` without ``--engine ray``.
-        TwinError: ``--engine ray`` without Ray installed (names the extra).
+        UsageError: ``--address`` without ``--engine ray``, or ``--engine ray`` without Ray
+            installed (names the extra).
     """
     workers = args.workers
     if args.engine == "local":
         workers = cap_workers(workers or 1)
-    cfg = EngineConfig(engine=args.engine, workers=workers, address=args.address)
-    check_engine(cfg)
+    with usage():
+        cfg = EngineConfig(engine=args.engine, workers=workers, address=args.address)
+        check_engine(cfg)
     return cfg
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from planner.grasp.patches import PatchSpec
-from twin.cli.common import add_engine_args, engine_config
+from twin.cli.common import add_engine_args, engine_config, usage
 from twin.learn.dataset import DatasetConfig, generate
 from twin.scale.engine import RunStats
 from twin.sim.pile import PILE_KINDS
@@ -45,9 +45,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Generate the dataset (skipping shards already written) and print its counts."""
     engine = engine_config(args)
-    cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks, count=args.count,
-                        top_n=args.top_n, probe=args.probe, kinds=tuple(args.kinds),
-                        noise=args.noise, patch=PatchSpec(size_px=args.patch_px))
+    with usage():
+        cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks,
+                            count=args.count, top_n=args.top_n, probe=args.probe,
+                            kinds=tuple(args.kinds), noise=args.noise,
+                            patch=PatchSpec(size_px=args.patch_px))
     bar = tqdm(total=cfg.piles, unit="pile", desc="dataset")
     totals = {"samples": 0, "positive": 0, "fresh": 0}
     t0 = time.perf_counter()

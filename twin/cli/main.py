@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 from drivers.errors import DriverError
 from planner.errors import PlannerError
-from twin.errors import TwinError
+from twin.errors import TwinError, UsageError
 
 log = logging.getLogger("twin")
 PROJECT_LOGGERS = ("twin", "drivers", "planner")
@@ -70,21 +70,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_FAILED = 1  # the command ran and failed: a typed failure, or a bug (traceback printed)
+EXIT_USAGE = 2  # the command line was wrong (argparse's code too); nothing ran
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``twin`` command."""
+    """Entry point of the ``twin`` command.
+
+    Exit codes: what the subcommand returns; 2 for a usage error only (bad arguments, bad
+    option values, unusable input files: ``UsageError``); 1 for a typed failure while running
+    (``TwinError``, ``PlannerError``, ``DriverError``: one line) and for any other exception,
+    whose traceback is printed, since it is a bug and must not read as a usage error; 130
+    for Ctrl-C.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format=LOG_FORMAT)  # third-party lines
     configure_logging(args.verbose)
     try:
         return int(args.run(args) or 0)
-    except (TwinError, PlannerError, DriverError, ValueError, KeyError, FileNotFoundError,
-            ImportError) as e:
+    except UsageError as e:
         log.error("%s", e)
-        return 2
+        return EXIT_USAGE
+    except (TwinError, PlannerError, DriverError) as e:
+        log.error("%s", e)
+        return EXIT_FAILED
     except KeyboardInterrupt:  # before the cycles started (a pick run handles its own)
         log.error("interrupted")
         return 130
+    except Exception:
+        log.exception("unexpected error (a bug: please report it with this traceback)")
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":

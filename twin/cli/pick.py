@@ -8,19 +8,29 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from drivers.nextage.config import DIO_SERVICE
-from twin.cell.cycle import CycleResult
-from twin.cell.methods import METHODS, load_ranker
+from drivers.nextage.config import HandConfig, NextageConfig
+from planner.grasp.methods import METHOD_NAMES, METHODS, grasp_method, load_ranker
+from planner.layout import default_cell_file, load_cell_layout
 from twin.cell.observer import CycleObserverBase
+from twin.cell.outcome import CycleResult
 from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
 from twin.cell.run import INTERRUPTED, SINGLE_OUTCOMES
-from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
+from twin.cell.run_config import DEFAULT_VERIFY, PickRunConfig, RealCellConfig
 from twin.cell.telemetry import APP_ID, DEFAULT_STREAM
-from twin.cli.common import ARMS, add_pile_args, add_preset_arg, positive_int, print_summary
+from twin.cli.common import (
+    ARMS,
+    add_pile_args,
+    add_preset_arg,
+    positive_int,
+    print_summary,
+    usage,
+)
+from twin.errors import UsageError
 
 log = logging.getLogger(__name__)
-
+ROBOT = NextageConfig(host="robot-pc")  # the driver's defaults, shown in --help
+RUN = PickRunConfig.__dataclass_fields__  # the run's defaults
 
 
 def _pins(text: str) -> tuple[int, int]:
@@ -36,13 +46,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("pick", help="run pick cycles (the main job)")
     add_pile_args(p)
     p.add_argument("--cycles", type=positive_int, default=20, help="maximum cycles (default 20)")
-    p.add_argument("--method", default="topology", choices=METHODS)
+    p.add_argument("--method", default=RUN["method"].default, choices=METHOD_NAMES)
     p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
     add_preset_arg(p)
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
-    p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
+    p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=DEFAULT_VERIFY,
                    help="count every pick with the bin camera at the staging spot and recover "
-                        "(default on; --no-verify drops whatever was lifted into the tray)")
+                        f"(default {'on' if DEFAULT_VERIFY else 'off'}; --no-verify drops "
+                        "whatever was lifted into the tray)")
+    p.add_argument("--cell", type=Path, default=None, metavar="FILE",
+                   help="cell layout TOML: bin, table, trays, staging spots (default "
+                        f"{default_cell_file().name}, the twin's cell; format: "
+                        "config/cell.toml)")
     p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
     p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
     p.add_argument("--max-failures", type=positive_int, default=3,
@@ -56,24 +71,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
     g = p.add_argument_group("real robot (--driver nextage)")
     g.add_argument("--host", help="robot PC running rosbridge_server and hrpsys_ros_bridge")
-    g.add_argument("--port", type=int, default=9090, help="rosbridge websocket port (9090)")
+    g.add_argument("--port", type=int, default=None,
+                   help=f"rosbridge websocket port ({ROBOT.port})")
     cam = g.add_mutually_exclusive_group()
     cam.add_argument("--camera-topic", help="ROS depth image topic (32FC1 m or 16UC1 mm)")
     cam.add_argument("--camera-dir", type=Path, help="replay depth files from this folder")
     g.add_argument("--camera-loop", action="store_true", help="replay the folder in a loop")
     g.add_argument("--handeye", type=Path,
                    help="hand-eye TOML with world_T_cam (see config/handeye.example.toml)")
-    g.add_argument("--speed-scale", type=float, default=REAL_SPEED_SCALE,
-                   help=f"joint speed scale in (0, 1] (default {REAL_SPEED_SCALE})")
+    g.add_argument("--speed-scale", type=float, default=None,
+                   help=f"joint speed scale in (0, 1] (default {ROBOT.speed_scale})")
     g.add_argument(CONFIRM_FLAG, dest="confirm_real", action="store_true",
                    help="required: confirms that the cell is clear and the e-stop at hand")
-    g.add_argument("--dio-service", default=DIO_SERVICE, help="digital-output service")
-    g.add_argument("--dio-left-pins", type=_pins, default=(23, 24), help="CLOSE,OPEN (23,24)")
-    g.add_argument("--dio-right-pins", type=_pins, default=(21, 22), help="CLOSE,OPEN (21,22)")
-    g.add_argument("--dio-bytes", type=int, default=4, help="digital-output bytes (4)")
-    g.add_argument("--gripper-settle", type=float, default=0.5, help="valve stroke time [s]")
-    g.add_argument("--state-max-age", type=float, default=0.5,
-                   help="joint-state watchdog [s]: older states stop the robot (default 0.5)")
+    hand = ROBOT.hand
+    g.add_argument("--dio-service", default=None,
+                   help=f"digital-output service ({hand.service})")
+    g.add_argument("--dio-left-pins", type=_pins, default=None,
+                   help="CLOSE,OPEN ({},{})".format(*hand.pins["larm"]))
+    g.add_argument("--dio-right-pins", type=_pins, default=None,
+                   help="CLOSE,OPEN ({},{})".format(*hand.pins["rarm"]))
+    g.add_argument("--dio-bytes", type=int, default=None,
+                   help=f"digital-output bytes ({hand.n_bytes})")
+    g.add_argument("--gripper-settle", type=float, default=None,
+                   help=f"valve stroke time [s] ({hand.settle})")
+    g.add_argument("--state-max-age", type=float, default=None,
+                   help="joint-state watchdog [s]: older states stop the robot (default "
+                        f"{ROBOT.state_max_age})")
     g.add_argument("--proxy", default=None,
                    help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
                         "whatever the environment's proxy variables say)")
@@ -85,21 +108,37 @@ def _stream(args: argparse.Namespace) -> str | None:
     return DEFAULT_STREAM if args.view else args.connect
 
 
+def _given(**fields: object) -> dict[str, object]:
+    """The options the user gave (argparse default None: keep the config's own default)."""
+    return {k: v for k, v in fields.items() if v is not None}
+
+
+def robot_config(args: argparse.Namespace) -> NextageConfig | None:
+    """The real driver's settings: its defaults, overridden by the options given (None: no
+    ``--host``)."""
+    if not args.host:
+        return None
+    pins = dict(ROBOT.hand.pins)
+    pins.update(_given(larm=args.dio_left_pins, rarm=args.dio_right_pins))  # type: ignore[arg-type]
+    hand = HandConfig(pins=pins, **_given(service=args.dio_service,  # type: ignore[arg-type]
+                                          n_bytes=args.dio_bytes, settle=args.gripper_settle))
+    return NextageConfig(host=args.host, hand=hand, **_given(  # type: ignore[arg-type]
+        port=args.port, speed_scale=args.speed_scale, proxy=args.proxy,
+        state_max_age=args.state_max_age))
+
+
 def run_config(args: argparse.Namespace) -> PickRunConfig:
     """The typed run settings of the parsed ``twin pick`` arguments."""
     real = RealCellConfig(
-        host=args.host, port=args.port, camera_topic=args.camera_topic,
+        robot=robot_config(args), camera_topic=args.camera_topic,
         camera_dir=args.camera_dir, camera_loop=args.camera_loop, handeye=args.handeye,
-        speed_scale=args.speed_scale, confirmed=args.confirm_real,
-        dio_service=args.dio_service, dio_bytes=args.dio_bytes,
-        dio_pins={"larm": args.dio_left_pins, "rarm": args.dio_right_pins},
-        gripper_settle=args.gripper_settle, proxy=args.proxy,
-        state_max_age=args.state_max_age)
+        confirmed=args.confirm_real)
+    layout = {"layout": load_cell_layout(args.cell)} if args.cell is not None else {}
     return PickRunConfig(driver=args.driver, method=args.method, preset=args.preset,
                          arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,
-                         noise=args.noise, verify=args.verify, real=real)
+                         noise=args.noise, verify=args.verify, real=real, **layout)
 
 
 class ProgressBar(CycleObserverBase):
@@ -129,16 +168,18 @@ def _check_logs(folder: Path) -> None:
         probe.write_text("")
         probe.unlink()
     except OSError as e:
-        raise ValueError(f"--logs {folder}: cannot write recordings there ({e})") from e
+        raise UsageError(f"--logs {folder}: cannot write recordings there ({e})") from e
 
 
 def run(args: argparse.Namespace) -> int:
     """Build the cell, run the cycles, print the summary; exit code 0 unless a fault."""
-    cfg = run_config(args)
-    if args.model is not None and args.method != "cnn":
-        raise ValueError(f"--model is only used by --method cnn, not {args.method}")
-    _check_logs(cfg.logs)
-    ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
+    with usage():
+        cfg = run_config(args)
+        if args.model is not None and not grasp_method(args.method).needs_model:
+            needing = "/".join(m.name for m in METHODS.values() if m.needs_model)
+            raise UsageError(f"--model is only used by --method {needing}, not {args.method}")
+        _check_logs(cfg.logs)
+        ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
     if args.view:  # the viewer listens on the default port; the recorder streams to it
         import rerun as rr
 
@@ -158,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             header = (f"twin pick --driver {cfg.driver} --host {args.host} --method "
                       f"{args.method} --preset {args.preset} --arm {args.arm} --speed-scale "
-                      f"{args.speed_scale}")
+                      f"{cfg.real.speed_scale}")
         print_summary(report.summary, header)
     if report.run_dir is not None:
         print(f"recordings: {report.run_dir}/cycle_*.rrd  (open: rerun {report.run_dir}/*.rrd)")

@@ -13,7 +13,14 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
-from twin.cli.common import add_engine_args, add_pile_args, engine_config, positive_int, seed_range
+from twin.cli.common import (
+    add_engine_args,
+    add_pile_args,
+    engine_config,
+    positive_int,
+    seed_range,
+    usage,
+)
 from twin.scale.engine import run_jobs
 from twin.scale.jobs import Job
 from twin.sim.camera import CameraConfig, SimDepthCamera
@@ -69,7 +76,8 @@ def save_depth_frame(frame, path_stem: Path) -> list[Path]:  # frame: DepthFrame
 
 def run_pile(args: argparse.Namespace) -> int:
     """Make one pile, save depth files and a picture of the cell."""
-    cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
+    with usage():
+        cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
     t0 = time.perf_counter()
     world, report = new_pile(cfg)
     log.info("pile %s x%d seed %d poured in %.2f s", args.parts, args.count, args.seed,
@@ -95,8 +103,9 @@ def run_pile(args: argparse.Namespace) -> int:
 def run_tangle(args: argparse.Namespace) -> int:
     """Print the drag rate per pile kind (one job per pile, on the chosen engine)."""
     engine = engine_config(args)
-    specs = [TanglePile(kind=pile_kind(kind), seed=seed, top_k=args.top, count=args.count)
-             for kind in args.parts for seed in args.seeds]
+    with usage():
+        specs = [TanglePile(kind=pile_kind(kind), seed=seed, top_k=args.top, count=args.count)
+                 for kind in args.parts for seed in args.seeds]
     jobs = [Job(name=f"tangle {s.kind} pile", seed=s.seed, fn=tangle_pile, arg=s) for s in specs]
     results: dict[int, PileTangle] = {}
     bar = tqdm(total=len(jobs), unit="pile", desc="tangle")

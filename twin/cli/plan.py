@@ -32,11 +32,10 @@ from planner.config import PlannerConfig
 from planner.errors import InvalidDepthError
 from planner.grasp.grasps import PlanResult
 from planner.grasp.maps import input_grid_maps
-from planner.grasp.plan import plan
+from planner.grasp.methods import METHOD_NAMES, grasp_method, load_ranker
 from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
 from planner.presets import DEFAULT_PRESET, preset
-from twin.cell.methods import METHODS, load_ranker, method_setup
-from twin.cli.common import add_preset_arg
+from twin.cli.common import add_preset_arg, usage
 from twin.cli.panels import panel
 
 logger = logging.getLogger(__name__)
@@ -57,7 +56,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                               description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("inputs", nargs="+", metavar="DEPTH_FILE", type=Path,
                    help="depth files (.npy, .png) or folders of them")
-    p.add_argument("--method", choices=METHODS, default="topology")
+    p.add_argument("--method", choices=METHOD_NAMES, default="topology")
     p.add_argument("--model", type=Path, default=None,
                    help="trained model for --method cnn (from twin train)")
     add_preset_arg(p)
@@ -162,7 +161,8 @@ def run(args: argparse.Namespace) -> int:
         logger.error("cannot use --out %s: %s", out, exc.strerror or exc)
         return 2
     range_mm = args.height_range_mm or DEFAULT_HEIGHT_RANGE_MM
-    ranker = load_ranker(args.method, args.model)  # model errors stop the run, before any file
+    with usage():  # model errors stop the run, before any file
+        ranker = load_ranker(args.method, args.model)
     entries: list[dict[str, object]] = []
     status, names = 0, dict[str, Path]()
     for path in files:
@@ -177,8 +177,7 @@ def run(args: argparse.Namespace) -> int:
                                args.px_per_mm)
             cfg = _config(has_intrinsics, args.px_per_mm, args.preset)
             t0 = time.perf_counter()
-            method, cfg = method_setup(args.method, cfg)
-            result = plan(loaded.frame, method, cfg)
+            result = grasp_method(args.method).plan(loaded.frame, cfg)
             if ranker is not None:
                 result = ranker.rank(loaded.frame, result)
             ms = (time.perf_counter() - t0) * 1e3

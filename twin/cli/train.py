@@ -8,6 +8,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from twin.cli.common import usage
 from twin.learn.train import TrainConfig, train
 
 log = logging.getLogger(__name__)
@@ -37,8 +38,9 @@ def _fmt(x: float | None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Train, save the model, print the validation metrics."""
-    cfg = TrainConfig(epochs=args.epochs, seed=args.seed, batch_size=args.batch_size,
-                      lr=args.lr, val_fraction=args.val_fraction, threads=args.threads)
+    with usage():
+        cfg = TrainConfig(epochs=args.epochs, seed=args.seed, batch_size=args.batch_size,
+                          lr=args.lr, val_fraction=args.val_fraction, threads=args.threads)
     bar = tqdm(total=cfg.epochs, unit="epoch", desc="train")
 
     def progress(epoch: int, row: dict) -> None:

@@ -37,7 +37,8 @@ import numpy.typing as npt
 from planner.config import PlannerConfig, SelectConfig
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.patches import FEATURES, PatchSpec, grasp_patch
-from twin.cell.cycle import CycleResult, PickCycle
+from twin.cell.cycle import PickCycle
+from twin.cell.outcome import CycleResult
 from twin.errors import TwinError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
@@ -170,9 +171,9 @@ def _same_grasp(a: Grasp, b: Grasp) -> bool:
 def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
     """Generate pile ``i``'s samples in this process; returns the shard's arrays."""
     from planner.grasp.plan import plan
-    from twin.cell.methods import twin_cycle
     from twin.cell.poses import observe_pose_full
     from twin.cell.run import move_to
+    from twin.cell.twin_wiring import twin_cycle
     from twin.sim.camera import CameraConfig
     from twin.sim.driver import SimDriver
     from twin.sim.noise import DepthNoiseConfig
@@ -196,7 +197,9 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
 
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, "graspability", cfg.arm, planner=planner)
+        # unverified probes: the oracle labels each lift, nothing is laid down to be counted
+        cycle = twin_cycle(world, driver, "graspability", cfg.arm, planner=planner,
+                           verify=False)
         for k in range(cfg.picks):
             frame = driver.capture()
             result = plan(frame, "graspability", planner)

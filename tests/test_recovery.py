@@ -1,0 +1,178 @@
+"""The recovery policy of verified picks, rule by rule: pure, no driver, no simulator.
+
+Each row is (state, observation) -> the expected step: its kind, the recovery steps announced,
+whether the tried neighbourhood is marked, whether a fresh frame is planned, the outcome and
+the state after it.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from twin.cell.recovery import (
+    CANNOT_CLEAR,
+    Observation,
+    RecoveryConfig,
+    RecoveryState,
+    next_action,
+    verdict_of,
+)
+
+CFG = RecoveryConfig(max_tries=3, fresh_frame_after=2, max_clear_picks=3, repick_attempts=2)
+START = RecoveryState()
+PICKING = RecoveryState(stage="picking")
+CHECKED = {v: Observation("checked", verdict=v) for v in ("none", "one", "several")}
+NO_GRASP = Observation("no_grasp", reason="bin_empty")
+UNREACHABLE = Observation("unreachable")
+CHOSEN = Observation("chosen")
+
+
+def picking(**kw: object) -> RecoveryState:
+    return replace(PICKING, **kw)  # type: ignore[arg-type]
+
+
+def clearing(**kw: object) -> RecoveryState:
+    return replace(PICKING, stage="clearing", **kw)  # type: ignore[arg-type]
+
+
+def repicking(**kw: object) -> RecoveryState:
+    return replace(PICKING, stage="repicking", **kw)  # type: ignore[arg-type]
+
+
+# (id, state, observation, kind, announced (action, reason) pairs, exclude, fresh,
+#  outcome, reason, state after or None when not checked)
+ROWS = [
+    # ---- the staging spot before the cycle (staging-clear rule) --------------------------
+    ("start empty: plan", START, CHECKED["none"], "plan", (), False, False, None, None,
+     PICKING),
+    ("start occupied: clear it", START, CHECKED["one"], "clear",
+     (("clear_staging", "the staging spot is not empty"),), False, False, None, None,
+     clearing(clear_picks=1, clearing_after="start")),
+    ("start cleared: plan on the cleared scene, no fresh-frame announcement",
+     clearing(clear_picks=1, clearing_after="start"), CHECKED["none"], "plan", (), False, True,
+     None, None, picking()),
+    ("clearing: still parts, picks left: clear again",
+     clearing(clear_picks=2, clearing_after="start"), CHECKED["several"], "clear", (), False,
+     False, None, None, clearing(clear_picks=3, clearing_after="start")),
+    ("clearing: still parts after max_clear_picks: fault",
+     clearing(clear_picks=3, clearing_after="start"), CHECKED["one"], "finish", (), False,
+     False, "fault", CANNOT_CLEAR, None),
+    ("clearing: no reachable grasp on the spot: fault",
+     clearing(clear_picks=1, clearing_after="several", tries=1, several=True), UNREACHABLE,
+     "finish", (("clear_staging", "no reachable grasp on the staging spot"),), False, False,
+     "fault", CANNOT_CLEAR, None),
+    # ---- planning from the bin ------------------------------------------------------------
+    ("no grasp on the first try: no_grasp with the planner's reason", PICKING, NO_GRASP,
+     "finish", (), False, False, "no_grasp", "bin_empty", None),
+    ("no grasp after an empty try: give up empty", picking(tries=1), NO_GRASP, "finish", (),
+     False, False, "empty_grasp", "no grasp left", None),
+    ("no grasp after several were counted: returned_to_bin", picking(tries=1, several=True),
+     NO_GRASP, "finish", (), False, False, "returned_to_bin", "no grasp left", None),
+    ("nothing reachable on the first try", PICKING, UNREACHABLE, "finish", (), False, False,
+     "unreachable", "no reachable grasp outside the failed neighbourhoods", None),
+    ("nothing reachable later", picking(tries=2), UNREACHABLE, "finish", (), False, False,
+     "empty_grasp", "no reachable grasp left", None),
+    ("a reachable candidate: lay it down (a try)", picking(tries=1, on_frame=1), CHOSEN,
+     "lay_down", (), False, False, None, None, picking(tries=2, on_frame=2)),
+    # ---- verdicts of a lay-down -----------------------------------------------------------
+    ("one counted: re-pick it", picking(tries=1, on_frame=1), CHECKED["one"], "repick", (),
+     False, False, None, None, repicking(tries=1, on_frame=1, repicks=1)),
+    ("several counted: back to the bin", picking(tries=1, on_frame=1), CHECKED["several"],
+     "clear", (("return_to_bin", "more than one part counted"),), True, False, None, None,
+     clearing(tries=1, on_frame=1, several=True, clear_picks=1, clearing_after="several")),
+    ("nothing counted, first on this frame: retry", picking(tries=1, on_frame=1),
+     CHECKED["none"], "plan",
+     (("retry", "nothing counted on the staging spot (empty grasp)"),), True, False, None,
+     None, picking(tries=1, on_frame=1)),
+    # ---- the fresh-frame rule -------------------------------------------------------------
+    ("nothing counted, fresh_frame_after tries on one frame: fresh frame",
+     picking(tries=2, on_frame=2), CHECKED["none"], "plan",
+     (("retry", "nothing counted on the staging spot (empty grasp)"),
+      ("fresh_frame", "2 tries on one frame")), True, True, None, None,
+     picking(tries=2, on_frame=0)),
+    ("cleared after several: fresh frame, the pile changed",
+     clearing(tries=1, on_frame=1, several=True, clear_picks=2, clearing_after="several"),
+     CHECKED["none"], "plan", (("fresh_frame", "the pile changed"),), False, True, None, None,
+     picking(tries=1, on_frame=0, several=True, clearing_after="several")),
+    # ---- the tries limit ------------------------------------------------------------------
+    ("nothing counted on the last try: give up empty (announced, fresh frame planned)",
+     picking(tries=3, on_frame=1), CHECKED["none"], "finish",
+     (("retry", "nothing counted on the staging spot (empty grasp)"),), True, False,
+     "empty_grasp", "3 tries without a single part", None),
+    ("cleared after several on the last try: returned_to_bin",
+     clearing(tries=3, on_frame=1, several=True, clear_picks=1, clearing_after="several"),
+     CHECKED["none"], "finish", (("fresh_frame", "the pile changed"),), False, True,
+     "returned_to_bin", "3 tries without a single part", None),
+    # ---- re-picking the single part -------------------------------------------------------
+    ("re-picked on the first try: success", repicking(tries=1, repicks=1), CHECKED["none"],
+     "finish", (), False, False, "success", "one part counted and delivered (try 1)", None),
+    ("re-picked after earlier tries: success_after_retry", repicking(tries=2, repicks=1),
+     CHECKED["none"], "finish", (), False, False, "success_after_retry",
+     "one part counted and delivered (try 2)", None),
+    ("part still there, attempts left: re-pick again", repicking(tries=1, repicks=1),
+     CHECKED["one"], "repick", (), False, False, None, None, repicking(tries=1, repicks=2)),
+    ("part still there after repick_attempts: unreachable", repicking(tries=1, repicks=2),
+     CHECKED["one"], "finish", (), False, False, "unreachable",
+     "one part counted but the staging re-pick failed", None),
+    ("no reachable grasp on the part: unreachable", repicking(tries=1, repicks=1), UNREACHABLE,
+     "finish", (), False, False, "unreachable",
+     "one part counted but the staging re-pick failed", None),
+]
+
+
+@pytest.mark.parametrize(("state", "obs", "kind", "announced", "exclude", "fresh", "outcome",
+                          "reason", "after"), [r[1:] for r in ROWS], ids=[r[0] for r in ROWS])
+def test_policy_table(state, obs, kind, announced, exclude, fresh, outcome, reason, after):
+    action = next_action(state, obs, CFG)
+    assert action.kind == kind
+    assert tuple((s.action, s.reason) for s in action.announce) == announced
+    assert action.exclude_last is exclude and action.fresh_frame is fresh
+    assert (action.outcome, action.reason) == (outcome, reason)
+    if after is not None:
+        assert action.state == after
+
+
+def test_a_whole_cycle_of_empty_grasps_stops_at_the_tries_limit():
+    """Walking the policy: plan, lay down, nothing counted ... max_tries attempts, then stop."""
+    state, obs, tries, fresh = START, CHECKED["none"], 0, 0
+    for _ in range(100):
+        action = next_action(state, obs, CFG)
+        state = action.state
+        fresh += action.fresh_frame
+        if action.kind == "finish":
+            break
+        obs = {"plan": CHOSEN, "lay_down": CHECKED["none"]}[action.kind]
+        tries += action.kind == "lay_down"
+    assert (action.outcome, tries, state.tries) == ("empty_grasp", CFG.max_tries, CFG.max_tries)
+    assert fresh == 1  # after the 2nd empty try on the first frame
+
+
+@pytest.mark.parametrize(("count", "verdict"), [(0, "none"), (1, "one"), (2, "several"),
+                                                (7, "several")])
+def test_verdict_of_a_count(count, verdict):
+    assert verdict_of(count) == verdict
+
+
+@pytest.mark.parametrize(("state", "obs"), [
+    (START, NO_GRASP), (START, Observation("checked")),
+    (clearing(clear_picks=1), NO_GRASP), (repicking(repicks=1), CHOSEN)])
+def test_impossible_observations_are_refused(state, obs):
+    with pytest.raises(ValueError):
+        next_action(state, obs, CFG)
+
+
+def test_the_policy_module_imports_only_the_standard_library():
+    """No driver, simulator, viewer or I/O: the policy's imports are these three, nothing
+    else (lazy ones included)."""
+    path = Path(__file__).resolve().parents[1] / "twin" / "cell" / "recovery.py"
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            found.add(node.module)
+    assert found == {"__future__", "dataclasses", "typing"}

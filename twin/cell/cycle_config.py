@@ -1,0 +1,67 @@
+"""Settings of the pick cycle (both strategies; the camera check's and recovery's included)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from planner.config import PlannerConfig
+from planner.grasp.methods import grasp_method
+from planner.layout import CellLayout, default_cell_layout
+from planner.verify.config import VerifyConfig
+from twin.cell.recovery import RecoveryConfig
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CycleConfig:
+    """Pick cycle settings.
+
+    Whether picks are checked with the camera is not a setting here: it is the strategy the
+    cycle is given (``twin.cell.plain.PlainPicking`` or ``twin.cell.verified.VerifiedPicking``).
+
+    Attributes:
+        method: grasp method (a name of ``planner.grasp.methods.METHODS``).
+        arm: picking arm.
+        max_candidates: ranked grasps tried for reachability before giving up.
+        speed_scale: joint-space speed scaling in (0, 1].
+        pregrasp_height: pre-grasp height above the grasp [m]; raised to ``rim_clearance``
+            above the bin rim when that is higher, since a pre-grasp inside the bin makes the
+            joint-space approach clip the walls.
+        lift_height: straight lift after closing [m] (the lift judge judges at its top).
+        rim_clearance: TCP clearance over the bin rim [m].
+        transfer_height: world z [m] the hand rises to before moving to the tray.
+        planner: planner parameters (the method adjusts its search, see ``GraspMethod``).
+        staging: the camera check's settings (staging spot, thresholds).
+        recovery: what a verified cycle does when a check fails.
+        layout: the cell (the bin's rim and interior; default: the shipped
+            ``config/cell.toml``).
+    """
+
+    method: str = "topology"
+    arm: Literal["larm", "rarm"] = "larm"
+    max_candidates: int = 5
+    speed_scale: float = 1.0
+    pregrasp_height: float = 0.10
+    lift_height: float = 0.15
+    rim_clearance: float = 0.08
+    transfer_height: float = 1.17
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    staging: VerifyConfig = field(default_factory=VerifyConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    layout: CellLayout = field(default_factory=default_cell_layout)
+
+    def __post_init__(self) -> None:
+        if self.arm not in ("larm", "rarm"):
+            raise ValueError(f"arm must be larm or rarm, got {self.arm!r}")
+        grasp_method(self.method)  # an unknown name fails here
+        if not 0 < self.speed_scale <= 1 or self.max_candidates < 1:
+            raise ValueError("speed_scale must be in (0, 1] and max_candidates >= 1")
+
+    @property
+    def rim_z(self) -> float:
+        """World z of the bin rim [m] (from the layout)."""
+        return self.layout.bin.rim_z
+
+    def pregrasp_for(self, grasp_z: float) -> float:
+        """Pre-grasp height [m] above a grasp at world z ``grasp_z`` [m] in the bin."""
+        return max(self.pregrasp_height, self.rim_z + self.rim_clearance - grasp_z)

@@ -1,0 +1,238 @@
+"""``CellOps``: the one typed seam through which a pick strategy acts on the cell.
+
+A strategy (``twin.cell.plain``, ``twin.cell.verified``) never talks to the driver, the lift
+judge or the observers directly: it captures, plans, executes phases, strokes the gripper and
+reports events through these methods, so each step is written once and every observer hears
+it the same way whatever the strategy.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from drivers.base import CellDriver, GripperCommand, GripperState
+from drivers.errors import DriverError
+from planner.errors import UnreachableError
+from planner.grasp.grasps import PlanResult
+from planner.grasp.methods import GraspMethod, grasp_method
+from planner.motion.pick import PickPlan, plan_pick
+from planner.motion.trajectory import arm_limits, plan_segment, split_groups
+from planner.types import DepthFrame, Transform
+from twin.cell.cycle_config import CycleConfig
+from twin.cell.joints import arm_q7
+from twin.cell.judges import LiftJudge, LiftVerdict
+from twin.cell.observer import CycleObserver
+
+log = logging.getLogger(__name__)
+
+SETTLE_GAP = 0.004  # rad; a phase may start this far off the measured joints (driver: 0.01)
+MAX_SETTLE_GAP = 0.05  # rad; beyond this a start mismatch is a real fault, not drift
+
+Ranker = Callable[[DepthFrame, PlanResult], PlanResult]
+"""Re-orders the planner's candidates (the learned ranker of ``--method cnn``)."""
+MotionCheck = Callable[[PickPlan], "str | None"]
+"""Returns why a planned pick must not run (a collision, a speed limit), or None."""
+
+
+@dataclass(slots=True)
+class RobotTime:
+    """Robot motion time [s] summed over the phases a cycle executes."""
+
+    s: float = 0.0
+
+    def add(self, seconds: float) -> None:
+        """Count ``seconds`` more."""
+        self.s += seconds
+
+
+class CellOps:
+    """The cell as a pick strategy sees it.
+
+    Args:
+        driver: the cell (sim or real).
+        judge: judges each lift (the twin's oracle, or the finger gap).
+        cfg: cycle settings.
+        home: (7,) [torso, J0..J5] observe pose of the arm [rad].
+        drop: (4, 4) TCP pose over the output tray.
+        ranker: re-orders the planner's candidates (None: the planner's order).
+        motion_check: vetoes a planned pick (collision, speed); its grasp counts as unreachable.
+        observers: told every step of every cycle, in order.
+    """
+
+    def __init__(self, driver: CellDriver, judge: LiftJudge, cfg: CycleConfig,
+                 home: npt.ArrayLike, drop: Transform, *, ranker: Ranker | None = None,
+                 motion_check: MotionCheck | None = None,
+                 observers: Sequence[CycleObserver] = ()) -> None:
+        self.driver = driver
+        self.judge = judge
+        self.cfg = cfg
+        self.method: GraspMethod = grasp_method(cfg.method)
+        self.home = np.asarray(home, dtype=np.float64)
+        self.drop = drop
+        self.limits = arm_limits(cfg.arm)
+        self.ranker = ranker
+        self.motion_check = motion_check
+        self.observers = tuple(observers)
+        # the last depth frame that showed the staging spot empty (verified picks compare
+        # against it; None until a check has seen the spot empty)
+        self.staging_reference: DepthFrame | None = None
+
+    # ---- telling the observers ----------------------------------------------------------
+    def event(self, text: str) -> None:
+        """A free-text event (skipped grasps, fallbacks, outcomes), logged at DEBUG too."""
+        log.debug(text)
+        for o in self.observers:
+            o.on_event(text)
+
+    def show_plan(self, result: PlanResult, frame: DepthFrame | None, chosen: int | None,
+                  plan_ms: float) -> None:
+        """The ranked grasps of ``frame`` and the rank that will run (None: none)."""
+        for o in self.observers:
+            o.on_plan(result, frame, chosen, plan_ms)
+
+    def show_motion(self, pick: PickPlan) -> None:
+        """The trajectories planned for the chosen grasp."""
+        for o in self.observers:
+            o.on_motion(pick)
+
+    # ---- sensing and planning -----------------------------------------------------------
+    def capture(self, *, show: bool = False) -> DepthFrame:
+        """A depth frame of the bin camera; ``show`` also gives it to the observers."""
+        frame = self.driver.capture()
+        if show:
+            for o in self.observers:
+                o.on_frame(frame)
+        return frame
+
+    def plan(self, frame: DepthFrame, timings: dict[str, float],
+             method: GraspMethod | None = None) -> PlanResult:
+        """Ranked grasps of ``frame``; adds the wall time [ms] to ``timings["plan_ms"]``.
+
+        ``method`` None: the cycle's method, re-ordered by the ranker if there is one;
+        another method (a fallback, the staging spot's graspability) plans unranked.
+        """
+        t0 = time.perf_counter()
+        if method is None:
+            result = self.method.plan(frame, self.cfg.planner)
+            if self.ranker is not None:
+                result = self.ranker(frame, result)
+        else:
+            result = method.plan(frame, self.cfg.planner)
+        timings["plan_ms"] = timings.get("plan_ms", 0.0) + (time.perf_counter() - t0) * 1e3
+        return result
+
+    def plan_bin_pick(self, q_home: npt.NDArray[np.float64], world_T_grasp: Transform,  # noqa: N803
+                      drop: Transform) -> PickPlan:
+        """Pick at ``world_T_grasp`` from the bin (pre-grasp over the rim, lift, rise to the
+        transfer height) and move to ``drop``, starting at ``q_home`` (7,) [rad].
+
+        Raises:
+            UnreachableError, PlanningError: from ``planner.motion.pick.plan_pick``.
+        """
+        c = self.cfg
+        return plan_pick(c.arm, q_home, world_T_grasp, drop, self.limits,
+                         c.pregrasp_for(world_T_grasp[2, 3]), c.lift_height,
+                         speed_scale=c.speed_scale, transfer_height=c.transfer_height)
+
+    def check_motion(self, pick: PickPlan) -> None:
+        """Raise ``UnreachableError`` when the motion check vetoes ``pick``."""
+        problem = self.motion_check(pick) if self.motion_check else None
+        if problem:
+            raise UnreachableError(problem)
+
+    # ---- acting -------------------------------------------------------------------------
+    def execute(self, pick: PickPlan, phase: str) -> float:
+        """Run one phase of ``pick`` (settled onto its start first); robot time [s]."""
+        # the arm ends a fast phase (or a gripper stroke) a few mrad off; not before the lift,
+        # where the closed fingers hold the part against the pile
+        duration = self.settle_to(pick.phases[phase].q[0]) if phase != "lift" else 0.0
+        planned = pick.trajectories(phase)
+        report = self.driver.execute(list(planned.values()))
+        for o in self.observers:
+            o.on_executed(phase, planned, report)
+        return duration + report.duration
+
+    def run_phases(self, pick: PickPlan, phases: Iterable[str], clock: RobotTime) -> None:
+        """Run those of ``phases`` that ``pick`` has, in order, counting their time."""
+        for phase in phases:
+            if phase in pick.phases:
+                clock.add(self.execute(pick, phase))
+
+    def settle_to(self, q_start: npt.NDArray[np.float64]) -> float:
+        """Close a small gap [rad] between where the arm is and where a phase starts.
+
+        After a fast joint-space transfer with parts hanging from the hand, or while the
+        gripper strokes, the arm can end a few mrad off the next phase's planned start (seen:
+        14.7 mrad of torso before a lay-down), which the driver refuses. A gap above
+        SETTLE_GAP is closed by a short joint-space segment, planned and checked like any
+        other; a gap above MAX_SETTLE_GAP is left for the driver to refuse. Robot time [s].
+        """
+        q_now = arm_q7(self.driver.read_joints(), self.cfg.arm)
+        gap = float(np.max(np.abs(q_now - q_start)))
+        if not SETTLE_GAP < gap < MAX_SETTLE_GAP:
+            return 0.0
+        segment = plan_segment(q_now, q_start, self.limits, speed_scale=self.cfg.speed_scale)
+        planned = split_groups(segment, self.cfg.arm)
+        report = self.driver.execute(list(planned.values()))
+        for o in self.observers:
+            o.on_executed("settle", planned, report)
+        return report.duration
+
+    def gripper(self, command: GripperCommand) -> GripperState:
+        """Open or close the picking arm's gripper; the state it reached."""
+        state = self.driver.gripper(self.cfg.arm, command)
+        for o in self.observers:
+            o.on_gripper(self.cfg.arm, command, state)
+        return state
+
+    def grasp(self, pick: PickPlan, clock: RobotTime, *, judged: bool = True
+              ) -> tuple[float, LiftVerdict | None]:
+        """Open, approach, descend, close and lift; (closed finger gap [m], lift verdict).
+
+        ``judged``: the lift judge snapshots before the descent and judges at the top of the
+        lift (the verdict goes to the observers); else the verdict is None.
+        """
+        self.gripper("open")
+        self.run_phases(pick, ("approach",), clock)
+        if judged:
+            self.judge.before_pick()
+        self.run_phases(pick, ("descend",), clock)
+        width = self.gripper("close").width
+        self.run_phases(pick, ("lift",), clock)
+        if not judged:
+            return width, None
+        verdict = self.judge.after_lift(self.cfg.arm, width)
+        for o in self.observers:
+            o.on_verdict(verdict, width)
+        return width, verdict
+
+    def release(self, pick: PickPlan, clock: RobotTime, before: Sequence[str],
+                after: Sequence[str]) -> None:
+        """Run the ``before`` phases, open the gripper, run the ``after`` phases."""
+        self.run_phases(pick, before, clock)
+        self.gripper("open")
+        self.run_phases(pick, after, clock)
+
+    def go_home(self) -> float:
+        """Open the hand and move straight back to the observe pose; robot time [s]."""
+        segment = plan_segment(arm_q7(self.driver.read_joints(), self.cfg.arm), self.home,
+                               self.limits, speed_scale=self.cfg.speed_scale)
+        self.gripper("open")
+        planned = split_groups(segment, self.cfg.arm)
+        report = self.driver.execute(list(planned.values()))
+        for o in self.observers:
+            o.on_executed("home", planned, report)
+        return report.duration
+
+    def stop_safely(self) -> None:
+        """Stop the robot after a fault; a failing stop is logged, not raised."""
+        try:
+            self.driver.stop()
+        except DriverError as e:
+            log.warning("stop after a fault failed: %s", e)

@@ -1,0 +1,256 @@
+"""What a verified pick does next: the recovery rules as a pure policy.
+
+``next_action(state, observation)`` maps what the cycle just saw (a camera check's verdict, a
+plan without grasps, a pick that cannot be reached) to the next step and the state after it.
+It touches no driver, no simulator and no file, so every rule is a table row in
+``tests/test_recovery.py``:
+
+- the tries limit: ``max_tries`` grasp attempts per cycle, then the cycle gives up
+  (``returned_to_bin`` if more than one part was ever counted, else ``empty_grasp``);
+- the fresh-frame rule: after ``fresh_frame_after`` empty attempts on one bin frame, and after
+  parts went back into the bin, the next plan uses the latest capture (failed neighbourhoods
+  are forgotten);
+- the staging-clear rule: a staging spot that is not empty (before the cycle, or after a pick
+  counted more than one part) is picked back into the bin, at most ``max_clear_picks`` times;
+  if it is still not empty, the cycle ends as a fault (the cell needs an operator);
+- one part counted: it is re-picked into the output tray (``repick_attempts`` tries).
+
+The executor is ``twin.cell.verified.VerifiedPicking``; it announces the ``announce`` steps to
+the observers in order, then does what ``kind`` says.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Literal
+
+Verdict = Literal["none", "one", "several"]
+VERDICTS: tuple[Verdict, ...] = ("none", "one", "several")
+RecoveryAction = Literal["retry", "return_to_bin", "fresh_frame", "repick", "clear_staging"]
+Stage = Literal["start", "picking", "clearing", "repicking"]
+ActionKind = Literal["plan", "lay_down", "clear", "repick", "finish"]
+ObservationKind = Literal["checked", "no_grasp", "unreachable", "chosen"]
+CANNOT_CLEAR = "the staging spot cannot be cleared: the cell needs an operator"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RecoveryConfig:
+    """What a verified cycle does when a check fails.
+
+    Attributes:
+        max_tries: grasp attempts per cycle before it gives up.
+        fresh_frame_after: attempts planned on one bin frame before a fresh capture.
+        exclusion_radius: a failed grasp's neighbourhood [m] skipped for the rest of the frame.
+        max_clear_picks: picks to clear the staging spot back into the bin.
+        return_clearance: height [m] above the emptiest bin area where parts are released.
+        repick_attempts: picks tried to take a single part from the staging spot.
+    """
+
+    max_tries: int = 3
+    fresh_frame_after: int = 2
+    exclusion_radius: float = 0.03
+    max_clear_picks: int = 3
+    return_clearance: float = 0.10
+    repick_attempts: int = 2
+
+    def __post_init__(self) -> None:
+        if self.max_tries < 1 or self.fresh_frame_after < 1 or self.repick_attempts < 1:
+            raise ValueError("max_tries, fresh_frame_after and repick_attempts must be >= 1")
+        if self.exclusion_radius < 0 or self.max_clear_picks < 1 or self.return_clearance <= 0:
+            raise ValueError("exclusion_radius >= 0, max_clear_picks >= 1, "
+                             "return_clearance > 0 required")
+
+
+@dataclass(frozen=True, slots=True)
+class Recovery:
+    """A recovery step the cycle takes (told to the observers).
+
+    Attributes:
+        action: "retry" (next candidate), "return_to_bin", "fresh_frame", "repick" (the single
+            part from staging to the tray) or "clear_staging".
+        reason: why.
+    """
+
+    action: RecoveryAction
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class RecoveryState:
+    """Where a verified cycle stands.
+
+    Attributes:
+        stage: "start" (the staging spot is checked first), "picking" (from the bin),
+            "clearing" (staging spot back into the bin), "repicking" (one part to the tray).
+        tries: grasp attempts from the bin so far (each laid on the staging spot).
+        on_frame: attempts planned on the current bin frame.
+        several: some check counted more than one part this cycle.
+        clear_picks: picks of the current clearing so far.
+        repicks: re-pick attempts so far.
+        clearing_after: why the current clearing began: "start" (the spot was not empty
+            before the cycle) or "several" (a pick laid down more than one part).
+    """
+
+    stage: Stage = "start"
+    tries: int = 0
+    on_frame: int = 0
+    several: bool = False
+    clear_picks: int = 0
+    repicks: int = 0
+    clearing_after: Literal["start", "several"] = "start"
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """What the step the policy asked for came to.
+
+    Attributes:
+        kind: "checked" (a camera check of the staging spot: ``verdict``), "no_grasp" (the
+            bin plan has no grasp: ``reason`` is the planner's), "unreachable" (no candidate
+            has a checked plan) or "chosen" (a bin candidate has one).
+        verdict: the check's verdict (kind "checked" only).
+        reason: the planner's reason (kind "no_grasp" only).
+    """
+
+    kind: ObservationKind
+    verdict: Verdict | None = None
+    reason: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Action:
+    """The next step.
+
+    Attributes:
+        kind: "plan" (rank the bin frame's grasps, choose the first reachable one outside the
+            failed neighbourhoods), "lay_down" (execute it onto the staging spot and check),
+            "clear" (one pick from the staging spot back into the bin, then check), "repick"
+            (one pick of the single part into the tray, then check) or "finish".
+        state: the state after this step.
+        announce: recovery steps to tell the observers first, in order.
+        exclude_last: mark the last tried grasp's neighbourhood as failed on this frame.
+        fresh_frame: plan again on the latest capture and forget the failed neighbourhoods
+            (after ``announce``).
+        outcome, reason: the cycle's outcome and its reason (kind "finish" only).
+    """
+
+    kind: ActionKind
+    state: RecoveryState
+    announce: tuple[Recovery, ...] = ()
+    exclude_last: bool = False
+    fresh_frame: bool = False
+    outcome: str | None = None
+    reason: str | None = None
+
+
+def verdict_of(count: int) -> Verdict:
+    """The verdict of ``count`` >= 0 parts counted on the staging spot."""
+    return VERDICTS[min(count, 2)]
+
+
+def _finish(state: RecoveryState, outcome: str, reason: str | None,
+            **kw: object) -> Action:
+    return Action(kind="finish", state=state, outcome=outcome, reason=reason, **kw)  # type: ignore[arg-type]
+
+
+def _give_up(state: RecoveryState) -> str:
+    return "returned_to_bin" if state.several else "empty_grasp"
+
+
+def _plan_or_give_up(state: RecoveryState, cfg: RecoveryConfig, **kw: object) -> Action:
+    """The next attempt while tries remain, else the end of the cycle."""
+    picking = dataclasses.replace(state, stage="picking")
+    if state.tries < cfg.max_tries:
+        return Action(kind="plan", state=picking, **kw)  # type: ignore[arg-type]
+    return _finish(picking, _give_up(state), f"{state.tries} tries without a single part", **kw)
+
+
+def next_action(state: RecoveryState, observation: Observation,
+                cfg: RecoveryConfig | None = None) -> Action:
+    """The step after ``observation`` in ``state`` (the rules of the module docstring).
+
+    Raises:
+        ValueError: an observation that cannot happen in ``state`` (a check verdict missing,
+            a bin plan outcome while clearing, ...).
+    """
+    cfg = cfg or RecoveryConfig()
+    kind, verdict = observation.kind, observation.verdict
+    if kind == "checked" and verdict is None:
+        raise ValueError("a 'checked' observation needs its verdict")
+    if state.stage == "start":
+        if kind != "checked":
+            raise ValueError(f"the cycle starts with a staging check, not {kind!r}")
+        if verdict == "none":
+            return Action(kind="plan", state=dataclasses.replace(state, stage="picking"))
+        return Action(kind="clear", state=dataclasses.replace(
+            state, stage="clearing", clear_picks=1, clearing_after="start"),
+            announce=(Recovery("clear_staging", "the staging spot is not empty"),))
+    if state.stage == "clearing":
+        return _clearing(state, observation, cfg)
+    if state.stage == "repicking":
+        return _repicking(state, observation, cfg)
+    return _picking(state, observation, cfg)
+
+
+def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Action:
+    if obs.kind == "no_grasp":
+        if state.tries == 0:
+            return _finish(state, "no_grasp", obs.reason)
+        return _finish(state, _give_up(state), "no grasp left")
+    if obs.kind == "unreachable":
+        if state.tries == 0:
+            return _finish(state, "unreachable",
+                           "no reachable grasp outside the failed neighbourhoods")
+        return _finish(state, _give_up(state), "no reachable grasp left")
+    if obs.kind == "chosen":
+        return Action(kind="lay_down", state=dataclasses.replace(
+            state, tries=state.tries + 1, on_frame=state.on_frame + 1))
+    if obs.verdict == "one":
+        return Action(kind="repick", state=dataclasses.replace(state, stage="repicking",
+                                                               repicks=1))
+    if obs.verdict == "several":
+        return Action(kind="clear", state=dataclasses.replace(
+            state, stage="clearing", several=True, clear_picks=1, clearing_after="several"),
+            announce=(Recovery("return_to_bin", "more than one part counted"),),
+            exclude_last=True)
+    announce = [Recovery("retry", "nothing counted on the staging spot (empty grasp)")]
+    fresh = state.on_frame >= cfg.fresh_frame_after
+    if fresh:
+        announce.append(Recovery("fresh_frame", f"{state.on_frame} tries on one frame"))
+        state = dataclasses.replace(state, on_frame=0)
+    return _plan_or_give_up(state, cfg, announce=tuple(announce), exclude_last=True,
+                            fresh_frame=fresh)
+
+
+def _clearing(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Action:
+    if obs.kind == "unreachable":  # no grasp on the staging spot can be reached
+        return _finish(state, "fault", CANNOT_CLEAR, announce=(
+            Recovery("clear_staging", "no reachable grasp on the staging spot"),))
+    if obs.kind != "checked":
+        raise ValueError(f"clearing the staging spot cannot observe {obs.kind!r}")
+    if obs.verdict != "none":
+        if state.clear_picks >= cfg.max_clear_picks:
+            return _finish(state, "fault", CANNOT_CLEAR)
+        return Action(kind="clear",
+                      state=dataclasses.replace(state, clear_picks=state.clear_picks + 1))
+    cleared = dataclasses.replace(state, on_frame=0, clear_picks=0)
+    if state.clearing_after == "start":  # before any try: plan on the cleared scene
+        return Action(kind="plan", state=dataclasses.replace(cleared, stage="picking"),
+                      fresh_frame=True)
+    return _plan_or_give_up(cleared, cfg, fresh_frame=True,
+                            announce=(Recovery("fresh_frame", "the pile changed"),))
+
+
+def _repicking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Action:
+    failed = "one part counted but the staging re-pick failed"
+    if obs.kind == "unreachable":
+        return _finish(state, "unreachable", failed)
+    if obs.kind != "checked":
+        raise ValueError(f"a re-pick cannot observe {obs.kind!r}")
+    if obs.verdict == "none":
+        outcome = "success" if state.tries == 1 else "success_after_retry"
+        return _finish(state, outcome, f"one part counted and delivered (try {state.tries})")
+    if state.repicks >= cfg.repick_attempts:
+        return _finish(state, "unreachable", failed)
+    return Action(kind="repick", state=dataclasses.replace(state, repicks=state.repicks + 1))

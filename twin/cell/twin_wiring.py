@@ -1,0 +1,80 @@
+"""The twin's wiring of the pick cycle: the oracle judges every lift, the twin collision-checks
+every planned motion. Only the twin's runs (and tests, benchmarks) import this module: the
+shared cycle modules know no simulator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from drivers.base import CellDriver
+from planner.config import PlannerConfig
+from planner.layout import ARMS, CellLayout, default_cell_layout
+from planner.nextage import ArmName
+from planner.presets import DEFAULT_PRESET, preset
+from twin.cell.cycle import PickCycle
+from twin.cell.cycle_config import CycleConfig
+from twin.cell.judges import LiftVerdict
+from twin.cell.observer import CycleObserver
+from twin.cell.ops import Ranker
+from twin.cell.poses import drop_pose, observe_pose, staging_config
+from twin.cell.strategy import strategy_for
+from twin.sim.collision import CellCollisionChecker
+from twin.sim.oracle import lift_report
+from twin.sim.world import TwinWorld
+
+
+class OracleJudge:
+    """The pick cycle's ``LiftJudge`` on the twin: counts lifted parts with ground truth."""
+
+    def __init__(self, world: TwinWorld) -> None:
+        self.world = world
+        self._z_before: npt.NDArray[np.float64] | None = None
+        self._in_tray: dict[str, npt.NDArray[np.bool_]] = {}
+
+    def start_cycle(self) -> None:
+        """Remember which parts already lie in each output tray."""
+        self._in_tray = {arm: self.world.parts_in_tray(arm) for arm in ("larm", "rarm")}
+
+    def delivered(self, arm: str) -> int:
+        """Parts newly resting in ``arm``'s output tray since ``start_cycle``."""
+        now = self.world.parts_in_tray(arm)
+        before = self._in_tray.get(arm, np.zeros_like(now))
+        return int(np.sum(now & ~before))
+
+    def before_pick(self) -> None:
+        """Remember every part's height before the hand enters the pile."""
+        self._z_before = self.world.part_positions()[:, 2].copy()
+
+    def after_lift(self, arm: str, width: float) -> LiftVerdict:
+        """Count the parts that rose with the hand and those held between the fingers."""
+        if self._z_before is None:
+            raise RuntimeError("after_lift() before before_pick()")
+        report = lift_report(self.world, self._z_before, arm)
+        return LiftVerdict(n_lifted=report.n_lifted, held=len(report.held), lifted=report.lifted)
+
+
+def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "larm", *,
+               verify: bool, planner: PlannerConfig | None = None,
+               rerank: Ranker | None = None, observers: Sequence[CycleObserver] = (),
+               layout: CellLayout | None = None) -> PickCycle:
+    """The twin's pick cycle for grasp method ``method`` (``planner.grasp.methods``).
+
+    The oracle judges every lift, the twin collision-checks every planned motion, and
+    ``rerank`` (``CnnRanker.rank`` for "cnn") re-orders the planner's candidates.
+    ``planner`` is the starting configuration (default: ``planner.presets.DEFAULT_PRESET``).
+    ``verify`` picks the camera-checked strategy (the oracle then only measures what reached
+    the tray); the caller says which: its default lives in ``twin.cell.run_config``.
+    """
+    layout = layout or default_cell_layout()
+    if arm not in ARMS:
+        raise ValueError(f"arm must be larm or rarm, got {arm!r}")
+    side: ArmName = arm
+    cfg = CycleConfig(method=method, arm=side, planner=planner or preset(DEFAULT_PRESET),
+                      staging=staging_config(side, layout), layout=layout)
+    return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),
+                     drop_pose(side, layout), strategy=strategy_for(verify), ranker=rerank,
+                     motion_check=CellCollisionChecker(world).check, observers=observers)

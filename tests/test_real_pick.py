@@ -9,6 +9,7 @@ import pytest
 
 from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
+from planner.layout import default_cell_layout
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER, named_pose
 from twin.cell.judges import WidthJudge
 from twin.cell.outcome import judge
@@ -82,6 +83,7 @@ def test_pick_cycles_run_end_to_end_on_the_loopback_robot(server, frames, tmp_pa
     summary = json.loads((run / "summary.json").read_text())
     cycles = summary["cycles"]
     assert len(cycles) == 2 and {c["outcome"] for c in cycles} <= TYPED
+    assert summary["cell"] == default_cell_layout().to_dict() and summary["verify"] is False
     assert any(c["outcome"] == "success" and "count not verified" in c["reason"]
                for c in cycles)
     assert sorted(p.name for p in run.glob("cycle_*.rrd")) == ["cycle_0000.rrd",

@@ -1,4 +1,4 @@
-"""Settings of the staging verifier (units in every name's docstring)."""
+"""Settings of the camera check of the staging spot (units in every name's docstring)."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ class PartModel:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class VerifyConfig:
-    """Staging verifier settings.
+    """Camera check settings (the staging spot).
 
     Attributes:
         surface_z: world z of the staging surface (the table top) [m].

@@ -60,7 +60,7 @@ def staging_roi(cfg: VerifyConfig, world_T_cam: Transform, intr: Intrinsics,
     """Pixel box around the staging rectangle, from the surface up to ``rise`` [m] above it.
 
     Args:
-        cfg: verifier settings (``staging_xy``, ``staging_half``, ``surface_z``).
+        cfg: camera check settings (``staging_xy``, ``staging_half``, ``surface_z``).
         world_T_cam: (4, 4) OpenCV camera pose in the world [m].
         intr: intrinsics [px].
         rise: height [m] above the surface the box must still contain.

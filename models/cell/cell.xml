@@ -1,6 +1,9 @@
 <!--
   The Harada-lab NEXTAGE bin-picking cell (docs/cell.md §5.1), world frame: floor at z = 0, robot
   WAIST at (0, 0, 0.97), x forward, y to the robot's left.
+  The numbers are config/cell.toml's: the twin rewrites every position and size of the table,
+  bin, trays, staging sites and top-down camera from the layout file it is given
+  (twin/sim/cell_mjcf.py), so edit config/cell.toml (or your own copy), not this file.
   Table top at z = 0.911 (WAIST -0.059, as in pyproj_cable.cnoid); main bin centred at
   (0.53, 0.06) on it, inner floor at z = 0.919; two drop trays, one beside the bin on each side,
   within reach of the arm on that side; a PhoXi-M-like depth camera 1.0 m above the bin floor.
@@ -87,6 +90,13 @@
       <geom name="tray_right_wall3" class="tray" pos="0 -0.0575 0.025" size="0.06 0.0025 0.025"/>
       <site name="tray_right_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
+
+    <!-- Staging spots: the areas the camera check watches on the free table beyond each tray
+         (flat boxes on the table top, group 4: drawn only when asked for). -->
+    <site name="staging_left" type="box" pos="0.51 0.385 0.9115" size="0.11 0.055 0.0005"
+          group="4" rgba="1 0.8 0 0.3"/>
+    <site name="staging_right" type="box" pos="0.51 -0.325 0.9115" size="0.11 0.055 0.0005"
+          group="4" rgba="1 0.8 0 0.3"/>
 
     <!--
       PhoXi 3D Scanner M-like camera, 1.0 m above the bin floor, looking straight down.

@@ -18,7 +18,7 @@ T = TypeVar("T")
 
 # What a job's result depends on besides its argument: our packages and the MuJoCo models.
 _CODE_ROOT = Path(__file__).resolve().parents[2]
-_CODE_DIRS = ("twin", "planner", "drivers", "models")
+_CODE_DIRS = ("twin", "planner", "drivers", "models", "config")  # config: the cell layout
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,7 +92,7 @@ def code_fingerprint() -> str:
     for d in _CODE_DIRS:
         root = _CODE_ROOT / d
         for p in sorted(root.rglob("*")):
-            if p.suffix in (".py", ".xml", ".json") and p.is_file():
+            if p.suffix in (".py", ".xml", ".json", ".toml") and p.is_file():
                 h.update(str(p.relative_to(_CODE_ROOT)).encode())
                 h.update(p.read_bytes())
     return h.hexdigest()[:16]

@@ -15,7 +15,7 @@ import numpy as np
 from planner.types import DepthFrame, Intrinsics, Transform
 from twin.errors import CameraConfigError
 from twin.sim.noise import DepthNoiseConfig, apply_depth_noise
-from twin.sim.world import BIN_CENTER_XY, BIN_INNER_HALF, BIN_RIM_Z, TwinWorld
+from twin.sim.world import TwinWorld
 
 _CV_FROM_MJ = np.diag([1.0, -1.0, -1.0])  # flips y and z: MuJoCo RUB camera -> OpenCV RDF
 FULL_RESOLUTION = (2064, 1544)  # PhoXi M
@@ -82,8 +82,9 @@ class SimDepthCamera:
 
     def bin_roi(self) -> tuple[int, int, int, int]:
         """Pixel box (u0, v0, u1, v1), half-open, around the bin opening at its rim."""
-        corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * BIN_INNER_HALF
-        pts = np.c_[corners + BIN_CENTER_XY, np.full(4, BIN_RIM_Z), np.ones(4)]
+        b = self.world.layout.bin
+        corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * np.array(b.inner_half)
+        pts = np.c_[corners + np.array(b.center_xy), np.full(4, b.rim_z), np.ones(4)]
         cam = (np.linalg.inv(self.world_T_cam) @ pts.T)[:3]
         k = self.intrinsics
         u = k.fx * cam[0] / cam[2] + k.cx

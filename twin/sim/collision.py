@@ -19,9 +19,8 @@ import numpy as np
 from planner.motion.kinematics import joint_frames, tcp_poses
 from planner.motion.pick import PickPlan
 from planner.nextage import GROUPS, ArmName
+from twin.sim.cell_mjcf import cell_bodies
 from twin.sim.world import TwinWorld
-
-CELL_BODIES = ("world", "table", "bin", "tray_left", "tray_right")
 
 
 class CellCollisionChecker:
@@ -31,13 +30,13 @@ class CellCollisionChecker:
         self.world = world
         # A private cell without parts: 3x fewer geoms for the broadphase, and the live world's
         # state is never touched. Only the robot's joints are copied in.
-        self._empty = TwinWorld([])
+        self._empty = TwinWorld([], layout=world.layout)
         self.model = self._empty.model
         self.data = self._empty.data
         self.spacing = spacing
         m = self.model
         self._robot_geom = m.body_rootid[m.geom_bodyid] == self._empty.robot_body
-        cell = {m.body(n).id for n in CELL_BODIES}
+        cell = {m.body(n).id for n in ("world", *cell_bodies(world.layout))}
         self._cell_geom = np.isin(m.geom_bodyid, list(cell))
 
     def check(self, pick: PickPlan) -> str | None:

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from twin.sim.world import BIN_CENTER_XY, BIN_FLOOR_Z, TwinWorld
+from twin.sim.world import TwinWorld
 
 
 def _axis_angle(axis: npt.ArrayLike, angle: float) -> npt.NDArray[np.float64]:
@@ -15,8 +15,9 @@ def _axis_angle(axis: npt.ArrayLike, angle: float) -> npt.NDArray[np.float64]:
 
 
 def interlocked_c_pair(world: TwinWorld, a: int = 0, b: int = 1,
-                       center_xy: npt.ArrayLike = BIN_CENTER_XY) -> None:
-    """Thread C-ring ``b`` through C-ring ``a`` like two chain links, in the bin.
+                       center_xy: npt.ArrayLike | None = None) -> None:
+    """Thread C-ring ``b`` through C-ring ``a`` like two chain links, in the bin (around
+    ``center_xy`` [m], default the bin's centre).
 
     Ring a lies flat with its opening towards -y. Ring b stands in the y-z plane, centred on
     a's wire at the middle of a's arc (+y), so a's wire passes through b's centre; b's opening
@@ -33,8 +34,9 @@ def interlocked_c_pair(world: TwinWorld, a: int = 0, b: int = 1,
     if world.parts[a].kind != "c" or world.parts[b].kind != "c":
         raise ValueError("interlocked_c_pair needs two C-shaped part slots")
     radius = float(np.linalg.norm(shape_a.centreline[0] - shape_a.data_origin))
-    ring_center = np.r_[np.asarray(center_xy, float) - [0, radius / 2],
-                        BIN_FLOOR_Z + radius + 0.06]
+    xy = world.layout.bin.center_xy if center_xy is None else center_xy
+    ring_center = np.r_[np.asarray(xy, float) - [0, radius / 2],
+                        world.layout.bin.floor_z + radius + 0.06]
     qa = np.array([1.0, 0, 0, 0])
     world.set_part_pose(a, ring_center - shape_a.data_origin, qa)
     # b's local x -> world y, local y -> world z (its opening, local -y, faces down).
@@ -46,13 +48,15 @@ def interlocked_c_pair(world: TwinWorld, a: int = 0, b: int = 1,
     mujoco.mj_forward(world.model, world.data)
 
 
-def isolated_part(world: TwinWorld, i: int = 0, xy: npt.ArrayLike = BIN_CENTER_XY,
+def isolated_part(world: TwinWorld, i: int = 0, xy: npt.ArrayLike | None = None,
                   yaw: float = 0.0) -> None:
-    """Lay part ``i`` flat on the bin floor, alone (other parts parked)."""
+    """Lay part ``i`` flat on the bin floor at ``xy`` [m] (default the bin's centre), alone
+    (other parts parked)."""
     for p in world.parts:
         if p.index != i:
             world.park_part(p.index)
     shape = world.cell.part_shapes[i]
-    z = BIN_FLOOR_Z + shape.thickness / 2 + 0.0005
-    world.set_part_pose(i, [*np.asarray(xy, float), z], _axis_angle([0, 0, 1], yaw))
+    z = world.layout.bin.floor_z + shape.thickness / 2 + 0.0005
+    at = world.layout.bin.center_xy if xy is None else xy
+    world.set_part_pose(i, [*np.asarray(at, float), z], _axis_angle([0, 0, 1], yaw))
     mujoco.mj_forward(world.model, world.data)

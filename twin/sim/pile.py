@@ -14,9 +14,10 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from planner.layout import CellLayout
 from twin.errors import PileConfigError
 from twin.sim.parts import PART_KINDS
-from twin.sim.world import BIN_CENTER_XY, BIN_FLOOR_Z, BIN_INNER_HALF, TwinWorld
+from twin.sim.world import TwinWorld
 
 PileKind = Literal["c", "s", "mixed"]
 PILE_KINDS: tuple[PileKind, ...] = ("c", "s", "mixed")
@@ -131,10 +132,11 @@ def spawn_pile(world: TwinWorld, cfg: PileConfig, rng: np.random.Generator) -> i
     for p in world.parts:
         world.park_part(p.index)
     margin = np.array([max(s.bounding_radius for s in world.cell.part_shapes)] * 2)
-    half = np.maximum(BIN_INNER_HALF - margin, 0.0)
-    center = BIN_CENTER_XY + rng.uniform(-0.4, 0.4, 2) * half
+    bin_xy, bin_half = np.array(world.layout.bin.center_xy), np.array(world.layout.bin.inner_half)
+    half = np.maximum(bin_half - margin, 0.0)
+    center = bin_xy + rng.uniform(-0.4, 0.4, 2) * half
     tries = 0
-    z = BIN_FLOOR_Z + cfg.drop_height
+    z = world.layout.bin.floor_z + cfg.drop_height
     for p in world.parts:
         placed = False
         while not placed:
@@ -144,7 +146,7 @@ def spawn_pile(world: TwinWorld, cfg: PileConfig, rng: np.random.Generator) -> i
                     r, phi = cfg.cluster_radius * np.sqrt(rng.random()), rng.uniform(0, 2 * np.pi)
                     xy = center + r * np.array([np.cos(phi), np.sin(phi)])
                 else:
-                    xy = BIN_CENTER_XY + rng.uniform(-1, 1, 2) * half
+                    xy = bin_xy + rng.uniform(-1, 1, 2) * half
                 world.set_part_pose(p.index, [*xy, z], random_quaternion(rng))
                 if not penetrates(world, p.index):
                     placed = True
@@ -158,11 +160,12 @@ def spawn_pile(world: TwinWorld, cfg: PileConfig, rng: np.random.Generator) -> i
 def lost_parts(world: TwinWorld, indices: list[int] | None = None) -> tuple[int, ...]:
     """Parts (among ``indices``) outside the bin interior or with a geom below its floor."""
     inside = world.parts_in_bin()
+    floor_z = world.layout.bin.floor_z
     lost = []
     for p in world.parts:
         if indices is not None and p.index not in indices:
             continue
-        below = any(world.data.geom_xpos[g, 2] < BIN_FLOOR_Z - 0.001 for g in p.geoms)
+        below = any(world.data.geom_xpos[g, 2] < floor_z - 0.001 for g in p.geoms)
         if not inside[p.index] or below:
             lost.append(p.index)
     return tuple(lost)
@@ -187,7 +190,8 @@ def make_pile(world: TwinWorld, cfg: PileConfig) -> PileReport:
                       kinetic_energy=world.kinetic_energy_parts(), spawn_tries=tries)
 
 
-def new_pile(cfg: PileConfig) -> tuple[TwinWorld, PileReport]:
-    """Build a world for ``cfg`` and make its pile."""
-    world = TwinWorld(part_kinds_for(cfg.kind, cfg.count, cfg.seed))
+def new_pile(cfg: PileConfig, layout: CellLayout | None = None) -> tuple[TwinWorld, PileReport]:
+    """Build a world for ``cfg`` in the cell ``layout`` (default config/cell.toml) and make its
+    pile."""
+    world = TwinWorld(part_kinds_for(cfg.kind, cfg.count, cfg.seed), layout=layout)
     return world, make_pile(world, cfg)

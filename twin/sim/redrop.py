@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from twin.sim.pile import penetrates, random_quaternion, settle
-from twin.sim.world import BIN_CENTER_XY, BIN_INNER_HALF, TwinWorld
+from twin.sim.world import TwinWorld
 
 
 def redrop_parts(world: TwinWorld, rng: np.random.Generator, settle_time: float = 1.0,
@@ -35,17 +35,17 @@ def redrop_parts(world: TwinWorld, rng: np.random.Generator, settle_time: float 
         world.park_part(i)
     in_bin = world.parts_in_bin()
     pos = world.part_positions()
-    top = float(pos[in_bin, 2].max(initial=0.919))
-    centre = pos[in_bin, :2].mean(axis=0) if in_bin.any() else BIN_CENTER_XY
+    bin_xy, bin_half = np.array(world.layout.bin.center_xy), np.array(world.layout.bin.inner_half)
+    top = float(pos[in_bin, 2].max(initial=world.layout.bin.floor_z))
+    centre = pos[in_bin, :2].mean(axis=0) if in_bin.any() else bin_xy
     z = top + drop_gap
     for i in outside:
         radius = world.cell.part_shapes[i].bounding_radius
-        half = np.maximum(BIN_INNER_HALF - radius, 0.0)
+        half = np.maximum(bin_half - radius, 0.0)
         placed = False
         while not placed:
             for _ in range(max_attempts):
-                xy = np.clip(centre + rng.normal(0.0, scatter, 2), BIN_CENTER_XY - half,
-                             BIN_CENTER_XY + half)
+                xy = np.clip(centre + rng.normal(0.0, scatter, 2), bin_xy - half, bin_xy + half)
                 world.set_part_pose(i, [*xy, z], random_quaternion(rng))
                 if not penetrates(world, i):
                     placed = True

@@ -17,7 +17,9 @@ from types import MappingProxyType
 import mujoco
 from dm_control import mjcf
 
+from planner.layout import CellLayout, default_cell_layout
 from planner.nextage import JOINTS
+from twin.sim.cell_mjcf import apply_layout
 from twin.sim.parts import PartShape, load_shape, part_mjcf
 from twin.sim.paths import CELL_XML, GRIPPER_XML, NEXTAGE_XML, require
 
@@ -69,6 +71,7 @@ class CellModel:
         part_kinds: kind of each part slot, e.g. ("s", "c", ...).
         part_shapes: geometry of each part slot.
         names: identifiers of the robot, hands, parts and lifter in ``model``.
+        layout: the cell layout the model was built from.
     """
 
     model: mujoco.MjModel
@@ -76,15 +79,20 @@ class CellModel:
     part_kinds: tuple[str, ...]
     part_shapes: tuple[PartShape, ...]
     names: CellNames
+    layout: CellLayout
 
 
-def compose_cell(part_kinds: Sequence[str]) -> mjcf.RootElement:
-    """Return the MJCF root of the full cell with one free part per entry of ``part_kinds``."""
-    return _compose(part_kinds)[0]
+def compose_cell(part_kinds: Sequence[str], layout: CellLayout | None = None
+                 ) -> mjcf.RootElement:
+    """Return the MJCF root of the full cell with one free part per entry of ``part_kinds``,
+    its table, bin, trays and camera placed by ``layout`` (default: config/cell.toml)."""
+    return _compose(part_kinds, layout or default_cell_layout())[0]
 
 
-def _compose(part_kinds: Sequence[str]) -> tuple[mjcf.RootElement, CellNames]:
+def _compose(part_kinds: Sequence[str], layout: CellLayout
+             ) -> tuple[mjcf.RootElement, CellNames]:
     arena = mjcf.from_path(str(require(CELL_XML)))
+    apply_layout(arena, layout)
     robot = mjcf.from_path(str(require(NEXTAGE_XML)))
     hands = {}
     for arm in ARMS:
@@ -137,9 +145,10 @@ def _compose(part_kinds: Sequence[str]) -> tuple[mjcf.RootElement, CellNames]:
     return arena, names
 
 
-def build_cell(part_kinds: Sequence[str]) -> CellModel:
-    """Compose and compile the cell."""
-    arena, names = _compose(part_kinds)
+def build_cell(part_kinds: Sequence[str], layout: CellLayout | None = None) -> CellModel:
+    """Compose and compile the cell laid out as ``layout`` (default: config/cell.toml)."""
+    layout = layout or default_cell_layout()
+    arena, names = _compose(part_kinds, layout)
     xml = arena.to_xml_string()
     model = mujoco.MjModel.from_xml_string(xml, arena.get_assets())
     return CellModel(
@@ -148,4 +157,5 @@ def build_cell(part_kinds: Sequence[str]) -> CellModel:
         part_kinds=tuple(part_kinds),
         part_shapes=tuple(load_shape(k) for k in part_kinds),
         names=names,
+        layout=layout,
     )

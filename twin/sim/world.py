@@ -9,19 +9,23 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from planner.layout import CellLayout, default_cell_layout
 from planner.nextage import JOINTS, POSE_ORDER, named_pose
 from twin.errors import SimulationError
 from twin.sim.scene import ARMS, PARKING_XY, PARKING_Z, CellModel, build_cell
 
 JOINT_NAMES: tuple[str, ...] = tuple(j.name for j in JOINTS)  # hrpsys names, table order
 
-# Bin interior in world coordinates (cell.xml): centre (0.53, 0.06), inner 0.395 x 0.478 m.
-BIN_CENTER_XY = np.array([0.53, 0.06])
-BIN_INNER_HALF = np.array([0.1975, 0.239])
-BIN_FLOOR_Z = 0.919
-BIN_RIM_Z = 1.039
-TRAY_CENTER = {"larm": np.array([0.31, 0.385, 0.919]), "rarm": np.array([0.31, -0.325, 0.919])}
-TRAY_INNER_HALF = np.array([0.06, 0.055])
+# The default cell's bin and trays (config/cell.toml), for code not yet handed a layout: a
+# TwinWorld reads its own ``layout``, which may be another cell's.
+_CELL = default_cell_layout()
+BIN_CENTER_XY = np.array(_CELL.bin.center_xy)  # bin interior centre (x, y) [m]
+BIN_INNER_HALF = np.array(_CELL.bin.inner_half)  # its half extents [m]
+BIN_FLOOR_Z = _CELL.bin.floor_z
+BIN_RIM_Z = _CELL.bin.rim_z
+TRAY_CENTER: dict[str, npt.NDArray[np.float64]] = {
+    a: np.array([*t.center_xy, t.floor_z]) for a, t in _CELL.trays.items()}
+TRAY_INNER_HALF = np.array(_CELL.trays["larm"].inner_half)
 
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_INERTIA,
@@ -62,8 +66,14 @@ class PartHandle:
 class TwinWorld:
     """MuJoCo model + data of the cell, with id lookups done once at construction."""
 
-    def __init__(self, part_kinds: Sequence[str], cell: CellModel | None = None) -> None:
-        self.cell = cell or build_cell(part_kinds)
+    def __init__(self, part_kinds: Sequence[str], cell: CellModel | None = None,
+                 layout: CellLayout | None = None) -> None:
+        """Build the cell with ``part_kinds`` laid out as ``layout`` (default config/cell.toml),
+        or wrap an already built ``cell`` (then ``layout`` must be None or its own)."""
+        if cell is not None and layout is not None and layout != cell.layout:
+            raise ValueError("TwinWorld: the given cell was built from another layout")
+        self.cell = cell or build_cell(part_kinds, layout)
+        self.layout: CellLayout = self.cell.layout
         self.model: mujoco.MjModel = self.cell.model
         self.data = mujoco.MjData(self.model)
         m, names = self.model, self.cell.names
@@ -154,15 +164,18 @@ class TwinWorld:
     def parts_in_bin(self, margin: float = 0.0) -> npt.NDArray[np.bool_]:
         """(N,) True for parts whose centre lies inside the bin interior (above its floor)."""
         pos = self.part_positions()
-        inside = np.all(np.abs(pos[:, :2] - BIN_CENTER_XY) <= BIN_INNER_HALF + margin, axis=1)
-        return inside & (pos[:, 2] > BIN_FLOOR_Z - 0.005) & (pos[:, 2] < BIN_RIM_Z + 0.3)
+        b = self.layout.bin
+        inside = np.all(np.abs(pos[:, :2] - np.array(b.center_xy)) <= np.array(b.inner_half)
+                        + margin, axis=1)
+        return inside & (pos[:, 2] > b.floor_z - 0.005) & (pos[:, 2] < b.rim_z + 0.3)
 
     def parts_in_tray(self, arm: str) -> npt.NDArray[np.bool_]:
         """(N,) True for parts resting in the drop tray on ``arm``'s side."""
         pos = self.part_positions()
-        c = TRAY_CENTER[arm]
-        inside = np.all(np.abs(pos[:, :2] - c[:2]) <= TRAY_INNER_HALF + 0.01, axis=1)
-        return inside & (pos[:, 2] > c[2] - 0.005) & (pos[:, 2] < c[2] + 0.15)
+        t = self.layout.trays[arm]  # type: ignore[index]  # arm: "larm" | "rarm"
+        inside = np.all(np.abs(pos[:, :2] - np.array(t.center_xy)) <= np.array(t.inner_half)
+                        + 0.01, axis=1)
+        return inside & (pos[:, 2] > t.floor_z - 0.005) & (pos[:, 2] < t.floor_z + 0.15)
 
     # ---- state -------------------------------------------------------------------------
     def reset(self, q: npt.ArrayLike | Mapping[str, float]) -> None:

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from planner.gripper import GRIPPER
+
 Combine = Literal["product", "weighted_sum", "region_only"]
 Search = Literal["regions", "candidates"]
 
@@ -209,7 +211,7 @@ class TopologyConfig:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class HandConfig:
-    """Top-down parallel-jaw hand (defaults: the lab's SMC gripper).
+    """Top-down parallel-jaw hand (defaults: the lab's SMC gripper, ``planner.gripper.GRIPPER``).
 
     Attributes:
         finger_length: finger extent across the closing direction [m].
@@ -230,15 +232,15 @@ class HandConfig:
     rendered top reads 6.99 mm, had no valid grasp at all.
     """
 
-    finger_length: float = 0.025
-    finger_width: float = 0.008
-    max_opening: float = 0.048
+    finger_length: float = GRIPPER.finger_length
+    finger_width: float = GRIPPER.finger_width
+    max_opening: float = GRIPPER.max_opening
     hand_depth: float = 0.004
     collision_margin: float = 0.001
     n_orientations: int = 4
-    finger_height: float = 0.066
-    body_width: float = 0.084
-    body_depth: float = 0.060
+    finger_height: float = GRIPPER.finger_height
+    body_width: float = GRIPPER.body_width
+    body_depth: float = GRIPPER.body_depth
 
     def __post_init__(self) -> None:
         _positive(self, finger_length=self.finger_length, finger_width=self.finger_width,

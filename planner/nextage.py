@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from planner.gripper import GRIPPER
 from planner.types import JointGroup
 
 ArmName = Literal["larm", "rarm"]
@@ -127,7 +128,8 @@ POSE_ORDER: tuple[str, ...] = (
 
 # Per site: the twin mounts the same smc_rcc gripper model on both arms (0.158 m). The lab's
 # right hand is the smc_ft (0.191 m); a real-cell config must override the right value.
-TCP_OFFSET: MappingProxyType[ArmName, float] = MappingProxyType({"larm": 0.158, "rarm": 0.158})
+TCP_OFFSET: MappingProxyType[ArmName, float] = MappingProxyType(
+    {"larm": GRIPPER.tcp_offset, "rarm": GRIPPER.tcp_offset})
 """Distance of the TCP along -x of ``*_JOINT5_Link`` [m]: smc_rcc hand on both arms (twin)."""
 
 _POSES_DEG: dict[str, tuple[float, ...]] = {

@@ -10,7 +10,7 @@ from drivers.base import CellDriver, ExecutionReport, GripperState, JointState
 from drivers.errors import NotConnectedError, TrajectoryRejectedError
 from drivers.file_camera import FileCamera
 from drivers.loopback.server import LoopbackFaults, LoopbackRosbridge, off_pose
-from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
+from drivers.nextage.driver import HandIOConfig, NextageConfig, NextageDriver
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import GROUPS, JOINT_BY_NAME, JOINT_NAMES
 from planner.types import DepthFrame, JointTrajectory
@@ -54,7 +54,7 @@ def driver(request, world, server, frames):
             server.robot.motions.clear()
         server.faults = LoopbackFaults()
         cfg = NextageConfig(host="127.0.0.1", port=server.port, first_state_timeout=1.0,
-                            hand=HandConfig(settle=0.01))
+                            hand=HandIOConfig(settle=0.01))
         drv = NextageDriver(cfg, camera=FileCamera(frames, loop=True))
     yield drv
     drv.disconnect()

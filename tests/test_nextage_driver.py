@@ -16,7 +16,7 @@ from drivers.file_camera import FileCamera, replay_files
 from drivers.handeye import HandEyeError, load_handeye, quaternion_matrix
 from drivers.loopback.server import LoopbackRosbridge
 from drivers.nextage import ros_msgs as rm
-from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
+from drivers.nextage.driver import HandIOConfig, NextageConfig, NextageDriver
 from drivers.nextage.link import Goal, hold_trajectories
 from drivers.nextage.ros_camera import RosCameraConfig, RosDepthCamera, decode_depth, encode_depth
 from planner.io import save_depth_npy
@@ -32,7 +32,7 @@ INTR = Intrinsics(fx=60.0, fy=61.0, cx=31.5, cy=23.5, width=64, height=48)
 
 def config(port: int, **kw) -> NextageConfig:
     return NextageConfig(host="127.0.0.1", port=port, first_state_timeout=1.0,
-                         hand=HandConfig(settle=0.01), **kw)
+                         hand=HandIOConfig(settle=0.01), **kw)
 
 
 @pytest.fixture
@@ -140,22 +140,22 @@ def test_stop_cancels_and_holds_at_the_commanded_setpoint(server):
                                                        ("rarm", "open", 0x20)])
 def test_hands05_dio_bytes(server, arm, command, byte):
     mask = 0xC0 if arm == "larm" else 0x30
-    assert HandConfig().dio_bytes(arm, command) == ([0, 0, byte, 0], [0, 0, mask, 0])
+    assert HandIOConfig().dio_bytes(arm, command) == ([0, 0, byte, 0], [0, 0, mask, 0])
     with NextageDriver(config(server.port)) as drv:
         state = drv.gripper(arm, command)
     assert server.dio[-1] == ([0, 0, byte, 0], [0, 0, mask, 0])
     assert state.measured is False
-    assert state.width == (0.048 if command == "open" else HandConfig().closed_width)
+    assert state.width == (0.048 if command == "open" else HandIOConfig().closed_width)
 
 
 def test_dio_pins_and_byte_count_are_configurable():
-    iros13 = HandConfig(pins={"larm": (25, 26), "rarm": (20, 21)}, n_bytes=5)
+    iros13 = HandIOConfig(pins={"larm": (25, 26), "rarm": (20, 21)}, n_bytes=5)
     assert iros13.dio_bytes("larm", "close") == ([0, 0, 0, 0x01, 0], [0, 0, 0, 0x03, 0])
     assert iros13.dio_bytes("rarm", "open") == ([0, 0, 0x10, 0, 0], [0, 0, 0x18, 0, 0])
     with pytest.raises(ValueError, match="pins"):
-        HandConfig(pins={"larm": (23, 23), "rarm": (21, 22)})
+        HandIOConfig(pins={"larm": (23, 23), "rarm": (21, 22)})
     with pytest.raises(ValueError, match="1..32"):
-        HandConfig(pins={"larm": (33, 24), "rarm": (21, 22)})
+        HandIOConfig(pins={"larm": (33, 24), "rarm": (21, 22)})
 
 
 # ---- ROS depth camera -----------------------------------------------------------------------

@@ -19,7 +19,7 @@ from polling import wait_for
 
 from drivers.errors import ConnectionFailedError, ExecutionFault, NotConnectedError
 from drivers.loopback.server import LoopbackRosbridge
-from drivers.nextage.driver import GripperFault, HandConfig, NextageConfig, NextageDriver
+from drivers.nextage.driver import GripperFault, HandIOConfig, NextageConfig, NextageDriver
 from drivers.nextage.rosbridge import RosbridgeClient, ServiceCallError
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from twin.cell.joints import arm_q7
@@ -31,7 +31,7 @@ def config(port: int, **kw) -> NextageConfig:
     """Real defaults for the safety limits (0.5 s staleness, 1.1 x + 0.5 s), short waits."""
     base = {"host": "127.0.0.1", "port": port, "connect_timeout": 1.0,
             "first_state_timeout": 1.0, "service_timeout": 0.3, "goal_accept_timeout": 0.5,
-            "speed_scale": 1.0, "hand": HandConfig(settle=0.01)}
+            "speed_scale": 1.0, "hand": HandIOConfig(settle=0.01)}
     return NextageConfig(**{**base, **kw})
 
 
@@ -188,7 +188,7 @@ def test_d4_out_of_order_responses_reach_their_own_callers(server):
         out = {}
 
         def slow() -> None:
-            out["dio"] = client.call_service(HandConfig().service,
+            out["dio"] = client.call_service(HandIOConfig().service,
                                              {"dout": [0] * 4, "mask": [0] * 4}, 2.0)
 
         th = threading.Thread(target=slow)
@@ -417,7 +417,7 @@ def test_d12_no_read_back_says_the_state_is_unknown(server, driver, read_mode):
 
 
 def test_d12_read_back_decoding():
-    hand = HandConfig()
+    hand = HandIOConfig()
     assert hand.decode("larm", [0, 0, 0x40, 0]) == "close"
     assert hand.decode("larm", [0, 0, 0x80, 0]) == "open"
     assert hand.decode("larm", [0, 0, 0xC0, 0]) == "unknown"

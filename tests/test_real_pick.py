@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drivers.loopback.server import LoopbackRosbridge
-from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
+from drivers.nextage.driver import HandIOConfig, NextageConfig, NextageDriver
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER, named_pose
 from twin.cell.cycle import judge
 from twin.cell.real import CONFIRM_FLAG, move_to_observe
@@ -126,7 +126,7 @@ def test_the_move_to_the_observe_pose_is_collision_checked_before_sending(server
         def check(self, pick):
             return "larm_hand would hit table"
 
-    cfg = NextageConfig(host="127.0.0.1", port=server.port, hand=HandConfig(settle=0.0))
+    cfg = NextageConfig(host="127.0.0.1", port=server.port, hand=HandIOConfig(settle=0.0))
     with NextageDriver(cfg) as drv:
         problem = move_to_observe(drv, Blocked(), lambda: None, 0.25)
     assert "table" in problem and not server.goals
@@ -151,7 +151,7 @@ def test_go_initial_is_refused_with_a_start_pose_that_passes(frames, tmp_path, c
     checker = CellCollisionChecker(world)
     for start in ("lab_init", "off"):  # the poses the message names reach the observe pose
         with LoopbackRosbridge(q0=_pose_q(start), time_scale=20.0) as srv:
-            cfg = NextageConfig(host="127.0.0.1", port=srv.port, hand=HandConfig(settle=0.0),
+            cfg = NextageConfig(host="127.0.0.1", port=srv.port, hand=HandIOConfig(settle=0.0),
                                 state_max_age=2.0)
             with NextageDriver(cfg) as drv:
                 def sync(drv=drv):

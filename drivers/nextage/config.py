@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from planner.gripper import GRIPPER
 from planner.nextage import GROUPS
 from planner.types import JointGroup
 
@@ -24,8 +25,9 @@ HANDS05_PINS: Mapping[str, tuple[int, int]] = MappingProxyType({"larm": (23, 24)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class HandConfig:
-    """The pneumatic ChuckHand behind the RobotHardware digital outputs.
+class HandIOConfig:
+    """The pneumatic ChuckHand behind the RobotHardware digital outputs (its DIO wiring; the
+    hand's geometry is ``planner.gripper.GripperSpec``).
 
     Attributes:
         service: ROS service writing (dout, mask) byte arrays.
@@ -49,7 +51,7 @@ class HandConfig:
     pins: Mapping[str, tuple[int, int]] = field(default_factory=lambda: HANDS05_PINS)
     n_bytes: int = 4
     settle: float = 0.5
-    open_width: float = 0.048
+    open_width: float = GRIPPER.max_opening
     closed_width: float = 0.002
 
     def __post_init__(self) -> None:
@@ -91,6 +93,11 @@ class HandConfig:
         on = close_pin if command == "close" else open_pin
         dout[(on - 1) // 8] |= 1 << ((on - 1) % 8)
         return dout, mask
+
+
+# Transitional: twin/cell/real.py still imports the old name (the cell restructuring switches it
+# to HandIOConfig); remove then, so the name no longer collides with planner.config.HandConfig.
+HandConfig = HandIOConfig
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -139,7 +146,7 @@ class NextageConfig:
     overrun_margin: float = 0.5
     hold_time: float = 0.3
     point_period: float = 0.0
-    hand: HandConfig = field(default_factory=HandConfig)
+    hand: HandIOConfig = field(default_factory=HandIOConfig)
     proxy: str | None = None
 
     def __post_init__(self) -> None:

@@ -6,7 +6,7 @@ Wire (ROS 1, rosbridge v2 JSON; see docs/real-robot.md):
 * One FollowJointTrajectory goal per group on ``/<group>_controller/follow_joint_trajectory_action``
   (actionlib topics goal, cancel, status, feedback, result); positions and time_from_start
   only; all groups of a motion are sent together and waited on together.
-* The pneumatic hands through ``writeDigitalOutputWithMask`` (``HandConfig``).
+* The pneumatic hands through ``writeDigitalOutputWithMask`` (``HandIOConfig``).
 
 Safety (the software's part; e-stop and protective stop are the controller's): trajectories
 are checked against position limits, velocity limits x ``speed_scale`` (0.25 by default) and
@@ -44,14 +44,14 @@ from drivers.errors import (
     TrajectoryRejectedError,
 )
 from drivers.nextage import ros_msgs as rm
-from drivers.nextage.config import HandConfig, NextageConfig
+from drivers.nextage.config import HandIOConfig, NextageConfig
 from drivers.nextage.link import Goal, NextageLink, StopRecord, execution_report, resample
 from drivers.nextage.rosbridge import BridgeClosedError, RosbridgeClient, ServiceCallError
 from planner.nextage import JOINT_NAMES
 from planner.types import DepthFrame, Intrinsics, JointTrajectory
 
 log = logging.getLogger(__name__)
-__all__ = ["DepthSource", "GripperFault", "HandConfig", "NextageConfig", "NextageDriver",
+__all__ = ["DepthSource", "GripperFault", "HandIOConfig", "NextageConfig", "NextageDriver",
            "StopRecord"]
 
 

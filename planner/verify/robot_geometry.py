@@ -1,8 +1,8 @@
 """The NEXTAGE OPEN's collision primitives (with the smc_rcc hand) as plain data.
 
-Copied once from ``models/kawada_nextage/nextage.xml`` and ``models/parallel_gripper/
-gripper.xml`` (tests/test_verify_robot_geometry.py compares every entry with the compiled
-MJCF), so that the planner can draw the robot into a camera image without MuJoCo.
+Copied once from ``models/kawada_nextage/nextage.xml``; the hand's boxes come from the gripper
+spec ``planner.gripper.GRIPPER`` (tests/test_verify_robot_mask.py compares every entry with the
+compiled MJCF), so that the planner can draw the robot into a camera image without MuJoCo.
 
 Conventions: every primitive is expressed in the frame of one link of ``planner.nextage``
 (``WAIST``, ``CHEST_JOINT0_Link``, ``HEAD_JOINT*_Link``, ``LARM_JOINT*_Link``,
@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from planner.gripper import GRIPPER, GripperSpec
+
 PrimitiveKind = Literal["box", "capsule", "cylinder"]
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -23,7 +25,7 @@ _I: Mat3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 _FLIP: Mat3 = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))  # MJCF fromto along -z
 _HAND: Mat3 = ((0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.0, -1.0, 0.0))  # J5_R_TCP
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
-FINGER_HALF_OPEN_MAX = 0.024  # m; finger slide range 0..0.024 (gripper.xml)
+FINGER_HALF_OPEN_MAX = GRIPPER.half_opening  # m; finger slide range 0..0.024 (gripper.xml)
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,6 +53,20 @@ class Primitive:
     slide: Vec3 = _ZERO
 
 
+def _hand(j5: str, h: str, g: GripperSpec) -> tuple[Primitive, ...]:
+    """The hand's primitives in the J5 link (gripper z = -x_J5, gripper x = +y_J5)."""
+    fx = g.finger_half[0]  # finger centre off the closing axis, at zero opening
+    return (
+        Primitive(f"{h}/mount", j5, "cylinder", (-g.mount_center_z, 0.0, 0.0),
+                  (g.mount_radius, g.mount_half_length, 0.0), _HAND),
+        Primitive(f"{h}/body", j5, "box", (-g.body_center_z, 0.0, 0.0), g.body_half, _HAND),
+        Primitive(f"{h}/finger_left", j5, "box", (-g.finger_center_z, fx, 0.0), g.finger_half,
+                  _HAND, (0.0, 1.0, 0.0)),
+        Primitive(f"{h}/finger_right", j5, "box", (-g.finger_center_z, -fx, 0.0), g.finger_half,
+                  _HAND, (0.0, -1.0, 0.0)),
+    )
+
+
 def _arm(side: str, s: float) -> tuple[Primitive, ...]:
     """The primitives of one arm; ``s`` = +1 left, -1 right (mirror in link y)."""
     j = f"{side}_JOINT"
@@ -67,14 +83,7 @@ def _arm(side: str, s: float) -> tuple[Primitive, ...]:
         Primitive(f"{side}_wrist", f"{j}4_Link", "capsule", (-0.00375, s * 0.0224, -0.0459),
                   (0.03725, 0.03305, 0.0), _FLIP),
         Primitive(f"{side}_flange", f"{j}5_Link", "box", (0.019, 0.0, 0.0), (0.019, 0.022, 0.022)),
-        Primitive(f"{h}/mount", f"{j}5_Link", "cylinder", (-0.0335, 0.0, 0.0),
-                  (0.03, 0.0335, 0.0), _HAND),
-        Primitive(f"{h}/body", f"{j}5_Link", "box", (-0.0795, 0.0, 0.0), (0.042, 0.02, 0.0125),
-                  _HAND),
-        Primitive(f"{h}/finger_left", f"{j}5_Link", "box", (-0.125, 0.004, 0.0),
-                  (0.004, 0.0125, 0.033), _HAND, (0.0, 1.0, 0.0)),
-        Primitive(f"{h}/finger_right", f"{j}5_Link", "box", (-0.125, -0.004, 0.0),
-                  (0.004, 0.0125, 0.033), _HAND, (0.0, -1.0, 0.0)),
+        *_hand(f"{j}5_Link", h, GRIPPER),
     )
 
 

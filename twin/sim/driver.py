@@ -26,6 +26,7 @@ from drivers.base import (
     validate_trajectories,
 )
 from drivers.errors import ExecutionFault, NotConnectedError
+from planner.gripper import GRIPPER
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
 from planner.types import DepthFrame, Intrinsics, JointTrajectory
 from twin.sim.camera import CameraConfig, SimDepthCamera
@@ -35,7 +36,7 @@ log = logging.getLogger(__name__)
 
 CONTROL_PERIOD = 0.005  # s, hrpsys dt on the real robot (200 Hz)
 FAULT_TRACKING_ERROR = 0.05  # rad; beyond this the arm is blocked (collision) -> stop, fault
-GRIPPER_OPEN_CTRL = 0.024  # m half opening (48 mm gap)
+GRIPPER_OPEN_CTRL = GRIPPER.half_opening  # m half opening (48 mm gap)
 GRIPPER_CLOSE_CTRL = -0.01  # m, below the range: the grip force saturates at forcerange
 GRIPPER_TIMEOUT = 0.6  # s of sim time to let a pneumatic stroke settle
 

@@ -2,15 +2,26 @@
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
+from planner.gripper import GRIPPER
 from twin.errors import ModelNotFoundError
 
-# The repo root holds models/; an installed wheel puts models/ beside the packages.
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+
+def _models_dir() -> Path:
+    """The wheel ships the models inside the package (``twin/assets/models``, pyproject's
+    force-include); a source checkout (editable install, CI) reads the repository's models/."""
+    packaged = resources.files("twin") / "assets" / "models"
+    if packaged.is_dir():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parents[2] / "models"
+
+
+MODELS_DIR = _models_dir()
 
 NEXTAGE_XML = MODELS_DIR / "kawada_nextage" / "nextage.xml"
-GRIPPER_XML = MODELS_DIR / "parallel_gripper" / "gripper.xml"
+GRIPPER_XML = MODELS_DIR / GRIPPER.mjcf
 CELL_XML = MODELS_DIR / "cell" / "cell.xml"
 PARTS_DIR = MODELS_DIR / "parts"
 

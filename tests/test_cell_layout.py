@@ -182,3 +182,27 @@ def test_layout_is_frozen_and_direct_construction_is_validated():
     with pytest.raises(CellLayoutError, match="bin stands at z = 1.0, not on the table top"):
         dataclasses.replace(cell, bin=lifted)
     assert isinstance(cell, CellLayout)
+
+
+def test_camera_check_defaults_come_from_the_layout():
+    """VerifyConfig's defaults are the left staging spot of the default cell; the per-arm
+    settings equal the cycle's (twin/cell/poses.py) for the default cell."""
+    from planner.verify.config import VerifyConfig, verify_config_for
+    from twin.cell.poses import staging_config
+
+    cell = default_cell_layout()
+    v = VerifyConfig()
+    assert (v.surface_z, v.staging_xy, v.staging_half, v.place_xy) == (
+        0.911, (0.51, 0.385), (0.11, 0.055), (0.47, 0.385))
+    assert (v.bin_xy, v.bin_outer_half) == ((0.53, 0.06), (0.2175, 0.259))
+    for arm in ("larm", "rarm"):
+        assert verify_config_for(cell, arm) == staging_config(arm)
+    moved = cell_layout_from_dict(_with(table__top_z_m=0.95), source="moved")
+    assert verify_config_for(moved, "rarm").surface_z == 0.95
+
+
+def test_the_handeye_example_matches_the_layout_camera():
+    from drivers.handeye import load_handeye
+
+    pose = load_handeye(ROOT / "config" / "handeye.example.toml")
+    assert tuple(pose.world_T_cam[:3, 3]) == default_cell_layout().camera_position

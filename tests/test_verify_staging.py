@@ -203,7 +203,7 @@ def test_verify_package_is_pure():
                    if ln.startswith(("import ", "from "))]
         allowed = ("__future__", "dataclasses", "typing", "types", "numpy", "cv2",
                    "planner.types", "planner.motion.kinematics", "planner.nextage",
-                   "planner.verify")
+                   "planner.layout", "planner.gripper", "planner.verify")
         assert all(i.startswith(allowed) for i in imports), (path.name, imports)
 
 

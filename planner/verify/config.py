@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Literal
+
+from planner.layout import CellLayout, default_cell_layout
+from planner.nextage import ArmName
+
+# Where the check looks by default: the left arm's staging spot of the default cell
+# (config/cell.toml); verify_config_for() gives another arm's or another cell's.
+_CELL = default_cell_layout()
+_SPOT = _CELL.staging["larm"]
 
 
 def _default_kinds() -> MappingProxyType[str, PartModel]:
@@ -83,10 +92,10 @@ class VerifyConfig:
         kinds: part kind -> :class:`PartModel`.
     """
 
-    surface_z: float = 0.911
-    staging_xy: tuple[float, float] = (0.51, 0.385)
-    staging_half: tuple[float, float] = (0.11, 0.055)
-    place_xy: tuple[float, float] = (0.47, 0.385)
+    surface_z: float = _CELL.table.top_z
+    staging_xy: tuple[float, float] = _SPOT.watched_center_xy
+    staging_half: tuple[float, float] = _SPOT.watched_half
+    place_xy: tuple[float, float] = _SPOT.place_xy
     drop_height: float = 0.10
     lower: float = 0.04
     clear_height: float = 0.04
@@ -94,8 +103,8 @@ class VerifyConfig:
     tray_rise: float = 0.15
     max_height: float = 0.12
     tall_height: float = 0.017
-    bin_xy: tuple[float, float] = (0.53, 0.06)
-    bin_outer_half: tuple[float, float] = (0.2175, 0.259)
+    bin_xy: tuple[float, float] = _CELL.bin.center_xy
+    bin_outer_half: tuple[float, float] = _CELL.bin.outer_half
     bin_margin: float = 0.03
     min_height: float = 0.002
     min_change: float = 0.002
@@ -121,3 +130,14 @@ class VerifyConfig:
             raise ValueError("rule must be 'volume' or 'voxels' and voxel > 0")
         if not {"c", "s"} <= set(self.kinds):
             raise ValueError("kinds must describe both 'c' and 's'")
+
+
+def verify_config_for(layout: CellLayout, arm: ArmName, base: VerifyConfig | None = None
+                      ) -> VerifyConfig:
+    """``base`` (default: the defaults) with ``arm``'s staging spot, the table top and the bin
+    of ``layout``: what the camera check of that cell and arm needs."""
+    spot = layout.staging[arm]
+    return dataclasses.replace(base or VerifyConfig(), surface_z=layout.table.top_z,
+                               staging_xy=spot.watched_center_xy, staging_half=spot.watched_half,
+                               place_xy=spot.place_xy, bin_xy=layout.bin.center_xy,
+                               bin_outer_half=layout.bin.outer_half)

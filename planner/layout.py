@@ -37,13 +37,11 @@ class CellLayoutError(ValueError):
     """A cell layout file or value is missing, malformed or geometrically impossible."""
 
 
-def _finite(where: str, value: float, *, positive: bool = False, nonneg: bool = False) -> None:
+def _finite(where: str, value: float, *, positive: bool = False) -> None:
     if not math.isfinite(value):
         raise CellLayoutError(f"{where} must be finite, got {value}")
     if positive and not value > 0:
         raise CellLayoutError(f"{where} must be > 0, got {value}")
-    if nonneg and not value >= 0:
-        raise CellLayoutError(f"{where} must be >= 0, got {value}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -107,6 +107,8 @@ def _with(**edits) -> dict:
     ({"bin__floor_thickness_m": 0.2}, "bin: floor_thickness_m (0.2) must be below wall_height_m"),
     ({"table__size_xy_m": [0.6, -0.9]}, "table.size_xy_m[1] must be > 0"),
     ({"table__top_z_m": 0.02}, "table.top_z_m (0.02) must be above its thickness"),
+    ({"table__top_z_m": float("nan")}, "table.top_z_m must be finite, got nan"),
+    ({"bin__center_xy_m": [0.53, float("inf")]}, "bin.center_xy_m[1] must be finite"),
     ({"tray__larm__center_xy_m": [0.45, 0.2]}, "tray.larm overlaps bin"),
     ({"tray__larm__center_xy_m": [0.31, -0.30]}, "tray.rarm overlaps tray.larm"),
     ({"tray__larm__center_xy_m": [0.31, 0.43]}, "tray.larm (outer"),

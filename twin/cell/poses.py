@@ -8,7 +8,6 @@ angles. The observe pose holds each hand outside the camera's view of the bin (t
 
 from __future__ import annotations
 
-import dataclasses
 from functools import cache
 
 import numpy as np
@@ -18,7 +17,7 @@ from planner.layout import CellLayout, default_cell_layout
 from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
 from planner.nextage import GROUPS, JOINT_NAMES, ArmName, arm_pose
 from planner.types import Transform
-from planner.verify.config import VerifyConfig
+from planner.verify.config import VerifyConfig, verify_config_for
 
 DROP_HEIGHT = 0.25  # m above the tray floor: a part hanging from the fingers clears walls
 
@@ -57,10 +56,6 @@ def drop_pose(arm: ArmName, layout: CellLayout | None = None) -> Transform:
 
 def staging_config(arm: ArmName, layout: CellLayout | None = None,
                    base: VerifyConfig | None = None) -> VerifyConfig:
-    """The camera check's settings with ``arm``'s staging spot and the table top of
+    """The camera check's settings with ``arm``'s staging spot, the table top and the bin of
     ``layout`` (default: the shipped ``config/cell.toml``)."""
-    layout = layout or default_cell_layout()
-    spot = layout.staging[arm]
-    return dataclasses.replace(base or VerifyConfig(), staging_xy=spot.watched_center_xy,
-                               staging_half=spot.watched_half, place_xy=spot.place_xy,
-                               surface_z=layout.table.top_z)
+    return verify_config_for(layout or default_cell_layout(), arm, base)

@@ -131,7 +131,8 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
                     real.speed_scale, REAL_SPEED_SCALE)
     driver = nextage_driver(real.robot, WithBinRoi(real_camera(real),
                                                    bin_interior_corners(cfg.layout)))
-    world = TwinWorld([])  # the cell without parts: collision checks and recordings
+    # the cell without parts, built from the run's layout: collision checks and recordings
+    world = TwinWorld([], layout=cfg.layout)
     t_run = time.monotonic()
 
     def clock() -> float:  # the recordings' time axis: run wall time

@@ -26,7 +26,8 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
             observers: Sequence[CycleObserver] = ()) -> RunReport:
     """Pick cycles on a fresh twin pile; every cycle recorded under ``cfg.logs``."""
     t0 = time.perf_counter()
-    world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed))
+    world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed),
+                           cfg.layout)  # the twin is built from the run's cell layout
     log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", cfg.parts, cfg.count, cfg.seed,
              pile.in_bin, time.perf_counter() - t0)
     noise = DepthNoiseConfig() if cfg.noise else None
@@ -38,8 +39,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
     with driver:
         move_to(driver, observe_pose_full(cfg.layout))
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
-                           rerank=ranker, observers=(recorder, *observers), verify=cfg.verify,
-                           layout=cfg.layout)
+                           rerank=ranker, observers=(recorder, *observers), verify=cfg.verify)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     write_summary(run_dir, summary, driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict())
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0

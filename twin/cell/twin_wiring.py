@@ -12,7 +12,7 @@ import numpy.typing as npt
 
 from drivers.base import CellDriver
 from planner.config import PlannerConfig
-from planner.layout import ARMS, CellLayout, default_cell_layout
+from planner.layout import ARMS, CellLayout
 from planner.nextage import ArmName
 from planner.presets import DEFAULT_PRESET, preset
 from twin.cell.cycle import PickCycle
@@ -67,9 +67,12 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
     ``rerank`` (``CnnRanker.rank`` for "cnn") re-orders the planner's candidates.
     ``planner`` is the starting configuration (default: ``planner.presets.DEFAULT_PRESET``).
     ``verify`` picks the camera-checked strategy (the oracle then only measures what reached
-    the tray); the caller says which: its default lives in ``twin.cell.run_config``.
+    the tray); the caller says which: its default lives in ``twin.cell.run_config``. The
+    cell's geometry is the twin's own layout (``layout``, if given, must be that one).
     """
-    layout = layout or default_cell_layout()
+    if layout is not None and layout != world.layout:
+        raise ValueError("twin_cycle: the layout differs from the one the twin was built from")
+    layout = world.layout
     if arm not in ARMS:
         raise ValueError(f"arm must be larm or rarm, got {arm!r}")
     side: ArmName = arm

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from drivers.nextage.config import HandConfig, NextageConfig
+from drivers.nextage.config import HandIOConfig, NextageConfig
 from planner.grasp.methods import METHOD_NAMES, METHODS, grasp_method, load_ranker
 from planner.layout import default_cell_file, load_cell_layout
 from twin.cell.observer import CycleObserverBase
@@ -120,7 +120,7 @@ def robot_config(args: argparse.Namespace) -> NextageConfig | None:
         return None
     pins = dict(ROBOT.hand.pins)
     pins.update(_given(larm=args.dio_left_pins, rarm=args.dio_right_pins))  # type: ignore[arg-type]
-    hand = HandConfig(pins=pins, **_given(service=args.dio_service,  # type: ignore[arg-type]
+    hand = HandIOConfig(pins=pins, **_given(service=args.dio_service,  # type: ignore[arg-type]
                                           n_bytes=args.dio_bytes, settle=args.gripper_settle))
     return NextageConfig(host=args.host, hand=hand, **_given(  # type: ignore[arg-type]
         port=args.port, speed_scale=args.speed_scale, proxy=args.proxy,

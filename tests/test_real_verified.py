@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from drivers.loopback.server import LoopbackRosbridge
+from planner.layout import default_cell_layout
 from planner.nextage import JOINT_BY_NAME
-from twin.cell.poses import PLACE_XY, observe_pose_full
+from twin.cell.poses import observe_pose_full
 from twin.cli.main import main
 from twin.cli.pile import save_depth_frame
 from twin.sim.camera import CameraConfig, SimDepthCamera
@@ -27,7 +28,7 @@ def scripted(tmp_path_factory):
     folder = tmp_path_factory.mktemp("scripted")
     world, _ = new_pile(PileConfig(kind="mixed", count=6, seed=3))
     world.set_robot_pose(observe_pose_full())
-    x, y = PLACE_XY["larm"]
+    x, y = default_cell_layout().staging["larm"].place_xy
     frames = []
     with SimDepthCamera(world, CameraConfig()) as cam:
         pile = cam.capture()

@@ -16,6 +16,7 @@ from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.observer import CycleObserverBase
 from twin.cell.outcome import OUTCOMES
+from twin.cell.plain import choose
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 from twin.cell.run import move_to, run_picks
 from twin.cell.telemetry import RunRecorder
@@ -140,8 +141,8 @@ def test_unreachable_grasps_are_skipped_for_the_next_candidate():
     world = TwinWorld(["s"])
     drv, cycle = _cell(world)
     far, near = _fake_grasp([1.4, 0.9, 0.95]), _fake_grasp([0.55, 0.12, 0.93])
-    rank, pick, tried, _, _ = cycle._choose(PlanResult(method="graspability", grasps=[far, near]),
-                                            drv.read_joints())
+    rank, pick, tried, _, _ = choose(cycle.ops, PlanResult(method="graspability",
+                                                          grasps=[far, near]), drv.read_joints())
     assert rank == 1 and pick is not None and tried == 2
     before = world.robot_q()
     r = cycle.pick_from(PlanResult(method="graspability", grasps=[far, far]))

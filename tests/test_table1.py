@@ -23,9 +23,9 @@ def load():
 
 
 def row(method, pick, outcome, preset="metric"):
-    return PickRow(seed=1, pile="c", method=method, trial=0, pick=pick, outcome=outcome,
-                   n_lifted=1, plan_ms=1.0, motion_ms=1.0, cycle_wall_s=1.0, reason="",
-                   protocol="repour", preset=preset)
+    return PickRow(seed=1, pile="c", method=method, verify=False, trial=0, pick=pick,
+                   outcome=outcome, n_lifted=1, plan_ms=1.0, motion_ms=1.0, cycle_wall_s=1.0,
+                   reason="", protocol="repour", preset=preset)
 
 
 def write(folder: Path, rows):

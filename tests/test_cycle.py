@@ -12,12 +12,15 @@ from rerun.chunk import RrdReader
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.motion.ik import top_down_grasp_pose
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
-from twin.cell.cycle import OUTCOMES, CycleConfig, PickCycle
+from twin.cell.cycle import PickCycle
+from twin.cell.cycle_config import CycleConfig
 from twin.cell.observer import CycleObserverBase
+from twin.cell.outcome import OUTCOMES
+from twin.cell.plain import choose
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 from twin.cell.run import move_to, run_picks
 from twin.cell.telemetry import RunRecorder
-from twin.cell.verifiers import OracleVerifier
+from twin.cell.twin_wiring import OracleJudge
 from twin.sim.camera import SimDepthCamera
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.driver import SimDriver
@@ -41,7 +44,7 @@ def _cell(world, arm="larm", method="topology", observers=(), on_step=None):
     drv = SimDriver(world, on_step=on_step)
     drv.connect()
     move_to(drv, observe_pose_full())
-    cycle = PickCycle(drv, OracleVerifier(world), CycleConfig(method=method, arm=arm),
+    cycle = PickCycle(drv, OracleJudge(world), CycleConfig(method=method, arm=arm),
                       observe_pose(arm), drop_pose(arm),
                       motion_check=CellCollisionChecker(world).check, observers=observers)
     return drv, cycle
@@ -138,8 +141,8 @@ def test_unreachable_grasps_are_skipped_for_the_next_candidate():
     world = TwinWorld(["s"])
     drv, cycle = _cell(world)
     far, near = _fake_grasp([1.4, 0.9, 0.95]), _fake_grasp([0.55, 0.12, 0.93])
-    rank, pick, tried, _, _ = cycle._choose(PlanResult(method="graspability", grasps=[far, near]),
-                                            drv.read_joints())
+    rank, pick, tried, _, _ = choose(cycle.ops, PlanResult(method="graspability",
+                                                          grasps=[far, near]), drv.read_joints())
     assert rank == 1 and pick is not None and tried == 2
     before = world.robot_q()
     r = cycle.pick_from(PlanResult(method="graspability", grasps=[far, far]))

@@ -8,12 +8,14 @@ import numpy as np
 import pytest
 
 from drivers.loopback.server import LoopbackRosbridge
-from drivers.nextage.driver import HandConfig, NextageConfig, NextageDriver
+from drivers.nextage.driver import HandIOConfig, NextageConfig, NextageDriver
+from planner.layout import default_cell_layout
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES, POSE_ORDER, named_pose
-from twin.cell.cycle import judge
+from twin.cell.judges import WidthJudge
+from twin.cell.outcome import judge
 from twin.cell.real import CONFIRM_FLAG, move_to_observe
-from twin.cell.verifiers import WidthVerifier
 from twin.cli.main import build_parser, main
+from twin.cli.pick import run_config
 from twin.cli.pile import save_depth_frame
 from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.collision import CellCollisionChecker
@@ -50,7 +52,9 @@ def pick_args(port, frames, tmp_path, *extra):
 
 def test_d8_sim_is_the_default_driver_and_nextage_is_offered():
     args = build_parser().parse_args(["pick"])
-    assert args.driver == "sim" and args.speed_scale == 0.25 and not args.confirm_real
+    assert args.driver == "sim" and not args.confirm_real
+    real = run_config(build_parser().parse_args(["pick", "--host", "robot-pc"])).real
+    assert real.speed_scale == 0.25 and real.robot is not None and real.robot.port == 9090
     assert build_parser().parse_args(["pick", "--driver", "nextage"]).driver == "nextage"
 
 
@@ -79,6 +83,7 @@ def test_pick_cycles_run_end_to_end_on_the_loopback_robot(server, frames, tmp_pa
     summary = json.loads((run / "summary.json").read_text())
     cycles = summary["cycles"]
     assert len(cycles) == 2 and {c["outcome"] for c in cycles} <= TYPED
+    assert summary["cell"] == default_cell_layout().to_dict() and summary["verify"] is False
     assert any(c["outcome"] == "success" and "count not verified" in c["reason"]
                for c in cycles)
     assert sorted(p.name for p in run.glob("cycle_*.rrd")) == ["cycle_0000.rrd",
@@ -114,7 +119,7 @@ def test_a_gripper_fault_ends_the_run_without_resuming(server, frames, tmp_path)
 
 
 def test_d7_the_width_verifier_trusts_the_hand_only_when_it_closed_on_something():
-    verdict = WidthVerifier().after_lift("larm", 0.0)
+    verdict = WidthJudge().after_lift("larm", 0.0)
     assert verdict.n_lifted is None
     assert judge(verdict, 0.0)[0] == "empty_grasp"  # fingers closed on nothing
     outcome, reason = judge(verdict, 0.002)
@@ -126,7 +131,7 @@ def test_the_move_to_the_observe_pose_is_collision_checked_before_sending(server
         def check(self, pick):
             return "larm_hand would hit table"
 
-    cfg = NextageConfig(host="127.0.0.1", port=server.port, hand=HandConfig(settle=0.0))
+    cfg = NextageConfig(host="127.0.0.1", port=server.port, hand=HandIOConfig(settle=0.0))
     with NextageDriver(cfg) as drv:
         problem = move_to_observe(drv, Blocked(), lambda: None, 0.25)
     assert "table" in problem and not server.goals
@@ -151,7 +156,7 @@ def test_go_initial_is_refused_with_a_start_pose_that_passes(frames, tmp_path, c
     checker = CellCollisionChecker(world)
     for start in ("lab_init", "off"):  # the poses the message names reach the observe pose
         with LoopbackRosbridge(q0=_pose_q(start), time_scale=20.0) as srv:
-            cfg = NextageConfig(host="127.0.0.1", port=srv.port, hand=HandConfig(settle=0.0),
+            cfg = NextageConfig(host="127.0.0.1", port=srv.port, hand=HandIOConfig(settle=0.0),
                                 state_max_age=2.0)
             with NextageDriver(cfg) as drv:
                 def sync(drv=drv):

@@ -109,7 +109,8 @@ def test_a_node_with_another_mujoco_is_refused_with_a_one_line_reason():
 
 
 def test_bench_journal_keys_carry_versions_and_other_versions_rerun(tmp_path, caplog):
-    trial = Trial(pile="c", method="graspability", trial=0, seed=1, picks=1, count=3)
+    trial = Trial(pile="c", method="graspability", trial=0, seed=1, picks=1, verify=False,
+                  count=3)
     key = sweep.trial_key(trial)
     assert key["versions"] == versions.software_versions()
     journal = tmp_path / sweep.JOURNAL

@@ -25,8 +25,9 @@ from planner.presets import preset as planner_preset
 from twin.cell.methods import twin_cycle
 from twin.cell.poses import observe_pose_full
 from twin.sim.camera import CameraConfig
+from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
-from twin.sim.pile import PileConfig, PileKind, make_pile, new_pile, pile_kind
+from twin.sim.pile import PileConfig, PileKind, PileReport, make_pile, new_pile, pile_kind
 from twin.sim.redrop import redrop_parts
 from twin.sim.world import TwinWorld
 
@@ -58,6 +59,7 @@ class Trial:
     model: str | None = None  # trained ranker for method "cnn"
     protocol: Protocol = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
     preset: str = DEFAULT_PRESET  # planner preset (planner.presets)
+    physics_jitter: bool = False  # perturb each pile's physics from its seed (twin.sim.jitter)
 
 
 def pour_seed(seed: int, pick: int) -> int:
@@ -65,10 +67,12 @@ def pour_seed(seed: int, pick: int) -> int:
     return int(np.random.SeedSequence([seed, pick, 2021]).generate_state(1)[0])
 
 
-def repour(world: TwinWorld, trial: Trial, k: int) -> None:
+def repour(world: TwinWorld, trial: Trial, k: int) -> PileReport:
     """Pile of pick ``k`` of a "repour" trial: the same for every method, whatever came before."""
     world.reset(observe_pose_full())
-    make_pile(world, PileConfig(kind=trial.pile, count=trial.count, seed=pour_seed(trial.seed, k)))
+    return make_pile(world, PileConfig(kind=trial.pile, count=trial.count,
+                                       seed=pour_seed(trial.seed, k),
+                                       jitter=jitter_or_none(trial.physics_jitter)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +82,8 @@ class PickRow:
     Every column is fixed by the trial's seed, except the wall-clock timings: ``plan_ms`` and
     ``motion_ms`` (decision and motion-planning time [ms]) and ``cycle_wall_s`` (the whole
     cycle [s]). ``robot_s`` is simulated robot time [s], as reproducible as the outcome.
+    ``part_friction``, ``part_mass`` and ``pad_friction`` are the pile's physics-jitter scales
+    (1.0: the nominal model; with "redrop" the trial's first pile's draw holds throughout).
     """
 
     seed: int
@@ -97,6 +103,9 @@ class PickRow:
     delivered: int = 0
     robot_s: float = 0.0
     preset: str = DEFAULT_PRESET
+    part_friction: float = 1.0
+    part_mass: float = 1.0
+    pad_friction: float = 1.0
 
 
 VERIFY_SUFFIX = "+verify"
@@ -122,7 +131,9 @@ def run_trial(trial: Trial) -> list[PickRow]:
     from twin.cell.run import move_to
     from twin.sim.driver import SimDriver
 
-    world, _ = new_pile(PileConfig(kind=trial.pile, count=trial.count, seed=trial.seed))
+    jitter = jitter_or_none(trial.physics_jitter)
+    world, report = new_pile(PileConfig(kind=trial.pile, count=trial.count, seed=trial.seed,
+                                        jitter=jitter))
     noise = DepthNoiseConfig() if trial.noise else None
     driver = SimDriver(world, CameraConfig(noise=noise, noise_seed=trial.seed))
     rng = np.random.default_rng([trial.seed, 7])
@@ -141,7 +152,11 @@ def run_trial(trial: Trial) -> list[PickRow]:
                            rerank=rerank, verify=verify)
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
-                repour(world, trial, k)
+                report = repour(world, trial, k)
+            draw = report.physics
+            scales = ({"part_friction": round(draw.part_friction, 6),
+                       "part_mass": round(draw.part_mass, 6),
+                       "pad_friction": round(draw.pad_friction, 6)} if draw else {})
             r = cycle.run_once(k)
             rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
                                 trial=trial.trial, pick=k, outcome=r.outcome,
@@ -150,7 +165,7 @@ def run_trial(trial: Trial) -> list[PickRow]:
                                 reason=(r.reason or "").replace("\n", " ")[:200],
                                 protocol=trial.protocol, tries=r.tries,
                                 verdict=r.verdict or "", delivered=r.delivered or 0,
-                                robot_s=round(r.sim_s, 3), preset=trial.preset))
+                                robot_s=round(r.sim_s, 3), preset=trial.preset, **scales))
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
@@ -161,7 +176,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
 
 def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
                seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
-               protocol: str = "redrop", preset: str = DEFAULT_PRESET) -> list[Trial]:
+               protocol: str = "redrop", preset: str = DEFAULT_PRESET,
+               physics_jitter: bool = False) -> list[Trial]:
     """All trials; seeds depend on pile and trial only (shared by methods)."""
     chosen = next((p for p in PROTOCOLS if p == protocol), None)
     if chosen is None:
@@ -173,7 +189,7 @@ def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, pick
             seed = seed0 + 1000 * p_i + t
             out.extend(Trial(pile=pile_kind(pile), method=m, trial=t, seed=seed, picks=picks,
                              noise=noise, count=count, model=model, protocol=chosen,
-                             preset=preset)
+                             preset=preset, physics_jitter=physics_jitter)
                        for m in methods)
     return out
 

@@ -26,8 +26,14 @@ JOURNAL = "jobs.jsonl"
 
 
 def trial_key(trial: Trial) -> dict[str, Any]:
-    """Everything that fixes a trial's rows (the journal key)."""
-    return {"job": "bench", **dataclasses.asdict(trial)}
+    """Everything that fixes a trial's rows (the journal key).
+
+    ``physics_jitter`` enters only when on, so journals written before it existed resume.
+    """
+    key = {"job": "bench", **dataclasses.asdict(trial)}
+    if not trial.physics_jitter:
+        del key["physics_jitter"]
+    return key
 
 
 def trial_name(trial: Trial) -> str:

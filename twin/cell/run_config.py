@@ -65,6 +65,7 @@ class PickRunConfig:
         parts, count, seed: the twin's pile (sim only).
         noise: sensor noise on the twin's depth frames (sim only).
         verify: check every pick with the bin camera at the staging spot and recover.
+        physics_jitter: perturb the twin's physics, drawn from the pile seed (sim only).
         real: real-cell settings (``driver == "nextage"`` only).
     """
 
@@ -81,6 +82,7 @@ class PickRunConfig:
     seed: int = 0
     noise: bool = False
     verify: bool = True
+    physics_jitter: bool = False
     real: RealCellConfig = field(default_factory=RealCellConfig)
 
     def __post_init__(self) -> None:
@@ -90,3 +92,5 @@ class PickRunConfig:
             raise ValueError(f"preset must be one of {PRESET_NAMES}, got {self.preset!r}")
         if self.arm not in ("larm", "rarm"):
             raise ValueError(f"arm must be larm or rarm, got {self.arm!r}")
+        if self.physics_jitter and self.driver != "sim":
+            raise ValueError("--physics-jitter perturbs the twin's physics: --driver sim only")

@@ -16,6 +16,7 @@ from twin.cell.run import RunReport, move_to, new_run_dir, run_picks, write_summ
 from twin.cell.run_config import PickRunConfig
 from twin.cell.telemetry import RunRecorder
 from twin.sim.camera import CameraConfig
+from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.pile import PileConfig, new_pile, pile_kind
 
@@ -26,7 +27,8 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
             observers: Sequence[CycleObserver] = ()) -> RunReport:
     """Pick cycles on a fresh twin pile; every cycle recorded under ``cfg.logs``."""
     t0 = time.perf_counter()
-    world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed))
+    world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed,
+                                      jitter=jitter_or_none(cfg.physics_jitter)))
     log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", cfg.parts, cfg.count, cfg.seed,
              pile.in_bin, time.perf_counter() - t0)
     noise = DepthNoiseConfig() if cfg.noise else None
@@ -41,6 +43,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
                            rerank=ranker,
                            observers=(recorder, *observers), verify=cfg.verify)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
-    write_summary(run_dir, summary, driver="sim")
+    physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
+    write_summary(run_dir, summary, driver="sim", **physics)
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)

@@ -13,7 +13,12 @@ from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, PickRow, trials_for
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
 from twin.bench.sweep import JOURNAL, run_sweep
 from twin.cell.methods import METHODS
-from twin.cli.common import add_engine_args, add_preset_arg, engine_config
+from twin.cli.common import (
+    add_engine_args,
+    add_physics_jitter_arg,
+    add_preset_arg,
+    engine_config,
+)
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -32,6 +37,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
     p.add_argument("--seed", type=int, default=0, help="first seed (tuning used 500+)")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    add_physics_jitter_arg(p)
     p.add_argument("--protocol", choices=PROTOCOLS, default="redrop",
                    help="between picks: redrop the lifted parts (the paper's, default) or "
                         "repour a fresh pile, the same for every method (paired picks)")
@@ -66,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     trials = trials_for(args.piles, methods, args.trials, args.picks, args.seed,
                         noise=args.noise, count=args.count,
                         model=str(args.model) if args.model else None,
-                        protocol=args.protocol, preset=args.preset)
+                        protocol=args.protocol, preset=args.preset,
+                        physics_jitter=args.physics_jitter)
     done: list[PickRow] = []
     bar = tqdm(total=len(trials) * args.picks, unit="pick", desc="bench")
     t0 = time.perf_counter()
@@ -88,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
                  f"{args.picks} --seed {args.seed} --preset {args.preset}"
                  f"{' --noise' if args.noise else ''}"
+                 f"{' --physics-jitter' if args.physics_jitter else ''}"
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
                  f"{' --verify' if args.verify else ''}")
         table = markdown_table(rows, args.piles, args.methods, title)

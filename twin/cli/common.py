@@ -97,6 +97,14 @@ def add_pile_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--parts", default="mixed", help="pile kind: c, s or mixed (default mixed)")
     p.add_argument("--count", type=int, default=10, help="parts in the pile (default 10)")
     p.add_argument("--seed", type=int, default=0, help="pile seed, >= 0 (default 0)")
+    add_physics_jitter_arg(p)
+
+
+def add_physics_jitter_arg(p: argparse.ArgumentParser) -> None:
+    """``--physics-jitter``: perturb the twin's physics per pile (``twin.sim.jitter``)."""
+    p.add_argument("--physics-jitter", action="store_true",
+                   help="perturb each pile's physics, drawn from its seed: part friction "
+                        "+-30 %%, part mass +-20 %%, gripper pad friction +-30 %%")
 
 
 def print_summary(summary: RunSummary, header: str) -> None:

@@ -99,7 +99,8 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
                          arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,
-                         noise=args.noise, verify=args.verify, real=real)
+                         noise=args.noise, verify=args.verify, real=real,
+                         physics_jitter=args.physics_jitter)
 
 
 class ProgressBar(CycleObserverBase):
@@ -154,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
         if cfg.driver == "sim":
             header = (f"twin pick --parts {args.parts} --count {args.count} --method "
                       f"{args.method} --preset {args.preset} --seed {args.seed} --arm {args.arm}"
-                      f"{' --noise' if args.noise else ''}")
+                      f"{' --noise' if args.noise else ''}"
+                      f"{' --physics-jitter' if args.physics_jitter else ''}")
         else:
             header = (f"twin pick --driver {cfg.driver} --host {args.host} --method "
                       f"{args.method} --preset {args.preset} --arm {args.arm} --speed-scale "

@@ -17,6 +17,7 @@ from twin.cli.common import add_engine_args, add_pile_args, engine_config, posit
 from twin.scale.engine import run_jobs
 from twin.scale.jobs import Job
 from twin.sim.camera import CameraConfig, SimDepthCamera
+from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.pile import PILE_KINDS, PileConfig, new_pile, pile_kind
 from twin.sim.tangle import PileTangle, TanglePile, combine, tangle_pile
@@ -69,7 +70,8 @@ def save_depth_frame(frame, path_stem: Path) -> list[Path]:  # frame: DepthFrame
 
 def run_pile(args: argparse.Namespace) -> int:
     """Make one pile, save depth files and a picture of the cell."""
-    cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
+    cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed,
+                     jitter=jitter_or_none(args.physics_jitter))
     t0 = time.perf_counter()
     world, report = new_pile(cfg)
     log.info("pile %s x%d seed %d poured in %.2f s", args.parts, args.count, args.seed,
@@ -87,6 +89,8 @@ def run_pile(args: argparse.Namespace) -> int:
     cv2.imwrite(str(picture), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     print(f"pile {args.parts} x{args.count} seed {args.seed}: {report.in_bin} parts in the bin, "
           f"lost {len(report.lost)}, settled in {report.settle_wall_s:.2f} s wall")
+    if report.physics is not None:
+        print(f"  physics jitter: {report.physics.as_dict()}")
     for p in [*written, picture]:
         print(f"  wrote {p}")
     return 0

@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twin.errors import PileConfigError
+from twin.sim.jitter import PhysicsDraw, PhysicsJitterConfig, apply_jitter, draw_jitter
 from twin.sim.parts import PART_KINDS
 from twin.sim.world import BIN_CENTER_XY, BIN_FLOOR_Z, BIN_INNER_HALF, TwinWorld
 
@@ -47,6 +48,8 @@ class PileConfig:
         drop_height: height [m] of the first part above the bin floor.
         settle_time: simulated time [s] to let the pile come to rest.
         max_attempts: spawn poses tried per part before moving up one layer.
+        jitter: perturb the parts' friction and mass and the pads' friction, drawn from
+            ``seed`` (``twin.sim.jitter``); None (default) leaves the model as compiled.
     """
 
     kind: PileKind = "mixed"
@@ -58,6 +61,7 @@ class PileConfig:
     drop_height: float = 0.04
     settle_time: float = 2.0
     max_attempts: int = 40
+    jitter: PhysicsJitterConfig | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in PILE_KINDS:
@@ -87,6 +91,7 @@ class PileReport:
         settle_wall_s: wall time [s] spent settling.
         kinetic_energy: parts' kinetic energy [J] at the end (rest ~ 0).
         spawn_tries: total spawn poses sampled.
+        physics: the physics jitter drawn for this pile (None: none).
     """
 
     in_bin: int
@@ -94,6 +99,7 @@ class PileReport:
     settle_wall_s: float
     kinetic_energy: float
     spawn_tries: int
+    physics: PhysicsDraw | None = None
 
 
 def part_kinds_for(kind: PileKind, count: int, seed: int) -> tuple[str, ...]:
@@ -177,14 +183,22 @@ def settle(world: TwinWorld, duration: float) -> float:
 
 
 def make_pile(world: TwinWorld, cfg: PileConfig) -> PileReport:
-    """Spawn, pour and settle a pile in ``world`` (whose part slots match the config)."""
+    """Spawn, pour and settle a pile in ``world`` (whose part slots match the config).
+
+    With ``cfg.jitter`` the pile's physics draw is applied first, so the pile settles under
+    the physics it is then picked with; without it the model is not touched.
+    """
+    draw = draw_jitter(cfg.seed, cfg.jitter) if cfg.jitter is not None else None
+    if draw is not None:
+        apply_jitter(world, draw)
     rng = np.random.default_rng(cfg.seed)
     tries = spawn_pile(world, cfg, rng)
     wall = settle(world, cfg.settle_time)
     world.check_health()
     lost = lost_parts(world)
     return PileReport(in_bin=len(world.parts) - len(lost), lost=lost, settle_wall_s=wall,
-                      kinetic_energy=world.kinetic_energy_parts(), spawn_tries=tries)
+                      kinetic_energy=world.kinetic_energy_parts(), spawn_tries=tries,
+                      physics=draw)
 
 
 def new_pile(cfg: PileConfig) -> tuple[TwinWorld, PileReport]:

@@ -34,6 +34,21 @@ _BAD_WARNINGS = (
 )
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class NominalPhysics:
+    """The compiled model's parameters that physics jitter scales (``twin.sim.jitter``).
+
+    Attributes:
+        geom_friction: (ngeom, 3) sliding, torsional, rolling friction.
+        body_mass: (nbody,) [kg].
+        body_inertia: (nbody, 3) principal inertia [kg m^2].
+    """
+
+    geom_friction: npt.NDArray[np.float64]
+    body_mass: npt.NDArray[np.float64]
+    body_inertia: npt.NDArray[np.float64]
+
+
 @dataclass(frozen=True, slots=True)
 class PartHandle:
     """Ids of one free part.
@@ -90,6 +105,9 @@ class TwinWorld:
         for p in self.parts:
             self._part_of_body[m.body_rootid == p.body] = p.index
         self.part_of_geom = self._part_of_body[m.geom_bodyid]
+        self.nominal = NominalPhysics(geom_friction=m.geom_friction.copy(),
+                                      body_mass=m.body_mass.copy(),
+                                      body_inertia=m.body_inertia.copy())
         self.reset(dict(zip(POSE_ORDER, named_pose("off"), strict=True)))
 
     def _part_handle(self, i: int, kind: str) -> PartHandle:

@@ -43,7 +43,7 @@ import numpy as np  # noqa: E402
 from drivers.base import ExecutionReport, GripperState  # noqa: E402
 from planner.grasp.grasps import PlanResult  # noqa: E402
 from planner.motion.pick import PickPlan  # noqa: E402
-from planner.nextage import GROUPS, JOINT_NAMES  # noqa: E402
+from planner.nextage import GROUPS, JOINT_NAMES, ArmName  # noqa: E402
 from planner.types import DepthFrame, JointGroup, JointTrajectory  # noqa: E402
 from twin.bench.bench import pour_seed  # noqa: E402
 from twin.cell.cycle import CycleResult  # noqa: E402
@@ -55,6 +55,7 @@ from twin.cell.verified import Recovery, StagingCheck  # noqa: E402
 from twin.cell.verifiers import LiftVerdict  # noqa: E402
 from twin.sim.camera import CameraConfig  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
+from twin.sim.jitter import jitter_or_none  # noqa: E402
 from twin.sim.noise import DepthNoiseConfig  # noqa: E402
 from twin.sim.pile import PileConfig, make_pile, new_pile  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402
@@ -123,6 +124,7 @@ class CycleRecord:
     gaps: list[Gap] = field(default_factory=list)
     trail: list[str] = field(default_factory=list)
     fault_after: str = ""
+    physics: dict[str, float] | None = None
 
 
 def outcome_class(r: CycleResult, verified: bool) -> str:
@@ -142,7 +144,7 @@ def outcome_class(r: CycleResult, verified: bool) -> str:
 class PhaseClock(CycleObserverBase):
     """Closes one span per observer event; spans and gaps go into the current record."""
 
-    def __init__(self, world: TwinWorld, arm: str) -> None:
+    def __init__(self, world: TwinWorld, arm: ArmName) -> None:
         self.world = world
         self.arm = arm
         self.names = GROUPS["torso"] + GROUPS[arm]
@@ -279,10 +281,10 @@ def _q7_of(planned: Mapping[JointGroup, JointTrajectory], names: list[str] | tup
 
 
 def run_series(seed: int, method: str, verify: bool, cycles: int, noise: bool,
-               jitter: bool, arm: str = "larm") -> list[CycleRecord]:
+               jitter: bool, arm: ArmName = "larm") -> list[CycleRecord]:
     """``cycles`` cycles of one method and mode on the repoured piles of ``seed``."""
-    cfg = PileConfig(kind="mixed", count=10, seed=seed)
-    world, _ = new_pile(cfg) if not jitter else _jittered_pile(cfg)
+    physics = jitter_or_none(jitter)
+    world, report = new_pile(PileConfig(kind="mixed", count=10, seed=seed, jitter=physics))
     clock = PhaseClock(world, arm)
     camera = CameraConfig(noise=DepthNoiseConfig() if noise else None, noise_seed=seed)
     records: list[CycleRecord] = []
@@ -294,8 +296,10 @@ def run_series(seed: int, method: str, verify: bool, cycles: int, noise: bool,
             pour = seed if k == 0 else pour_seed(seed, k)
             if k > 0:
                 world.reset(observe_pose_full())
-                make_pile(world, PileConfig(kind="mixed", count=10, seed=pour))
-            rec = CycleRecord(seed=seed, pour=pour, method=method, mode=mode, cycle=k)
+                report = make_pile(world, PileConfig(kind="mixed", count=10, seed=pour,
+                                                     jitter=physics))
+            rec = CycleRecord(seed=seed, pour=pour, method=method, mode=mode, cycle=k,
+                              physics=report.physics.as_dict() if report.physics else None)
             clock.begin(rec)
             r = cycle.run_once(k)
             rec.outcome, rec.klass = r.outcome, outcome_class(r, verify)
@@ -311,13 +315,6 @@ def run_series(seed: int, method: str, verify: bool, cycles: int, noise: bool,
                   f"{sum(s.wall_s for s in rec.spans):.1f} s wall "
                   f"{'(' + rec.reason[:90] + ')' if r.outcome == 'fault' else ''}", flush=True)
     return records
-
-
-def _jittered_pile(cfg: PileConfig) -> tuple[TwinWorld, object]:
-    from twin.sim.jitter import PhysicsJitterConfig, jittered_pile
-
-    world, report, _ = jittered_pile(cfg, PhysicsJitterConfig())
-    return world, report
 
 
 # ---- tables -------------------------------------------------------------------------------
@@ -355,10 +352,10 @@ def breakdown_table(records: list[CycleRecord]) -> str:
     tot = []
     for c in classes:
         recs = by_class[c]
-        sim = np.mean([sum(s.sim_s for s in r.spans) for r in recs])
-        wall = np.mean([sum(s.wall_s for s in r.spans) for r in recs])
-        cpu = np.mean([sum(s.cpu_s for s in r.spans) for r in recs])
-        rep = np.mean([r.reported_sim_s for r in recs])
+        sim = float(np.mean([sum(s.sim_s for s in r.spans) for r in recs]))
+        wall = float(np.mean([sum(s.wall_s for s in r.spans) for r in recs]))
+        cpu = float(np.mean([sum(s.cpu_s for s in r.spans) for r in recs]))
+        rep = float(np.mean([r.reported_sim_s for r in recs]))
         tot.append(f"**{sim:.2f} / {wall:.2f} / {cpu:.2f}** (CycleResult.sim_s {rep:.2f})")
     lines.append("| total | | | " + " | ".join(tot) + " |")
     return "\n".join(lines)

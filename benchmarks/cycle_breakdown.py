@@ -160,6 +160,7 @@ class PhaseClock(CycleObserverBase):
         self._before_close = np.zeros(7)
         self._descend_gap = 0.0
         self.last = ""
+        self.last_step = ""
 
     def begin(self, record: CycleRecord) -> None:
         """Start timing a new cycle into ``record``."""
@@ -266,7 +267,8 @@ class PhaseClock(CycleObserverBase):
         self._close(self.stage, "lift", self.arm)
 
     def on_outcome(self, result: CycleResult) -> None:
-        """The cycle's bookkeeping after its last step."""
+        """The cycle's bookkeeping after its last step (``last_step``: the step before it)."""
+        self.last_step = self.last
         self._close("observe", "plan")
 
 
@@ -306,7 +308,7 @@ def run_series(seed: int, method: str, verify: bool, cycles: int, noise: bool,
             rec.reason, rec.tries = r.reason or "", r.tries
             rec.delivered, rec.reported_sim_s = r.delivered or 0, r.sim_s
             if r.outcome == "fault":
-                rec.fault_after = clock.last
+                rec.fault_after = clock.last_step
                 world.set_robot_pose(observe_pose_full())  # the operator resets the arm
                 world.step(10)
             records.append(rec)

@@ -61,6 +61,7 @@ class PickRunConfig:
         noise: sensor noise on the twin's depth frames (sim only).
         verify: check every pick with the bin camera at the staging spot and recover
             (default ``DEFAULT_VERIFY``).
+        physics_jitter: perturb the twin's physics, drawn from the pile seed (sim only).
         real: real-cell settings (``driver == "nextage"`` only).
         layout: the cell (``--cell FILE``; default: the shipped ``config/cell.toml``).
     """
@@ -78,6 +79,7 @@ class PickRunConfig:
     seed: int = 0
     noise: bool = False
     verify: bool = DEFAULT_VERIFY
+    physics_jitter: bool = False
     real: RealCellConfig = field(default_factory=RealCellConfig)
     layout: CellLayout = field(default_factory=default_cell_layout)
 
@@ -88,3 +90,5 @@ class PickRunConfig:
             raise ValueError(f"preset must be one of {PRESET_NAMES}, got {self.preset!r}")
         if self.arm not in ("larm", "rarm"):
             raise ValueError(f"arm must be larm or rarm, got {self.arm!r}")
+        if self.physics_jitter and self.driver != "sim":
+            raise ValueError("--physics-jitter perturbs the twin's physics: --driver sim only")

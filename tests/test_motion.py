@@ -261,6 +261,23 @@ def test_both_arms_plan_a_full_pick_with_the_same_code(arm: str, homes) -> None:
     assert set(plan.ik) == {"grasp", "pregrasp", "drop"}
 
 
+@pytest.mark.parametrize("scale", [0.1, 0.25])
+def test_every_phase_honours_the_speed_scale(scale: float, homes) -> None:
+    """Issue 23.1: the straight lines (descend, lift, raise) are slowed by the scale too."""
+    limits = arm_limits("larm")
+    grasp, drop = _pick_targets("larm")
+    plan = plan_pick("larm", homes["larm"], grasp, drop, limits, speed_scale=scale,
+                     transfer_height=grasp[2, 3] + 0.20)
+    fast = plan_pick("larm", homes["larm"], grasp, drop, limits,
+                     transfer_height=grasp[2, 3] + 0.20)
+    for phase, segment in plan.phases.items():
+        peak = np.abs(np.diff(segment.q, axis=0)) / DT
+        assert np.all(peak <= limits.velocity * scale * SLACK), phase
+        assert segment.duration > fast.phases[phase].duration, phase
+    with pytest.raises(PlanningError, match="speed_scale"):
+        plan_cartesian_line("larm", homes["larm"], grasp, limits, speed_scale=0.0)
+
+
 def test_pick_with_unreachable_grasp_raises(homes) -> None:
     grasp = top_down_grasp_pose((2.0, 0.0, 0.95), 0.0)
     drop = top_down_grasp_pose((0.45, 0.40, 1.15), 0.0)

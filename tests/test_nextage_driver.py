@@ -189,6 +189,36 @@ def test_ros_camera_decodes_depth_and_intrinsics(encoding):
     assert np.all(a.depth[0, :5] == 0.0)
 
 
+def test_a_camera_that_stops_publishing_is_told_from_one_repeating_stamps():
+    """Issue 23.5: nothing new arrived at all is not "stale or repeated frames"."""
+    with LoopbackRosbridge(camera_frames=depth_frames(), camera_rate=50) as srv:
+        cam = RosDepthCamera(RosCameraConfig(frame_timeout=0.3), world_T_cam=np.eye(4))
+        with NextageDriver(config(srv.port), camera=cam):
+            cam.capture()
+            srv.camera_frames = []
+            with pytest.raises(CameraError, match=r"nothing arrived: the last frame came"):
+                cam.capture()
+    with LoopbackRosbridge(camera_rate=50) as srv:
+        cam = RosDepthCamera(RosCameraConfig(frame_timeout=0.3), world_T_cam=np.eye(4))
+        with NextageDriver(config(srv.port), camera=cam):
+            with pytest.raises(CameraError, match=r"no camera_info"):
+                cam.capture()
+
+
+def test_a_frozen_camera_is_a_camera_fault():
+    """Issue 23.2: new header stamps, the same pixels bit for bit: refused, named frozen."""
+    with LoopbackRosbridge(camera_frames=depth_frames(1), camera_rate=50) as srv:
+        cam = RosDepthCamera(RosCameraConfig(frame_timeout=1.0), world_T_cam=np.eye(4))
+        with NextageDriver(config(srv.port), camera=cam):
+            with pytest.raises(CameraError, match="camera frozen: new header stamps but the "
+                                                  "same pixels"):
+                for _ in range(3):  # the very first frame has nothing to be compared with
+                    cam.capture()
+            srv.camera_frames = depth_frames(2)  # the sensor lives again: frames are taken
+            assert wait_for(lambda: cam._latest is not None and not cam._latest[3], 2.0)
+            cam.capture()
+
+
 def test_depth_decoding_rejects_malformed_images():
     hdr = {"seq": 0, "stamp": {"secs": 1, "nsecs": 0}, "frame_id": ""}
     good = encode_depth(np.ones((4, 6), np.float32), "32FC1", hdr)
@@ -281,10 +311,14 @@ def test_bad_handeye_files_are_refused(tmp_path, body, match):
 
 @pytest.mark.parametrize("speed_scale", [1.0, 0.25])
 def test_stop_hold_is_the_setpoint_and_within_the_limits(server, speed_scale):
-    """Issue 14.1: a stop's hold moves nothing and respects velocity limit x speed scale."""
+    """Issue 14.1: a stop's hold moves only what the arm ran during the stop's own latency,
+    within velocity limit x speed scale (issue 23.4: not nothing; issue 23.16: the latency is
+    measured, so a busy machine's longer latency is no failure)."""
     with NextageDriver(config(server.port, speed_scale=speed_scale)) as drv:
         trajs = move(drv, delta=0.6 * speed_scale, speed=speed_scale)
-        threading.Timer(0.4, drv.stop).start()
+        n_goals = len(server.goals)
+        t_start = time.monotonic()  # the goals are sent after it
+        threading.Timer(0.4, drv.stop).start()  # the stop's setpoint time is >= t_start + 0.4
         with pytest.raises(ExecutionFault, match="PREEMPTED"):
             drv.execute(trajs)
         assert wait_for(lambda: len([g for g in server.goals if "-hold-" in g["id"]]) == 2)
@@ -293,7 +327,13 @@ def test_stop_hold_is_the_setpoint_and_within_the_limits(server, speed_scale):
             step = np.abs(np.subtract(hold["final"], hold["q_start"]))
             limit = np.array([vmax[n] for n in hold["names"]]) * speed_scale
             assert np.all(step / hold["duration"] <= limit), (step, hold["duration"])
-            assert step.max() < 0.02  # the controller was there already
+            # The arm started when its goal arrived and stopped where the cancel found it; the
+            # setpoint runs on the send time base. They differ by what the arm ran in the
+            # two latencies (send -> arrival, stop -> cancel), never by more.
+            arrival = next(g["t"] for g in server.goals[n_goals:] if g["group"] == hold["group"])
+            t_cancel = min(t for t, group, _ in server.cancels if group == hold["group"])
+            latency = (arrival - t_start) + (t_cancel - (t_start + 0.4))
+            assert np.all(step <= limit * latency + 1e-3), (step, latency)
 
 
 def test_hold_refused_by_the_limit_checks_is_not_sent():
@@ -309,3 +349,11 @@ def test_hold_refused_by_the_limit_checks_is_not_sent():
     q[JOINT_NAMES.index(names[1])] = 0.49  # tracking: a 0.01 rad step in 0.3 s
     holds, why = hold_trajectories([goal], now=1.0, q_measured=q, config=cfg)
     assert why == "" and np.allclose(holds[0].q[-1], sent[-1])
+
+
+def test_the_docs_say_what_a_hold_moves():
+    """Issue 23.4: the hold closes the gap to the setpoint (< 20 mrad, tested above); the docs
+    no longer claim it moves nothing."""
+    for path in (ROOT / "docs" / "real-robot.md", ROOT / "drivers" / "nextage" / "link.py"):
+        text = " ".join(path.read_text().split())
+        assert "moves nothing" not in text and "1-2 mrad" in text, path

@@ -50,3 +50,20 @@ def test_runs_started_in_the_same_second_get_their_own_folders(tmp_path):
     cfg = PickRunConfig(logs=tmp_path)
     folders = {new_run_dir(cfg, "mixed")[1] for _ in range(3)}
     assert len(folders) == 3 and all(f.is_dir() for f in folders)
+
+
+@pytest.mark.parametrize("value", ["1e9", "inf", "nan", "0", "-0.5", "2.5", "soon"])
+def test_the_joint_state_watchdog_cannot_be_switched_off(value, capsys):
+    """Issue 23.8: --state-max-age is bounded to 0.02..2 s at parse time."""
+    with pytest.raises(SystemExit) as e:
+        main(["pick", "--state-max-age", value])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "argument --state-max-age" in err and "watchdog" in err
+
+
+def test_the_watchdog_range_itself_parses():
+    from twin.cli.main import build_parser
+
+    for value in ("0.02", "0.5", "2"):
+        args = build_parser().parse_args(["pick", "--state-max-age", value])
+        assert args.state_max_age == float(value)

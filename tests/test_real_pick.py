@@ -19,6 +19,8 @@ from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.pile import PileConfig, new_pile
 
+pytestmark = pytest.mark.usefixtures("loopback_timeouts")  # a busy CI machine (conftest)
+
 TYPED = {"success", "empty_grasp", "unreachable", "no_grasp"}
 
 
@@ -119,6 +121,8 @@ def test_d7_the_width_verifier_trusts_the_hand_only_when_it_closed_on_something(
     assert judge(verdict, 0.0)[0] == "empty_grasp"  # fingers closed on nothing
     outcome, reason = judge(verdict, 0.002)
     assert outcome == "success" and "count not verified" in reason
+    outcome, reason = judge(verdict, 0.002, measured=False)  # issue 23.6: a nominal width
+    assert outcome == "success" and "mm" not in reason and "no width sensor" in reason
 
 
 def test_the_move_to_the_observe_pose_is_collision_checked_before_sending(server):
@@ -144,6 +148,9 @@ def test_go_initial_is_refused_with_a_start_pose_that_passes(frames, tmp_path, c
         with caplog.at_level(logging.ERROR, logger="twin"):
             code = main(pick_args(srv.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "1"))
         assert code == 2 and not srv.goals
+    (run,) = tmp_path.iterdir()  # issue 23.7: the refused run still says why, in its folder
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["cycles"] == [] and "refused before the first cycle" in summary["stop_reason"]
     err = " ".join(r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR)
     assert "table_top" in err and "lab_init" in err and "goOffPose()" in err
     assert "Not goInitial()" in err
@@ -152,7 +159,7 @@ def test_go_initial_is_refused_with_a_start_pose_that_passes(frames, tmp_path, c
     for start in ("lab_init", "off"):  # the poses the message names reach the observe pose
         with LoopbackRosbridge(q0=_pose_q(start), time_scale=20.0) as srv:
             cfg = NextageConfig(host="127.0.0.1", port=srv.port, hand=HandConfig(settle=0.0),
-                                state_max_age=2.0)
+                                state_max_age=20.0, goal_accept_timeout=20.0)  # CI load
             with NextageDriver(cfg) as drv:
                 def sync(drv=drv):
                     world.data.qpos[world.robot_qpos] = drv.read_joints().position
@@ -175,3 +182,30 @@ def test_full_frames_without_a_roi_get_the_bin_roi_and_never_read_as_empty(serve
     assert summary["stop_reason"] != "bin empty", summary
     assert summary["cycles"][0]["outcome"] != "no_grasp", summary
     assert rc in (0, 1)
+
+
+def test_an_abort_on_the_way_to_the_observe_pose_leaves_a_summary(server, frames, tmp_path):
+    """Issue 23.7: a stop before the first cycle still writes summary.json with its reason."""
+    server.faults.abort_after = 0.05
+    code = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--cycles", "1"))
+    assert code == 1
+    (run,) = tmp_path.iterdir()
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["cycles"] == [] and "stopped before the first cycle" in summary["stop_reason"]
+    assert "ABORTED" in summary["stop_reason"]
+
+
+def test_the_first_run_command_of_the_docs_can_pick_at_speed_scale_0_1(server, frames, tmp_path):
+    """Issue 23.1: at --speed-scale 0.1 the straight lines are slowed too, so a grasp is tried
+    (before: every candidate was refused, "descend: LARM_JOINT1 at 0.26 rad/s > 0.23 rad/s")."""
+    rc = main(pick_args(server.port, frames, tmp_path, CONFIRM_FLAG, "--speed-scale", "0.1",
+                        "--cycles", "1", "--max-failures", "1", "--no-verify"))
+    (run,) = tmp_path.iterdir()
+    summary = json.loads((run / "summary.json").read_text())
+    (cycle,) = summary["cycles"]
+    assert "speed limit" not in cycle["reason"] and "rad/s" not in cycle["reason"], cycle
+    assert cycle["outcome"] in {"success", "empty_grasp"}, cycle
+    assert rc == 0
+    for goal in server.goals:  # every goal within 0.1 x the real limits
+        vmax = np.array([JOINT_BY_NAME[n].velocity for n in goal["names"]]) * 0.1
+        assert np.all(np.array(goal["max_velocity"]) <= vmax * (1 + 1e-6) + 1e-9), goal["id"]

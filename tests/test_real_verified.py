@@ -19,7 +19,7 @@ from twin.cli.pile import save_depth_frame
 from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.pile import PileConfig, new_pile, settle
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.usefixtures("loopback_timeouts")]
 
 
 @pytest.fixture(scope="module")

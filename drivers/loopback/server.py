@@ -278,7 +278,7 @@ class LoopbackRosbridge:
     # ---- the 100 Hz loop ----------------------------------------------------------------
     def _tick_loop(self) -> None:
         period, k, next_t = 1.0 / self.rate, 0, time.monotonic()
-        last_cam = -np.inf
+        last_cam, n_cam = -np.inf, 0
         order = [JOINT_NAMES.index(n) for n in POSE_ORDER]  # joint-id order, as the robot
         while not self._quit.is_set():
             next_t += period
@@ -302,7 +302,8 @@ class LoopbackRosbridge:
                 self._publish_status(now)
             if self.camera_frames and now - last_cam >= self.camera_period:
                 last_cam = now
-                self._publish_camera(k)
+                self._publish_camera(k, n_cam)
+                n_cam += 1
             k += 1
 
     def _publish_status(self, now: float) -> None:
@@ -316,8 +317,9 @@ class LoopbackRosbridge:
                     self.publish(f"{ns}/feedback", {"header": self._header(), "status": {
                         "goal_id": {"stamp": rm.ZERO_TIME, "id": m.goal_id}, "status": 1}})
 
-    def _publish_camera(self, k: int) -> None:
-        frame = self.camera_frames[k % len(self.camera_frames)]
+    def _publish_camera(self, k: int, n: int) -> None:
+        # the n-th image cycles through the frames in order: two in a row differ when any differ
+        frame = self.camera_frames[n % len(self.camera_frames)]
         hdr = self._header(k, "camera_optical")
         self.publish(self.camera_topic, encode_depth(frame.depth, self.encoding, hdr))
         i = frame.intrinsics

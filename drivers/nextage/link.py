@@ -213,9 +213,11 @@ class NextageLink:
         """Cancel our goals by id and every goal per group; hold where we commanded.
 
         The hold is a 1-point goal per moving group at its *commanded setpoint* now (the sent
-        trajectory on the send time base, never a measured pose): the controller's reference
-        is there already, so the hold moves nothing; on a bridge that keeps playing a
-        cancelled trajectory it stops it. It is sent only if it passes
+        trajectory on the send time base, never a measured pose). The controller's reference
+        is close to it, not on it: it started when the goal arrived and stopped when the
+        cancel arrived (or, on a bridge that keeps playing a cancelled trajectory, runs on), so
+        the hold moves the arm by what it runs in those latencies (1-2 mrad over
+        ``hold_time`` against a rosbridge emulator). It is sent only if it passes
         ``validate_trajectories`` as the motion [fresh measured state -> setpoint] in
         ``hold_time`` (the worst case should the reference be at the measured state), with
         the driver's speed scale and start tolerance. ``hold=False`` (stale joint states: the

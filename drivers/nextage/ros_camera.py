@@ -8,6 +8,10 @@ capture waits for a frame received after the call with a header stamp newer than
 frame returned, so a frame taken while the arm was still moving, or a repeated frame, is
 never planned on. ``DepthFrame.stamp`` is the local monotonic receive time (the clock of the
 joint states); the header stamp (robot PC clock) is only used to spot repeated frames.
+
+A frozen camera (new header stamps, the same pixels bit for bit) is refused too: a depth
+sensor's noise never repeats a whole image exactly, so a frame whose pixels equal those of the
+frame received just before it is a driver replaying a stale image (issue 23.2).
 """
 
 from __future__ import annotations
@@ -110,7 +114,9 @@ class RosDepthCamera:
         self.intrinsics: Intrinsics | None = None
         self._client: RosbridgeClient | None = None
         self._cond = threading.Condition()
-        self._latest: tuple[npt.NDArray[np.float32], float, float] | None = None
+        # (depth [m], header stamp [s], monotonic receive time [s], same pixels as the frame
+        # received before it)
+        self._latest: tuple[npt.NDArray[np.float32], float, float, bool] | None = None
         self._last_stamp = -np.inf
         self._frame_id = 0
 
@@ -141,15 +147,19 @@ class RosDepthCamera:
     def _on_image(self, msg: dict[str, Any]) -> None:
         depth, stamp = decode_depth(msg)
         with self._cond:
-            self._latest = (depth, stamp, time.monotonic())
+            prev = self._latest
+            frozen = (prev is not None and prev[1] != stamp and prev[0].shape == depth.shape
+                      and prev[0].tobytes() == depth.tobytes())
+            self._latest = (depth, stamp, time.monotonic(), frozen)
             self._cond.notify_all()
 
     def capture(self) -> DepthFrame:
         """Wait for a frame received after this call, newer than the last one returned.
 
         Raises:
-            CameraError: none within ``frame_timeout`` (stale or repeated frames only), no
-                camera_info yet, or an image whose size differs from camera_info.
+            CameraError: none within ``frame_timeout`` (nothing arrived after the call, or only
+                repeated header stamps), no camera_info yet, a frozen camera (new stamps, the
+                same pixels), or an image whose size differs from camera_info.
         """
         t_call = time.monotonic()
         deadline = t_call + self.cfg.frame_timeout
@@ -159,16 +169,19 @@ class RosDepthCamera:
                 if (f is not None and f[2] >= t_call and f[1] > self._last_stamp
                         and self.intrinsics is not None):
                     break
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    why = ("no camera_info" if self.intrinsics is None else
-                           "only stale or repeated frames" if f is not None else "no frame")
+                now = time.monotonic()
+                if now >= deadline:
+                    why = self._why(f, t_call, now)
                     raise CameraError(f"{self.cfg.image_topic}: no fresh depth frame within "
                                       f"{self.cfg.frame_timeout:.1f} s ({why})")
-                self._cond.wait(min(left, 0.05))
-            depth, stamp, received = f
+                self._cond.wait(min(deadline - now, 0.05))
+            depth, stamp, received, frozen = f
             intr = self.intrinsics
             self._last_stamp = stamp
+        if frozen:
+            raise CameraError(f"{self.cfg.image_topic}: camera frozen: new header stamps but "
+                              "the same pixels, bit for bit, as the frame before (a depth "
+                              "sensor's noise never repeats); check the camera driver")
         if depth.shape != (intr.height, intr.width):
             raise CameraError(f"image {depth.shape[::-1]} does not match camera_info "
                               f"{intr.width}x{intr.height}")
@@ -176,3 +189,14 @@ class RosDepthCamera:
         return DepthFrame(depth=depth.copy(), intrinsics=intr,
                           world_T_cam=None if self.world_T_cam is None else self.world_T_cam.copy(),
                           stamp=received, frame_id=self._frame_id)
+
+    def _why(self, f: tuple[npt.NDArray[np.float32], float, float, bool] | None,
+             t_call: float, now: float) -> str:
+        """Why no frame was fresh: camera_info missing, nothing arrived, or repeated stamps."""
+        if self.intrinsics is None:
+            return "no camera_info"
+        if f is None:
+            return "no frame received yet"
+        if f[2] < t_call:
+            return f"nothing arrived: the last frame came {now - f[2]:.1f} s ago"
+        return "only frames with an already seen header stamp"

@@ -89,6 +89,7 @@ def plan_cartesian_line(
     ik_config: IKConfig = IKConfig(),  # noqa: B008 (frozen, immutable)
     max_deviation: float = 2e-3,
     tcp_offset: float | None = None,
+    speed_scale: float = 1.0,
 ) -> Segment:
     """Straight TCP line (e.g. vertical descent or lift), rest to rest.
 
@@ -103,6 +104,9 @@ def plan_cartesian_line(
         ik_config: IK settings (the torso stays within ``ik_config.torso_range``).
         max_deviation: largest accepted TCP distance from the line [m].
         tcp_offset: TCP distance along -x_J5 [m]; default ``TCP_OFFSET[arm]``.
+        speed_scale: in (0, 1]; the TCP limits and the joint velocity limits are both scaled by
+            it (x scale, x scale^2, x scale^3 for speed, acceleration, jerk), as for the
+            joint-space phases, so a line never moves a joint faster than the scaled limit.
 
     Returns:
         Segment with ``max_tcp_deviation`` set (FK of every sample vs the line).
@@ -112,6 +116,8 @@ def plan_cartesian_line(
         PlanningError: bad input, joint velocity limit exceeded after all slow-down passes, or a
             deviation above ``max_deviation``.
     """
+    if not (math.isfinite(speed_scale) and 0 < speed_scale <= 1):
+        raise PlanningError(f"speed_scale must be in (0, 1], got {speed_scale}")
     q_start = joint_vector("q_start", q_start, limits.dof)
     check_within("start q_start", q_start, limits)
     start = tcp_poses(arm, q_start, tcp_offset)[0]
@@ -124,7 +130,8 @@ def plan_cartesian_line(
         zero = np.zeros((1, limits.dof))
         return Segment(joint_names=limits.joint_names, t=np.zeros(1), q=q_start[None],
                        qd=zero, qdd=zero, max_tcp_deviation=0.0)  # fmt: skip
-    scale = 1.0
+    scale = speed_scale
+    velocity = limits.velocity * speed_scale
     for _ in range(_SLOWDOWN_PASSES):  # later passes: slowed by the measured excess
         profile = plan_segment([0.0], [1.0], _path_limits(length, angle, line_limits, scale), dt)
         t, s = profile.t, np.clip(profile.q[:, 0], 0.0, 1.0)
@@ -134,7 +141,7 @@ def plan_cartesian_line(
             targets[:, :3, :3] = start[:3, :3] @ so3_exp(s[:, None] * delta_r)
         q = track_path(arm, targets, q_start, s, use_torso=use_torso, config=ik_config,
                        tcp_offset=tcp_offset)  # fmt: skip
-        excess = float(np.max(np.abs(np.diff(q, axis=0)) / dt / limits.velocity))
+        excess = float(np.max(np.abs(np.diff(q, axis=0)) / dt / velocity))
         if excess <= 1.0:
             break
         logger.info("line for %s exceeds joint velocity by x%.2f; slowing down", arm, excess)

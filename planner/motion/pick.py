@@ -83,7 +83,7 @@ def plan_pick(
         lift_height: lift distance along world z [m].
         use_torso: let IK use CHEST_JOINT0 (within ``ik_config.torso_range``); if False it
             stays at ``q_home[0]``.
-        speed_scale: time scaling of the joint-space phases, in (0, 1].
+        speed_scale: time scaling of every phase, joint-space and straight lines, in (0, 1].
         line_limits: TCP limits of the descent and the lift.
         ik_config: IK settings.
         dt: controller period [s].
@@ -107,7 +107,8 @@ def plan_pick(
 
     def line(q_from: npt.NDArray[np.float64], world_T_to: Transform) -> Segment:
         return plan_cartesian_line(arm, q_from, world_T_to, limits, line_limits=line_limits,
-                                   dt=dt, use_torso=use_torso, ik_config=ik_config)
+                                   dt=dt, use_torso=use_torso, ik_config=ik_config,
+                                   speed_scale=speed_scale)
 
     phases = {"approach": plan_segment(q_home, pregrasp_ik.q, limits, dt, speed_scale=speed_scale)}
     phases["descend"] = line(pregrasp_ik.q, grasp_ik.world_T_tcp)

@@ -41,7 +41,7 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
             the laid parts without dragging them.
         limits: 7-DoF limits of the arm.
         lower: straight TCP descent before opening [m]; 0 = open where the transfer ended.
-        speed_scale: time scaling of the joint-space retreat, in (0, 1].
+        speed_scale: time scaling of every phase (lines and the retreat), in (0, 1].
         dt: controller period [s].
 
     Returns:
@@ -60,11 +60,12 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
     if lower > 0:
         bottom = _world_tcp(arm, q)
         bottom[2, 3] -= lower
-        phases["lower"] = plan_cartesian_line(arm, q, bottom, limits, dt=dt)
+        phases["lower"] = plan_cartesian_line(arm, q, bottom, limits, dt=dt,
+                                               speed_scale=speed_scale)
         q = phases["lower"].q[-1]
     top = _world_tcp(arm, q)
     top[2, 3] += rise
-    phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt)
+    phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt, speed_scale=speed_scale)
     phases["retreat"] = plan_segment(phases["rise"].q[-1], q_home, limits, dt,
                                      speed_scale=speed_scale)
     return PickPlan(arm=arm, phases=phases, ik={})

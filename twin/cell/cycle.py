@@ -367,7 +367,8 @@ class PickCycle:
             sim_s += self._execute(pick, "approach")
             self.verifier.before_pick()
             sim_s += self._execute(pick, "descend")
-            width = self._gripper("close").width
+            closed = self._gripper("close")
+            width = closed.width
             sim_s += self._execute(pick, "lift")
             verdict = self.verifier.after_lift(self.cfg.arm, width)
             for o in self.observers:
@@ -382,7 +383,7 @@ class PickCycle:
                 pass
             return done("fault", f"{type(e).__name__}: {e}", rank=rank, tried=tried, sim_s=sim_s)
         timings["execute_s"] = time.perf_counter() - t0
-        outcome, reason = judge(verdict, width)
+        outcome, reason = judge(verdict, width, closed.measured)
         self._event(f"cycle {cycle}: {outcome} ({reason})")
         return dataclasses.replace(done(outcome, reason, verdict.n_lifted, rank, tried, sim_s),
                                    tries=1)
@@ -409,8 +410,14 @@ class PickCycle:
         return report.duration
 
 
-def judge(verdict: LiftVerdict, width: float) -> tuple[Outcome, str]:
-    """Outcome of a completed pick from the lift verdict and the closed finger gap [m]."""
+def judge(verdict: LiftVerdict, width: float, measured: bool = True) -> tuple[Outcome, str]:
+    """Outcome of a completed pick from the lift verdict and the closed finger gap [m].
+
+    ``measured`` False: ``width`` is the hand's nominal value, not a sensor reading, so it
+    is neither reported nor used to call the grasp empty (issue 23.6).
+    """
+    if verdict.n_lifted is None and not measured:
+        return "success", "hand closed, no width sensor: empty or not unknown (count not verified)"
     if width < EMPTY_WIDTH:
         return "empty_grasp", f"fingers closed to {width * 1000:.1f} mm"
     if verdict.n_lifted is None:  # a cell without an oracle: trust the gripper width

@@ -35,7 +35,7 @@ from twin.cell.methods import method_setup
 from twin.cell.observer import CycleObserver, CycleObserverBase
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.registry import make_driver
-from twin.cell.run import RunReport, new_run_dir, run_picks, write_summary
+from twin.cell.run import RunReport, RunSummary, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
 from twin.cell.telemetry import RunRecorder
 from twin.cell.verifiers import WidthVerifier
@@ -49,8 +49,8 @@ CONFIRM_FLAG = "--i-understand-this-moves-a-real-robot"
 def speed_problem(pick: PickPlan, speed_scale: float) -> str | None:
     """The first phase whose joint velocities exceed the limits x ``speed_scale``, or None.
 
-    The driver would refuse such a phase; Cartesian lines are timed by TCP limits, not by the
-    speed scale, so they are checked here and the grasp counts as unreachable.
+    The driver would refuse such a phase; every phase is planned at the speed scale (the
+    straight lines too), so this is a last check, and the reason names the run's own limit.
     """
     names = ("CHEST_JOINT0",) + tuple(f"{pick.arm.upper()}_JOINT{i}" for i in range(6))
     vmax = np.array([JOINT_BY_NAME[n].velocity for n in names]) * speed_scale
@@ -59,7 +59,8 @@ def speed_problem(pick: PickPlan, speed_scale: float) -> str | None:
             v = np.abs(np.diff(seg.q, axis=0) / np.diff(seg.t)[:, None]).max(axis=0)
             if np.any(v > vmax):
                 j = int(np.argmax(v / vmax))
-                return f"{phase}: {names[j]} at {v[j]:.2f} rad/s > {vmax[j]:.2f} rad/s"
+                return (f"over this run's own speed limit (speed scale {speed_scale:.2f}): "
+                        f"{phase}: {names[j]} at {v[j]:.2f} rad/s > {vmax[j]:.2f} rad/s")
     return None
 
 
@@ -160,7 +161,9 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         problem = move_to_observe(driver, checker, sync, real.speed_scale)
         if problem:
             log.error("not moving: the way to the observe pose %s. %s", problem, START_POSE_HINT)
-            return RunReport(summary=None, run_dir=None, exit_code=2)
+            write_summary(run_dir, RunSummary((), f"refused before the first cycle: the way "
+                                              f"to the observe pose {problem}"), driver="nextage")
+            return RunReport(summary=None, run_dir=run_dir, exit_code=2)
 
         def check(pick: PickPlan) -> str | None:
             sync()
@@ -177,7 +180,9 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     except DriverError as e:  # the move to the observe pose failed: already stopped
         log.error("stopped before the first cycle: %s", e)
-        return RunReport(summary=None, run_dir=None, exit_code=1)
+        write_summary(run_dir, RunSummary((), f"stopped before the first cycle: {e}"),
+                      driver="nextage")
+        return RunReport(summary=None, run_dir=run_dir, exit_code=1)
     finally:
         driver.disconnect()
     write_summary(run_dir, summary, driver="nextage")

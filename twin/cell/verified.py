@@ -146,6 +146,7 @@ class VerifiedPicking:
         self.recovery = recovery
         self.sim_s = 0.0
         self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
+        self.last_skip = ""  # why the last candidate was skipped (named when none is left)
         self.n_lifted: int | None = None  # the twin oracle's count of the last lift
 
     # ---- perception ---------------------------------------------------------------------
@@ -263,6 +264,7 @@ class VerifiedPicking:
                     return rank, g, self._plan(g, drop, lower, from_staging, rise_to)
                 except (UnreachableError, PlanningError) as e:
                     self.cycle._event(f"grasp #{rank + 1} skipped: {e}")
+                    self.last_skip = str(e)
             return None
         finally:
             self.motion_ms += (time.perf_counter() - t0) * 1e3
@@ -400,7 +402,8 @@ class VerifiedPicking:
                 if chosen is None:
                     if tries == 0:
                         return done("unreachable", "no reachable grasp outside the failed "
-                                    "neighbourhoods")
+                                    "neighbourhoods" + (f" (last skip: {self.last_skip})"
+                                                        if self.last_skip else ""))
                     return done(self._give_up(several), "no reachable grasp left")
                 rank, grasp, pick = chosen
                 rank_done = rank

@@ -23,6 +23,27 @@ log = logging.getLogger(__name__)
 
 
 
+STATE_AGE_RANGE = (0.02, 2.0)
+"""Accepted ``--state-max-age`` [s]. Below 0.02 s (two periods of hrpsys' 100 Hz joint
+states) every state would count as stale. Above 2 s the watchdog no longer watches: an arm at
+the default 0.25 speed scale could move its fastest joint 2.6 rad, and finish most of a
+cycle's motions, without one joint state seen (issue 23.8)."""
+
+
+def _state_max_age(text: str) -> float:
+    lo, hi = STATE_AGE_RANGE
+    try:
+        value = float(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(
+            f"expected the watchdog age in seconds, got {text!r}") from e
+    if not lo <= value <= hi:  # NaN fails too
+        raise argparse.ArgumentTypeError(
+            f"{text} s is outside {lo}..{hi} s: a larger value switches the joint-state "
+            "watchdog off in practice, a smaller one calls every state stale")
+    return value
+
+
 def _pins(text: str) -> tuple[int, int]:
     try:
         close, open_ = (int(x) for x in text.split(","))
@@ -72,8 +93,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--dio-right-pins", type=_pins, default=(21, 22), help="CLOSE,OPEN (21,22)")
     g.add_argument("--dio-bytes", type=int, default=4, help="digital-output bytes (4)")
     g.add_argument("--gripper-settle", type=float, default=0.5, help="valve stroke time [s]")
-    g.add_argument("--state-max-age", type=float, default=0.5,
-                   help="joint-state watchdog [s]: older states stop the robot (default 0.5)")
+    g.add_argument("--state-max-age", type=_state_max_age, default=0.5,
+                   help="joint-state watchdog [s]: older states stop the robot (default 0.5, "
+                        f"{STATE_AGE_RANGE[0]}..{STATE_AGE_RANGE[1]})")
     g.add_argument("--proxy", default=None,
                    help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
                         "whatever the environment's proxy variables say)")

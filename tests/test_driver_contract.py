@@ -53,7 +53,7 @@ def driver(request, world, server, frames):
             server.robot.q[:] = off_pose()
             server.robot.motions.clear()
         server.faults = LoopbackFaults()
-        cfg = NextageConfig(host="127.0.0.1", port=server.port, first_state_timeout=1.0,
+        cfg = NextageConfig(host="127.0.0.1", port=server.port, first_state_timeout=10.0,
                             hand=HandConfig(settle=0.01))
         drv = NextageDriver(cfg, camera=FileCamera(frames, loop=True))
     yield drv

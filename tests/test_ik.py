@@ -141,6 +141,8 @@ def test_bad_input() -> None:
 
 
 def test_solve_time_median_under_5_ms() -> None:
+    """CPU time of this thread, not wall time: a busy machine's waits for a core are not the
+    solver's cost (issue 23.16)."""
     rng = np.random.default_rng(1)
     positions = np.column_stack([rng.uniform(0.4, 0.6, 30), rng.uniform(-0.1, 0.2, 30),
                                  np.full(30, 0.95)])  # fmt: skip
@@ -149,9 +151,9 @@ def test_solve_time_median_under_5_ms() -> None:
     seed = arm_pose("init", "larm")
     durations = []
     for target in targets:
-        start = time.perf_counter()
+        start = time.thread_time()
         solve_grasp_ik("larm", target, seed)
-        durations.append(time.perf_counter() - start)
+        durations.append(time.thread_time() - start)
     assert float(np.median(durations)) < 5e-3
 
 

@@ -21,12 +21,12 @@ def test_ctrl_c_mid_run_writes_the_summary_and_exits_130(tmp_path):
         [sys.executable, "-m", "twin.cli.main", "pick", "--cycles", "10", "--no-verify",
          "--logs", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env=env, cwd=Path(__file__).parents[1])
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 900  # generous: two sim cycles on a busy CI machine
     while not list(tmp_path.glob("*/cycle_0001.rrd")):  # the second cycle has begun
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    out, err = proc.communicate(timeout=600)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     (run,) = tmp_path.iterdir()
@@ -62,7 +62,8 @@ def test_a_ctrl_c_swallowed_inside_a_cycle_still_stops_the_run_after_it():
             return SimpleNamespace(outcome="fault", reason="interrupted by the operator")
 
     cycle = Cycle()
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN when the suite runs as a background job
     summary = run_picks(cycle, 10)  # type: ignore[arg-type]  # duck-typed stand-in
     assert summary.stop_reason == INTERRUPTED and cycle.ran == [0, 1]
     assert summary.results[-1].reason == "interrupted by the operator"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler restored
+    assert signal.getsignal(signal.SIGINT) is before  # handler restored

@@ -8,10 +8,11 @@ import signal
 import socket
 import subprocess
 import sys
-import time
+import warnings
 from pathlib import Path
 
 import pytest
+from polling import wait_for
 from rerun.chunk import RrdReader
 
 pytestmark = pytest.mark.slow
@@ -21,6 +22,23 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def _has(path: Path, entity: str) -> bool:
+    """``path`` exists and its stream so far holds ``entity`` (a stream has no footer yet)."""
+    if not path.exists() or path.stat().st_size == 0:
+        return False
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return entity in _entities(path, streamed=True)
+    except Exception:  # noqa: BLE001 (a half-written chunk: not yet)
+        return False
 
 
 def _entities(path: Path, streamed: bool = False) -> set[str]:
@@ -39,17 +57,19 @@ def test_a_short_run_streams_its_cycles_to_a_listening_server(tmp_path):
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               start_new_session=True)
     try:
-        time.sleep(2.0)  # the server binds its port
+        # wait until the server accepts connections (seconds on a busy machine), not a guess
+        assert wait_for(lambda: server.poll() is not None or _listening(port), 120), port
         assert server.poll() is None, server.communicate()
         env = {**os.environ, "MUJOCO_GL": "egl"}
         out = subprocess.run(
             [sys.executable, "-m", "twin.cli.main", "pick", "--cycles", "1", "--no-verify",
              "--logs", str(tmp_path / "logs"), "--connect",
              f"rerun+http://127.0.0.1:{port}/proxy"],
-            capture_output=True, text=True, env=env, timeout=180,
+            capture_output=True, text=True, env=env, timeout=900,
             cwd=Path(__file__).parents[1])
         assert out.returncode == 0, out.stderr
-        time.sleep(2.0)  # let the server write what it got
+        # let the server write what it got: the events are logged last
+        assert wait_for(lambda: _has(received, "/events"), 120)
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)

@@ -31,8 +31,11 @@ INTR = Intrinsics(fx=60.0, fy=61.0, cx=31.5, cy=23.5, width=64, height=48)
 
 
 def config(port: int, **kw) -> NextageConfig:
-    return NextageConfig(host="127.0.0.1", port=port, first_state_timeout=1.0,
-                         hand=HandConfig(settle=0.01), **kw)
+    """Generous deadlines: these tests are about the wire format, the watchdog and the ack
+    timeout are tested in test_nextage_faults.py; a busy CI machine must not trip them."""
+    base = {"first_state_timeout": 10.0, "goal_accept_timeout": 10.0, "state_max_age": 5.0,
+            "hand": HandConfig(settle=0.01)}
+    return NextageConfig(host="127.0.0.1", port=port, **{**base, **kw})
 
 
 @pytest.fixture

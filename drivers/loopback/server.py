@@ -108,10 +108,12 @@ class LoopbackRosbridge:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
-    def drop(self) -> None:
-        """Abruptly close every connection (no close frame), like a crashed bridge."""
+    def drop(self, only: Sequence[object] | None = None) -> None:
+        """Abruptly close every connection (or those in ``only``; no close frame), like a
+        crashed bridge."""
         with self._lock:
-            conns, self._conns = list(self._conns), []
+            conns = [c for c in self._conns if only is None or c in only]
+            self._conns = [c for c in self._conns if c not in conns]
         for c in conns:
             with contextlib.suppress(OSError):
                 c.ws.socket.shutdown(socket.SHUT_RDWR)
@@ -250,7 +252,11 @@ class LoopbackRosbridge:
                            "max_velocity": speed.tolist(),  # rad/s per joint, goal time
                            "final": q[-1].tolist() if len(points) else []})
         if self.faults.drop_after_goal is not None:
-            timer = threading.Timer(self.faults.drop_after_goal, self.drop)
+            # only the connections of now: a late timer (a busy machine) must not drop a
+            # client that reconnected meanwhile
+            with self._lock:
+                now_conns = list(self._conns)
+            timer = threading.Timer(self.faults.drop_after_goal, self.drop, (now_conns,))
             timer.daemon = True
             timer.start()
         if self.faults.ignore_goals:

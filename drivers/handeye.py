@@ -68,14 +68,21 @@ def load_handeye(path: str | Path) -> HandEye:
     """Read ``[world_T_cam]`` from a TOML file.
 
     Raises:
-        HandEyeError: missing file or table, unknown keys, both or no rotation given, a
-            non-unit quaternion or a non-rotation matrix.
+        HandEyeError: missing or unreadable file (a folder, binary), missing table, unknown
+            keys, both or no rotation given, a non-unit quaternion or a non-rotation matrix.
     """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as e:
         raise HandEyeError(f"no hand-eye file {path}") from e
+    except IsADirectoryError:
+        raise HandEyeError(f"{path} is a folder: --handeye names the TOML file itself") from None
+    except UnicodeDecodeError as e:
+        raise HandEyeError(f"{path}: not a text (UTF-8) TOML file: byte {e.start} is "
+                           f"0x{e.object[e.start]:02x}") from None
+    except OSError as e:
+        raise HandEyeError(f"{path}: cannot read it ({e.strerror or e})") from None
     except tomllib.TOMLDecodeError as e:
         raise HandEyeError(f"{path}: not valid TOML: {e}") from e
     table = data.get("world_T_cam")

@@ -79,6 +79,10 @@ def _read_sidecar(path: Path, width: int, height: int) -> _Sidecar:
     if not isinstance(data, dict):
         raise InvalidDepthError(f"sidecar {side} must hold a JSON object")
     out: _Sidecar = {}
+    for key, size in (("width", width), ("height", height)):  # issue 23.15: not ignored
+        if key in data and data[key] != size:
+            raise InvalidDepthError(f"sidecar {side} says {key} {data[key]!r} but the image is "
+                                    f"{width}x{height} px (W x H): a sidecar of another image?")
     keys = ("fx", "fy", "cx", "cy")
     present = [k for k in keys if k in data]
     if present and len(present) != 4:

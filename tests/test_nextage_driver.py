@@ -360,3 +360,13 @@ def test_the_docs_say_what_a_hold_moves():
     for path in (ROOT / "docs" / "real-robot.md", ROOT / "drivers" / "nextage" / "link.py"):
         text = " ".join(path.read_text().split())
         assert "moves nothing" not in text and "1-2 mrad" in text, path
+
+
+def test_a_handeye_folder_or_binary_file_is_one_line_naming_it(tmp_path):
+    """Issue 23.13: before, an IsADirectoryError traceback and a UTF-8 error without a name."""
+    with pytest.raises(HandEyeError, match=f"{tmp_path} is a folder"):
+        load_handeye(tmp_path)
+    binary = tmp_path / "he.toml"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(HandEyeError, match=f"{binary}: not a text .UTF-8. TOML file"):
+        load_handeye(binary)

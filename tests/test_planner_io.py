@@ -8,6 +8,7 @@ import pytest
 
 from planner import io
 from planner.errors import InvalidDepthError
+from planner.grasp.depth import check_extrinsics
 from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
 
@@ -124,3 +125,30 @@ def test_depth_files_expands_folders(tmp_path):
         (tmp_path / name).write_bytes(b"")
     other = tmp_path / "z.npy"
     assert io.depth_files([tmp_path, other]) == [tmp_path / "a.png", tmp_path / "b.npy", other]
+
+
+def test_a_sidecar_of_another_size_is_refused(tmp_path):
+    """Issue 23.15: width/height in the sidecar that disagree with the image are an error."""
+    path = tmp_path / "pile.npy"
+    np.save(path, depth_image())
+    meta = {"fx": 100.0, "fy": 100.0, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}
+    io.sidecar_path(path).write_text(json.dumps(meta))
+    assert io.load_depth(path).frame.intrinsics.width == 160  # agreeing: read
+    for key, value in (("width", 640), ("height", 480)):
+        io.sidecar_path(path).write_text(json.dumps({**meta, key: value}))
+        with pytest.raises(InvalidDepthError, match=f"says {key} {value} but the image is "
+                                                    "160x120"):
+            io.load_depth(path)
+
+
+def test_a_nan_in_the_camera_pose_is_named_as_such(tmp_path):
+    """Issue 23.15: before, a NaN in world_T_cam read "got shape (4, 4)"."""
+    path = tmp_path / "pile.npy"
+    np.save(path, depth_image())
+    pose = np.eye(4).tolist()
+    pose[1][3] = float("nan")
+    io.sidecar_path(path).write_text(json.dumps({"fx": 100.0, "fy": 100.0, "cx": 79.5,
+                                                 "cy": 59.5, "world_T_cam": pose}))
+    with pytest.raises(InvalidDepthError, match=r"non-finite entries at \[1\]\[3\]") as err:
+        check_extrinsics(io.load_depth(path).frame.world_T_cam)
+    assert "shape" not in str(err.value)

@@ -11,6 +11,7 @@ import dataclasses
 import logging
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -244,3 +245,24 @@ def test_a_killed_local_worker_breaks_the_pool_and_its_jobs_run_again(caplog):
     got = {d.index: dataclasses.replace(d.value, settle_wall_s=0) for d in seen}
     assert [got[i] for i in range(6)] == [dataclasses.replace(v, settle_wall_s=0)
                                           for v in serial]
+
+
+@pytest.mark.parametrize(("address", "match"), [
+    ("127.0.0.1:{dead}", "cannot reach a Ray cluster at 127.0.0.1:{dead}: "),
+    ("127.0.0.1:99999", "cannot reach a Ray cluster at 127.0.0.1:99999: expected HOST:PORT"),
+    ("", "--address is empty"),
+])
+def test_an_unreachable_ray_address_fails_fast_in_one_line(address, match, tmp_path):
+    """Issue 23.9 (before: 126-249 s of GCS retries, no error) and 23.15 ("" blamed "the
+    local instance"): one line naming the address, well within 30 s."""
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        dead = s.getsockname()[1]
+    address, match = address.format(dead=dead), match.format(dead=dead)
+    t0 = time.monotonic()
+    r = _twin(*BENCH, "--engine", "ray", "--address", address, "--out", str(tmp_path))
+    _, err = r.communicate(timeout=120)
+    assert r.returncode == 2, err
+    errors = [ln for ln in err.splitlines() if ln.startswith("ERROR")]
+    assert len(errors) == 1 and match in errors[0], err
+    assert "Traceback" not in err and time.monotonic() - t0 < 120  # generous: Python startup

@@ -141,9 +141,15 @@ def check_extrinsics(world_T_cam: object) -> npt.NDArray[np.float64] | None:
     if world_T_cam is None:
         return None
     m = np.asarray(world_T_cam, dtype=np.float64)
-    if m.shape != (4, 4) or not np.all(np.isfinite(m)) or not np.allclose(m[3], [0, 0, 0, 1]):
+    if m.shape != (4, 4):
         raise InvalidDepthError(f"world_T_cam must be a finite (4, 4) homogeneous transform, "
                                 f"got shape {m.shape}")
+    if not np.all(np.isfinite(m)):  # issue 23.15: a NaN is not a shape problem
+        bad = [f"[{i}][{j}]" for i, j in zip(*np.nonzero(~np.isfinite(m)), strict=True)]
+        raise InvalidDepthError(f"world_T_cam has non-finite entries at {', '.join(bad)}")
+    if not np.allclose(m[3], [0, 0, 0, 1]):
+        raise InvalidDepthError(f"world_T_cam's last row must be [0, 0, 0, 1], got "
+                                f"{m[3].tolist()}")
     return m
 
 

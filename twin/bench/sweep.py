@@ -18,11 +18,12 @@ from twin.bench.bench import PickRow, Trial, run_trial
 from twin.errors import TwinError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
-from twin.scale.journal import Journal, key_text
+from twin.scale.journal import Journal, JournalBusyError, key_text
 
 log = logging.getLogger(__name__)
 
 JOURNAL = "jobs.jsonl"
+__all__ = ["JOURNAL", "JournalBusyError", "OtherSettingsError", "SweepResult", "run_sweep"]
 
 
 def trial_key(trial: Trial) -> dict[str, Any]:
@@ -61,19 +62,46 @@ class SweepResult:
                                       for d in self.stats.failed))
 
 
+class OtherSettingsError(TwinError):
+    """The results folder holds trials of other settings (dropping them needs ``force``)."""
+
+
 def run_sweep(trials: Sequence[Trial], engine: EngineConfig, journal: Path | None = None,
-              on_trial: Callable[[list[PickRow]], None] | None = None) -> SweepResult:
+              on_trial: Callable[[list[PickRow]], None] | None = None,
+              force: bool = False) -> SweepResult:
     """Run the trials not yet in ``journal`` on ``engine``; rows of all of them, trial order.
 
     ``on_trial`` sees the rows of every trial as it is known: journalled ones first, then each
     new one as it finishes. A failed trial is logged by name and seed and leaves no rows (a
-    rerun tries it again).
+    rerun tries it again). The journal is locked for the whole sweep: a second sweep into the
+    same folder fails at once instead of running every job again.
+
+    Raises:
+        JournalBusyError: another sweep holds the journal.
+        OtherSettingsError: the journal holds trials of other settings and ``force`` is False
+            (with ``force`` they are dropped, with a warning).
     """
+    if journal is None:
+        return _sweep(trials, engine, None, on_trial, force)
+    with Journal(journal).locked():
+        return _sweep(trials, engine, Journal(journal), on_trial, force)
+
+
+def _sweep(trials: Sequence[Trial], engine: EngineConfig, book: Journal | None,
+           on_trial: Callable[[list[PickRow]], None] | None, force: bool) -> SweepResult:
     keys = [key_text(trial_key(t)) for t in trials]
-    book = Journal(journal) if journal is not None else None
+    journal = None if book is None else book.path
     found: dict[str, Any] = {}
     if book is not None:
         found = book.load()
+        other = len(set(found) - set(keys))
+        if other and not force:
+            raise OtherSettingsError(
+                f"{journal} holds {other} trial(s) of other settings: give this run another "
+                "--out, or add --force to drop them")
+        if other:
+            log.warning("--force: dropping %d trial(s) of other settings from %s", other,
+                        journal)
         book.keep_only(set(keys), found)  # drops other settings' trials and a cut-off line
     by_index: dict[int, list[PickRow]] = {}
     for i, k in enumerate(keys):

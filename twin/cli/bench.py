@@ -13,7 +13,13 @@ from twin.bench.bench import PROTOCOLS, VERIFY_SUFFIX, PickRow, trials_for
 from twin.bench.report import bar_chart, markdown_table, rates, write_csv
 from twin.bench.sweep import JOURNAL, run_sweep
 from twin.cell.methods import METHODS
-from twin.cli.common import add_engine_args, add_preset_arg, engine_config
+from twin.cli.common import (
+    add_engine_args,
+    add_preset_arg,
+    engine_config,
+    positive_int,
+    writable_folder,
+)
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -27,9 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    choices=METHODS)
     p.add_argument("--model", type=Path, default=None, help="trained model for method cnn")
     add_preset_arg(p)
-    p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
-    p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")
-    p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
+    p.add_argument("--trials", type=positive_int, default=3, help="trials per pile (default 3)")
+    p.add_argument("--picks", type=positive_int, default=20, help="picks per trial (default 20)")
+    p.add_argument("--count", type=positive_int, default=10, help="parts per pile (default 10)")
     p.add_argument("--seed", type=int, default=0, help="first seed (tuning used 500+)")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
     p.add_argument("--protocol", choices=PROTOCOLS, default="redrop",
@@ -42,6 +48,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=Path("logs/bench"),
                    help=f"results folder; finished trials are kept in its {JOURNAL}, and a "
                         "rerun with the same settings runs only the others")
+    p.add_argument("--force", action="store_true",
+                   help=f"drop the trials of other settings from --out's {JOURNAL} (without "
+                        "it such a folder is refused)")
     p.set_defaults(run=run)
 
 
@@ -77,9 +86,9 @@ def run(args: argparse.Namespace) -> int:
         bar.set_postfix({_short(m): f"{rates(done, None, m)[0]}/{rates(done, None, m)[1]}"
                          for m in args.methods})
 
-    args.out.mkdir(parents=True, exist_ok=True)
+    writable_folder(args.out, "--out")
     try:
-        result = run_sweep(trials, engine, args.out / JOURNAL, progress)
+        result = run_sweep(trials, engine, args.out / JOURNAL, progress, force=args.force)
     finally:
         bar.close()
     rows = result.rows

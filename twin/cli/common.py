@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+from pathlib import Path
 
 from planner.nextage import ArmName
 from planner.presets import DEFAULT_PRESET, PRESET_NAMES
@@ -90,6 +91,24 @@ def engine_config(args: argparse.Namespace) -> EngineConfig:
     cfg = EngineConfig(engine=args.engine, workers=workers, address=args.address)
     check_engine(cfg)
     return cfg
+
+
+def writable_folder(folder: Path, flag: str) -> None:
+    """Make ``folder`` and prove it takes a file, or fail in one line naming ``flag``.
+
+    Raises:
+        ValueError: ``folder`` is a file, lies under one, or cannot be written (read-only,
+            no permission, a full disk).
+    """
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{flag} {folder}: is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"{flag} {folder}: cannot write there ({e.strerror or e})") from None
 
 
 def add_pile_args(p: argparse.ArgumentParser) -> None:

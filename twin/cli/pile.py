@@ -13,7 +13,14 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
-from twin.cli.common import add_engine_args, add_pile_args, engine_config, positive_int, seed_range
+from twin.cli.common import (
+    add_engine_args,
+    add_pile_args,
+    engine_config,
+    positive_int,
+    seed_range,
+    writable_folder,
+)
 from twin.scale.engine import run_jobs
 from twin.scale.jobs import Job
 from twin.sim.camera import CameraConfig, SimDepthCamera
@@ -70,6 +77,7 @@ def save_depth_frame(frame, path_stem: Path) -> list[Path]:  # frame: DepthFrame
 def run_pile(args: argparse.Namespace) -> int:
     """Make one pile, save depth files and a picture of the cell."""
     cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed)
+    writable_folder(args.out, "--out")  # before the pour, not a traceback after it
     t0 = time.perf_counter()
     world, report = new_pile(cfg)
     log.info("pile %s x%d seed %d poured in %.2f s", args.parts, args.count, args.seed,

@@ -8,13 +8,22 @@ result, so a rerun with other settings finds none of its jobs done.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import logging
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from twin.errors import TwinError
+
 log = logging.getLogger(__name__)
+
+
+class JournalBusyError(TwinError):
+    """Another process holds the journal: two runs would each run every job (issue 23.14)."""
 
 
 def key_text(key: object) -> str:
@@ -28,6 +37,29 @@ class Journal:
     def __init__(self, path: Path) -> None:
         """Open (not yet read) the journal at ``path``."""
         self.path = path
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold an exclusive lock on ``<journal>.lock`` for the block, or fail at once.
+
+        ``flock`` locks go with the process: a killed run leaves no stale lock behind.
+
+        Raises:
+            JournalBusyError: another process holds it.
+            OSError: the lock file cannot be created (a read-only folder).
+        """
+        lock = self.path.with_name(self.path.name + ".lock")
+        with lock.open("a") as f:
+            try:
+                fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise JournalBusyError(
+                    f"{self.path.parent} is in use by another run (lock {lock.name}): wait "
+                    "for it to finish, or give this run another results folder") from None
+            try:
+                yield
+            finally:
+                fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
     def load(self) -> dict[str, Any]:
         """Finished values by :func:`key_text`; empty when there is no journal yet."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any, cast
@@ -41,6 +42,36 @@ def import_ray() -> ModuleType:
     return ray
 
 
+PROBE_TIMEOUT = 10.0  # [s] to open a TCP connection to a cluster's GCS before ray.init
+
+
+def check_address(address: str) -> None:
+    """Fail fast, in one line naming ``address``, on a GCS address nothing listens at.
+
+    ``ray.init`` retries an unreachable ``host:port`` for minutes (its GCS client reconnects
+    with warnings and no error), so a bare ``host:port`` is probed with one TCP connect first;
+    ``ray://`` (Ray Client), ``auto`` and ``local`` are left to Ray, which already fails fast.
+
+    Raises:
+        ScaleError: an empty address, a port outside 1..65535, or nothing listening.
+    """
+    if not address.strip():
+        raise ScaleError("--address is empty: give HOST:PORT of the head's GCS, ray://HOST:PORT, "
+                         "or leave it out to use the local instance")
+    if "://" in address or address in ("auto", "local"):
+        return
+    host, sep, port_text = address.rpartition(":")
+    if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise ScaleError(f"cannot reach a Ray cluster at {address}: expected HOST:PORT with a "
+                         "port in 1..65535")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port_text)), PROBE_TIMEOUT):
+            pass
+    except OSError as e:
+        raise ScaleError(f"cannot reach a Ray cluster at {address}: {e.strerror or e} "
+                         "(is `ray start --head` running there?)") from None
+
+
 def connect(address: str | None, workers: int | None) -> bool:
     """Join the Ray instance at ``address`` (None: join the local one or start one).
 
@@ -57,6 +88,8 @@ def connect(address: str | None, workers: int | None) -> bool:
         # ray.init()'s own lookup (RAY_ADDRESS, then the instance `ray start` made here)
         if canonicalize_bootstrap_address(cast(str, None)) is None:  # typed str, takes None
             kwargs |= {"num_cpus": workers, "include_dashboard": False}
+    else:
+        check_address(address)
     try:
         ray.init(address=address, **kwargs)
     except (ConnectionError, RuntimeError, ValueError) as e:

@@ -215,3 +215,27 @@ def test_an_isolated_part_on_the_floor_is_picked_alone(kind):
     assert r.outcome == "success", r
     assert r.n_lifted == 1
     assert world.parts_in_tray("larm")[0]
+
+
+def test_a_recovery_is_in_the_event_log_once(tmp_path, monkeypatch):
+    """Issue 23.15: a recovery came as a WARN line and again as an INFO line."""
+    from twin.cell.telemetry import CycleRecorder
+    from twin.cell.verified import Recovery
+
+    lines = []
+    real_log = CycleRecorder.log_event
+
+    def spy(self, text, level="INFO"):
+        lines.append((text, level))
+        real_log(self, text, level)
+
+    monkeypatch.setattr(CycleRecorder, "log_event", spy)
+    world, _ = new_pile(PileConfig(kind="c", count=3, seed=0))
+    recorder = RunRecorder(tmp_path, "recovery-run", world, "larm")
+    recorder.on_cycle_start(0)
+    recorder.on_recovery(Recovery(action="clear_staging", reason="the staging spot is not empty"))
+    recorder.on_event("recovery: clear_staging (the staging spot is not empty)")  # as _recover
+    recorder.on_event("grasp #1 skipped")
+    assert [t for t, _ in lines] == ["recovery: clear_staging (the staging spot is not empty)",
+                                     "grasp #1 skipped"]
+    assert lines[0][1] == "WARN"

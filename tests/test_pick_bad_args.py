@@ -67,3 +67,20 @@ def test_the_watchdog_range_itself_parses():
     for value in ("0.02", "0.5", "2"):
         args = build_parser().parse_args(["pick", "--state-max-age", value])
         assert args.state_max_age == float(value)
+
+
+def test_the_summary_table_names_tries_per_cycle_and_prints_no_nan(capsys):
+    """Issue 23.15: "tries per pick" was per cycle, faults included; an interrupted run
+    (no planned cycle) printed "nan ms"."""
+    from twin.cell.cycle import CycleResult
+    from twin.cell.run import INTERRUPTED, RunSummary
+    from twin.cli.common import print_summary
+
+    stopped = CycleResult(cycle=0, outcome="fault", reason="interrupted by the operator",
+                          n_lifted=None, grasp_rank=None, candidates_tried=0, capture_ms=0.0,
+                          plan_ms=0.0, motion_ms=0.0, execute_s=0.0, sim_s=0.0, cycle_s=1.5,
+                          tries=2)
+    print_summary(RunSummary(results=(stopped,), stop_reason=INTERRUPTED), "pick")
+    out = capsys.readouterr().out
+    assert "nan" not in out and "n/a ms" in out
+    assert "tries per pick" not in out and "tries per cycle" in out and "faults included" in out

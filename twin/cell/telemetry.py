@@ -335,6 +335,7 @@ class RunRecorder(CycleObserverBase):
         self.rec = rr.RecordingStream(APP_ID, recording_id=run_id)
         self.layout = run_dir / "blueprint.rbl"
         self.results: list[CycleResult] = []
+        self._recovery_line = ""  # logged as a WARN; its on_event twin is not logged again
 
     def sample_bodies(self, sim_time: float) -> None:
         """Record body poses now (the sim driver's ``on_step``); no-op between cycles."""
@@ -390,12 +391,16 @@ class RunRecorder(CycleObserverBase):
 
     def on_recovery(self, step: Recovery) -> None:
         """A recovery step, as a warning in the event log."""
+        self._recovery_line = f"recovery: {step.action} ({step.reason})"
         if self.current is not None:
-            self.current.log_event(f"recovery: {step.action} ({step.reason})",
-                                   level=str(rr.TextLogLevel.WARN))
+            self.current.log_event(self._recovery_line, level=str(rr.TextLogLevel.WARN))
 
     def on_event(self, text: str) -> None:
-        """A line in the event log."""
+        """A line in the event log (not the event line of the recovery just logged as a WARN:
+        issue 23.15, each recovery was in the log twice)."""
+        if text == self._recovery_line:
+            self._recovery_line = ""
+            return
         if self.current is not None:
             self.current.log_event(text)
 

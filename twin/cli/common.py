@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 from pathlib import Path
 
@@ -127,10 +128,16 @@ def print_summary(summary: RunSummary, header: str) -> None:
     print(f"{'picks':20} {summary.picks:6d}")
     print(f"{'success rate':20} {summary.success_rate:6.0%}  (one part delivered / picks)")
     tries = [r.tries for r in summary.results if r.tries]
-    if tries:
-        print(f"{'tries per pick':20} {sum(tries) / len(tries):6.2f}  (grasp attempts, mean)")
-    print(f"median plan          {summary.median('plan_ms'):6.1f} ms   motion planning "
-          f"{summary.median('motion_ms'):6.1f} ms   capture {summary.median('capture_ms'):6.1f} ms")
-    print(f"median cycle         {summary.median('cycle_s'):6.2f} s wall, "
-          f"{summary.median('sim_s'):6.2f} s robot motion")
+    if tries:  # every cycle that tried a grasp, faulted ones included (issue 23.15)
+        print(f"{'tries per cycle':20} {sum(tries) / len(tries):6.2f}  (grasp attempts per cycle "
+              "that tried one, faults included, mean)")
+
+    def med(attr: str, unit: str, digits: int) -> str:  # no planned cycle (interrupted): n/a
+        value = summary.median(attr)
+        return f"{'n/a':>6} {unit}" if math.isnan(value) else f"{value:6.{digits}f} {unit}"
+
+    print(f"median plan          {med('plan_ms', 'ms', 1)}   motion planning "
+          f"{med('motion_ms', 'ms', 1)}   capture {med('capture_ms', 'ms', 1)}")
+    print(f"median cycle         {med('cycle_s', 's', 2)} wall, {med('sim_s', 's', 2)} robot "
+          "motion")
     print(f"stopped: {summary.stop_reason}")

@@ -84,3 +84,68 @@ def test_the_summary_table_names_tries_per_cycle_and_prints_no_nan(capsys):
     out = capsys.readouterr().out
     assert "nan" not in out and "n/a ms" in out
     assert "tries per pick" not in out and "tries per cycle" in out and "faults included" in out
+
+
+@pytest.mark.parametrize("url", ["garbage", "http://127.0.0.1:9876/proxy", "rerun+http://:1/x"])
+def test_a_malformed_connect_url_is_refused_at_parse_time(url, capsys):
+    """Issue 23.10: before, `--connect garbage` gave a traceback."""
+    with pytest.raises(SystemExit) as e:
+        main(["pick", "--connect", url])
+    assert e.value.code == 2 and "expected rerun+http://HOST:PORT/proxy" in capsys.readouterr().err
+
+
+def test_connect_to_nothing_fails_before_the_run_in_one_line(tmp_path, caplog):
+    """Issue 23.10: before, a traceback after 20 s, a .rrd.partial and no summary.json."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with caplog.at_level(logging.ERROR):
+        code = main(["pick", "--cycles", "1", "--logs", str(tmp_path), "--connect",
+                     f"rerun+http://127.0.0.1:{port}/proxy"])
+    assert code == 2
+    (line,) = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+    assert f"nothing listens at 127.0.0.1:{port}" in line and "written either way" in line
+    assert not list(tmp_path.rglob("*.partial"))
+
+
+def test_the_viewer_is_found_beside_the_interpreter_without_path(monkeypatch):
+    """Issue 23.10: `--view` looked only on PATH, though the venv's bin/rerun exists."""
+    import sys
+    from pathlib import Path
+
+    from twin.cli.pick import viewer_executable
+
+    monkeypatch.setenv("PATH", "/nonexistent")
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.is_file():
+        assert viewer_executable() == beside
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    with pytest.raises(ValueError, match="--view needs the rerun viewer"):
+        viewer_executable()
+
+
+def test_a_full_disk_under_logs_is_one_error_and_the_summary_still_prints(tmp_path, capsys,
+                                                                          caplog):
+    """Issue 23.11: before, the rerun file-writer's traceback and no summary. A 256 KiB
+    tmpfs is the full disk (needs root and mount rights; skipped elsewhere)."""
+    import subprocess
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here")
+    try:
+        with caplog.at_level(logging.ERROR):
+            code = main(["pick", "--cycles", "3", "--no-verify", "--logs", str(disk / "logs")])
+        out = capsys.readouterr().out
+        errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+        assert "stopped: recording failed: cannot write the recording" in out, out
+        assert "a full disk?" in out and "outcome" in out  # the table printed
+        assert any("summary not written" in e or "cannot write" in e for e in errors) or \
+            (next((disk / "logs").iterdir()) / "summary.json").exists()
+        assert code in (0, 1, 2)
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)

@@ -19,3 +19,15 @@ class CameraConfigError(TwinError, ValueError):
 
 class SimulationError(TwinError, RuntimeError):
     """The physics went wrong (NaN state, solver warnings)."""
+
+
+class RecordingError(TwinError):
+    """A cycle's recording could not be written (a full disk): the run stops after the cycle.
+
+    Attributes:
+        result: the cycle's result (a ``CycleResult``), which the run keeps in its summary.
+    """
+
+    def __init__(self, message: str, result: object) -> None:
+        super().__init__(message)
+        self.result = result

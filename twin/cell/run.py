@@ -12,6 +12,7 @@ from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from planner.nextage import ArmName
 from twin.cell.cycle import OUTCOMES, CycleResult, PickCycle
 from twin.cell.joints import arm_q7
 from twin.cell.run_config import PickRunConfig
+from twin.errors import RecordingError
 
 log = logging.getLogger(__name__)
 
@@ -79,13 +81,16 @@ SUMMARY_FIELDS = ("cycle", "outcome", "reason", "n_lifted", "grasp_rank", "tries
 
 def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
     """Write ``<run_dir>/summary.json``: counts, success rate, stop reason, every cycle."""
-    run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / "summary.json"
-    path.write_text(json.dumps({
-        **extra, "counts": summary.counts, "success_rate": summary.success_rate,
-        "stop_reason": summary.stop_reason,
-        "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},
-        indent=1, default=float))
+    try:  # a full disk: the table still prints; say that the file is missing
+        run_dir.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({
+            **extra, "counts": summary.counts, "success_rate": summary.success_rate,
+            "stop_reason": summary.stop_reason,
+            "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},
+            indent=1, default=float))
+    except OSError as e:
+        log.error("summary not written: %s (%s)", path, e.strerror or e)
     return path
 
 
@@ -155,6 +160,9 @@ def _run_picks(cycle: PickCycle, max_cycles: int, max_failures: int, ctrl_c: Ctr
         except KeyboardInterrupt:
             results.append(cycle.interrupted(i))
             return RunSummary(results=tuple(results), stop_reason=INTERRUPTED)
+        except RecordingError as e:  # the cycle ended; its file could not be written
+            results.append(cast(CycleResult, e.result))
+            return RunSummary(results=tuple(results), stop_reason=f"recording failed: {e}")
         results.append(r)
         if ctrl_c.seen:  # the interrupt was lost inside the cycle, which ran to its end
             results.append(cycle.interrupted(i + 1))

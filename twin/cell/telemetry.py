@@ -28,6 +28,9 @@ Entity paths (stable):
 
 from __future__ import annotations
 
+import logging
+import socket
+import urllib.parse
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,10 +50,32 @@ from twin.cell.observer import CycleObserverBase
 from twin.cell.rerun_shapes import colormap, geom_archetype, to_input_image
 from twin.cell.run import success_rate
 from twin.cell.verified import Recovery, StagingCheck
+from twin.errors import RecordingError
 from twin.sim.world import TwinWorld
+
+log = logging.getLogger(__name__)
 
 APP_ID = "tangle_twin"
 DEFAULT_STREAM = "rerun+http://127.0.0.1:9876/proxy"  # where a local viewer listens
+
+
+def check_stream(url: str, timeout: float = 5.0) -> None:
+    """Fail before the run when nothing listens at a ``--connect`` URL's host and port.
+
+    Raises:
+        RecordingError: no TCP connection within ``timeout`` [s] (rerun's client would retry
+            for 20 s per cycle, then fail the cycle's flush).
+    """
+    parts = urllib.parse.urlsplit(url)
+    host, port = parts.hostname or "", parts.port or 0
+    try:
+        with socket.create_connection((host, port), timeout):
+            pass
+    except OSError as e:
+        raise RecordingError(f"--connect {url}: nothing listens at {host}:{port} "
+                             f"({e.strerror or e}); start the viewer (rerun) or server first, "
+                             "or leave --connect out (the .rrd files are written either way)",
+                             None) from None
 BODY_SAMPLE_PERIOD = 0.04  # s of sim time between recorded body poses (25 Hz)
 
 
@@ -109,6 +134,8 @@ class CycleRecorder:
         self.clock = clock or (lambda: float(world.data.time))
         self.arm = arm
         self.cycle = cycle
+        self.stream = stream
+        self.stream_lost = False  # the live stream failed; the file is complete
         # A run passes its one stream to every cycle, and the blueprint only to its first:
         # rerun-sdk 0.46 never frees a RecordingStream (two threads and ~2 MB each, even
         # after disconnect()), and every default blueprint is one more stream, so a stream
@@ -292,13 +319,26 @@ class CycleRecorder:
                                                                 quaternion=xyzw))
             rec.log("world/tcp_path", rr.LineStrips3D([np.stack(tr.tcp)], radii=0.0015,
                                                       colors=[255, 80, 200]))
-        rec.flush()
+        try:
+            rec.flush()
+        except RuntimeError as e:  # rerun's writer or its gRPC client gave up
+            if not self._stream_failed(e):
+                self._close(rec)
+                raise
+            self.stream_lost = True
+        self._close(rec)
+        self.partial.replace(self.path)
+        return self.path
+
+    def _stream_failed(self, error: RuntimeError) -> bool:
+        """True if ``error`` is the live stream's (the file is still complete)."""
+        return self.stream is not None and "grpc" in str(error).lower()
+
+    def _close(self, rec: rr.RecordingStream) -> None:
         if self.owns_stream:
             rec.disconnect()
         else:  # dropping the sink writes the file's footer: a complete file now
             rec.set_sinks()
-        self.partial.replace(self.path)
-        return self.path
 
 
 class RunRecorder(CycleObserverBase):
@@ -405,12 +445,25 @@ class RunRecorder(CycleObserverBase):
             self.current.log_event(text)
 
     def on_outcome(self, result: CycleResult) -> None:
-        """Log the outcome and close the cycle's file."""
+        """Log the outcome and close the cycle's file.
+
+        A live stream that cannot reach its viewer is dropped with a warning (the files go
+        on). A file that cannot be written (a full disk) raises ``RecordingError`` carrying
+        ``result``: the run stops after this cycle, which has ended (issue 23.10, 23.11).
+        """
         self.results.append(result)
         if self.current is None:
             return
+        current, self.current = self.current, None
         self.sync()
-        self.current.log_result(result)
-        self.current.finish(result.outcome + (f" ({result.reason})" if result.reason else ""),
-                            success_rate(self.results))
-        self.current = None
+        try:
+            current.log_result(result)
+            current.finish(result.outcome + (f" ({result.reason})" if result.reason else ""),
+                           success_rate(self.results))
+        except RuntimeError as e:
+            raise RecordingError(f"cannot write the recording {current.partial}: {e} (a full "
+                                 "disk?); the run stops after this cycle", result) from None
+        if self.stream is not None and current.stream_lost:
+            log.warning("live stream to %s lost (nothing listens there?); the .rrd files are "
+                        "still written, streaming stops", self.stream)
+            self.stream = None

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import shutil
+import sys
+import urllib.parse
 from pathlib import Path
 
 from tqdm import tqdm
@@ -16,7 +20,7 @@ from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
 from twin.cell.run import INTERRUPTED, SINGLE_OUTCOMES
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
-from twin.cell.telemetry import APP_ID, DEFAULT_STREAM
+from twin.cell.telemetry import APP_ID, DEFAULT_STREAM, check_stream
 from twin.cli.common import ARMS, add_pile_args, add_preset_arg, positive_int, print_summary
 
 log = logging.getLogger(__name__)
@@ -72,6 +76,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     live.add_argument("--view", action="store_true",
                       help="spawn a rerun viewer and stream every cycle to it live")
     live.add_argument("--connect", nargs="?", const=DEFAULT_STREAM, default=None, metavar="URL",
+                      type=stream_url,
                       help="stream every cycle live to a running rerun viewer or server "
                            f"(default URL {DEFAULT_STREAM}); .rrd files are written either way")
     p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
@@ -100,6 +105,36 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
                         "whatever the environment's proxy variables say)")
     p.set_defaults(run=run)
+
+
+def viewer_executable() -> Path:
+    """The rerun viewer: beside the running interpreter first (a venv's ``bin/rerun``, also
+    when the venv is not activated), then on PATH (issue 23.10).
+
+    Raises:
+        ValueError: neither has one.
+    """
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return beside
+    found = shutil.which("rerun")
+    if found is None:
+        raise ValueError(f"--view needs the rerun viewer: not in {beside.parent} nor on PATH "
+                         "(pip install rerun-sdk), or open the .rrd files later")
+    return Path(found)
+
+
+def stream_url(text: str) -> str:
+    """``--connect URL``: a rerun gRPC proxy URL, ``rerun+http(s)://HOST:PORT/proxy``."""
+    try:
+        url = urllib.parse.urlsplit(text)
+        port = url.port
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"not a URL {text!r}: {e}") from None
+    if url.scheme not in ("rerun+http", "rerun+https", "rerun") or not url.hostname or not port:
+        raise argparse.ArgumentTypeError(
+            f"expected rerun+http://HOST:PORT/proxy (e.g. {DEFAULT_STREAM}), got {text!r}")
+    return text
 
 
 def _stream(args: argparse.Namespace) -> str | None:
@@ -160,12 +195,14 @@ def run(args: argparse.Namespace) -> int:
     if args.model is not None and args.method != "cnn":
         raise ValueError(f"--model is only used by --method cnn, not {args.method}")
     _check_logs(cfg.logs)
+    if args.connect is not None:
+        check_stream(args.connect)  # before the pile is poured or anything moves
     ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
     if args.view:  # the viewer listens on the default port; the recorder streams to it
         import rerun as rr
 
         rr.init(APP_ID, spawn=False)
-        rr.spawn(port=9876, connect=False)
+        rr.spawn(port=9876, connect=False, executable_path=str(viewer_executable()))
     label = f"pick {args.parts}/{args.method}" if cfg.driver == "sim" else f"pick {cfg.driver}"
     bar = ProgressBar(args.cycles, label)
     try:

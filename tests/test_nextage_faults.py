@@ -31,11 +31,18 @@ ARM = "larm"
 SLOW = 5.0
 
 
+# The deadlines under test, at the values the tests measure against; the other tests get
+# generous ones, so that a busy machine's late joint state or late answer is not a false fault
+# in a test about something else (issue 23.16).
+DEADLINES = {"state_max_age": 0.5, "service_timeout": 0.3, "goal_accept_timeout": 0.5}
+GENEROUS = {"state_max_age": 5.0, "service_timeout": 5.0, "goal_accept_timeout": 5.0}
+
+
 def config(port: int, **kw) -> NextageConfig:
-    """Real defaults for the safety limits (0.5 s staleness, 1.1 x + 0.5 s), short waits."""
+    """Real overrun limits (1.1 x + 0.5 s), generous other deadlines unless ``kw`` sets them."""
     base = {"host": "127.0.0.1", "port": port, "connect_timeout": 1.0,
-            "first_state_timeout": 10.0, "service_timeout": 0.3, "goal_accept_timeout": 0.5,
-            "speed_scale": 1.0, "hand": HandConfig(settle=0.01)}
+            "first_state_timeout": 10.0, **GENEROUS, "speed_scale": 1.0,
+            "hand": HandConfig(settle=0.01)}
     return NextageConfig(**{**base, **kw})
 
 
@@ -48,6 +55,15 @@ def server():
 @pytest.fixture
 def driver(server):
     drv = NextageDriver(config(server.port))
+    drv.connect()
+    yield drv
+    drv.disconnect()
+
+
+@pytest.fixture
+def strict_driver(server):
+    """A driver with the short deadlines that the test measures (``DEADLINES``)."""
+    drv = NextageDriver(config(server.port, **DEADLINES))
     drv.connect()
     yield drv
     drv.disconnect()
@@ -149,7 +165,8 @@ def test_d3_result_slower_than_the_deadline_stops_and_faults(server, driver):
     assert_latched(driver, server)
 
 
-def test_d3_slow_gripper_service_times_out_and_faults(server, driver):
+def test_d3_slow_gripper_service_times_out_and_faults(server, strict_driver):
+    driver = strict_driver
     server.faults.service_delay = 1.0
     t0 = time.monotonic()
     with pytest.raises(GripperFault, match="no response"):
@@ -158,7 +175,8 @@ def test_d3_slow_gripper_service_times_out_and_faults(server, driver):
     assert_latched(driver, server)
 
 
-def test_d3_goal_never_acknowledged_is_a_fault(server, driver):
+def test_d3_goal_never_acknowledged_is_a_fault(server, strict_driver):
+    driver = strict_driver
     server.faults.ignore_goals = True
     t0 = time.monotonic()
     with pytest.raises(ExecutionFault, match="not acknowledged"):
@@ -170,7 +188,8 @@ def test_d3_goal_never_acknowledged_is_a_fault(server, driver):
 
 # ---- D4 response ids -----------------------------------------------------------------------
 @pytest.mark.parametrize("mode", ["wrong_id", "wrong_service"])
-def test_d4_mismatched_response_ids_are_rejected(server, driver, mode):
+def test_d4_mismatched_response_ids_are_rejected(server, strict_driver, mode):
+    driver = strict_driver
     server.faults.service_mode = mode
     with pytest.raises(GripperFault, match="no response"):
         driver.gripper(ARM, "close")
@@ -290,7 +309,8 @@ print("ok")
 def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
         server, speed_scale):
     """Issue 14.1: no hold to a 0.5 s old pose; the cancel stops the arm where it is."""
-    with NextageDriver(config(server.port, speed_scale=speed_scale)) as driver:
+    with NextageDriver(config(server.port, speed_scale=speed_scale,
+                              state_max_age=DEADLINES["state_max_age"])) as driver:
         trajs = move(driver, 0.6 * speed_scale)  # about 1 s at either scale
         lost = {}
         n_goals = len(server.goals)
@@ -321,7 +341,8 @@ def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
         assert_latched(driver, server)
 
 
-def test_d9_stale_state_while_idle_latches_a_fault(server, driver):
+def test_d9_stale_state_while_idle_latches_a_fault(server, strict_driver):
+    driver = strict_driver
     server.faults.joint_states = False
     t_lost = time.monotonic()
     assert wait_for(lambda: "stale" in (driver.fault or ""))
@@ -332,7 +353,9 @@ def test_d9_stale_state_while_idle_latches_a_fault(server, driver):
 
 
 # ---- D10 monotonic clocks ------------------------------------------------------------------
-def test_d10_wall_clock_jumps_neither_trigger_nor_skip_timeouts(server, driver, monkeypatch):
+def test_d10_wall_clock_jumps_neither_trigger_nor_skip_timeouts(server, strict_driver,
+                                                                monkeypatch):
+    driver = strict_driver
     real = time.time
     jumps = iter(np.tile([1e6, -1e6, 3600.0, -86400.0], 10_000))
     monkeypatch.setattr(time, "time", lambda: real() + next(jumps))
@@ -392,7 +415,8 @@ def test_d11_an_explicit_proxy_is_used_and_named_in_the_error(server):
 
 
 # ---- D12 gripper timeout: hand state unknown, outputs read back (issue 14.2) ----------------
-def test_d12_timed_out_gripper_write_reads_the_outputs_back_and_says_so(server, driver):
+def test_d12_timed_out_gripper_write_reads_the_outputs_back_and_says_so(server, strict_driver):
+    driver = strict_driver
     server.faults.service_delay = 1.0  # the write lands 1 s late, after the driver gave up
     with pytest.raises(GripperFault, match="no response") as err:
         driver.gripper(ARM, "close")
@@ -406,7 +430,8 @@ def test_d12_timed_out_gripper_write_reads_the_outputs_back_and_says_so(server, 
     assert_latched(driver, server)  # ... and nothing else is sent
 
 
-def test_d12_lost_answer_read_back_shows_the_command_applied(server, driver):
+def test_d12_lost_answer_read_back_shows_the_command_applied(server, strict_driver):
+    driver = strict_driver
     driver.gripper(ARM, "open")
     assert driver.hand_state[ARM] == "open"
     server.faults.service_mode = "none"  # applied at once, the answer never comes
@@ -417,7 +442,8 @@ def test_d12_lost_answer_read_back_shows_the_command_applied(server, driver):
 
 
 @pytest.mark.parametrize("read_mode", ["missing", "none"])
-def test_d12_no_read_back_says_the_state_is_unknown(server, driver, read_mode):
+def test_d12_no_read_back_says_the_state_is_unknown(server, strict_driver, read_mode):
+    driver = strict_driver
     server.faults.service_delay, server.faults.read_mode = 1.0, read_mode
     with pytest.raises(GripperFault, match="hand state unknown: the outputs could not be read"):
         driver.gripper(ARM, "close")

@@ -209,3 +209,25 @@ def test_the_first_run_command_of_the_docs_can_pick_at_speed_scale_0_1(server, f
     for goal in server.goals:  # every goal within 0.1 x the real limits
         vmax = np.array([JOINT_BY_NAME[n].velocity for n in goal["names"]]) * 0.1
         assert np.all(np.array(goal["max_velocity"]) <= vmax * (1 + 1e-6) + 1e-9), goal["id"]
+
+
+def test_wrong_intrinsics_are_refused_before_the_first_pick(server, frames, tmp_path):
+    """Issue 23.3: fx = fy = 900 in the camera's calibration: the start-of-run cell check
+    refuses to pick, naming the calibration (before: clearing picks on bare table)."""
+    wrong = tmp_path / "wrong"
+    wrong.mkdir()
+    for f in frames.iterdir():
+        data = f.read_bytes()
+        if f.suffix == ".json":
+            meta = json.loads(data)
+            meta["fx"] = meta["fy"] = 900.0
+            data = json.dumps(meta).encode()
+        (wrong / f.name).write_bytes(data)
+    logs = tmp_path / "logs"
+    code = main(pick_args(server.port, wrong, logs, CONFIRM_FLAG, "--cycles", "2"))
+    assert code == 1
+    (run,) = logs.iterdir()
+    summary = json.loads((run / "summary.json").read_text())
+    (cycle,) = summary["cycles"]
+    assert cycle["outcome"] == "fault" and "cell check failed" in cycle["reason"]
+    assert "fx 900.0" in cycle["reason"] and not server.dio  # the hand never moved

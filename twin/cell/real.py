@@ -37,6 +37,7 @@ from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_
 from twin.cell.registry import make_driver
 from twin.cell.run import RunReport, RunSummary, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
+from twin.cell.start_check import StartChecked, default_cell_geometry
 from twin.cell.telemetry import RunRecorder
 from twin.cell.verifiers import WidthVerifier
 from twin.sim.collision import CellCollisionChecker
@@ -134,8 +135,9 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
                       settle=real.gripper_settle)
     config = NextageConfig(host=real.host or "", port=real.port, speed_scale=real.speed_scale,
                            hand=hand, proxy=real.proxy, state_max_age=real.state_max_age)
-    driver = make_driver("nextage", config=config,
-                         camera=WithBinRoi(real_camera(real), bin_interior_corners()))
+    camera = StartChecked(WithBinRoi(real_camera(real), bin_interior_corners()),
+                          default_cell_geometry())  # issue 23.3: the first frame is checked
+    driver = make_driver("nextage", config=config, camera=camera)
     world = TwinWorld([])  # the cell without parts: collision checks and recordings
     t_run = time.monotonic()
 

@@ -32,3 +32,21 @@ def test_real_robot_docs_describe_the_checked_cycle_and_the_proxy_flag():
     assert "--proxy" in _pick_options() and "twin pick --proxy" in text
     step3 = text[text.index("3. Run the cycles"):text.index("Once one slow cycle")]
     assert "staging spot" in step3 and "--no-verify" in step3
+
+
+def test_the_roi_recipe_in_the_docs_runs():
+    """Docs: how to choose a roi; the recipe's functions exist and give a box in the image."""
+    import numpy as np
+
+    from drivers.depth_source import project_roi
+    from twin.cell.real import bin_interior_corners
+    from twin.sim.camera import CameraConfig, SimDepthCamera
+    from twin.sim.pile import PileConfig, new_pile
+
+    text = (ROOT / "docs" / "real-robot.md").read_text()
+    assert "### Choosing the bin ROI for your own camera" in text and "project_roi(" in text
+    world, _ = new_pile(PileConfig(kind="c", count=3, seed=0))
+    with SimDepthCamera(world, CameraConfig()) as cam:
+        frame = cam.capture()
+    roi = project_roi(bin_interior_corners(), frame.world_T_cam, frame.intrinsics)
+    assert roi is not None and np.all(np.abs(np.subtract(roi, frame.roi)) <= 8), (roi, frame.roi)

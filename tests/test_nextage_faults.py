@@ -330,6 +330,8 @@ def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
         first_cancel = min(t for t, _, _ in server.cancels if t >= t0)
         latency = first_cancel - t_lost
         assert 0.45 <= latency <= 0.5 + SLOW, latency  # measured: ~0.52 s on a quiet machine
+        moving = {t.group for t in trajs}  # every group's cancel has landed, not just the first
+        assert wait_for(lambda: moving <= {g for t, g, _ in server.cancels if t >= t0})
         q_cancel = server.q
         time.sleep(0.5)  # longer than the old 0.3 s hold goal
         assert [g["id"] for g in server.goals if g["t"] >= t_lost] == []  # cancels only

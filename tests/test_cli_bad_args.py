@@ -68,7 +68,7 @@ def test_dataset_and_bench_cap_workers_before_running(command, tmp_path, monkeyp
         seen["workers"] = engine.workers
         raise Stop
 
-    def fake_run_sweep(trials, engine, journal, progress):
+    def fake_run_sweep(trials, engine, journal, progress, force=False):
         seen["workers"] = engine.workers
         raise Stop
 

@@ -53,10 +53,10 @@ def driver(request, world, server, frames):
             server.robot.q[:] = off_pose()
             server.robot.motions.clear()
         server.faults = LoopbackFaults()
-        # generous deadlines: the contract is the point here, the watchdog and the ack
-        # timeout are tested in test_nextage_faults.py (a busy CI machine, issue 23.16)
+        # generous deadlines: the contract is the point here, the watchdog, the ack timeout
+        # and the overrun limit are tested in test_nextage_faults.py (busy CI: issue 23.16)
         cfg = NextageConfig(host="127.0.0.1", port=server.port, first_state_timeout=10.0,
-                            goal_accept_timeout=10.0, state_max_age=5.0,
+                            goal_accept_timeout=10.0, state_max_age=5.0, overrun_margin=10.0,
                             hand=HandConfig(settle=0.01))
         drv = NextageDriver(cfg, camera=FileCamera(frames, loop=True))
     yield drv

@@ -16,7 +16,6 @@ offset. Pure numpy; the geometry comes in as arguments (the cell layout gives it
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +24,7 @@ import numpy.typing as npt
 from planner.types import Intrinsics, Transform
 
 Vec2 = tuple[float, float]
+NAN = float("nan")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -129,7 +129,7 @@ def check_cell(depth: npt.NDArray[np.floating], intrinsics: Intrinsics,
                 & ~_inside(xy, cell.bin_center_xy, cell.bin_outer_half_xy, tol.margin)
                 & (np.abs(p[:, 2] - cell.table_z) < 0.1))  # parts and trays stand higher
     table = p[on_table, 2]
-    table_z = float(np.median(table)) if len(table) >= tol.min_points else math.nan
+    table_z = float(np.median(table)) if len(table) >= tol.min_points else NAN
     rim = xy[np.abs(p[:, 2] - cell.bin_rim_z) < tol.rim_band]
     (cx, cy), (hx, hy) = cell.bin_center_xy, cell.bin_outer_half_xy
     layout_edges = np.array([cx - hx, cx + hx, cy - hy, cy + hy])
@@ -137,11 +137,11 @@ def check_cell(depth: npt.NDArray[np.floating], intrinsics: Intrinsics,
         lo, hi = np.percentile(rim, [1, 99], axis=0)
         edges = np.array([lo[0], hi[0], lo[1], hi[1]])
     else:
-        edges = np.full(4, math.nan)
+        edges = np.full(4, NAN)
     table_error = table_z - cell.table_z
     rim_error = float(np.max(np.abs(edges - layout_edges)))
     problems = []
-    if math.isnan(rim_error):
+    if np.isnan(rim_error):
         problems.append(f"the bin rim (z {cell.bin_rim_z:.3f} m) is not seen: {len(rim)} "
                         "points at its height")
     elif rim_error > tol.rim_xy:
@@ -150,7 +150,7 @@ def check_cell(depth: npt.NDArray[np.floating], intrinsics: Intrinsics,
                         f"layout x {layout_edges[0]:.3f}..{layout_edges[1]:.3f} m, y "
                         f"{layout_edges[2]:.3f}..{layout_edges[3]:.3f} m; tolerance "
                         f"{tol.rim_xy * 100:.1f} cm)")
-    if math.isnan(table_error):
+    if np.isnan(table_error):
         problems.append(f"the table top (z {cell.table_z:.3f} m) is not seen beside the bin")
     elif abs(table_error) > tol.table_z:
         problems.append(f"the table top is seen at z {table_z:.3f} m, layout "

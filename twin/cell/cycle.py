@@ -417,7 +417,8 @@ def judge(verdict: LiftVerdict, width: float, measured: bool = True) -> tuple[Ou
     is neither reported nor used to call the grasp empty (issue 23.6).
     """
     if verdict.n_lifted is None and not measured:
-        return "success", "hand closed, no width sensor: empty or not unknown (count not verified)"
+        return "success", ("hand closed, no width sensor: whether it holds anything is unknown "
+                           "(count not verified)")
     if width < EMPTY_WIDTH:
         return "empty_grasp", f"fingers closed to {width * 1000:.1f} mm"
     if verdict.n_lifted is None:  # a cell without an oracle: trust the gripper width

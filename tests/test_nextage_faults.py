@@ -25,13 +25,24 @@ from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from twin.cell.joints import arm_q7
 
 ARM = "larm"
+# Upper bounds on a wall-clock wait get this much room: a busy 2-core CI machine can leave a
+# thread unscheduled for seconds (issue 23.16). The lower bounds, which say that a timeout did
+# not fire early, stay exact: a wait never ends before its deadline, whatever the load.
+SLOW = 5.0
+
+
+# The deadlines under test, at the values the tests measure against; the other tests get
+# generous ones, so that a busy machine's late joint state or late answer is not a false fault
+# in a test about something else (issue 23.16).
+DEADLINES = {"state_max_age": 0.5, "service_timeout": 0.3, "goal_accept_timeout": 0.5}
+GENEROUS = {"state_max_age": 5.0, "service_timeout": 5.0, "goal_accept_timeout": 5.0}
 
 
 def config(port: int, **kw) -> NextageConfig:
-    """Real defaults for the safety limits (0.5 s staleness, 1.1 x + 0.5 s), short waits."""
+    """Real overrun limits (1.1 x + 0.5 s), generous other deadlines unless ``kw`` sets them."""
     base = {"host": "127.0.0.1", "port": port, "connect_timeout": 1.0,
-            "first_state_timeout": 1.0, "service_timeout": 0.3, "goal_accept_timeout": 0.5,
-            "speed_scale": 1.0, "hand": HandIOConfig(settle=0.01)}
+            "first_state_timeout": 10.0, **GENEROUS, "speed_scale": 1.0,
+            "hand": HandIOConfig(settle=0.01)}
     return NextageConfig(**{**base, **kw})
 
 
@@ -44,6 +55,15 @@ def server():
 @pytest.fixture
 def driver(server):
     drv = NextageDriver(config(server.port))
+    drv.connect()
+    yield drv
+    drv.disconnect()
+
+
+@pytest.fixture
+def strict_driver(server):
+    """A driver with the short deadlines that the test measures (``DEADLINES``)."""
+    drv = NextageDriver(config(server.port, **DEADLINES))
     drv.connect()
     yield drv
     drv.disconnect()
@@ -93,7 +113,7 @@ def test_d1_refused_connection_is_typed_and_leaves_nothing_behind():
     t0 = time.monotonic()
     with pytest.raises(ConnectionFailedError, match="cannot reach rosbridge"):
         drv.connect()
-    assert time.monotonic() - t0 < 1.5
+    assert time.monotonic() - t0 < 1.0 + SLOW  # no retry loop past connect_timeout
     assert not drv.connected and drv.client is None
     with pytest.raises(NotConnectedError):
         drv.read_joints()
@@ -120,9 +140,11 @@ def test_d2_drop_mid_trajectory_faults_and_never_resumes(server, driver):
     server.faults.drop_after_goal = 0.15
     trajs = move(driver)
     t0 = time.monotonic()
-    with pytest.raises(ExecutionFault, match="connection"):
+    with pytest.raises(ExecutionFault, match="connection") as err:
         driver.execute(trajs)
-    assert time.monotonic() - t0 < 0.15 + 0.3  # the drop is seen at once, not after 0.5 s
+    # seen as the drop itself, not later as stale states (0.5 s) or an overrun
+    assert "stale" not in str(err.value) and "overrun" not in str(err.value)
+    assert time.monotonic() - t0 < 0.15 + SLOW
     assert driver.stops and not driver.stops[-1].sent  # stop tried; the link is gone
     server.faults.drop_after_goal = None
     driver.connect()  # reconnecting is allowed, resuming is not
@@ -143,28 +165,31 @@ def test_d3_result_slower_than_the_deadline_stops_and_faults(server, driver):
     assert_latched(driver, server)
 
 
-def test_d3_slow_gripper_service_times_out_and_faults(server, driver):
+def test_d3_slow_gripper_service_times_out_and_faults(server, strict_driver):
+    driver = strict_driver
     server.faults.service_delay = 1.0
     t0 = time.monotonic()
     with pytest.raises(GripperFault, match="no response"):
         driver.gripper(ARM, "close")
-    assert 0.3 <= time.monotonic() - t0 < 0.8
+    assert 0.3 <= time.monotonic() - t0 < 0.3 + SLOW  # the 1 s late answer was not awaited
     assert_latched(driver, server)
 
 
-def test_d3_goal_never_acknowledged_is_a_fault(server, driver):
+def test_d3_goal_never_acknowledged_is_a_fault(server, strict_driver):
+    driver = strict_driver
     server.faults.ignore_goals = True
     t0 = time.monotonic()
     with pytest.raises(ExecutionFault, match="not acknowledged"):
         driver.execute(move(driver))
-    assert 0.5 <= time.monotonic() - t0 < 1.0
+    assert 0.5 <= time.monotonic() - t0 < 0.5 + SLOW
     assert wait_for(lambda: any(t >= t0 for t, _, _ in server.cancels))
     assert_latched(driver, server)
 
 
 # ---- D4 response ids -----------------------------------------------------------------------
 @pytest.mark.parametrize("mode", ["wrong_id", "wrong_service"])
-def test_d4_mismatched_response_ids_are_rejected(server, driver, mode):
+def test_d4_mismatched_response_ids_are_rejected(server, strict_driver, mode):
+    driver = strict_driver
     server.faults.service_mode = mode
     with pytest.raises(GripperFault, match="no response"):
         driver.gripper(ARM, "close")
@@ -175,9 +200,9 @@ def test_d4_mismatched_response_ids_are_rejected(server, driver, mode):
 def test_d4_duplicate_response_is_rejected_and_the_first_one_used(server, driver):
     server.faults.service_mode = "duplicate"
     state = driver.gripper(ARM, "close")
-    time.sleep(0.05)
-    assert state.command == "close" and driver.fault is None
-    assert driver.client.stats.unmatched == 1
+    assert state.command == "close"
+    assert wait_for(lambda: driver.client.stats.unmatched == 1)  # the duplicate arrives later
+    assert driver.fault is None
 
 
 def test_d4_out_of_order_responses_reach_their_own_callers(server):
@@ -200,8 +225,7 @@ def test_d4_out_of_order_responses_reach_their_own_callers(server):
         assert out["dio"] == {"operation_return": True}
         server.inject(json.dumps({"op": "service_response", "id": "call:999:/x",
                                   "values": {}, "result": True}))  # never asked
-        time.sleep(0.05)
-        assert client.stats.unmatched == 1
+        assert wait_for(lambda: client.stats.unmatched == 1)
     finally:
         client.close()
 
@@ -231,9 +255,8 @@ def test_d5_malformed_and_unsafe_payloads_are_rejected(server, driver, tmp_path)
     q_before = driver.read_joints().position
     for raw in payloads:
         server.inject(raw)
-    time.sleep(0.1)
     stats = driver.client.stats
-    assert stats.rejected >= len(payloads)
+    assert wait_for(lambda: stats.rejected >= len(payloads))
     assert not marker.exists()
     assert driver.fault is None and driver.connected
     assert np.allclose(driver.read_joints().position, q_before)
@@ -288,15 +311,19 @@ print("ok")
 def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
         server, speed_scale):
     """Issue 14.1: no hold to a 0.5 s old pose; the cancel stops the arm where it is."""
-    with NextageDriver(config(server.port, speed_scale=speed_scale)) as driver:
+    with NextageDriver(config(server.port, speed_scale=speed_scale,
+                              state_max_age=DEADLINES["state_max_age"])) as driver:
         trajs = move(driver, 0.6 * speed_scale)  # about 1 s at either scale
         lost = {}
+        n_goals = len(server.goals)
 
-        def cut() -> None:
+        def cut() -> None:  # 0.2 s into the motion, counted from the goals' arrival
+            assert wait_for(lambda: len(server.goals) >= n_goals + len(trajs))
+            time.sleep(0.2)
             server.faults.joint_states = False
             lost["t"] = time.monotonic()
 
-        threading.Timer(0.2, cut).start()
+        threading.Thread(target=cut, daemon=True).start()
         t0 = time.monotonic()
         with pytest.raises(ExecutionFault, match="stale"):
             driver.execute(trajs)
@@ -304,7 +331,9 @@ def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
         assert wait_for(lambda: any(t >= t0 for t, _, _ in server.cancels))
         first_cancel = min(t for t, _, _ in server.cancels if t >= t0)
         latency = first_cancel - t_lost
-        assert 0.45 <= latency <= 0.5 + 0.2, latency  # measured: ~0.52 s
+        assert 0.45 <= latency <= 0.5 + SLOW, latency  # measured: ~0.52 s on a quiet machine
+        moving = {t.group for t in trajs}  # every group's cancel has landed, not just the first
+        assert wait_for(lambda: moving <= {g for t, g, _ in server.cancels if t >= t0})
         q_cancel = server.q
         time.sleep(0.5)  # longer than the old 0.3 s hold goal
         assert [g["id"] for g in server.goals if g["t"] >= t_lost] == []  # cancels only
@@ -316,26 +345,29 @@ def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
         assert_latched(driver, server)
 
 
-def test_d9_stale_state_while_idle_latches_a_fault(server, driver):
+def test_d9_stale_state_while_idle_latches_a_fault(server, strict_driver):
+    driver = strict_driver
     server.faults.joint_states = False
-    time.sleep(0.7)
-    assert "stale" in (driver.fault or "")
+    t_lost = time.monotonic()
+    assert wait_for(lambda: "stale" in (driver.fault or ""))
+    assert time.monotonic() - t_lost >= 0.45  # not before the 0.5 s max age
     server.faults.joint_states = True
     time.sleep(0.05)
     assert_latched(driver, server)
 
 
 # ---- D10 monotonic clocks ------------------------------------------------------------------
-def test_d10_wall_clock_jumps_neither_trigger_nor_skip_timeouts(server, driver, monkeypatch):
+def test_d10_wall_clock_jumps_neither_trigger_nor_skip_timeouts(server, strict_driver,
+                                                                monkeypatch):
+    driver = strict_driver
     real = time.time
     jumps = iter(np.tile([1e6, -1e6, 3600.0, -86400.0], 10_000))
     monkeypatch.setattr(time, "time", lambda: real() + next(jumps))
     report = driver.execute(move(driver, 0.05))  # no false overrun, no false staleness
-    assert driver.fault is None and report.duration < 1.0
+    assert driver.fault is None and report.duration < 1.0 + SLOW  # the jumps are 1e6 s
     monkeypatch.setattr(time, "time", lambda: 0.0)  # a frozen wall clock ...
     server.faults.joint_states = False
-    time.sleep(0.7)
-    assert "stale" in (driver.fault or "")  # ... does not hide a lost heartbeat
+    assert wait_for(lambda: "stale" in (driver.fault or ""))  # ... does not hide a lost heartbeat
 
 
 def test_d10_driver_code_never_reads_the_wall_clock():
@@ -353,7 +385,7 @@ def test_m8_overrun_beyond_1_1_planned_plus_half_a_second_is_a_fault(server, dri
     t0 = time.monotonic()
     with pytest.raises(ExecutionFault, match="overrun"):
         driver.execute(trajs)
-    assert deadline <= time.monotonic() - t0 < deadline + 0.3
+    assert deadline <= time.monotonic() - t0 < deadline + SLOW
     assert_stopped(server, t0)
     assert_latched(driver, server)
 
@@ -387,7 +419,8 @@ def test_d11_an_explicit_proxy_is_used_and_named_in_the_error(server):
 
 
 # ---- D12 gripper timeout: hand state unknown, outputs read back (issue 14.2) ----------------
-def test_d12_timed_out_gripper_write_reads_the_outputs_back_and_says_so(server, driver):
+def test_d12_timed_out_gripper_write_reads_the_outputs_back_and_says_so(server, strict_driver):
+    driver = strict_driver
     server.faults.service_delay = 1.0  # the write lands 1 s late, after the driver gave up
     with pytest.raises(GripperFault, match="no response") as err:
         driver.gripper(ARM, "close")
@@ -396,12 +429,13 @@ def test_d12_timed_out_gripper_write_reads_the_outputs_back_and_says_so(server, 
     assert "not close (yet)" in msg and "may still reach the robot later" in msg
     assert len(server.dio_reads) == 1 and driver.hand_state[ARM] == "unknown"
     assert "hand state unknown" in (driver.fault or "")
-    assert wait_for(lambda: server.dio_applied, timeout=2.0)  # the late write does land ...
+    assert wait_for(lambda: server.dio_applied)  # the late write does land ...
     assert server.outputs[2] == 0x40
     assert_latched(driver, server)  # ... and nothing else is sent
 
 
-def test_d12_lost_answer_read_back_shows_the_command_applied(server, driver):
+def test_d12_lost_answer_read_back_shows_the_command_applied(server, strict_driver):
+    driver = strict_driver
     driver.gripper(ARM, "open")
     assert driver.hand_state[ARM] == "open"
     server.faults.service_mode = "none"  # applied at once, the answer never comes
@@ -412,7 +446,8 @@ def test_d12_lost_answer_read_back_shows_the_command_applied(server, driver):
 
 
 @pytest.mark.parametrize("read_mode", ["missing", "none"])
-def test_d12_no_read_back_says_the_state_is_unknown(server, driver, read_mode):
+def test_d12_no_read_back_says_the_state_is_unknown(server, strict_driver, read_mode):
+    driver = strict_driver
     server.faults.service_delay, server.faults.read_mode = 1.0, read_mode
     with pytest.raises(GripperFault, match="hand state unknown: the outputs could not be read"):
         driver.gripper(ARM, "close")

@@ -24,3 +24,15 @@ class SimulationError(TwinError, RuntimeError):
 class UsageError(TwinError, ValueError):
     """The command line asks for something invalid: a bad option value, a file that cannot be
     used, an option without the extra it needs (``twin`` exits with 2 on this one only)."""
+
+
+class RecordingError(TwinError):
+    """A cycle's recording could not be written (a full disk): the run stops after the cycle.
+
+    Attributes:
+        result: the cycle's result (a ``CycleResult``), which the run keeps in its summary.
+    """
+
+    def __init__(self, message: str, result: object) -> None:
+        super().__init__(message)
+        self.result = result

@@ -108,10 +108,12 @@ class LoopbackRosbridge:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
-    def drop(self) -> None:
-        """Abruptly close every connection (no close frame), like a crashed bridge."""
+    def drop(self, only: Sequence[object] | None = None) -> None:
+        """Abruptly close every connection (or those in ``only``; no close frame), like a
+        crashed bridge."""
         with self._lock:
-            conns, self._conns = list(self._conns), []
+            conns = [c for c in self._conns if only is None or c in only]
+            self._conns = [c for c in self._conns if c not in conns]
         for c in conns:
             with contextlib.suppress(OSError):
                 c.ws.socket.shutdown(socket.SHUT_RDWR)
@@ -250,7 +252,11 @@ class LoopbackRosbridge:
                            "max_velocity": speed.tolist(),  # rad/s per joint, goal time
                            "final": q[-1].tolist() if len(points) else []})
         if self.faults.drop_after_goal is not None:
-            timer = threading.Timer(self.faults.drop_after_goal, self.drop)
+            # only the connections of now: a late timer (a busy machine) must not drop a
+            # client that reconnected meanwhile
+            with self._lock:
+                now_conns = list(self._conns)
+            timer = threading.Timer(self.faults.drop_after_goal, self.drop, (now_conns,))
             timer.daemon = True
             timer.start()
         if self.faults.ignore_goals:
@@ -278,7 +284,7 @@ class LoopbackRosbridge:
     # ---- the 100 Hz loop ----------------------------------------------------------------
     def _tick_loop(self) -> None:
         period, k, next_t = 1.0 / self.rate, 0, time.monotonic()
-        last_cam = -np.inf
+        last_cam, n_cam = -np.inf, 0
         order = [JOINT_NAMES.index(n) for n in POSE_ORDER]  # joint-id order, as the robot
         while not self._quit.is_set():
             next_t += period
@@ -302,7 +308,8 @@ class LoopbackRosbridge:
                 self._publish_status(now)
             if self.camera_frames and now - last_cam >= self.camera_period:
                 last_cam = now
-                self._publish_camera(k)
+                self._publish_camera(k, n_cam)
+                n_cam += 1
             k += 1
 
     def _publish_status(self, now: float) -> None:
@@ -316,8 +323,9 @@ class LoopbackRosbridge:
                     self.publish(f"{ns}/feedback", {"header": self._header(), "status": {
                         "goal_id": {"stamp": rm.ZERO_TIME, "id": m.goal_id}, "status": 1}})
 
-    def _publish_camera(self, k: int) -> None:
-        frame = self.camera_frames[k % len(self.camera_frames)]
+    def _publish_camera(self, k: int, n: int) -> None:
+        # the n-th image cycles through the frames in order: two in a row differ when any differ
+        frame = self.camera_frames[n % len(self.camera_frames)]
         hdr = self._header(k, "camera_optical")
         self.publish(self.camera_topic, encode_depth(frame.depth, self.encoding, hdr))
         i = frame.intrinsics

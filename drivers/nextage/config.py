@@ -95,10 +95,6 @@ class HandIOConfig:
         return dout, mask
 
 
-# Transitional: twin/cell/real.py still imports the old name (the cell restructuring switches it
-# to HandIOConfig); remove then, so the name no longer collides with planner.config.HandConfig.
-HandConfig = HandIOConfig
-
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class NextageConfig:

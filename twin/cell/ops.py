@@ -79,6 +79,9 @@ class CellOps:
         self.ranker = ranker
         self.motion_check = motion_check
         self.observers = tuple(observers)
+        # whether the last close's finger gap came from a sensor (False: the hand's nominal
+        # value, which must not be reported as a measurement)
+        self.width_measured = True
         # the last depth frame that showed the staging spot empty (verified picks compare
         # against it; None until a check has seen the spot empty)
         self.staging_reference: DepthFrame | None = None
@@ -203,7 +206,8 @@ class CellOps:
         if judged:
             self.judge.before_pick()
         self.run_phases(pick, ("descend",), clock)
-        width = self.gripper("close").width
+        closed = self.gripper("close")
+        width, self.width_measured = closed.width, closed.measured
         self.run_phases(pick, ("lift",), clock)
         if not judged:
             return width, None

@@ -79,8 +79,15 @@ def cycle_result(cycle: int, t_cycle: float, timings: dict[str, float], outcome:
                        cycle_s=time.perf_counter() - t_cycle, planned=result is not None)
 
 
-def judge(verdict: LiftVerdict, width: float) -> tuple[Outcome, str]:
-    """Outcome of a completed pick from the lift verdict and the closed finger gap [m]."""
+def judge(verdict: LiftVerdict, width: float, measured: bool = True) -> tuple[Outcome, str]:
+    """Outcome of a completed pick from the lift verdict and the closed finger gap [m].
+
+    ``measured`` False: ``width`` is the hand's nominal value, not a sensor reading, so it
+    is neither reported nor used to call the grasp empty.
+    """
+    if verdict.n_lifted is None and not measured:
+        return "success", ("hand closed, no width sensor: whether it holds anything is unknown "
+                           "(count not verified)")
     if width < EMPTY_WIDTH:
         return "empty_grasp", f"fingers closed to {width * 1000:.1f} mm"
     if verdict.n_lifted is None:  # a cell without an oracle: trust the gripper width

@@ -84,7 +84,7 @@ class PlainPicking:
             return done("fault", f"{type(e).__name__}: {e}", rank=rank, tried=tried,
                         sim_s=clock.s)
         timings["execute_s"] = time.perf_counter() - t0
-        outcome, reason = judge(verdict, width)
+        outcome, reason = judge(verdict, width, ops.width_measured)
         ops.event(f"cycle {cycle}: {outcome} ({reason})")
         return dataclasses.replace(done(outcome, reason, verdict.n_lifted, rank, tried, clock.s),
                                    tries=1)

@@ -110,7 +110,8 @@ class Observation:
             bin plan has no grasp: ``reason`` is the planner's), "unreachable" (no candidate
             has a checked plan) or "chosen" (a bin candidate has one).
         verdict: the check's verdict (kind "checked" only).
-        reason: the planner's reason (kind "no_grasp" only).
+        reason: the planner's reason (kind "no_grasp"), or why the last candidate was skipped
+            (kind "unreachable", if known).
     """
 
     kind: ObservationKind
@@ -200,8 +201,9 @@ def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Act
         return _finish(state, _give_up(state), "no grasp left")
     if obs.kind == "unreachable":
         if state.tries == 0:
+            last = f" (last skip: {obs.reason})" if obs.reason else ""
             return _finish(state, "unreachable",
-                           "no reachable grasp outside the failed neighbourhoods")
+                           "no reachable grasp outside the failed neighbourhoods" + last)
         return _finish(state, _give_up(state), "no reachable grasp left")
     if obs.kind == "chosen":
         return Action(kind="lay_down", state=dataclasses.replace(

@@ -89,6 +89,7 @@ class VerifiedCycle:
         self.clock = RobotTime()
         self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
         self.n_lifted: int | None = None  # the lift judge's count of the last lift
+        self.last_skip = ""  # why the last candidate was skipped (named when none is left)
 
     # ---- perception ---------------------------------------------------------------------
     def check(self, stage: str, before: DepthFrame | None, after: DepthFrame) -> StagingCheck:
@@ -175,6 +176,7 @@ class VerifiedCycle:
                     return rank, g, self._plan(g, drop, lower, from_staging, rise_to)
                 except (UnreachableError, PlanningError) as e:
                     self.ops.event(f"grasp #{rank + 1} skipped: {e}")
+                    self.last_skip = str(e)
             return None
         finally:
             self.motion_ms += (time.perf_counter() - t0) * 1e3
@@ -288,7 +290,8 @@ class VerifiedCycle:
                         continue
                     chosen = self.first_plan(list(result.grasps), self.staging_above(),
                                              self.verify.lower, exclude)
-                    obs = Observation("unreachable" if chosen is None else "chosen")
+                    obs = (Observation("chosen") if chosen is not None else
+                           Observation("unreachable", reason=self.last_skip or None))
                 elif action.kind == "lay_down":
                     assert chosen is not None
                     rank_done = chosen[0]

@@ -18,7 +18,9 @@ from twin.cli.common import (
     add_physics_jitter_arg,
     add_preset_arg,
     engine_config,
+    positive_int,
     usage,
+    writable_folder,
 )
 from twin.errors import UsageError
 from twin.sim.pile import PILE_KINDS
@@ -37,9 +39,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="trained model for " + " and ".join(
                        f"method {m.name}" for m in METHODS.values() if m.needs_model))
     add_preset_arg(p)
-    p.add_argument("--trials", type=int, default=3, help="trials per pile (default 3)")
-    p.add_argument("--picks", type=int, default=20, help="picks per trial (default 20)")
-    p.add_argument("--count", type=int, default=10, help="parts per pile (default 10)")
+    p.add_argument("--trials", type=positive_int, default=3, help="trials per pile (default 3)")
+    p.add_argument("--picks", type=positive_int, default=20, help="picks per trial (default 20)")
+    p.add_argument("--count", type=positive_int, default=10, help="parts per pile (default 10)")
     p.add_argument("--seed", type=int, default=0, help="first seed (tuning used 500+)")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
     add_physics_jitter_arg(p)
@@ -54,6 +56,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=Path("logs/bench"),
                    help=f"results folder; finished trials are kept in its {JOURNAL}, and a "
                         "rerun with the same settings runs only the others")
+    p.add_argument("--force", action="store_true",
+                   help=f"drop the trials of other settings from --out's {JOURNAL} (without "
+                        "it such a folder is refused)")
     p.set_defaults(run=run)
 
 
@@ -87,9 +92,9 @@ def run(args: argparse.Namespace) -> int:
         bar.set_postfix({_short(m): f"{rates(done, None, m)[0]}/{rates(done, None, m)[1]}"
                          for m in labels})
 
-    args.out.mkdir(parents=True, exist_ok=True)
+    writable_folder(args.out, "--out")
     try:
-        result = run_sweep(trials, engine, args.out / JOURNAL, progress)
+        result = run_sweep(trials, engine, args.out / JOURNAL, progress, force=args.force)
     finally:
         bar.close()
     rows = result.rows

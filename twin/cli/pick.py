@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import shutil
+import sys
+import urllib.parse
 from pathlib import Path
 
 from tqdm import tqdm
@@ -17,7 +21,7 @@ from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
 from twin.cell.run import INTERRUPTED, SINGLE_OUTCOMES
 from twin.cell.run_config import DEFAULT_VERIFY, PickRunConfig, RealCellConfig
-from twin.cell.telemetry import APP_ID, DEFAULT_STREAM
+from twin.cell.telemetry import APP_ID, DEFAULT_STREAM, check_stream
 from twin.cli.common import (
     ARMS,
     add_pile_args,
@@ -31,6 +35,27 @@ from twin.errors import UsageError
 log = logging.getLogger(__name__)
 ROBOT = NextageConfig(host="robot-pc")  # the driver's defaults, shown in --help
 RUN = PickRunConfig.__dataclass_fields__  # the run's defaults
+
+
+STATE_AGE_RANGE = (0.02, 2.0)
+"""Accepted ``--state-max-age`` [s]. Below 0.02 s (two periods of hrpsys' 100 Hz joint
+states) every state would count as stale. Above 2 s the watchdog no longer watches: an arm at
+the default 0.25 speed scale could move its fastest joint 2.6 rad, and finish most of a
+cycle's motions, without one joint state seen (issue 23.8)."""
+
+
+def _state_max_age(text: str) -> float:
+    lo, hi = STATE_AGE_RANGE
+    try:
+        value = float(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(
+            f"expected the watchdog age in seconds, got {text!r}") from e
+    if not lo <= value <= hi:  # NaN fails too
+        raise argparse.ArgumentTypeError(
+            f"{text} s is outside {lo}..{hi} s: a larger value switches the joint-state "
+            "watchdog off in practice, a smaller one calls every state stale")
+    return value
 
 
 def _pins(text: str) -> tuple[int, int]:
@@ -66,6 +91,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     live.add_argument("--view", action="store_true",
                       help="spawn a rerun viewer and stream every cycle to it live")
     live.add_argument("--connect", nargs="?", const=DEFAULT_STREAM, default=None, metavar="URL",
+                      type=stream_url,
                       help="stream every cycle live to a running rerun viewer or server "
                            f"(default URL {DEFAULT_STREAM}); .rrd files are written either way")
     p.add_argument("--logs", type=Path, default=Path("logs"), help="recordings folder")
@@ -94,13 +120,43 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"digital-output bytes ({hand.n_bytes})")
     g.add_argument("--gripper-settle", type=float, default=None,
                    help=f"valve stroke time [s] ({hand.settle})")
-    g.add_argument("--state-max-age", type=float, default=None,
+    g.add_argument("--state-max-age", type=_state_max_age, default=None,
                    help="joint-state watchdog [s]: older states stop the robot (default "
-                        f"{ROBOT.state_max_age})")
+                        f"{ROBOT.state_max_age}, {STATE_AGE_RANGE[0]}..{STATE_AGE_RANGE[1]})")
     g.add_argument("--proxy", default=None,
                    help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
                         "whatever the environment's proxy variables say)")
     p.set_defaults(run=run)
+
+
+def viewer_executable() -> Path:
+    """The rerun viewer: beside the running interpreter first (a venv's ``bin/rerun``, also
+    when the venv is not activated), then on PATH (issue 23.10).
+
+    Raises:
+        ValueError: neither has one.
+    """
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return beside
+    found = shutil.which("rerun")
+    if found is None:
+        raise ValueError(f"--view needs the rerun viewer: not in {beside.parent} nor on PATH "
+                         "(pip install rerun-sdk), or open the .rrd files later")
+    return Path(found)
+
+
+def stream_url(text: str) -> str:
+    """``--connect URL``: a rerun gRPC proxy URL, ``rerun+http(s)://HOST:PORT/proxy``."""
+    try:
+        url = urllib.parse.urlsplit(text)
+        port = url.port
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"not a URL {text!r}: {e}") from None
+    if url.scheme not in ("rerun+http", "rerun+https", "rerun") or not url.hostname or not port:
+        raise argparse.ArgumentTypeError(
+            f"expected rerun+http://HOST:PORT/proxy (e.g. {DEFAULT_STREAM}), got {text!r}")
+    return text
 
 
 def _stream(args: argparse.Namespace) -> str | None:
@@ -181,11 +237,13 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--model is only used by --method {needing}, not {args.method}")
         _check_logs(cfg.logs)
         ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
+        if args.connect is not None:
+            check_stream(args.connect)  # before the pile is poured or anything moves
     if args.view:  # the viewer listens on the default port; the recorder streams to it
         import rerun as rr
 
         rr.init(APP_ID, spawn=False)
-        rr.spawn(port=9876, connect=False)
+        rr.spawn(port=9876, connect=False, executable_path=str(viewer_executable()))
     label = f"pick {args.parts}/{args.method}" if cfg.driver == "sim" else f"pick {cfg.driver}"
     bar = ProgressBar(args.cycles, label)
     try:

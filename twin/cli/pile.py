@@ -20,6 +20,7 @@ from twin.cli.common import (
     positive_int,
     seed_range,
     usage,
+    writable_folder,
 )
 from twin.scale.engine import run_jobs
 from twin.scale.jobs import Job
@@ -80,6 +81,7 @@ def run_pile(args: argparse.Namespace) -> int:
     with usage():
         cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed,
                          jitter=jitter_or_none(args.physics_jitter))
+    writable_folder(args.out, "--out")  # before the pour, not a traceback after it
     t0 = time.perf_counter()
     world, report = new_pile(cfg)
     log.info("pile %s x%d seed %d poured in %.2f s", args.parts, args.count, args.seed,

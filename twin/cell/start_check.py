@@ -1,0 +1,72 @@
+"""The real run's start-of-run cell check, as a depth source: the first frame is checked.
+
+``planner.verify.cell_check`` measures the table and the bin rim through the intrinsics and
+the hand-eye pose; this wrapper runs it on the run's first frame, before the first pick moves
+anything, and refuses the frame (a ``CameraError`` naming the calibration: the run ends in a
+fault with nothing picked) when they are off the cell's layout.
+"""
+
+from __future__ import annotations
+
+from drivers.depth_source import CameraError, DepthSource, WithBinRoi
+from planner.layout import CellLayout
+from planner.types import DepthFrame, Intrinsics
+from planner.verify.cell_check import CellCheck, CellCheckTolerance, CellGeometry, check_cell
+
+
+def cell_geometry(layout: CellLayout) -> CellGeometry:
+    """What a calibrated camera over the cell of ``layout`` must see [m]: the table top and
+    the bin rim (``config/cell.toml``, or the run's ``--cell`` file)."""
+    table, box = layout.table, layout.bin
+    return CellGeometry(
+        table_z=table.top_z, table_center_xy=table.center_xy,
+        table_half_xy=(table.size_xy[0] / 2, table.size_xy[1] / 2),
+        bin_center_xy=box.center_xy, bin_outer_half_xy=box.outer_half, bin_rim_z=box.rim_z)
+
+
+class StartChecked:
+    """A DepthSource whose first frame must pass the cell check (later frames pass through).
+
+    Args:
+        source: the wrapped depth source (its frames carry intrinsics and world_T_cam).
+        cell: what the layout says the camera sees.
+        tol: accepted offsets.
+    """
+
+    def __init__(self, source: DepthSource | WithBinRoi, cell: CellGeometry,
+                 tol: CellCheckTolerance = CellCheckTolerance()) -> None:  # noqa: B008
+        self.source = source
+        self.cell = cell
+        self.tol = tol
+        self.verdict: CellCheck | None = None  # the first frame's, once checked
+
+    @property
+    def intrinsics(self) -> Intrinsics | None:
+        """The wrapped source's intrinsics."""
+        return self.source.intrinsics
+
+    def open(self, client: object | None) -> None:
+        """Open the wrapped source."""
+        self.source.open(client)
+
+    def close(self) -> None:
+        """Close the wrapped source."""
+        self.source.close()
+
+    def capture(self) -> DepthFrame:
+        """The wrapped source's frame; the first one only if the cell check passes.
+
+        Raises:
+            CameraError: the first frame has no calibration, or the check failed (its reason).
+        """
+        frame = self.source.capture()
+        if self.verdict is not None and self.verdict.ok:
+            return frame
+        if frame.world_T_cam is None or frame.intrinsics is None:
+            raise CameraError("the start-of-run cell check needs the camera's intrinsics and "
+                              "hand-eye pose (--handeye, or world_T_cam in the sidecar)")
+        self.verdict = check_cell(frame.depth, frame.intrinsics, frame.world_T_cam, self.cell,
+                                  self.tol)
+        if not self.verdict.ok:
+            raise CameraError(f"refusing to pick: {self.verdict.reason}")
+        return frame

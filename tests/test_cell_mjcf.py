@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import mujoco
 import numpy as np
@@ -10,6 +11,8 @@ import pytest
 from dm_control import mjcf
 
 from planner.layout import CellLayout, Container, cell_layout_from_dict, default_cell_layout
+from twin.cell.run_config import PickRunConfig
+from twin.cell.sim_run import run_sim
 from twin.sim.camera import SimDepthCamera
 from twin.sim.cell_mjcf import BIN_WALLS, STAGING_SITE, TRAY_BODY, apply_layout
 from twin.sim.collision import CellCollisionChecker
@@ -172,3 +175,20 @@ def test_a_world_refuses_a_cell_of_another_layout():
         TwinWorld([], cell=cell, layout=shifted_layout())
     assert TwinWorld([], cell=cell, layout=dataclasses.replace(default_cell_layout())).layout \
         == default_cell_layout()
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_a_verified_pick_cycle_runs_on_the_shifted_cell(tmp_path):
+    """The whole verified cycle (bin pick, lay-down, camera check, re-pick into the tray) on a
+    cell whose bin moved 5 cm and whose table rose 2 cm: every pose and check follows."""
+    layout = shifted_layout()
+    cfg = PickRunConfig(cycles=1, count=3, seed=5, logs=tmp_path, verify=True, layout=layout)
+    report = run_sim(cfg)
+    assert report.summary is not None and report.run_dir is not None
+    (first,) = report.summary.results
+    # the camera counted one part on the moved staging spot and it went into the moved tray
+    assert (first.outcome, first.verdict) == ("success", "one"), (first.outcome, first.reason)
+    summary = json.loads((report.run_dir / "summary.json").read_text())
+    assert summary["cell"]["bin"]["center_xy_m"][0] == pytest.approx(layout.bin.center_xy[0])
+    assert summary["cell"]["table"]["top_z_m"] == pytest.approx(layout.table.top_z)

@@ -19,10 +19,13 @@ def loopback_timeouts(monkeypatch):
     silence), and a healthy run then ends in a false fault. Those deadlines are tested on their
     own in test_nextage_faults.py; here the run's behaviour is the point, not the watchdog.
     """
+    import dataclasses
+
     import twin.cell.real
-    from drivers.nextage.config import NextageConfig
+    from twin.cell.driver_factories import nextage_driver
 
-    def relaxed(**kw):
-        return NextageConfig(**{**kw, "goal_accept_timeout": 20.0, "state_max_age": 20.0})
+    def relaxed(config, camera=None):
+        return nextage_driver(dataclasses.replace(config, goal_accept_timeout=20.0,
+                                                  state_max_age=20.0), camera)
 
-    monkeypatch.setattr(twin.cell.real, "NextageConfig", relaxed)
+    monkeypatch.setattr(twin.cell.real, "nextage_driver", relaxed)

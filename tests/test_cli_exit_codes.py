@@ -25,7 +25,9 @@ def test_a_bad_cell_file_is_a_usage_error(tmp_path, caplog):
 
 
 def test_bad_option_values_are_usage_errors(tmp_path):
-    assert main(["bench", "--trials", "0", "--out", str(tmp_path)]) == EXIT_USAGE
+    with pytest.raises(SystemExit) as parse_error:  # refused by argparse itself: exit 2
+        main(["bench", "--trials", "0", "--out", str(tmp_path)])
+    assert parse_error.value.code == EXIT_USAGE
     assert main(["pick", "--driver", "nextage", "--host", "robot-pc", "--port", "70000",
                  "--logs", str(tmp_path)]) == EXIT_USAGE
 

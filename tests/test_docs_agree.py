@@ -39,6 +39,7 @@ def test_the_roi_recipe_in_the_docs_runs():
     import numpy as np
 
     from drivers.depth_source import project_roi
+    from planner.layout import load_cell_layout
     from twin.cell.real import bin_interior_corners
     from twin.sim.camera import CameraConfig, SimDepthCamera
     from twin.sim.pile import PileConfig, new_pile
@@ -48,5 +49,7 @@ def test_the_roi_recipe_in_the_docs_runs():
     world, _ = new_pile(PileConfig(kind="c", count=3, seed=0))
     with SimDepthCamera(world, CameraConfig()) as cam:
         frame = cam.capture()
-    roi = project_roi(bin_interior_corners(), frame.world_T_cam, frame.intrinsics)
+    assert "bin_interior_corners(load_cell_layout(" in text
+    corners = bin_interior_corners(load_cell_layout(ROOT / "config" / "cell.toml"))
+    roi = project_roi(corners, frame.world_T_cam, frame.intrinsics)
     assert roi is not None and np.all(np.abs(np.subtract(roi, frame.roi)) <= 8), (roi, frame.roi)

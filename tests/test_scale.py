@@ -248,12 +248,12 @@ def test_a_killed_local_worker_breaks_the_pool_and_its_jobs_run_again(caplog):
                                           for v in serial]
 
 
-@pytest.mark.parametrize(("address", "match"), [
-    ("127.0.0.1:{dead}", "cannot reach a Ray cluster at 127.0.0.1:{dead}: "),
-    ("127.0.0.1:99999", "cannot reach a Ray cluster at 127.0.0.1:99999: expected HOST:PORT"),
-    ("", "--address is empty"),
+@pytest.mark.parametrize(("address", "match", "code"), [
+    ("127.0.0.1:{dead}", "cannot reach a Ray cluster at 127.0.0.1:{dead}: ", 1),  # a failure
+    ("127.0.0.1:99999", "cannot reach a Ray cluster at 127.0.0.1:99999: expected HOST:PORT", 2),
+    ("", "--address is empty", 2),  # usage errors
 ])
-def test_an_unreachable_ray_address_fails_fast_in_one_line(address, match, tmp_path):
+def test_an_unreachable_ray_address_fails_fast_in_one_line(address, match, code, tmp_path):
     """Issue 23.9 (before: 126-249 s of GCS retries, no error) and 23.15 ("" blamed "the
     local instance"): one line naming the address, well within 30 s."""
     with socket.socket() as s:  # a port nobody listens on
@@ -263,7 +263,7 @@ def test_an_unreachable_ray_address_fails_fast_in_one_line(address, match, tmp_p
     t0 = time.monotonic()
     r = _twin(*BENCH, "--engine", "ray", "--address", address, "--out", str(tmp_path))
     _, err = r.communicate(timeout=120)
-    assert r.returncode == 2, err
+    assert r.returncode == code, err
     errors = [ln for ln in err.splitlines() if ln.startswith("ERROR")]
     assert len(errors) == 1 and match in errors[0], err
     assert "Traceback" not in err and time.monotonic() - t0 < 120  # generous: Python startup

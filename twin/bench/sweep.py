@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from twin.bench.bench import PickRow, Trial, row_from_dict, run_trial, variant_label
-from twin.errors import TwinError
+from twin.errors import TwinError, UsageError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
 from twin.scale.journal import Journal, JournalBusyError, key_text
@@ -88,7 +88,7 @@ class SweepResult:
                                       for d in self.stats.failed))
 
 
-class OtherSettingsError(TwinError):
+class OtherSettingsError(UsageError):
     """The results folder holds trials of other settings (dropping them needs ``force``)."""
 
 

@@ -125,14 +125,14 @@ def writable_folder(folder: Path, flag: str) -> None:
             no permission, a full disk).
     """
     if folder.exists() and not folder.is_dir():
-        raise ValueError(f"{flag} {folder}: is a file, not a folder")
+        raise UsageError(f"{flag} {folder}: is a file, not a folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         probe = folder / f".write-test-{os.getpid()}"
         probe.write_text("")
         probe.unlink()
     except OSError as e:
-        raise ValueError(f"{flag} {folder}: cannot write there ({e.strerror or e})") from None
+        raise UsageError(f"{flag} {folder}: cannot write there ({e.strerror or e})") from None
 
 
 def add_pile_args(p: argparse.ArgumentParser) -> None:

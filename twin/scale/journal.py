@@ -17,12 +17,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from twin.errors import TwinError
+from twin.errors import UsageError
 
 log = logging.getLogger(__name__)
 
 
-class JournalBusyError(TwinError):
+class JournalBusyError(UsageError):
     """Another process holds the journal: two runs would each run every job (issue 23.14)."""
 
 

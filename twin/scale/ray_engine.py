@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any, cast
 
-from twin.errors import TwinError
+from twin.errors import TwinError, UsageError
 from twin.scale.jobs import Job, JobDone, done, execute, lost, node_fingerprint
 
 log = logging.getLogger(__name__)
@@ -54,16 +54,17 @@ def check_address(address: str) -> None:
     ``ray://`` (Ray Client), ``auto`` and ``local`` are left to Ray, which already fails fast.
 
     Raises:
-        ScaleError: an empty address, a port outside 1..65535, or nothing listening.
+        UsageError: an empty address or a port outside 1..65535 (a bad argument).
+        ScaleError: nothing listening there (the cluster is down or elsewhere).
     """
     if not address.strip():
-        raise ScaleError("--address is empty: give HOST:PORT of the head's GCS, ray://HOST:PORT, "
+        raise UsageError("--address is empty: give HOST:PORT of the head's GCS, ray://HOST:PORT, "
                          "or leave it out to use the local instance")
     if "://" in address or address in ("auto", "local"):
         return
     host, sep, port_text = address.rpartition(":")
     if not sep or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
-        raise ScaleError(f"cannot reach a Ray cluster at {address}: expected HOST:PORT with a "
+        raise UsageError(f"cannot reach a Ray cluster at {address}: expected HOST:PORT with a "
                          "port in 1..65535")
     try:
         with socket.create_connection((host.strip("[]"), int(port_text)), PROBE_TIMEOUT):

@@ -67,21 +67,16 @@ def project_roi(world_points: npt.ArrayLike, world_T_cam: Transform, intrinsics:
     return (u0, v0, u1, v1) if u1 > u0 and v1 > v0 else None
 
 
-class WithBinRoi:
-    """A DepthSource whose frames always carry the bin ROI, from the cell's bin corners.
-
-    A camera topic sends full frames without a ROI; planned that way, the floor around the
-    bin sets the floor estimate and a full bin reads as empty. Frames that already have a ROI
-    (a replayed file with its sidecar) keep it.
+class WrappedSource:
+    """A DepthSource that passes ``intrinsics``, ``open`` and ``close`` to the one it wraps;
+    subclasses change what ``capture`` returns.
 
     Args:
         source: the wrapped depth source.
-        bin_corners: (N, 3) world points of the bin's interior [m].
     """
 
-    def __init__(self, source: DepthSource, bin_corners: npt.ArrayLike) -> None:
+    def __init__(self, source: DepthSource) -> None:
         self.source = source
-        self.bin_corners = np.asarray(bin_corners, dtype=np.float64)
 
     @property
     def intrinsics(self) -> Intrinsics | None:
@@ -95,6 +90,27 @@ class WithBinRoi:
     def close(self) -> None:
         """Close the wrapped source."""
         self.source.close()
+
+    def capture(self) -> DepthFrame:
+        """The wrapped source's frame."""
+        return self.source.capture()
+
+
+class WithBinRoi(WrappedSource):
+    """A DepthSource whose frames always carry the bin ROI, from the cell's bin corners.
+
+    A camera topic sends full frames without a ROI; planned that way, the floor around the
+    bin sets the floor estimate and a full bin reads as empty. Frames that already have a ROI
+    (a replayed file with its sidecar) keep it.
+
+    Args:
+        source: the wrapped depth source.
+        bin_corners: (N, 3) world points of the bin's interior [m].
+    """
+
+    def __init__(self, source: DepthSource, bin_corners: npt.ArrayLike) -> None:
+        super().__init__(source)
+        self.bin_corners = np.asarray(bin_corners, dtype=np.float64)
 
     def capture(self) -> DepthFrame:
         """A frame of the wrapped source, with the projected bin ROI when it had none."""

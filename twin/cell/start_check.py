@@ -8,9 +8,9 @@ fault with nothing picked) when they are off the cell's layout.
 
 from __future__ import annotations
 
-from drivers.depth_source import CameraError, DepthSource, WithBinRoi
+from drivers.depth_source import CameraError, DepthSource, WrappedSource
 from planner.layout import CellLayout
-from planner.types import DepthFrame, Intrinsics
+from planner.types import DepthFrame
 from planner.verify.cell_check import CellCheck, CellCheckTolerance, CellGeometry, check_cell
 
 
@@ -24,7 +24,7 @@ def cell_geometry(layout: CellLayout) -> CellGeometry:
         bin_center_xy=box.center_xy, bin_outer_half_xy=box.outer_half, bin_rim_z=box.rim_z)
 
 
-class StartChecked:
+class StartChecked(WrappedSource):
     """A DepthSource whose first frame must pass the cell check (later frames pass through).
 
     Args:
@@ -33,25 +33,12 @@ class StartChecked:
         tol: accepted offsets.
     """
 
-    def __init__(self, source: DepthSource | WithBinRoi, cell: CellGeometry,
+    def __init__(self, source: DepthSource, cell: CellGeometry,
                  tol: CellCheckTolerance = CellCheckTolerance()) -> None:  # noqa: B008
-        self.source = source
+        super().__init__(source)
         self.cell = cell
         self.tol = tol
         self.verdict: CellCheck | None = None  # the first frame's, once checked
-
-    @property
-    def intrinsics(self) -> Intrinsics | None:
-        """The wrapped source's intrinsics."""
-        return self.source.intrinsics
-
-    def open(self, client: object | None) -> None:
-        """Open the wrapped source."""
-        self.source.open(client)
-
-    def close(self) -> None:
-        """Close the wrapped source."""
-        self.source.close()
 
     def capture(self) -> DepthFrame:
         """The wrapped source's frame; the first one only if the cell check passes.

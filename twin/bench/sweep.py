@@ -121,7 +121,7 @@ def _sweep(trials: Sequence[Trial], engine: EngineConfig, book: Journal | None,
     if book is not None:
         found = book.load()
         drift = _other_versions(found)
-        if drift:  # the same trials on other versions: they run again (issue of the lock)
+        if drift:  # trials measured on another install: their keys differ, so they rerun
             log.warning("%s holds trials run on other versions (%s): they run again", journal,
                         describe_drift(drift, "journal"))
         other = len({_without_versions(k) for k in set(found) - set(keys)}

@@ -79,9 +79,6 @@ class CellOps:
         self.ranker = ranker
         self.motion_check = motion_check
         self.observers = tuple(observers)
-        # whether the last close's finger gap came from a sensor (False: the hand's nominal
-        # value, which must not be reported as a measurement)
-        self.width_measured = True
         # the last depth frame that showed the staging spot empty (verified picks compare
         # against it; None until a check has seen the spot empty)
         self.staging_reference: DepthFrame | None = None
@@ -195,8 +192,8 @@ class CellOps:
         return state
 
     def grasp(self, pick: PickPlan, clock: RobotTime, *, judged: bool = True
-              ) -> tuple[float, LiftVerdict | None]:
-        """Open, approach, descend, close and lift; (closed finger gap [m], lift verdict).
+              ) -> tuple[GripperState, LiftVerdict | None]:
+        """Open, approach, descend, close and lift; (the closed gripper's state, lift verdict).
 
         ``judged``: the lift judge snapshots before the descent and judges at the top of the
         lift (the verdict goes to the observers); else the verdict is None.
@@ -207,14 +204,13 @@ class CellOps:
             self.judge.before_pick()
         self.run_phases(pick, ("descend",), clock)
         closed = self.gripper("close")
-        width, self.width_measured = closed.width, closed.measured
         self.run_phases(pick, ("lift",), clock)
         if not judged:
-            return width, None
-        verdict = self.judge.after_lift(self.cfg.arm, width)
+            return closed, None
+        verdict = self.judge.after_lift(self.cfg.arm, closed.width)
         for o in self.observers:
-            o.on_verdict(verdict, width)
-        return width, verdict
+            o.on_verdict(verdict, closed.width)
+        return closed, verdict
 
     def release(self, pick: PickPlan, clock: RobotTime, before: Sequence[str],
                 after: Sequence[str]) -> None:

@@ -74,17 +74,17 @@ class PlainPicking:
         t0 = time.perf_counter()
         clock = RobotTime()
         try:
-            width, verdict = ops.grasp(pick, clock)
+            closed, verdict = ops.grasp(pick, clock)
             assert verdict is not None
             if not probe:
-                clock.add(self._finish(ops, pick, width))
+                clock.add(self._finish(ops, pick, closed.width))
         except (ExecutionFault, TrajectoryRejectedError, DriverError) as e:
             timings["execute_s"] = time.perf_counter() - t0
             ops.stop_safely()
             return done("fault", f"{type(e).__name__}: {e}", rank=rank, tried=tried,
                         sim_s=clock.s)
         timings["execute_s"] = time.perf_counter() - t0
-        outcome, reason = judge(verdict, width, ops.width_measured)
+        outcome, reason = judge(verdict, closed.width, closed.measured)
         ops.event(f"cycle {cycle}: {outcome} ({reason})")
         return dataclasses.replace(done(outcome, reason, verdict.n_lifted, rank, tried, clock.s),
                                    tries=1)

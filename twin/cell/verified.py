@@ -183,12 +183,12 @@ class VerifiedCycle:
 
     def lay_down(self, pick: PickPlan) -> float:
         """Execute a pick that lays its parts on the staging spot; returns the closed width."""
-        width, verdict = self.ops.grasp(pick, self.clock)
+        closed, verdict = self.ops.grasp(pick, self.clock)
         assert verdict is not None
         self.n_lifted = verdict.n_lifted
         # the transfer ends with the straight lowering
         self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))
-        return width
+        return closed.width
 
     def _deliver(self, pick: PickPlan) -> None:
         """Execute a plain pick (approach ... transfer, open, retreat) into ``pick``'s drop."""

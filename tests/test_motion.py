@@ -15,10 +15,10 @@ import ruckig
 
 from planner.errors import PlanningError, UnreachableError
 from planner.motion import trajectory as motion
-from planner.motion.cartesian import CartesianLimits, plan_cartesian_line
+from planner.motion.cartesian import CartesianLimits, GentleZone, plan_cartesian_line
 from planner.motion.ik import IKConfig, solve_grasp_ik, top_down_grasp_pose
 from planner.motion.kinematics import tcp_poses, waist_from_world
-from planner.motion.pick import PICK_PHASES, plan_pick
+from planner.motion.pick import PICK_PHASES, LineSpeeds, plan_pick
 from planner.motion.trajectory import JointLimits, arm_limits, chain, plan_segment, split_groups
 from planner.nextage import arm_pose
 
@@ -214,6 +214,60 @@ def test_line_velocity_excess_slows_down_or_raises() -> None:
     target = top_down_grasp_pose((0.5, 0.1, 0.95), 0.0)
     line = plan_cartesian_line("larm", q, target, slow, line_limits=fast)
     assert np.all(np.abs(np.diff(line.q, axis=0)) / DT <= slow.velocity)
+
+
+def _tcp_speed(arm: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N-1,) TCP speed [m/s] between samples, (N-1,) distance [m] travelled by then."""
+    p = tcp_poses(arm, q)[:, :3, 3]
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    return step / DT, np.cumsum(step)
+
+
+@pytest.mark.parametrize("at", ["end", "start"])
+def test_gentle_zone_is_slow_near_the_grasp_and_fast_elsewhere(at: str, homes) -> None:
+    """A 0.17 m line at 0.3 m/s with a 5 cm zone at 0.1 m/s: one rest-to-rest motion, never
+    above 0.1 m/s inside the zone, well above it outside, shorter than all at 0.1 m/s."""
+    limits = arm_limits("larm")
+    low = solve_grasp_ik("larm", top_down_grasp_pose((0.5, 0.05, 0.95), 0.3), homes["larm"])
+    high = solve_grasp_ik("larm", low.world_T_tcp @ _up(0.17), low.q)
+    start, goal = (high, low) if at == "end" else (low, high)
+    fast = CartesianLimits(speed=0.3, acceleration=1.0, jerk=10.0)
+    zone = GentleZone(length=0.05, speed=0.1, at=at, acceleration=0.5)  # type: ignore[arg-type]
+    line = plan_cartesian_line("larm", start.q, goal.world_T_tcp, limits, line_limits=fast,
+                               gentle=zone)
+    speed, travelled = _tcp_speed("larm", line.q)
+    in_zone = travelled > 0.17 - 0.05 + 1e-4 if at == "end" else travelled < 0.05 - 1e-4
+    assert speed[in_zone].max() <= 0.1 * (1 + 1e-3)
+    assert speed[~in_zone].max() > 0.2
+    assert np.all(line.qd[[0, -1]] == 0) and line.max_tcp_deviation < 2e-3
+    assert np.all(np.abs(np.diff(line.q, axis=0)) / DT <= limits.velocity * SLACK)
+    np.testing.assert_allclose(tcp_poses("larm", line.q[-1])[0, :3, 3],
+                               waist_from_world(goal.world_T_tcp)[:3, 3], atol=1e-3)
+    slow = plan_cartesian_line("larm", start.q, goal.world_T_tcp, limits)  # 0.1 m/s throughout
+    assert line.duration < 0.8 * slow.duration
+    # a line hardly longer than the zone is gentle all along
+    short = plan_cartesian_line("larm", low.q, low.world_T_tcp @ _up(0.055), limits,
+                                line_limits=fast, gentle=GentleZone(length=0.05, speed=0.1,
+                                                                    at="start"))
+    assert _tcp_speed("larm", short.q)[0].max() <= 0.1 * (1 + 1e-3)
+    with pytest.raises(ValueError, match="GentleZone"):
+        GentleZone(length=0.0, speed=0.1, at="end")
+
+
+def test_line_speeds_per_phase_and_bad_values(homes) -> None:
+    """The pick's descent is fast above the zone and 0.1 m/s in it; the raise is fast."""
+    lines = LineSpeeds()
+    assert lines.limits("descend").speed == 0.30 and lines.limits("lift").acceleration == 0.5
+    grasp, drop = _pick_targets("larm")
+    plan = plan_pick("larm", homes["larm"], grasp, drop, arm_limits("larm"), 0.17,
+                     transfer_height=grasp[2, 3] + 0.25, lines=lines)
+    speed, travelled = _tcp_speed("larm", plan.phases["descend"].q)
+    assert speed[travelled > 0.17 - lines.gentle_zone + 1e-4].max() <= 0.1 * (1 + 1e-3)
+    lift_speed, lifted = _tcp_speed("larm", plan.phases["lift"].q)
+    assert lift_speed[lifted < lines.gentle_zone - 1e-4].max() <= 0.1 * (1 + 1e-3)
+    assert _tcp_speed("larm", plan.phases["raise"].q)[0].max() > 0.1
+    with pytest.raises(ValueError, match="LineSpeeds.lift"):
+        LineSpeeds(lift=0.0)
 
 
 def _up(height: float) -> np.ndarray:

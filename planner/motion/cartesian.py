@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -23,6 +24,7 @@ from planner.motion.trajectory import (
     CONTROL_PERIOD,
     JointLimits,
     Segment,
+    chain,
     check_within,
     joint_vector,
     plan_segment,
@@ -62,6 +64,78 @@ class CartesianLimits:
                 raise ValueError(f"CartesianLimits.{name} must be finite and > 0, got {value}")
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GentleZone:
+    """A stretch at one end of a straight line moved at a lower TCP speed.
+
+    The line is still one rest-to-rest motion: ruckig brings the path parameter to the zone's
+    speed exactly where the zone begins (or leaves it there), with no stop in between.
+
+    Attributes:
+        length: length of the stretch along the line [m], > 0.
+        speed: TCP speed limit within it [m/s], > 0 (the angular speed limit is scaled alike).
+        at: "end" (the last ``length`` of the line: a descent into the pile) or "start" (the
+            first: a lift off the pile).
+        acceleration: linear acceleration limit within it [m/s^2] (jerk and the angular
+            limits scale alike); None = the line's.
+    """
+
+    length: float
+    speed: float
+    at: Literal["start", "end"]
+    acceleration: float | None = None
+
+    def __post_init__(self) -> None:
+        values = (self.length, self.speed, 1.0 if self.acceleration is None else self.acceleration)
+        if not all(math.isfinite(v) and v > 0 for v in values):
+            raise ValueError(f"GentleZone length, speed and acceleration must be finite and > 0, "
+                             f"got {self.length} m, {self.speed} m/s, {self.acceleration} m/s^2")
+        if self.at not in ("start", "end"):
+            raise ValueError(f"GentleZone.at must be 'start' or 'end', got {self.at!r}")
+
+
+_MIN_FAST_FRACTION = 0.15  # a fast stretch shorter than this share of the line is not worth it
+
+
+def _profile(length: float, angle: float, line_limits: CartesianLimits, scale: float,
+             gentle: GentleZone | None, dt: float) -> Segment:
+    """Rest-to-rest timing of the path parameter s (1-DoF segment, s from 0 to 1).
+
+    With ``gentle`` (and a gentle speed below the line's), the zone's share of the path is
+    moved at the gentle speed and the rest at the line's, joined at the zone's speed with zero
+    acceleration (``chain`` checks the junction); the whole line is gentle when the other
+    stretch is too short to speed up in, or ruckig would overshoot the junction.
+    """
+    fast = _path_limits(length, angle, line_limits, scale)
+    if gentle is None or gentle.speed >= line_limits.speed:
+        return plan_segment([0.0], [1.0], fast, dt)
+    v_ratio = gentle.speed / line_limits.speed
+    a_ratio = min(1.0, (gentle.acceleration or line_limits.acceleration)
+                  / line_limits.acceleration)
+    slow_limits = replace(line_limits, speed=gentle.speed,
+                          angular_speed=line_limits.angular_speed * v_ratio,
+                          acceleration=line_limits.acceleration * a_ratio,
+                          angular_acceleration=line_limits.angular_acceleration * a_ratio,
+                          jerk=line_limits.jerk * a_ratio,
+                          angular_jerk=line_limits.angular_jerk * a_ratio)
+    slow = _path_limits(length, angle, slow_limits, scale)
+    share = gentle.length / max(length, 1e-12)
+    if share >= 1.0 - _MIN_FAST_FRACTION:
+        return plan_segment([0.0], [1.0], slow, dt)
+    v = slow.velocity  # (1,) the junction's path speed [1/s]
+    if gentle.at == "end":
+        junction = 1.0 - share
+        first = plan_segment([0.0], [junction], fast, dt, v1=v)
+        if float(first.q[:, 0].max()) > junction + 1e-9:  # would overshoot: stay gentle
+            return plan_segment([0.0], [1.0], slow, dt)
+        return chain([first, plan_segment([junction], [1.0], slow, dt, v0=v)])
+    junction = share
+    second = plan_segment([junction], [1.0], fast, dt, v0=v)
+    if float(second.q[:, 0].min()) < junction - 1e-9:
+        return plan_segment([0.0], [1.0], slow, dt)
+    return chain([plan_segment([0.0], [junction], slow, dt, v1=v), second])
+
+
 def _path_limits(
     length: float, angle: float, line_limits: CartesianLimits, scale: float
 ) -> JointLimits:
@@ -90,6 +164,7 @@ def plan_cartesian_line(
     max_deviation: float = 2e-3,
     tcp_offset: float | None = None,
     speed_scale: float = 1.0,
+    gentle: GentleZone | None = None,
 ) -> Segment:
     """Straight TCP line (e.g. vertical descent or lift), rest to rest.
 
@@ -107,6 +182,8 @@ def plan_cartesian_line(
         speed_scale: in (0, 1]; the TCP limits and the joint velocity limits are both scaled by
             it (x scale, x scale^2, x scale^3 for speed, acceleration, jerk), as for the
             joint-space phases, so a line never moves a joint faster than the scaled limit.
+        gentle: a stretch at the start or end moved at a lower TCP speed (near the pile);
+            None = the whole line under ``line_limits``.
 
     Returns:
         Segment with ``max_tcp_deviation`` set (FK of every sample vs the line).
@@ -133,7 +210,7 @@ def plan_cartesian_line(
     scale = speed_scale
     velocity = limits.velocity * speed_scale
     for _ in range(_SLOWDOWN_PASSES):  # later passes: slowed by the measured excess
-        profile = plan_segment([0.0], [1.0], _path_limits(length, angle, line_limits, scale), dt)
+        profile = _profile(length, angle, line_limits, scale, gentle, dt)
         t, s = profile.t, np.clip(profile.q[:, 0], 0.0, 1.0)
         targets = np.repeat(start[None], t.shape[0], axis=0)
         targets[:, :3, 3] += s[:, None] * delta_p

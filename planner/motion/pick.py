@@ -7,12 +7,14 @@ from ``planner.motion.ik.solve_grasp_ik``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from planner.motion.cartesian import CartesianLimits, plan_cartesian_line
+from planner.motion.cartesian import CartesianLimits, GentleZone, plan_cartesian_line
 from planner.motion.ik import IKConfig, IKSolution, solve_grasp_ik
 from planner.motion.trajectory import (
     CONTROL_PERIOD,
@@ -29,6 +31,65 @@ PICK_PHASES = ("approach", "descend", "lift", "raise", "transfer", "retreat")
 """Phase order of a pick: close the gripper after "descend", open it after "transfer".
 "raise" (a straight line up to the transfer height) is present only when the lift ends below
 that height."""
+
+
+LinePhase = Literal["descend", "lift", "raise", "lower", "rise"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LineSpeeds:
+    """TCP limits of each straight line of a pick or a place (assumed, no source).
+
+    Fast where the hand is empty or moves straight up or down high above everything; gentle
+    (the former 0.1 m/s everywhere) near the pile, where fingers enter it and a lifted part
+    must not be shaken loose or swung. Every line is still timed by ruckig and tracked by IK
+    within the joint velocity limits (``planner.motion.cartesian``), and a speed scale slows
+    all of them alike.
+
+    Attributes:
+        descend: the descent above the gentle zone, empty hand over the pile [m/s].
+        lift: the lift above the gentle zone, parts in the hand [m/s].
+        raise_: the straight rise from the lift's top to the transfer height [m/s].
+        lower: a straight lowering with parts in the hand (onto the staging spot, into the
+            tray) [m/s].
+        rise: the empty hand's rise after opening [m/s].
+        gentle: TCP speed within ``gentle_zone`` of the grasp: the end of the descent and the
+            start of the lift [m/s].
+        gentle_zone: length of that stretch along the line [m].
+        empty_acceleration: linear acceleration of the empty hand's lines (descend, rise)
+            [m/s^2]; jerk is 10 x acceleration per s.
+        loaded_acceleration: linear acceleration of the lines with parts in the hand (lift,
+            raise, lower) and within the gentle zone [m/s^2].
+    """
+
+    descend: float = 0.30
+    lift: float = 0.25
+    raise_: float = 0.30
+    lower: float = 0.15
+    rise: float = 0.30
+    gentle: float = 0.10
+    gentle_zone: float = 0.05
+    empty_acceleration: float = 1.0
+    loaded_acceleration: float = 0.5
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"LineSpeeds.{f.name} must be finite and > 0, got {value}")
+
+    def limits(self, phase: LinePhase) -> CartesianLimits:
+        """The TCP limits of ``phase``'s line (angular limits: ``CartesianLimits``' own)."""
+        speed = {"descend": self.descend, "lift": self.lift, "raise": self.raise_,
+                 "lower": self.lower, "rise": self.rise}[phase]
+        empty = phase in ("descend", "rise")
+        accel = self.empty_acceleration if empty else self.loaded_acceleration
+        return CartesianLimits(speed=speed, acceleration=accel, jerk=10.0 * accel)
+
+    def zone(self, at: Literal["start", "end"]) -> GentleZone:
+        """The gentle stretch at the ``at`` end of a line (the grasp's end)."""
+        return GentleZone(length=self.gentle_zone, speed=self.gentle, at=at,
+                          acceleration=self.loaded_acceleration)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True, eq=False)
@@ -66,7 +127,7 @@ def plan_pick(
     *,
     use_torso: bool = True,
     speed_scale: float = 1.0,
-    line_limits: CartesianLimits = CartesianLimits(),  # noqa: B008 (frozen, immutable)
+    lines: LineSpeeds = LineSpeeds(),  # noqa: B008 (frozen, immutable)
     ik_config: IKConfig = IKConfig(),  # noqa: B008 (frozen, immutable)
     dt: float = CONTROL_PERIOD,
     transfer_height: float | None = None,
@@ -84,7 +145,7 @@ def plan_pick(
         use_torso: let IK use CHEST_JOINT0 (within ``ik_config.torso_range``); if False it
             stays at ``q_home[0]``.
         speed_scale: time scaling of every phase, joint-space and straight lines, in (0, 1].
-        line_limits: TCP limits of the descent and the lift.
+        lines: TCP limits of the descent, the lift and the raise (gentle near the grasp).
         ik_config: IK settings.
         dt: controller period [s].
         transfer_height: world z [m] the TCP rises to, straight up, before the joint-space
@@ -105,22 +166,23 @@ def plan_pick(
     pregrasp_ik = solve_grasp_ik(arm, up @ grasp_ik.world_T_tcp, grasp_ik.q, use_torso,
                                  config=replace(ik_config, allow_flip=False))  # fmt: skip
 
-    def line(q_from: npt.NDArray[np.float64], world_T_to: Transform) -> Segment:
-        return plan_cartesian_line(arm, q_from, world_T_to, limits, line_limits=line_limits,
-                                   dt=dt, use_torso=use_torso, ik_config=ik_config,
-                                   speed_scale=speed_scale)
+    def line(q_from: npt.NDArray[np.float64], world_T_to: Transform, phase: LinePhase,
+             gentle: GentleZone | None = None) -> Segment:
+        return plan_cartesian_line(arm, q_from, world_T_to, limits,
+                                   line_limits=lines.limits(phase), dt=dt, use_torso=use_torso,
+                                   ik_config=ik_config, speed_scale=speed_scale, gentle=gentle)
 
     phases = {"approach": plan_segment(q_home, pregrasp_ik.q, limits, dt, speed_scale=speed_scale)}
-    phases["descend"] = line(pregrasp_ik.q, grasp_ik.world_T_tcp)
+    phases["descend"] = line(pregrasp_ik.q, grasp_ik.world_T_tcp, "descend", lines.zone("end"))
     up[2, 3] = lift_height
     lifted = phases["descend"].q[-1]
-    phases["lift"] = line(lifted, up @ grasp_ik.world_T_tcp)
+    phases["lift"] = line(lifted, up @ grasp_ik.world_T_tcp, "lift", lines.zone("start"))
     q_lifted = phases["lift"].q[-1]
     lift_top = up @ grasp_ik.world_T_tcp
     if transfer_height is not None and transfer_height > lift_top[2, 3] + 1e-3:
         raised = lift_top.copy()
         raised[2, 3] = transfer_height
-        phases["raise"] = line(q_lifted, raised)
+        phases["raise"] = line(q_lifted, raised, "raise")
         q_lifted = phases["raise"].q[-1]
     drop_ik = solve_grasp_ik(arm, world_T_drop, q_lifted, use_torso, config=ik_config)
     phases["transfer"] = plan_segment(q_lifted, drop_ik.q, limits, dt, speed_scale=speed_scale)

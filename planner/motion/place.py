@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from planner.motion.cartesian import plan_cartesian_line
 from planner.motion.kinematics import tcp_pose, world_from_waist
-from planner.motion.pick import PickPlan
+from planner.motion.pick import LineSpeeds, PickPlan
 from planner.motion.trajectory import CONTROL_PERIOD, JointLimits, joint_vector, plan_segment
 from planner.nextage import ArmName
 from planner.types import Transform
@@ -30,6 +30,7 @@ def _world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
 
 def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise: float,
                limits: JointLimits, *, lower: float = 0.0, speed_scale: float = 1.0,
+               lines: LineSpeeds = LineSpeeds(),  # noqa: B008 (frozen, immutable)
                dt: float = CONTROL_PERIOD) -> PickPlan:
     """From ``q_place``: [lower by ``lower``], (open), rise by ``rise`` [m], and go home.
 
@@ -42,6 +43,7 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
         limits: 7-DoF limits of the arm.
         lower: straight TCP descent before opening [m]; 0 = open where the transfer ended.
         speed_scale: time scaling of every phase (lines and the retreat), in (0, 1].
+        lines: TCP limits of the lowering (parts in the hand) and the rise (empty hand).
         dt: controller period [s].
 
     Returns:
@@ -61,11 +63,14 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
         bottom = _world_tcp(arm, q)
         bottom[2, 3] -= lower
         phases["lower"] = plan_cartesian_line(arm, q, bottom, limits, dt=dt,
+                                               line_limits=lines.limits("lower"),
                                                speed_scale=speed_scale)
         q = phases["lower"].q[-1]
     top = _world_tcp(arm, q)
     top[2, 3] += rise
-    phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt, speed_scale=speed_scale)
+    phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt,
+                                         line_limits=lines.limits("rise"),
+                                         speed_scale=speed_scale)
     phases["retreat"] = plan_segment(phases["rise"].q[-1], q_home, limits, dt,
                                      speed_scale=speed_scale)
     return PickPlan(arm=arm, phases=phases, ik={})

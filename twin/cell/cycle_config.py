@@ -8,6 +8,7 @@ from typing import Literal
 from planner.config import PlannerConfig
 from planner.grasp.methods import grasp_method
 from planner.layout import CellLayout, default_cell_layout
+from planner.motion.pick import LineSpeeds
 from planner.verify.config import VerifyConfig
 from twin.cell.recovery import RecoveryConfig
 
@@ -30,6 +31,8 @@ class CycleConfig:
         lift_height: straight lift after closing [m] (the lift judge judges at its top).
         rim_clearance: TCP clearance over the bin rim [m].
         transfer_height: world z [m] the hand rises to before moving to the tray.
+        lines: TCP speed and acceleration [m/s, m/s^2] of each straight line (descent, lift,
+            raise, lowering, rise), gentle near the grasp.
         planner: planner parameters (the method adjusts its search, see ``GraspMethod``).
         staging: the camera check's settings (staging spot, thresholds).
         recovery: what a verified cycle does when a check fails.
@@ -45,6 +48,7 @@ class CycleConfig:
     lift_height: float = 0.15
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
+    lines: LineSpeeds = field(default_factory=LineSpeeds)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     staging: VerifyConfig = field(default_factory=VerifyConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)

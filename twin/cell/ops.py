@@ -138,7 +138,8 @@ class CellOps:
         c = self.cfg
         return plan_pick(c.arm, q_home, world_T_grasp, drop, self.limits,
                          c.pregrasp_for(world_T_grasp[2, 3]), c.lift_height,
-                         speed_scale=c.speed_scale, transfer_height=c.transfer_height)
+                         speed_scale=c.speed_scale, transfer_height=c.transfer_height,
+                         lines=c.lines)
 
     def check_motion(self, pick: PickPlan) -> None:
         """Raise ``UnreachableError`` when the motion check vetoes ``pick``."""

@@ -144,13 +144,13 @@ class VerifiedCycle:
             lift = max(self.verify.clear_height, (rise_to or 0.0) - grasp.world_T_grasp[2, 3])
             pick = plan_pick(c.arm, q_home, grasp.world_T_grasp, drop, ops.limits,
                              self.verify.clear_height, lift, speed_scale=c.speed_scale,
-                             transfer_height=None)
+                             transfer_height=None, lines=c.lines)
         else:
             pick = ops.plan_bin_pick(q_home, grasp.world_T_grasp, drop)
         if lower is not None:
             place = plan_place(c.arm, pick.phases["transfer"].q[-1], q_home,
                                self.verify.clear_height, ops.limits, lower=lower,
-                               speed_scale=c.speed_scale)
+                               speed_scale=c.speed_scale, lines=c.lines)
             phases = {k: v for k, v in pick.phases.items() if k != "retreat"}
             if "lower" in place.phases:  # one trajectory: no start check in between, where an
                 # arm carrying parts still lags the end of the fast transfer by ~15 mrad

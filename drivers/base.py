@@ -73,12 +73,16 @@ class GripperState:
         command: "open" or "close".
         width: finger gap reached [m] (measured in sim; nominal on hands without a sensor).
         measured: True if ``width`` comes from a sensor, False if it is the nominal value.
+        duration: how long the stroke took [s], robot time the cycle spends on it (sim: the
+            sim time it took to settle; real: the command's measured wall time, valve write
+            and settle wait).
     """
 
     arm: Arm
     command: GripperCommand
     width: float
     measured: bool
+    duration: float
 
 
 @runtime_checkable

@@ -28,11 +28,10 @@ def test_an_unverified_cycle_splits_into_phases_that_add_up():
     assert rec.outcome != "fault" and rec.physics is not None
     labels = {(s.stage, s.label) for s in rec.spans}
     assert {("bin pick", p) for p in ("approach", "descend", "close", "lift")} <= labels
-    # the executed phases are exactly the robot time the cycle reports; the gripper strokes
-    # come on top (CycleResult.sim_s leaves them out)
+    # the executed phases and the gripper strokes are exactly the robot time the cycle reports
     motion = sum(s.sim_s for s in rec.spans if s.label in MOTION)
     strokes = sum(s.sim_s for s in rec.spans if s.label in ("open", "close", "release"))
-    assert motion == pytest.approx(rec.reported_sim_s, abs=1e-6)
+    assert motion + strokes == pytest.approx(rec.reported_sim_s, abs=1e-6)
     assert strokes > 0.1
     assert all(s.sim_s == 0.0 for s in rec.spans if s.stage == "observe")  # camera: no robot
     assert all(s.wall_s >= 0 and s.cpu_s >= 0 for s in rec.spans)

@@ -171,6 +171,11 @@ def test_gripper_open_and_close_report_both_arms(driver):
                 assert isinstance(state, GripperState)
                 assert (state.arm, state.command) == (arm, command)
                 assert isinstance(state.measured, bool) and 0.0 <= state.width <= 0.05
+                # the stroke's duration [s]: sim time, or the real command's wall time (at
+                # least the configured settle wait)
+                assert np.isfinite(state.duration) and state.duration > 0
+                if isinstance(driver, NextageDriver):
+                    assert state.duration >= driver.config.hand.settle
             assert opened.width == pytest.approx(0.048, abs=2e-3)  # metres, not mm
             assert closed.width < opened.width
         with pytest.raises(ValueError):  # "left" is not an ArmName: ill-typed on purpose

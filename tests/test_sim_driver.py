@@ -76,8 +76,12 @@ def test_too_fast_and_out_of_limit_trajectories_are_refused(driver):
 
 def test_gripper_reports_the_width_reached(driver):
     assert driver.gripper("larm", "open").width == pytest.approx(0.048, abs=1e-3)
+    t0 = driver.read_joints().stamp
     closed = driver.gripper("larm", "close")
     assert closed.measured and closed.width < 0.001
+    # the stroke's duration is the sim time it took (robot time a cycle counts)
+    assert closed.duration == pytest.approx(driver.read_joints().stamp - t0, abs=1e-9)
+    assert closed.duration > 0.05
     with pytest.raises(ValueError, match="larm|rarm"):
         driver.gripper("left", "open")
 

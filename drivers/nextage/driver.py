@@ -309,6 +309,7 @@ class NextageDriver:
         self._check_fault()
         hand = self.config.hand
         dout, mask = hand.dio_bytes(arm, command)  # ValueError for a bad arm/command
+        t0 = time.monotonic()
         try:
             values = link.client.call_service(hand.service, {"dout": dout, "mask": mask},
                                               self.config.service_timeout)
@@ -327,7 +328,8 @@ class NextageDriver:
         if self._fault_event.wait(hand.settle):
             self._raise_fault()
         width = hand.open_width if command == "open" else hand.closed_width
-        return GripperState(arm=arm, command=command, width=width, measured=False)
+        return GripperState(arm=arm, command=command, width=width, measured=False,
+                            duration=time.monotonic() - t0)
 
     def _read_back(self, link: NextageLink, arm: Arm, command: GripperCommand) -> str:
         """After a failed or timed-out write: read the outputs back, say what they show."""

@@ -185,9 +185,11 @@ class CellOps:
             o.on_executed("settle", planned, report)
         return report.duration
 
-    def gripper(self, command: GripperCommand) -> GripperState:
-        """Open or close the picking arm's gripper; the state it reached."""
+    def gripper(self, command: GripperCommand, clock: RobotTime) -> GripperState:
+        """Open or close the picking arm's gripper, counting the stroke's duration on
+        ``clock`` (the arm waits for the fingers: robot time); the state it reached."""
         state = self.driver.gripper(self.cfg.arm, command)
+        clock.add(state.duration)
         for o in self.observers:
             o.on_gripper(self.cfg.arm, command, state)
         return state
@@ -199,12 +201,12 @@ class CellOps:
         ``judged``: the lift judge snapshots before the descent and judges at the top of the
         lift (the verdict goes to the observers); else the verdict is None.
         """
-        self.gripper("open")
+        self.gripper("open", clock)
         self.run_phases(pick, ("approach",), clock)
         if judged:
             self.judge.before_pick()
         self.run_phases(pick, ("descend",), clock)
-        closed = self.gripper("close")
+        closed = self.gripper("close", clock)
         self.run_phases(pick, ("lift",), clock)
         if not judged:
             return closed, None
@@ -217,19 +219,21 @@ class CellOps:
                 after: Sequence[str]) -> None:
         """Run the ``before`` phases, open the gripper, run the ``after`` phases."""
         self.run_phases(pick, before, clock)
-        self.gripper("open")
+        self.gripper("open", clock)
         self.run_phases(pick, after, clock)
 
     def go_home(self) -> float:
-        """Open the hand and move straight back to the observe pose; robot time [s]."""
+        """Open the hand and move straight back to the observe pose; robot time [s] (the
+        stroke's included)."""
         segment = plan_segment(arm_q7(self.driver.read_joints(), self.cfg.arm), self.home,
                                self.limits, speed_scale=self.cfg.speed_scale)
-        self.gripper("open")
+        clock = RobotTime()
+        self.gripper("open", clock)
         planned = split_groups(segment, self.cfg.arm)
         report = self.driver.execute(list(planned.values()))
         for o in self.observers:
             o.on_executed("home", planned, report)
-        return report.duration
+        return clock.s + report.duration
 
     def stop_safely(self) -> None:
         """Stop the robot after a fault; a failing stop is logged, not raised."""

@@ -34,7 +34,8 @@ class CycleResult:
         grasp_rank: rank of the executed grasp (0 = best), None if none ran.
         candidates_tried: grasps checked for reachability.
         capture_ms, plan_ms, motion_ms: wall times [ms] of capture, grasp planning, IK + ruckig.
-        execute_s: wall time [s] spent executing; sim_s: robot motion time [s].
+        execute_s: wall time [s] spent executing; sim_s: robot time [s], the motions and the
+            gripper strokes (each stroke's ``GripperState.duration``).
         cycle_s: wall time [s] of the whole cycle.
         tries: grasp attempts executed in this cycle (retries of a verified pick included).
         verdict: the camera check's last verdict ("none", "one", "several"), None unchecked.

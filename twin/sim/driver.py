@@ -193,6 +193,7 @@ class SimDriver:
         w.data.ctrl[w.gripper_act[arm]] = GRIPPER_OPEN_CTRL if command == "open" \
             else GRIPPER_CLOSE_CTRL
         dof = w.finger_dof[arm]
+        t0 = float(w.data.time)
         steps = int(GRIPPER_TIMEOUT / w.model.opt.timestep)
         for i in range(steps):
             mujoco.mj_step(w.model, w.data)
@@ -200,7 +201,8 @@ class SimDriver:
                 self.on_step(w.data.time)
             if i > 25 and abs(w.data.qvel[dof]) < 1e-4:
                 break
-        return GripperState(arm=arm, command=command, width=w.finger_opening(arm), measured=True)
+        return GripperState(arm=arm, command=command, width=w.finger_opening(arm), measured=True,
+                            duration=float(w.data.time) - t0)
 
     # ---- camera -------------------------------------------------------------------------
     def capture(self) -> DepthFrame:

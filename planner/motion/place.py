@@ -1,10 +1,11 @@
 """Laying parts down and letting go: the motions a verified pick adds to a plain pick.
 
-A plain pick drops its part over the output tray from ``DROP_HEIGHT``. A verified pick instead
-lays what it lifted on a flat staging spot, so the bin camera can count it: after the
-joint-space transfer to a pose above the spot, a straight line lowers the hand, the gripper
-opens, a straight line raises it again, and a joint-space move takes the arm home (out of the
-camera's view).
+A verified pick lays what it lifted on a flat staging spot, so the bin camera can count it:
+after the joint-space transfer to a pose above the spot, a straight line lowers the hand, the
+gripper opens, a straight line raises it again, and a joint-space move takes the arm home (out
+of the camera's view). Every release into the output tray (plain and verified picks) is the
+same place: the transfer ends over the tray, clear of its walls, and a straight line lowers the
+hand into it before it opens, so nothing is dropped from high enough to bounce out.
 """
 
 from __future__ import annotations
@@ -15,7 +16,13 @@ import numpy.typing as npt
 from planner.motion.cartesian import plan_cartesian_line
 from planner.motion.kinematics import tcp_pose, world_from_waist
 from planner.motion.pick import LineSpeeds, PickPlan
-from planner.motion.trajectory import CONTROL_PERIOD, JointLimits, joint_vector, plan_segment
+from planner.motion.trajectory import (
+    CONTROL_PERIOD,
+    JointLimits,
+    chain,
+    joint_vector,
+    plan_segment,
+)
 from planner.nextage import ArmName
 from planner.types import Transform
 
@@ -74,3 +81,25 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
     phases["retreat"] = plan_segment(phases["rise"].q[-1], q_home, limits, dt,
                                      speed_scale=speed_scale)
     return PickPlan(arm=arm, phases=phases, ik={})
+
+
+def with_place(pick: PickPlan, q_home: npt.ArrayLike, rise: float, limits: JointLimits, *,
+               lower: float = 0.0, speed_scale: float = 1.0,
+               lines: LineSpeeds = LineSpeeds(),  # noqa: B008 (frozen, immutable)
+               dt: float = CONTROL_PERIOD) -> PickPlan:
+    """``pick`` with its retreat replaced by a place (``plan_place``) where its transfer ends.
+
+    The straight lowering is chained onto the transfer: one trajectory, so there is no start
+    check in between, where an arm carrying parts still lags the end of the fast transfer by
+    ~15 mrad. Phases: ``pick``'s up to "transfer", then "rise" and "retreat"; the caller opens
+    the gripper after "transfer".
+
+    Raises:
+        UnreachableError, ValueError: from ``plan_place``.
+    """
+    place = plan_place(pick.arm, pick.phases["transfer"].q[-1], q_home, rise, limits,
+                       lower=lower, speed_scale=speed_scale, lines=lines, dt=dt)
+    phases = {k: v for k, v in pick.phases.items() if k != "retreat"}
+    if "lower" in place.phases:
+        phases["transfer"] = chain([phases["transfer"], place.phases.pop("lower")])
+    return PickPlan(arm=pick.arm, phases={**phases, **place.phases}, ik=pick.ik)

@@ -31,6 +31,12 @@ class CycleConfig:
         lift_height: straight lift after closing [m] (the lift judge judges at its top).
         rim_clearance: TCP clearance over the bin rim [m].
         transfer_height: world z [m] the hand rises to before moving to the tray.
+        tray_release_height: TCP height above the output tray's floor [m] where the hand
+            opens: the transfer ends over the tray, clear of its walls, and a straight line
+            lowers the hand to here (released from 0.22 m, 21 of 60 parts bounced out of the
+            tray; from 0.12 m and lower none: benchmarks/tray_drop.py).
+        release_rise: straight rise of the open hand after a release into the tray [m], so
+            the fingers leave the released parts before the joint move home.
         lines: TCP speed and acceleration [m/s, m/s^2] of each straight line (descent, lift,
             raise, lowering, rise), gentle near the grasp.
         planner: planner parameters (the method adjusts its search, see ``GraspMethod``).
@@ -48,6 +54,8 @@ class CycleConfig:
     lift_height: float = 0.15
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
+    tray_release_height: float = 0.10
+    release_rise: float = 0.04
     lines: LineSpeeds = field(default_factory=LineSpeeds)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     staging: VerifyConfig = field(default_factory=VerifyConfig)
@@ -60,6 +68,9 @@ class CycleConfig:
         grasp_method(self.method)  # an unknown name fails here
         if not 0 < self.speed_scale <= 1 or self.max_candidates < 1:
             raise ValueError("speed_scale must be in (0, 1] and max_candidates >= 1")
+        if not (self.tray_release_height > 0 and self.release_rise > 0):
+            raise ValueError("tray_release_height and release_rise must be > 0 m, got "
+                             f"{self.tray_release_height} and {self.release_rise}")
 
     @property
     def rim_z(self) -> float:

@@ -22,6 +22,7 @@ from planner.errors import UnreachableError
 from planner.grasp.grasps import PlanResult
 from planner.grasp.methods import GraspMethod, grasp_method
 from planner.motion.pick import PickPlan, plan_pick
+from planner.motion.place import with_place
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.types import DepthFrame, Transform
 from twin.cell.cycle_config import CycleConfig
@@ -140,6 +141,24 @@ class CellOps:
                          c.pregrasp_for(world_T_grasp[2, 3]), c.lift_height,
                          speed_scale=c.speed_scale, transfer_height=c.transfer_height,
                          lines=c.lines)
+
+    def tray_lowering(self, drop: Transform) -> float:
+        """The straight lowering [m] from ``drop`` (a TCP pose over the output tray) to
+        ``cfg.tray_release_height`` above the tray's floor; 0 when ``drop`` is not above it."""
+        floor = self.cfg.layout.trays[self.cfg.arm].floor_z
+        return max(0.0, float(drop[2, 3]) - floor - self.cfg.tray_release_height)
+
+    def into_tray(self, pick: PickPlan, q_home: npt.NDArray[np.float64]) -> PickPlan:
+        """``pick`` (its transfer ending over the output tray) lowered into the tray before
+        the release, then a straight rise and the joint move to ``q_home`` (7,) [rad].
+
+        Raises:
+            UnreachableError: a line of the place has no IK solution.
+        """
+        c = self.cfg
+        lower = self.tray_lowering(pick.ik["drop"].world_T_tcp)
+        return with_place(pick, q_home, c.release_rise, self.limits, lower=lower,
+                          speed_scale=c.speed_scale, lines=c.lines)
 
     def check_motion(self, pick: PickPlan) -> None:
         """Raise ``UnreachableError`` when the motion check vetoes ``pick``."""

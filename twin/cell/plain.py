@@ -1,5 +1,5 @@
 """The plain pick strategy: the first reachable grasp, executed, judged at the top of the
-lift, and whatever came up dropped into the output tray (no camera check)."""
+lift, and whatever came up lowered into the output tray and released (no camera check)."""
 
 from __future__ import annotations
 
@@ -90,12 +90,12 @@ class PlainPicking:
                                    tries=1)
 
     def _finish(self, ops: CellOps, pick: PickPlan, width: float) -> float:
-        """After the judged lift: to the tray and back, or straight home with an empty hand."""
+        """After the judged lift: into the tray and back, or straight home with an empty hand."""
         clock = RobotTime()
         ops.run_phases(pick, ("raise",), clock)
         if width < EMPTY_WIDTH:
             return clock.s + ops.go_home()
-        ops.release(pick, clock, ("transfer",), ("retreat",))
+        ops.release(pick, clock, ("transfer",), ("rise", "retreat"))  # lowered into the tray
         return clock.s
 
 
@@ -125,7 +125,8 @@ def choose(ops: CellOps, result: PlanResult, state: JointState
             why = "grasp has no world pose (no hand-eye calibration)"
             continue
         try:
-            pick = ops.plan_bin_pick(q_home, grasp.world_T_grasp, ops.drop)
+            pick = ops.into_tray(ops.plan_bin_pick(q_home, grasp.world_T_grasp, ops.drop),
+                                 q_home)
             ops.check_motion(pick)
         except UnreachableError as e:
             why = f"unreachable: {e}"

@@ -37,8 +37,7 @@ from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
 from planner.motion.ik import top_down_grasp_pose
 from planner.motion.pick import PickPlan, plan_pick
-from planner.motion.place import plan_place
-from planner.motion.trajectory import chain
+from planner.motion.place import with_place
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
@@ -122,7 +121,8 @@ class VerifiedCycle:
         return top_down_grasp_pose(np.array([*v.place_xy, z]), 0.0)
 
     def _tray_drop(self) -> Transform:
-        """Over the output tray, lower than a plain pick's drop: one part hangs, not a clump."""
+        """Over the output tray, lower than a plain pick's drop: one part hangs, not a clump
+        (the hand is then lowered into the tray before it opens: ``CellOps.tray_lowering``)."""
         drop = self.ops.drop.copy()
         drop[2, 3] -= self.verify.tray_drop_lowering
         return drop
@@ -147,15 +147,9 @@ class VerifiedCycle:
                              transfer_height=None, lines=c.lines)
         else:
             pick = ops.plan_bin_pick(q_home, grasp.world_T_grasp, drop)
-        if lower is not None:
-            place = plan_place(c.arm, pick.phases["transfer"].q[-1], q_home,
-                               self.verify.clear_height, ops.limits, lower=lower,
-                               speed_scale=c.speed_scale, lines=c.lines)
-            phases = {k: v for k, v in pick.phases.items() if k != "retreat"}
-            if "lower" in place.phases:  # one trajectory: no start check in between, where an
-                # arm carrying parts still lags the end of the fast transfer by ~15 mrad
-                phases["transfer"] = chain([phases["transfer"], place.phases.pop("lower")])
-            pick = PickPlan(arm=pick.arm, phases={**phases, **place.phases}, ik=pick.ik)
+        if lower is not None:  # the lowering is chained onto the transfer (with_place)
+            pick = with_place(pick, q_home, self.verify.clear_height, ops.limits, lower=lower,
+                              speed_scale=c.speed_scale, lines=c.lines)
         ops.check_motion(pick)
         return pick
 
@@ -191,9 +185,10 @@ class VerifiedCycle:
         return closed.width
 
     def _deliver(self, pick: PickPlan) -> None:
-        """Execute a plain pick (approach ... transfer, open, retreat) into ``pick``'s drop."""
+        """Execute a pick (approach ... transfer [with its lowering], open, [rise,] retreat)
+        into ``pick``'s drop."""
         self.ops.grasp(pick, self.clock, judged=False)
-        self.ops.release(pick, self.clock, ("raise", "transfer"), ("retreat",))
+        self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))
 
     def _staging_grasps(self, frame: DepthFrame, check: StagingCheck) -> list[Grasp]:
         """Graspability on the staging spot: grasps over the rectangle, nearest to what the
@@ -231,8 +226,9 @@ class VerifiedCycle:
 
     def _repick_one(self, check: StagingCheck, attempt: int) -> Observation:
         """One pick of the single part from the staging spot into the tray; then the check."""
-        chosen = self.first_plan(self._staging_grasps(check.after, check), self._tray_drop(),
-                                 None, [], from_staging=True,
+        tray = self._tray_drop()
+        chosen = self.first_plan(self._staging_grasps(check.after, check), tray,
+                                 self.ops.tray_lowering(tray), [], from_staging=True,
                                  rise_to=self.verify.surface_z + self.verify.tray_rise)
         if chosen is None:
             self.ops.event(f"re-pick {attempt}: no reachable grasp on the part")

@@ -276,6 +276,43 @@ def chain(segments: Sequence[Segment], tolerance: float = 1e-9) -> Segment:
     return Segment(joint_names=first.joint_names, t=t, q=q, qd=qd, qdd=qdd)
 
 
+def rebase(segment: Segment, q_start: npt.ArrayLike, limits: JointLimits,
+           speed_scale: float = 1.0) -> Segment:
+    """``segment`` re-planned to start at ``q_start`` (dof,) [rad] and end where it ended.
+
+    The start offset is blended out along the segment's own timing with a quintic weight
+    (zero velocity and acceleration at both ends), so the result is still rest to rest, ends
+    exactly at the same state, and stays within ``|q_start - q[0]|`` of the planned path
+    (joint space). For a small gap between where the arm is and where a phase was planned
+    to start (the hand pushed aside by parts while closing).
+
+    Raises:
+        PlanningError: a zero-length segment, a shape mismatch, or a sample outside the
+            joint limits or above the velocity limits x ``speed_scale``.
+    """
+    q_start = joint_vector("q_start", q_start, limits.dof)
+    if segment.q.shape[1] != limits.dof or segment.t.shape[0] < 2 or segment.duration <= 0:
+        raise PlanningError("rebase needs a segment of the limits' joints with a duration > 0")
+    offset = q_start - segment.q[0]
+    duration = segment.duration
+    tau = (segment.t / duration)[:, None]
+    weight = 1 - (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    d_weight = -(30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
+    dd_weight = -(60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
+    q = segment.q + weight * offset
+    qd = segment.qd + d_weight * offset
+    qdd = segment.qdd + dd_weight * offset
+    check_within("rebased sample", q.min(axis=0), limits)
+    check_within("rebased sample", q.max(axis=0), limits)
+    velocity = np.abs(np.diff(q, axis=0)) / np.diff(segment.t)[:, None]
+    if np.any(velocity > limits.velocity * speed_scale):
+        j = int(np.argmax(velocity.max(axis=0) / limits.velocity))
+        raise PlanningError(f"rebased segment moves {limits.joint_names[j]} faster than its "
+                            f"limit x speed scale {speed_scale:g}")
+    # (a line's max_tcp_deviation no longer holds: the start leaves the line)
+    return Segment(joint_names=segment.joint_names, t=segment.t, q=q, qd=qd, qdd=qdd)
+
+
 def split_groups(segment: Segment, arm: ArmName) -> dict[JointGroup, JointTrajectory]:
     """Split a 7-DoF [torso, arm] segment into hrpsys ``torso`` and arm group trajectories.
 

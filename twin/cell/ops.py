@@ -12,18 +12,19 @@ import logging
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from drivers.base import CellDriver, GripperCommand, GripperState
-from drivers.errors import DriverError
-from planner.errors import UnreachableError
+from drivers.errors import DriverError, TrajectoryRejectedError
+from planner.errors import PlanningError, UnreachableError
 from planner.grasp.grasps import PlanResult
 from planner.grasp.methods import GraspMethod, grasp_method
 from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.place import with_place
-from planner.motion.trajectory import arm_limits, plan_segment, split_groups
+from planner.motion.trajectory import Segment, arm_limits, plan_segment, rebase, split_groups
 from planner.types import DepthFrame, Transform
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.joints import arm_q7
@@ -34,6 +35,25 @@ log = logging.getLogger(__name__)
 
 SETTLE_GAP = 0.004  # rad; a phase may start this far off the measured joints (driver: 0.01)
 MAX_SETTLE_GAP = 0.05  # rad; beyond this a start mismatch is a real fault, not drift
+MAX_SETTLES = 2  # settle moves before a phase is re-planned from the measured joints
+
+StartStep = Literal["run", "settle", "replan", "fault"]
+
+
+def start_step(gap: float, settles: int, *, may_settle: bool) -> StartStep:
+    """What to do before a phase planned to start ``gap`` [rad] (max over the joints) off the
+    measured joints, after ``settles`` settle moves already made for it.
+
+    "run" (within SETTLE_GAP: the driver accepts it), "settle" (a short move onto the
+    planned start, then measure again; at most MAX_SETTLES), "replan" (the gap persists, the
+    hand held by parts, or settling is not allowed: the phase is re-planned from the measured
+    joints), "fault" (MAX_SETTLE_GAP or more: not drift, a typed fault).
+    """
+    if not np.isfinite(gap) or gap >= MAX_SETTLE_GAP:
+        return "fault"
+    if gap <= SETTLE_GAP:
+        return "run"
+    return "settle" if may_settle and settles < MAX_SETTLES else "replan"
 
 Ranker = Callable[[DepthFrame, PlanResult], PlanResult]
 """Re-orders the planner's candidates (the learned ranker of ``--method cnn``)."""
@@ -168,15 +188,56 @@ class CellOps:
 
     # ---- acting -------------------------------------------------------------------------
     def execute(self, pick: PickPlan, phase: str) -> float:
-        """Run one phase of ``pick`` (settled onto its start first); robot time [s]."""
-        # the arm ends a fast phase (or a gripper stroke) a few mrad off; not before the lift,
-        # where the closed fingers hold the part against the pile
-        duration = self.settle_to(pick.phases[phase].q[0]) if phase != "lift" else 0.0
-        planned = pick.trajectories(phase)
+        """Run one phase of ``pick`` from where the arm is; robot time [s] (settling included).
+
+        The arm ends a fast phase (or a gripper stroke) a few mrad off, and parts pressing on
+        the hand can hold it there. So before the phase: settle onto its start and measure
+        again, at most MAX_SETTLES times, then re-plan the phase from the measured joints
+        (``start_step``). Never settle before the lift: the closed fingers hold the part
+        against the pile, and moving back would push into it; the lift is re-planned instead.
+
+        Raises:
+            TrajectoryRejectedError: the start is MAX_SETTLE_GAP or more off the measured
+                joints, or the re-planned phase fails its checks (nothing is sent).
+        """
+        segment = pick.phases[phase]
+        duration, settles = 0.0, 0
+        while True:
+            q_now = arm_q7(self.driver.read_joints(), self.cfg.arm)
+            gap = float(np.max(np.abs(q_now - segment.q[0])))
+            step = start_step(gap, settles, may_settle=phase != "lift")
+            if step == "run":
+                break
+            if step == "fault":
+                raise TrajectoryRejectedError(
+                    f"{phase} starts {gap:.4f} rad off the measured joints after {settles} "
+                    f"settle moves (at most {MAX_SETTLE_GAP} rad is drift)")
+            if step == "settle":
+                duration += self._settle(q_now, segment.q[0])
+                settles += 1
+                continue
+            segment = self._replanned(pick, phase, segment, q_now, gap, settles)
+            break
+        planned = split_groups(segment, self.cfg.arm)
         report = self.driver.execute(list(planned.values()))
         for o in self.observers:
             o.on_executed(phase, planned, report)
         return duration + report.duration
+
+    def _replanned(self, pick: PickPlan, phase: str, segment: Segment,
+                   q_now: npt.NDArray[np.float64], gap: float, settles: int) -> Segment:
+        """``segment`` re-planned from the measured (7,) ``q_now`` [rad], checked like any other
+        motion (limits, speed, the motion check); TrajectoryRejectedError if it fails."""
+        try:
+            moved = rebase(segment, q_now, self.limits, self.cfg.speed_scale)
+            self.check_motion(PickPlan(arm=pick.arm, phases={phase: moved}, ik=pick.ik))
+        except (PlanningError, UnreachableError) as e:
+            raise TrajectoryRejectedError(
+                f"{phase} starts {gap:.4f} rad off the measured joints and cannot be re-planned "
+                f"from there: {e}") from e
+        self.event(f"{phase}: started {gap * 1e3:.1f} mrad off the measured joints after "
+                   f"{settles} settle moves; re-planned from the measured joints")
+        return moved
 
     def run_phases(self, pick: PickPlan, phases: Iterable[str], clock: RobotTime) -> None:
         """Run those of ``phases`` that ``pick`` has, in order, counting their time."""
@@ -184,19 +245,15 @@ class CellOps:
             if phase in pick.phases:
                 clock.add(self.execute(pick, phase))
 
-    def settle_to(self, q_start: npt.NDArray[np.float64]) -> float:
-        """Close a small gap [rad] between where the arm is and where a phase starts.
+    def _settle(self, q_now: npt.NDArray[np.float64], q_start: npt.NDArray[np.float64]
+                ) -> float:
+        """A short joint-space move from ``q_now`` onto a phase's start ``q_start`` (7,) [rad],
+        planned and executed like any other segment; robot time [s].
 
         After a fast joint-space transfer with parts hanging from the hand, or while the
         gripper strokes, the arm can end a few mrad off the next phase's planned start (seen:
-        14.7 mrad of torso before a lay-down), which the driver refuses. A gap above
-        SETTLE_GAP is closed by a short joint-space segment, planned and checked like any
-        other; a gap above MAX_SETTLE_GAP is left for the driver to refuse. Robot time [s].
+        14.7 mrad of torso before a lay-down), which the driver refuses.
         """
-        q_now = arm_q7(self.driver.read_joints(), self.cfg.arm)
-        gap = float(np.max(np.abs(q_now - q_start)))
-        if not SETTLE_GAP < gap < MAX_SETTLE_GAP:
-            return 0.0
         segment = plan_segment(q_now, q_start, self.limits, speed_scale=self.cfg.speed_scale)
         planned = split_groups(segment, self.cfg.arm)
         report = self.driver.execute(list(planned.values()))

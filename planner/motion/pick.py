@@ -56,20 +56,22 @@ class LineSpeeds:
         gentle: TCP speed within ``gentle_zone`` of the grasp: the end of the descent and the
             start of the lift [m/s].
         gentle_zone: length of that stretch along the line [m].
-        empty_acceleration: linear acceleration of the empty hand's lines (descend, rise)
-            [m/s^2]; jerk is 10 x acceleration per s.
-        loaded_acceleration: linear acceleration of the lines with parts in the hand (lift,
-            raise, lower) and within the gentle zone [m/s^2].
+        fast_acceleration: linear acceleration [m/s^2] of the lines where nothing held can
+            be shaken loose that matters: the empty hand's (descend, rise) and the vertical
+            lowering right before a release (what it holds is let go next anyway); jerk is
+            10 x acceleration per s.
+        loaded_acceleration: linear acceleration of the lines that carry parts on (lift,
+            raise) and within the gentle zone [m/s^2].
     """
 
     descend: float = 0.30
     lift: float = 0.25
     raise_: float = 0.30
-    lower: float = 0.15
+    lower: float = 0.30
     rise: float = 0.30
     gentle: float = 0.10
     gentle_zone: float = 0.05
-    empty_acceleration: float = 1.0
+    fast_acceleration: float = 1.0
     loaded_acceleration: float = 0.5
 
     def __post_init__(self) -> None:
@@ -82,8 +84,8 @@ class LineSpeeds:
         """The TCP limits of ``phase``'s line (angular limits: ``CartesianLimits``' own)."""
         speed = {"descend": self.descend, "lift": self.lift, "raise": self.raise_,
                  "lower": self.lower, "rise": self.rise}[phase]
-        empty = phase in ("descend", "rise")
-        accel = self.empty_acceleration if empty else self.loaded_acceleration
+        fast = phase in ("descend", "rise", "lower")
+        accel = self.fast_acceleration if fast else self.loaded_acceleration
         return CartesianLimits(speed=speed, acceleration=accel, jerk=10.0 * accel)
 
     def zone(self, at: Literal["start", "end"]) -> GentleZone:

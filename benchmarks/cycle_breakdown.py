@@ -17,7 +17,7 @@ time ``perf_counter``'s. Spans are grouped by stage: the bin pick (bin -> stagin
 
 It also records, per cycle, the start-state gaps that the driver checks (tolerance 10 mrad):
 where the descend ended against its plan, how far closing the gripper moved the arm, and how far
-the lift's planned start then was from the measured joints (the lift is never settled: above 4 mrad
+the lift's planned start then was from the measured joints (the lift is never settled: above 8 mrad
 it is re-planned from the measured joints, ``CellOps.execute``; before that, this gap was what a
 ``TrajectoryRejectedError ... starts 0.0108 rad away`` reported).
 

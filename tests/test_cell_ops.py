@@ -14,7 +14,15 @@ from twin.cell.cycle_config import CycleConfig
 from twin.cell.joints import arm_q7
 from twin.cell.judges import WidthJudge
 from twin.cell.observer import CycleObserverBase
-from twin.cell.ops import MAX_SETTLE_GAP, MAX_SETTLES, SETTLE_GAP, CellOps, RobotTime, start_step
+from twin.cell.ops import (
+    MAX_SETTLE_GAP,
+    MAX_SETTLES,
+    NO_SETTLE_RUN_GAP,
+    SETTLE_GAP,
+    CellOps,
+    RobotTime,
+    start_step,
+)
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full
 
 SETTLE = 0.02  # s, the hand's settle wait in these tests
@@ -70,7 +78,9 @@ def test_the_start_gap_rule():
     """Within SETTLE_GAP run; settle at most MAX_SETTLES times, then re-plan; the lift is
     never settled (the closed hand holds the part in the pile); MAX_SETTLE_GAP is a fault."""
     assert start_step(0.0, 0, may_settle=True) == "run"
-    assert start_step(SETTLE_GAP, 0, may_settle=False) == "run"
+    assert start_step(SETTLE_GAP, 0, may_settle=True) == "run"
+    assert start_step(0.006, 0, may_settle=True) == "settle"
+    assert start_step(NO_SETTLE_RUN_GAP, 0, may_settle=False) == "run"  # the driver takes it
     assert [start_step(0.012, k, may_settle=True) for k in range(MAX_SETTLES + 1)] == \
         ["settle"] * MAX_SETTLES + ["replan"]
     assert start_step(0.016, 0, may_settle=False) == "replan"

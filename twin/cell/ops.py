@@ -36,6 +36,9 @@ log = logging.getLogger(__name__)
 SETTLE_GAP = 0.004  # rad; a phase may start this far off the measured joints (driver: 0.01)
 MAX_SETTLE_GAP = 0.05  # rad; beyond this a start mismatch is a real fault, not drift
 MAX_SETTLES = 2  # settle moves before a phase is re-planned from the measured joints
+# rad; a phase that must not be settled (the lift) runs as planned within this gap: the driver
+# accepts 0.01, and re-planning would only move the start onto where the hand already is
+NO_SETTLE_RUN_GAP = 0.008
 
 StartStep = Literal["run", "settle", "replan", "fault"]
 
@@ -44,14 +47,15 @@ def start_step(gap: float, settles: int, *, may_settle: bool) -> StartStep:
     """What to do before a phase planned to start ``gap`` [rad] (max over the joints) off the
     measured joints, after ``settles`` settle moves already made for it.
 
-    "run" (within SETTLE_GAP: the driver accepts it), "settle" (a short move onto the
-    planned start, then measure again; at most MAX_SETTLES), "replan" (the gap persists, the
-    hand held by parts, or settling is not allowed: the phase is re-planned from the measured
-    joints), "fault" (MAX_SETTLE_GAP or more: not drift, a typed fault).
+    "run" (within SETTLE_GAP, or NO_SETTLE_RUN_GAP when settling is not allowed: the driver
+    accepts it), "settle" (a short move onto the planned start, then measure again; at most
+    MAX_SETTLES), "replan" (the gap persists, the hand held by parts, or settling is not
+    allowed: the phase is re-planned from the measured joints), "fault" (MAX_SETTLE_GAP or
+    more: not drift, a typed fault).
     """
     if not np.isfinite(gap) or gap >= MAX_SETTLE_GAP:
         return "fault"
-    if gap <= SETTLE_GAP:
+    if gap <= (SETTLE_GAP if may_settle else NO_SETTLE_RUN_GAP):
         return "run"
     return "settle" if may_settle and settles < MAX_SETTLES else "replan"
 
@@ -194,7 +198,8 @@ class CellOps:
         the hand can hold it there. So before the phase: settle onto its start and measure
         again, at most MAX_SETTLES times, then re-plan the phase from the measured joints
         (``start_step``). Never settle before the lift: the closed fingers hold the part
-        against the pile, and moving back would push into it; the lift is re-planned instead.
+        against the pile, and moving back would push into it; a lift more than
+        NO_SETTLE_RUN_GAP off is re-planned instead.
 
         Raises:
             TrajectoryRejectedError: the start is MAX_SETTLE_GAP or more off the measured

@@ -137,3 +137,24 @@ def test_a_start_beyond_max_settle_gap_is_a_typed_fault_and_sends_nothing(ops, s
     with pytest.raises(TrajectoryRejectedError, match="off the measured joints"):
         ops.execute(pick, "lift")
     assert len(server.goals) == goals
+
+
+def test_the_twin_runs_a_lift_started_off_the_measured_joints_with_the_motion_check():
+    """The same rule on the twin's driver, the re-planned lift checked against the cell."""
+    from twin.cell.twin_wiring import OracleJudge
+    from twin.sim.collision import CellCollisionChecker
+    from twin.sim.driver import SimDriver
+    from twin.sim.world import TwinWorld
+
+    world = TwinWorld([])
+    world.set_robot_pose(observe_pose_full())
+    world.step(10)
+    steps = Steps()
+    with SimDriver(world) as driver:
+        ops = CellOps(driver, OracleJudge(world), CycleConfig(), observe_pose("larm"),
+                      drop_pose("larm"), motion_check=CellCollisionChecker(world).check,
+                      observers=(steps,))
+        pick, end = _offset_phase(ops, "lift", 0.014)
+        assert ops.execute(pick, "lift") > 0
+        assert np.abs(arm_q7(driver.read_joints(), "larm") - end).max() < 3e-3
+    assert steps.phases == ["lift"] and "re-planned" in steps.events[-1]

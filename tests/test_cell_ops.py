@@ -1,5 +1,6 @@
-"""``CellOps`` on the real driver path (the NEXTAGE driver on the loopback robot PC): what it
-counts as robot time and how it meets a phase whose start is off the measured joints."""
+"""``CellOps`` on the real driver path (the NEXTAGE driver on the loopback robot PC) and the
+twin's: what it counts as robot time and how it meets a phase whose start is off the measured
+joints."""
 
 import numpy as np
 import pytest

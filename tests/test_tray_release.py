@@ -1,6 +1,8 @@
 """Releases into the output tray: the hand is lowered into the tray, then opens (plain and
 verified picks), so a part is not dropped from high enough to bounce out."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -43,8 +45,8 @@ def test_a_plain_pick_lowers_into_the_tray_before_it_opens(cell):
     grasp = top_down_grasp_pose(np.array([0.53, 0.06, tray.floor_z + 0.03]), 0.3)
     q_home = observe_pose(ARM)
     pick = ops.into_tray(ops.plan_bin_pick(q_home, grasp, ops.drop), q_home)
-    assert tuple(pick.phases) == ("approach", "descend", "lift", "raise", "transfer", "rise",
-                                  "retreat")
+    assert tuple(pick.phases) == ("approach", "descend", "lift", "raise", "transfer",
+                                  "retreat")  # (no rise by default: release_rise 0)
     assert CellCollisionChecker(world).check(pick) is None  # the tray's walls, the table
     tcp = _world_tcp(pick.phases["transfer"].q)
     end = tcp[-1, :3, 3]
@@ -55,9 +57,17 @@ def test_a_plain_pick_lowers_into_the_tray_before_it_opens(cell):
     lowering = tcp[tcp[:, 2, 3] < ops.drop[2, 3] - 1e-3, :3, 3]
     assert ops.drop[2, 3] - end[2] == pytest.approx(ops.tray_lowering(ops.drop), abs=1e-4)
     assert np.abs(lowering[:, :2] - end[:2]).max() < 2e-3
-    rise = _world_tcp(pick.phases["rise"].q)[:, :3, 3]
-    assert rise[-1, 2] - rise[0, 2] == pytest.approx(ops.cfg.release_rise, abs=1e-3)
     np.testing.assert_allclose(pick.phases["retreat"].q[-1], q_home, atol=1e-8)
+    # the move home starts upwards: the open fingers leave the tray, not sweep through it
+    home = _world_tcp(pick.phases["retreat"].q)[:, :3, 3]
+    near = home[:, 2] < end[2] + 0.04
+    assert np.all(home[near, 2] >= end[2] - 1e-3)
+    assert np.abs(home[near, :2] - end[:2]).max() < 0.025
+    risen = CellOps(ops.driver, ops.judge, dataclasses.replace(ops.cfg, release_rise=0.04),
+                    ops.home, ops.drop)
+    rise = _world_tcp(risen.into_tray(ops.plan_bin_pick(q_home, grasp, ops.drop),
+                                      q_home).phases["rise"].q)[:, :3, 3]
+    assert rise[-1, 2] - rise[0, 2] == pytest.approx(0.04, abs=1e-3)
 
 
 def test_no_lowering_below_the_release_height_and_bad_settings(cell):

@@ -27,7 +27,8 @@ from planner.nextage import ArmName
 from planner.types import Transform
 
 PLACE_PHASES = ("lower", "rise", "retreat")
-"""Open the gripper before "rise"; "retreat" ends at the home pose."""
+"""Open the gripper after "lower" (before "rise", or "retreat" without a rise); "retreat" ends
+at the home pose."""
 
 
 def _world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
@@ -45,8 +46,9 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
         arm: "larm" or "rarm".
         q_place: (7,) configuration [rad] where the transfer ended, above the place spot.
         q_home: (7,) home/observe configuration [rad] the retreat ends at.
-        rise: straight TCP rise along world z after opening [m], > 0: the open fingers leave
-            the laid parts without dragging them.
+        rise: straight TCP rise along world z after opening [m]: the open fingers leave
+            the laid parts without dragging them; 0 = no rise, the retreat starts where the
+            hand opened.
         limits: 7-DoF limits of the arm.
         lower: straight TCP descent before opening [m]; 0 = open where the transfer ended.
         speed_scale: time scaling of every phase (lines and the retreat), in (0, 1].
@@ -54,15 +56,15 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
         dt: controller period [s].
 
     Returns:
-        A plan with phases ``PLACE_PHASES`` ("lower" only when ``lower`` > 0); the caller
-        opens the gripper before "rise".
+        A plan with phases ``PLACE_PHASES`` ("lower" only when ``lower`` > 0, "rise" only
+        when ``rise`` > 0); the caller opens the gripper after "lower".
 
     Raises:
         UnreachableError: a line has no IK solution along the way.
-        ValueError: ``rise`` is not positive or ``lower`` is negative.
+        ValueError: ``rise`` or ``lower`` is negative.
     """
-    if not rise > 0 or lower < 0:
-        raise ValueError(f"rise must be > 0 m and lower >= 0 m, got {rise} and {lower}")
+    if not (rise >= 0 and lower >= 0):
+        raise ValueError(f"rise and lower must be >= 0 m, got {rise} and {lower}")
     q = joint_vector("q_place", q_place, limits.dof)
     q_home = joint_vector("q_home", q_home, limits.dof)
     phases = {}
@@ -73,12 +75,14 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
                                                line_limits=lines.limits("lower"),
                                                speed_scale=speed_scale)
         q = phases["lower"].q[-1]
-    top = _world_tcp(arm, q)
-    top[2, 3] += rise
-    phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt,
-                                         line_limits=lines.limits("rise"),
-                                         speed_scale=speed_scale)
-    phases["retreat"] = plan_segment(phases["rise"].q[-1], q_home, limits, dt,
+    if rise > 0:
+        top = _world_tcp(arm, q)
+        top[2, 3] += rise
+        phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt,
+                                             line_limits=lines.limits("rise"),
+                                             speed_scale=speed_scale)
+        q = phases["rise"].q[-1]
+    phases["retreat"] = plan_segment(q, q_home, limits, dt,
                                      speed_scale=speed_scale)
     return PickPlan(arm=arm, phases=phases, ik={})
 
@@ -91,7 +95,7 @@ def with_place(pick: PickPlan, q_home: npt.ArrayLike, rise: float, limits: Joint
 
     The straight lowering is chained onto the transfer: one trajectory, so there is no start
     check in between, where an arm carrying parts still lags the end of the fast transfer by
-    ~15 mrad. Phases: ``pick``'s up to "transfer", then "rise" and "retreat"; the caller opens
+    ~15 mrad. Phases: ``pick``'s up to "transfer", then ["rise",] "retreat"; the caller opens
     the gripper after "transfer".
 
     Raises:

@@ -35,8 +35,11 @@ class CycleConfig:
             opens: the transfer ends over the tray, clear of its walls, and a straight line
             lowers the hand to here (released from 0.22 m, 21 of 60 parts bounced out of the
             tray; from 0.12 m and lower none: benchmarks/tray_drop.py).
-        release_rise: straight rise of the open hand after a release into the tray [m], so
-            the fingers leave the released parts before the joint move home.
+        release_rise: straight rise of the open hand after a release into the tray [m]
+            before the joint move home; 0 (default) = none: the hand opens with the fingertips
+            ~5 cm above the tray's walls, the released part falls to the tray floor, and the
+            move home (the observe pose is above the tray) starts upwards (the staging
+            lay-down keeps its rise, ``VerifyConfig.clear_height``).
         lines: TCP speed and acceleration [m/s, m/s^2] of each straight line (descent, lift,
             raise, lowering, rise), gentle near the grasp.
         planner: planner parameters (the method adjusts its search, see ``GraspMethod``).
@@ -55,7 +58,7 @@ class CycleConfig:
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
     tray_release_height: float = 0.10
-    release_rise: float = 0.04
+    release_rise: float = 0.0
     lines: LineSpeeds = field(default_factory=LineSpeeds)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     staging: VerifyConfig = field(default_factory=VerifyConfig)
@@ -68,8 +71,8 @@ class CycleConfig:
         grasp_method(self.method)  # an unknown name fails here
         if not 0 < self.speed_scale <= 1 or self.max_candidates < 1:
             raise ValueError("speed_scale must be in (0, 1] and max_candidates >= 1")
-        if not (self.tray_release_height > 0 and self.release_rise > 0):
-            raise ValueError("tray_release_height and release_rise must be > 0 m, got "
+        if not (self.tray_release_height > 0 and self.release_rise >= 0):
+            raise ValueError("tray_release_height must be > 0 m and release_rise >= 0 m, got "
                              f"{self.tray_release_height} and {self.release_rise}")
 
     @property

@@ -128,8 +128,10 @@ class VerifiedCycle:
         return drop
 
     def _plan(self, grasp: Grasp, drop: Transform, lower: float | None,
-              from_staging: bool = False, rise_to: float | None = None) -> PickPlan:
-        """Pick ``grasp``; drop over ``drop``, or lay down ``lower`` [m] below it and go home.
+              from_staging: bool = False, rise_to: float | None = None,
+              into_tray: bool = False) -> PickPlan:
+        """Pick ``grasp``; drop over ``drop``, or lay down ``lower`` [m] below it and go home
+        (``into_tray``: ``drop`` is over the output tray, lower into it: ``CellOps.into_tray``).
 
         From the staging spot (a flat, open table) the pre-grasp and the lift are short and
         the hand then rises straight to ``rise_to`` (world z [m]: over the tray's walls, or
@@ -150,12 +152,15 @@ class VerifiedCycle:
         if lower is not None:  # the lowering is chained onto the transfer (with_place)
             pick = with_place(pick, q_home, self.verify.clear_height, ops.limits, lower=lower,
                               speed_scale=c.speed_scale, lines=c.lines)
+        elif into_tray:
+            pick = ops.into_tray(pick, q_home)
         ops.check_motion(pick)
         return pick
 
     def first_plan(self, grasps: list[Grasp], drop: Transform, lower: float | None,
                    exclude: list[npt.NDArray[np.float64]], from_staging: bool = False,
-                   rise_to: float | None = None) -> tuple[int, Grasp, PickPlan] | None:
+                   rise_to: float | None = None, into_tray: bool = False
+                   ) -> tuple[int, Grasp, PickPlan] | None:
         """The first candidate outside ``exclude``'s neighbourhoods with a full, checked plan."""
         t0 = time.perf_counter()
         try:
@@ -167,7 +172,8 @@ class VerifiedCycle:
                        for e in exclude):
                     continue
                 try:
-                    return rank, g, self._plan(g, drop, lower, from_staging, rise_to)
+                    return rank, g, self._plan(g, drop, lower, from_staging, rise_to,
+                                               into_tray)
                 except (UnreachableError, PlanningError) as e:
                     self.ops.event(f"grasp #{rank + 1} skipped: {e}")
                     self.last_skip = str(e)
@@ -226,10 +232,10 @@ class VerifiedCycle:
 
     def _repick_one(self, check: StagingCheck, attempt: int) -> Observation:
         """One pick of the single part from the staging spot into the tray; then the check."""
-        tray = self._tray_drop()
-        chosen = self.first_plan(self._staging_grasps(check.after, check), tray,
-                                 self.ops.tray_lowering(tray), [], from_staging=True,
-                                 rise_to=self.verify.surface_z + self.verify.tray_rise)
+        chosen = self.first_plan(self._staging_grasps(check.after, check), self._tray_drop(),
+                                 None, [], from_staging=True,
+                                 rise_to=self.verify.surface_z + self.verify.tray_rise,
+                                 into_tray=True)
         if chosen is None:
             self.ops.event(f"re-pick {attempt}: no reachable grasp on the part")
             return Observation("unreachable")

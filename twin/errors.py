@@ -13,6 +13,11 @@ class PileConfigError(TwinError, ValueError):
     """A pile request is invalid (unknown part kind, count, seed)."""
 
 
+class PartFileError(PileConfigError):
+    """A part file cannot be used: unreadable, missing keys, or geometry the twin or the hand
+    cannot take (self-intersecting, too short, too big for the bin or the hand)."""
+
+
 class CameraConfigError(TwinError, ValueError):
     """A camera request is invalid (resolution over the framebuffer, unknown camera)."""
 

@@ -27,10 +27,20 @@ from planner.presets import DEFAULT_PRESET
 from planner.presets import preset as planner_preset
 from twin.cell.poses import observe_pose_full
 from twin.cell.twin_wiring import twin_cycle
+from twin.errors import PartFileError
 from twin.sim.camera import CameraConfig
 from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
-from twin.sim.pile import PileConfig, PileKind, PileReport, make_pile, new_pile, pile_kind
+from twin.sim.part_set import part_set_identity, pile_label
+from twin.sim.pile import (
+    PILE_KINDS,
+    PileConfig,
+    PileKind,
+    PileReport,
+    make_pile,
+    new_pile,
+    pile_kind,
+)
 from twin.sim.redrop import redrop_parts
 from twin.sim.world import TwinWorld
 
@@ -64,6 +74,7 @@ class Trial:
     protocol: Protocol = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
     preset: str = DEFAULT_PRESET  # planner preset (planner.presets)
     physics_jitter: bool = False  # perturb each pile's physics from its seed (twin.sim.jitter)
+    parts_sha256: str = ""  # part_set_identity(pile).sha256 when the trial was made ("": unchecked)
 
 
 def pour_seed(seed: int, pick: int) -> int:
@@ -111,6 +122,7 @@ class PickRow:
     part_friction: float = 1.0
     part_mass: float = 1.0
     pad_friction: float = 1.0
+    parts_sha256: str = ""  # the pile's part set (twin.sim.part_set.part_set_identity)
 
 
 VERIFY_LABEL = "+verify"
@@ -154,6 +166,10 @@ def run_trial(trial: Trial) -> list[PickRow]:
     from twin.cell.run import move_to
     from twin.sim.driver import SimDriver
 
+    parts_sha = part_set_identity(trial.pile).sha256
+    if trial.parts_sha256 and parts_sha != trial.parts_sha256:
+        raise PartFileError(f"the part files of pile {pile_label(trial.pile)} changed since the "
+                            "trial was set up: rerun the bench")
     jitter = jitter_or_none(trial.physics_jitter)
     world, report = new_pile(PileConfig(kind=trial.pile, count=trial.count, seed=trial.seed,
                                         jitter=jitter))
@@ -181,7 +197,7 @@ def run_trial(trial: Trial) -> list[PickRow]:
                        "part_mass": round(draw.part_mass, 6),
                        "pad_friction": round(draw.pad_friction, 6)} if draw else {})
             r = cycle.run_once(k)
-            rows.append(PickRow(seed=trial.seed, pile=trial.pile, method=trial.method,
+            rows.append(PickRow(seed=trial.seed, pile=pile_label(trial.pile), method=trial.method,
                                 verify=trial.verify,
                                 trial=trial.trial, pick=k, outcome=r.outcome,
                                 n_lifted=r.n_lifted or 0, plan_ms=round(r.plan_ms, 3),
@@ -189,7 +205,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
                                 reason=(r.reason or "").replace("\n", " ")[:200],
                                 protocol=trial.protocol, tries=r.tries,
                                 verdict=r.verdict or "", delivered=r.delivered or 0,
-                                robot_s=round(r.sim_s, 3), preset=trial.preset, **scales))
+                                robot_s=round(r.sim_s, 3), preset=trial.preset,
+                                parts_sha256=parts_sha, **scales))
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
@@ -210,11 +227,14 @@ def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, pick
     planner_preset(preset)  # an unknown name fails here, before any trial runs
     out: list[Trial] = []
     for p_i, pile in enumerate(piles):
+        kind = pile_kind(pile)
+        sha = "" if kind in PILE_KINDS else part_set_identity(kind).sha256
         for t in range(n_trials):
             seed = seed0 + 1000 * p_i + t
-            out.extend(Trial(pile=pile_kind(pile), method=m, trial=t, seed=seed, picks=picks,
+            out.extend(Trial(pile=kind, method=m, trial=t, seed=seed, picks=picks,
                              verify=v, noise=noise, count=count, model=model,
-                             protocol=chosen, preset=preset, physics_jitter=physics_jitter)
+                             protocol=chosen, preset=preset, physics_jitter=physics_jitter,
+                             parts_sha256=sha)
                        for m in methods for v in checks)
     return out
 

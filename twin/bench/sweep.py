@@ -20,6 +20,7 @@ from twin.errors import TwinError, UsageError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
 from twin.scale.journal import Journal, JournalBusyError, key_text
+from twin.sim.part_set import pile_label
 from twin.versions import describe_drift, software_versions, version_differences
 
 log = logging.getLogger(__name__)
@@ -38,6 +39,8 @@ def trial_key(trial: Trial) -> dict[str, Any]:
     fields["method"] = variant_label(fields["method"], fields.pop("verify"))
     if not trial.physics_jitter:
         del fields["physics_jitter"]
+    if not trial.parts_sha256:  # built-in piles: keys as before part files existed
+        del fields["parts_sha256"]
     return {"job": "bench", **fields, "versions": software_versions()}
 
 
@@ -59,7 +62,8 @@ def _other_versions(found: dict[str, Any]) -> dict[str, tuple[str, str]]:
 
 def trial_name(trial: Trial) -> str:
     """A trial's name in reports."""
-    return f"bench {trial.pile} {variant_label(trial.method, trial.verify)} trial {trial.trial}"
+    label = variant_label(trial.method, trial.verify)
+    return f"bench {pile_label(trial.pile)} {label} trial {trial.trial}"
 
 
 def trial_jobs(trials: Sequence[Trial]) -> list[Job[list[PickRow]]]:

@@ -18,6 +18,7 @@ from twin.cell.twin_wiring import twin_cycle
 from twin.sim.camera import CameraConfig
 from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
+from twin.sim.part_set import part_set_identity, pile_label
 from twin.sim.pile import PileConfig, new_pile, pile_kind
 
 log = logging.getLogger(__name__)
@@ -30,10 +31,11 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
     world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed,
                                       jitter=jitter_or_none(cfg.physics_jitter)),
                            cfg.layout)  # the twin is built from the run's cell layout
-    log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", cfg.parts, cfg.count, cfg.seed,
+    label = pile_label(cfg.parts)
+    log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", label, cfg.count, cfg.seed,
              pile.in_bin, time.perf_counter() - t0)
     noise = DepthNoiseConfig() if cfg.noise else None
-    run_id, run_dir = new_run_dir(cfg, cfg.parts, cfg.method, f"s{cfg.seed}")
+    run_id, run_dir = new_run_dir(cfg, label, cfg.method, f"s{cfg.seed}")
     recorder = RunRecorder(run_dir, run_id, world, cfg.arm, stream=cfg.stream)
     # the recorder samples every body while the driver steps (lifted parts move too)
     driver = sim_driver(world, CameraConfig(noise=noise, noise_seed=cfg.seed),
@@ -45,6 +47,6 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
     write_summary(run_dir, summary, driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict(),
-                  **physics)
+                  parts={"kind": cfg.parts, **part_set_identity(cfg.parts).as_dict()}, **physics)
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)

@@ -23,6 +23,7 @@ from twin.cli.common import (
     writable_folder,
 )
 from twin.errors import UsageError
+from twin.sim.part_set import part_set_kind, pile_label
 from twin.sim.pile import PILE_KINDS
 from twin.versions import software_versions
 
@@ -32,7 +33,11 @@ log = logging.getLogger(__name__)
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``twin bench``."""
     p = sub.add_parser("bench", help="the paper's Table I protocol in the twin")
-    p.add_argument("--piles", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS)
+    p.add_argument("--piles", nargs="+", default=None, choices=PILE_KINDS,
+                   help="built-in pile kinds (default c s mixed, or none with --parts)")
+    p.add_argument("--parts", nargs="+", default=None, metavar="KIND_OR_FILE",
+                   help="one more pile kind: these part files (.json) or shipped parts "
+                        "(u_hook, spring) poured together in turn")
     p.add_argument("--methods", nargs="+", default=["graspability", "topology"],
                    choices=METHOD_NAMES)
     p.add_argument("--model", type=Path, default=None,
@@ -75,9 +80,12 @@ def run(args: argparse.Namespace) -> int:
     checks = (False, True) if args.verify else (False,)
     labels = [variant_label(m, v) for m in args.methods for v in checks]
     with usage():
+        piles = list(args.piles or ([] if args.parts else PILE_KINDS))
+        if args.parts:
+            piles.append(part_set_kind(args.parts))
         for m in args.methods:  # a bad model fails here, before any worker starts
             load_ranker(m, args.model)
-        trials = trials_for(args.piles, args.methods, args.trials, args.picks, args.seed,
+        trials = trials_for(piles, args.methods, args.trials, args.picks, args.seed,
                             noise=args.noise, count=args.count,
                             model=str(args.model) if args.model else None,
                             protocol=args.protocol, preset=args.preset, checks=checks,
@@ -100,15 +108,16 @@ def run(args: argparse.Namespace) -> int:
     rows = result.rows
     if rows:
         write_csv(rows, args.out / "picks.csv")
-        title = (f"twin bench --piles {' '.join(args.piles)} --trials {args.trials} --picks "
+        title = (f"twin bench{pile_flags(args)} --trials {args.trials} --picks "
                  f"{args.picks} --seed {args.seed} --preset {args.preset}"
                  f"{' --noise' if args.noise else ''}"
                  f"{' --physics-jitter' if args.physics_jitter else ''}"
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
                  f"{' --verify' if args.verify else ''}")
-        table = markdown_table(rows, args.piles, labels, title)
+        labelled = [pile_label(k) for k in piles]
+        table = markdown_table(rows, labelled, labels, title)
         (args.out / "table.md").write_text(f"{versions_header()}\n\n{table}")
-        bar_chart(rows, args.piles, labels, args.out / "success.png")
+        bar_chart(rows, labelled, labels, args.out / "success.png")
         print(table)
     resumed = f" ({result.resumed} trials from {JOURNAL})" if result.resumed else ""
     wrote = f"wrote {args.out}/picks.csv, table.md, success.png" if rows else "no rows to write"
@@ -120,6 +129,14 @@ def run(args: argparse.Namespace) -> int:
               "them; rerun the same command to retry only those")
         return 1
     return 0
+
+
+def pile_flags(args: argparse.Namespace) -> str:
+    """The ``--piles``/``--parts`` part of the command line in the table's title."""
+    flags = f" --piles {' '.join(args.piles)}" if args.piles else ""
+    if args.parts:
+        flags += f" --parts {' '.join(args.parts)}"
+    return flags or f" --piles {' '.join(PILE_KINDS)}"
 
 
 def versions_header() -> str:

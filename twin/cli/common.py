@@ -137,7 +137,10 @@ def writable_folder(folder: Path, flag: str) -> None:
 
 def add_pile_args(p: argparse.ArgumentParser) -> None:
     """``--parts``, ``--count`` and ``--seed`` of a twin pile."""
-    p.add_argument("--parts", default="mixed", help="pile kind: c, s or mixed (default mixed)")
+    p.add_argument("--parts", nargs="+", default=["mixed"], metavar="KIND_OR_FILE",
+                   help="pile kind: c, s or mixed (default mixed), or one or more part files "
+                        "(.json, models/parts/README.md) or shipped parts (u_hook, spring), "
+                        "poured together in turn")
     p.add_argument("--count", type=int, default=10, help="parts in the pile (default 10)")
     p.add_argument("--seed", type=int, default=0, help="pile seed, >= 0 (default 0)")
     add_physics_jitter_arg(p)

@@ -13,6 +13,7 @@ from planner.grasp.patches import PatchSpec
 from twin.cli.common import add_engine_args, engine_config, usage
 from twin.learn.dataset import DatasetConfig, generate
 from twin.scale.engine import RunStats
+from twin.sim.part_set import part_set_kind
 from twin.sim.pile import PILE_KINDS
 
 log = logging.getLogger(__name__)
@@ -32,8 +33,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "for real (default 5)")
     p.add_argument("--no-probe", dest="probe", action="store_false",
                    help="label only the real pick, not every candidate from a snapshot")
-    p.add_argument("--kinds", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS,
-                   help="pile kinds, in turn (default c s mixed)")
+    p.add_argument("--kinds", nargs="+", default=None, choices=PILE_KINDS,
+                   help="built-in pile kinds, in turn (default c s mixed, or none with --parts)")
+    p.add_argument("--parts", nargs="+", default=None, metavar="KIND_OR_FILE",
+                   help="one more pile kind, in turn with --kinds: these part files (.json) or "
+                        "shipped parts (u_hook, spring) poured together")
     p.add_argument("--patch-px", type=int, default=PatchSpec().size_px,
                    help=f"patch side [px] at {PatchSpec().pitch * 1e3:.1f} mm/px "
                         f"(default {PatchSpec().size_px})")
@@ -46,9 +50,12 @@ def run(args: argparse.Namespace) -> int:
     """Generate the dataset (skipping shards already written) and print its counts."""
     engine = engine_config(args)
     with usage():
+        kinds = list(args.kinds or ([] if args.parts else PILE_KINDS))
+        if args.parts:
+            kinds.append(part_set_kind(args.parts))
         cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks,
                             count=args.count, top_n=args.top_n, probe=args.probe,
-                            kinds=tuple(args.kinds), noise=args.noise,
+                            kinds=tuple(kinds), noise=args.noise,
                             patch=PatchSpec(size_px=args.patch_px))
     bar = tqdm(total=cfg.piles, unit="pile", desc="dataset")
     totals = {"samples": 0, "positive": 0, "fresh": 0}

@@ -31,6 +31,7 @@ from twin.cli.common import (
     usage,
 )
 from twin.errors import UsageError
+from twin.sim.part_set import part_set_kind, pile_label
 
 log = logging.getLogger(__name__)
 ROBOT = NextageConfig(host="robot-pc")  # the driver's defaults, shown in --help
@@ -190,10 +191,12 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
         camera_dir=args.camera_dir, camera_loop=args.camera_loop, handeye=args.handeye,
         confirmed=args.confirm_real)
     layout = {"layout": load_cell_layout(args.cell)} if args.cell is not None else {}
+    # the twin's parts, checked against the run's bin and hand (unused on a real cell)
+    parts = part_set_kind(args.parts, layout.get("layout")) if args.driver == "sim" else "mixed"
     return PickRunConfig(driver=args.driver, method=args.method, preset=args.preset,
                          arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
-                         stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,
+                         stream=_stream(args), parts=parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real,
                          physics_jitter=args.physics_jitter, **layout)
 
@@ -244,7 +247,8 @@ def run(args: argparse.Namespace) -> int:
 
         rr.init(APP_ID, spawn=False)
         rr.spawn(port=9876, connect=False, executable_path=str(viewer_executable()))
-    label = f"pick {args.parts}/{args.method}" if cfg.driver == "sim" else f"pick {cfg.driver}"
+    label = (f"pick {pile_label(cfg.parts)}/{args.method}" if cfg.driver == "sim"
+             else f"pick {cfg.driver}")
     bar = ProgressBar(args.cycles, label)
     try:
         report = run_pick(cfg, ranker.rank if ranker is not None else None, (bar,))
@@ -252,7 +256,7 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
     if report.summary is not None:
         if cfg.driver == "sim":
-            header = (f"twin pick --parts {args.parts} --count {args.count} --method "
+            header = (f"twin pick --parts {' '.join(args.parts)} --count {args.count} --method "
                       f"{args.method} --preset {args.preset} --seed {args.seed} --arm {args.arm}"
                       f"{' --noise' if args.noise else ''}"
                       f"{' --physics-jitter' if args.physics_jitter else ''}")

@@ -27,7 +27,8 @@ from twin.scale.jobs import Job
 from twin.sim.camera import CameraConfig, SimDepthCamera
 from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
-from twin.sim.pile import PILE_KINDS, PileConfig, new_pile, pile_kind
+from twin.sim.part_set import part_set_kind, pile_label
+from twin.sim.pile import PILE_KINDS, PileConfig, new_pile
 from twin.sim.tangle import PileTangle, TanglePile, combine, tangle_pile
 
 log = logging.getLogger(__name__)
@@ -44,7 +45,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run_pile)
 
     t = sub.add_parser("tangle", help="measure how often lifting a top part drags others")
-    t.add_argument("--parts", nargs="+", default=list(PILE_KINDS), choices=PILE_KINDS)
+    t.add_argument("--parts", nargs="+", default=list(PILE_KINDS), metavar="KIND_OR_FILE",
+                   help="pile kinds, each measured on its own: c, s, mixed, shipped parts "
+                        "(u_hook, spring) or part files (.json) (default c s mixed)")
     t.add_argument("--seeds", type=seed_range, default=range(10),
                    help="N or A:B, at least one seed (default 10)")
     t.add_argument("--top", type=positive_int, default=3,
@@ -79,25 +82,27 @@ def save_depth_frame(frame, path_stem: Path) -> list[Path]:  # frame: DepthFrame
 def run_pile(args: argparse.Namespace) -> int:
     """Make one pile, save depth files and a picture of the cell."""
     with usage():
-        cfg = PileConfig(kind=args.parts, count=args.count, seed=args.seed,
+        kind = part_set_kind(args.parts)
+        cfg = PileConfig(kind=kind, count=args.count, seed=args.seed,
                          jitter=jitter_or_none(args.physics_jitter))
+    label = pile_label(kind)
     writable_folder(args.out, "--out")  # before the pour, not a traceback after it
     t0 = time.perf_counter()
     world, report = new_pile(cfg)
-    log.info("pile %s x%d seed %d poured in %.2f s", args.parts, args.count, args.seed,
+    log.info("pile %s x%d seed %d poured in %.2f s", label, args.count, args.seed,
              time.perf_counter() - t0)
     noise = DepthNoiseConfig() if args.noise else None
     with SimDepthCamera(world, CameraConfig(width=args.width, height=args.height, noise=noise,
                                             noise_seed=args.seed)) as cam:
         frame = cam.capture()
-    stem = args.out / f"pile_{args.parts}_{args.seed:04d}"
+    stem = args.out / f"pile_{label}_{args.seed:04d}"
     written = save_depth_frame(frame, stem)
     with mujoco.Renderer(world.model, height=600, width=800) as r:
         r.update_scene(world.data, camera="overview")
         rgb = r.render()
     picture = args.out / f"{stem.name}_cell.jpg"  # not a depth file: twin plan skips it
     cv2.imwrite(str(picture), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    print(f"pile {args.parts} x{args.count} seed {args.seed}: {report.in_bin} parts in the bin, "
+    print(f"pile {label} x{args.count} seed {args.seed}: {report.in_bin} parts in the bin, "
           f"lost {len(report.lost)}, settled in {report.settle_wall_s:.2f} s wall")
     if report.physics is not None:
         print(f"  physics jitter: {report.physics.as_dict()}")
@@ -110,9 +115,11 @@ def run_tangle(args: argparse.Namespace) -> int:
     """Print the drag rate per pile kind (one job per pile, on the chosen engine)."""
     engine = engine_config(args)
     with usage():
-        specs = [TanglePile(kind=pile_kind(kind), seed=seed, top_k=args.top, count=args.count)
-                 for kind in args.parts for seed in args.seeds]
-    jobs = [Job(name=f"tangle {s.kind} pile", seed=s.seed, fn=tangle_pile, arg=s) for s in specs]
+        kinds = list(dict.fromkeys(part_set_kind([k]) for k in args.parts))
+        specs = [TanglePile(kind=kind, seed=seed, top_k=args.top, count=args.count)
+                 for kind in kinds for seed in args.seeds]
+    jobs = [Job(name=f"tangle {pile_label(s.kind)} pile", seed=s.seed, fn=tangle_pile, arg=s)
+            for s in specs]
     results: dict[int, PileTangle] = {}
     bar = tqdm(total=len(jobs), unit="pile", desc="tangle")
 
@@ -128,11 +135,11 @@ def run_tangle(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(f"{'pile':6} {'lifts':>5} {'dragged':>7} {'rate':>6} {'extra parts':>11} {'lost':>4}")
-    for kind in args.parts:
+    for kind in kinds:
         s = combine(kind, [results[i] for i, spec in enumerate(specs)
                            if spec.kind == kind and i in results])
-        print(f"{kind:6} {s.lifts:5d} {s.dragged:7d} {s.drag_rate:6.0%} {s.extra_parts:11d} "
-              f"{s.lost:4d}")
+        print(f"{pile_label(kind):6} {s.lifts:5d} {s.dragged:7d} {s.drag_rate:6.0%} "
+              f"{s.extra_parts:11d} {s.lost:4d}")
     for line in stats.lines():
         print(line)
     return 1 if stats.failed else 0

@@ -42,6 +42,7 @@ from twin.cell.outcome import CycleResult
 from twin.errors import TwinError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
+from twin.sim.part_set import part_set_identity
 from twin.sim.pile import PILE_KINDS, PileKind, pile_kind
 from twin.versions import software_versions
 
@@ -91,8 +92,10 @@ class DatasetConfig:
     def __post_init__(self) -> None:
         if min(self.piles, self.picks, self.count, self.top_n) < 1 or self.seed < 0:
             raise ValueError("piles, picks, count and top_n must be >= 1 and seed >= 0")
-        if not self.kinds or any(k not in PILE_KINDS for k in self.kinds):
-            raise ValueError(f"kinds must be among {PILE_KINDS}, got {self.kinds}")
+        if not self.kinds:
+            raise ValueError(f"kinds must be among {PILE_KINDS} or part sets, got none")
+        for k in self.kinds:
+            pile_kind(k)  # an unknown kind or a bad part file fails here (PileConfigError)
 
     def pile(self, i: int) -> tuple[int, PileKind]:
         """(seed, kind) of pile ``i``."""
@@ -105,7 +108,10 @@ class DatasetConfig:
                 "kind": kind, "picks": self.picks, "count": self.count, "top_n": self.top_n,
                 "probe": self.probe, "noise": self.noise, "arm": self.arm,
                 "patch": self.patch.as_dict(), "features": list(FEATURES),
-                "versions": software_versions()}
+                "versions": software_versions(),
+                # a user's part set: its files' hashes (built-in kinds: shards as before)
+                **({} if kind in PILE_KINDS
+                   else {"parts_sha256": part_set_identity(kind).sha256})}
 
 
 @dataclass(frozen=True, slots=True)
@@ -374,6 +380,7 @@ def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, Any]:
                    "top_n": cfg.top_n, "probe": cfg.probe, "kinds": list(cfg.kinds),
                    "noise": cfg.noise, "arm": cfg.arm},
         "seeds": [p["seed"] for p in piles],
+        "parts": {k: part_set_identity(k).as_dict() for k in dict.fromkeys(cfg.kinds)},
         "counts": {"samples": n, "positive": pos, "negative": n - pos, "outcomes": outcomes,
                    "skipped": skipped},
         "label_balance": round(pos / n, 6) if n else None,

@@ -17,7 +17,8 @@ import numpy as np
 import numpy.typing as npt
 from dm_control import mjcf
 
-from twin.errors import PileConfigError
+from twin.errors import PartFileError
+from twin.sim.part_check import check_hand, parse_part
 from twin.sim.paths import PARTS_DIR, require
 
 PART_KINDS: dict[str, str] = {"c": "c_shape", "s": "s_shape"}
@@ -71,8 +72,10 @@ class PartShape:
 
     @property
     def thickness(self) -> float:
-        """Extent [m] along the part normal when lying flat."""
-        return self.diameter if self.section == "circle" else self.height
+        """Extent [m] along the part normal (z) when lying flat: the section for a flat part,
+        plus the centreline's own z extent for a 3-D one (a coil spring on its side)."""
+        section = self.diameter if self.section == "circle" else self.height
+        return float(np.ptp(self.centreline[:, 2])) + section
 
     @property
     def bounding_radius(self) -> float:
@@ -85,39 +88,71 @@ def _segment_volumes(pts: npt.NDArray[np.float64], area: float) -> npt.NDArray[n
     return np.linalg.norm(np.diff(pts, axis=0), axis=1) * area
 
 
-def load_shape(kind: str, parts_dir: Path = PARTS_DIR) -> PartShape:
-    """Load a part shape by kind ("c", "s") or by file stem ("c_shape")."""
+def part_file(kind: str, parts_dir: Path = PARTS_DIR) -> Path:
+    """The JSON file of a part kind: "c"/"s", a file stem in ``parts_dir`` ("u_hook") or a path
+    to a user's part file ("my/hook.json").
+
+    Raises:
+        PartFileError: no such file.
+    """
     stem = PART_KINDS.get(kind, kind)
+    if stem.endswith(".json") or "/" in stem or "\\" in stem:
+        path = Path(stem).expanduser()
+        if not path.is_file():
+            raise PartFileError(f"part file {kind}: no such file")
+        return path.resolve()
     path = parts_dir / f"{stem}.json"
     if not path.is_file():
         known = sorted(set(PART_KINDS) | {p.stem for p in parts_dir.glob("*.json")})
-        raise PileConfigError(f"unknown part kind {kind!r}; valid kinds: {', '.join(known)}")
-    data = json.loads(require(path).read_text())
-    pts = np.asarray(data["centreline_mm"], dtype=np.float64) / 1000.0
-    sec = data["section"]
-    section: Literal["circle", "rect"]
-    if sec["type"] == "circle":
-        section, diameter, height = "circle", sec["diameter"] / 1000.0, sec["diameter"] / 1000.0
-        area = np.pi * diameter**2 / 4
-    elif sec["type"] == "rect":
-        section, diameter, height = "rect", sec["width"] / 1000.0, sec["height"] / 1000.0
-        area = diameter * height
-    else:
-        raise PileConfigError(f"{path}: section type must be 'circle' or 'rect'")
+        raise PartFileError(f"unknown part kind {kind!r}; valid kinds: {', '.join(known)}, "
+                            "or a part file (.json)")
+    return path
+
+
+def load_shape(kind: str, parts_dir: Path = PARTS_DIR) -> PartShape:
+    """Load and check a part shape by kind ("c", "s"), file stem ("c_shape") or file path.
+
+    Raises:
+        PartFileError: unknown kind, unreadable file, or a part the twin cannot use
+            (``twin.sim.part_check``; the message is one line and says why).
+    """
+    path = part_file(kind, parts_dir)
+    try:
+        data = json.loads(require(path).read_text())
+    except (OSError, UnicodeDecodeError) as e:
+        raise PartFileError(f"part file {path}: cannot be read ({e})") from None
+    except json.JSONDecodeError as e:
+        raise PartFileError(f"part file {path}: not JSON ({e.msg}, line {e.lineno})") from None
+    return shape_from_data(data, str(path))
+
+
+def shape_from_data(data: object, source: str) -> PartShape:
+    """A checked PartShape from a part file's parsed JSON (``source`` names it in errors).
+
+    Raises:
+        PartFileError: missing or malformed keys, or geometry the twin cannot use.
+    """
+    spec = parse_part(data, source)
+    pts = spec.centreline_mm / 1000.0
+    section = spec.section
+    diameter, height = spec.width_mm / 1000.0, spec.height_mm / 1000.0
+    area = np.pi * diameter**2 / 4 if section == "circle" else diameter * height
     # Centre on the centre of mass (segment midpoints weighted by volume) so that the free
     # joint's origin is the COM and spawn rotations do not swing the part around.
     vol = _segment_volumes(pts, area)
     com = ((pts[1:] + pts[:-1]) / 2 * vol[:, None]).sum(0) / vol.sum()
-    return PartShape(
-        name=data["name"],
+    shape = PartShape(
+        name=spec.name,
         centreline=pts - com,
         section=section,
         diameter=diameter,
         height=height,
-        density=float(data["density_kg_m3"]),
-        rgba=tuple(data.get("rgba", (0.8, 0.6, 0.3, 1.0))),
+        density=spec.density,
+        rgba=spec.rgba,
         data_origin=-com,
     )
+    check_hand(shape, source)
+    return shape
 
 
 def part_mjcf(shape: PartShape, model_name: str) -> mjcf.RootElement:

@@ -17,19 +17,27 @@ import numpy.typing as npt
 from planner.layout import CellLayout
 from twin.errors import PileConfigError
 from twin.sim.jitter import PhysicsDraw, PhysicsJitterConfig, apply_jitter, draw_jitter
+from twin.sim.part_set import BUILTIN_PILES, check_part_set, pile_parts
 from twin.sim.parts import PART_KINDS
 from twin.sim.world import TwinWorld
 
-PileKind = Literal["c", "s", "mixed"]
-PILE_KINDS: tuple[PileKind, ...] = ("c", "s", "mixed")
+PileKind = str
+"""A pile kind: one of :data:`PILE_KINDS`, or a part set of part kinds and part files joined
+by "+" (``twin.sim.part_set.part_set_kind``)."""
+PILE_KINDS: tuple[PileKind, ...] = tuple(BUILTIN_PILES)  # ("c", "s", "mixed")
 
 
 def pile_kind(name: str) -> PileKind:
-    """``name`` as a pile kind; raises PileConfigError for anything but "c", "s", "mixed"."""
-    for kind in PILE_KINDS:
-        if name == kind:
-            return kind
-    raise PileConfigError(f"unknown pile kind {name!r}; valid: {', '.join(PILE_KINDS)}")
+    """``name`` as a pile kind: "c", "s", "mixed", or a part set whose parts all load and fit
+    the default cell's bin and hand.
+
+    Raises:
+        PileConfigError: an unknown kind (``PartFileError``: a part that cannot be used).
+    """
+    if name in PILE_KINDS:
+        return name
+    check_part_set(name)
+    return name
 
 
 MAX_PARTS = 30  # more than this does not lie in one layer-ish pile in a 0.395 x 0.478 m bin
@@ -40,7 +48,8 @@ class PileConfig:
     """How a pile is made.
 
     Attributes:
-        kind: "c", "s" or "mixed" (alternating kinds, order shuffled by the seed).
+        kind: "c", "s" or "mixed" (alternating kinds, order shuffled by the seed), or a part
+            set (``twin.sim.part_set``; several parts alternate as in "mixed").
         count: number of parts (the paper uses 10).
         seed: non-negative seed; the same seed gives the same pile on the same build.
         pattern: "cluster" pours from a small patch; "spread" scatters over the bin.
@@ -65,9 +74,10 @@ class PileConfig:
     jitter: PhysicsJitterConfig | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in PILE_KINDS:
+        if not isinstance(self.kind, str) or (self.kind not in PILE_KINDS
+                                               and not all(pile_parts(self.kind))):
             raise PileConfigError(
-                f"unknown pile kind {self.kind!r}; valid: {', '.join(PILE_KINDS)}")
+                f"unknown pile kind {self.kind!r}; valid: {', '.join(PILE_KINDS)} or part files")
         if isinstance(self.count, bool) or not isinstance(self.count, int | np.integer):
             raise PileConfigError(f"count must be an integer, got {self.count!r}")
         if not 1 <= self.count <= MAX_PARTS:
@@ -104,10 +114,14 @@ class PileReport:
 
 
 def part_kinds_for(kind: PileKind, count: int, seed: int) -> tuple[str, ...]:
-    """Kinds of the ``count`` part slots: all one kind, or alternating for "mixed"."""
+    """Kinds of the ``count`` part slots: all one kind, or the parts of "mixed" or of a part
+    set in turn, the order shuffled by ``seed``."""
     if kind in PART_KINDS:
         return (kind,) * count
-    kinds = np.array(["c", "s"] * (count // 2 + 1))[:count]
+    parts = pile_parts(kind)
+    if len(parts) == 1:
+        return parts * count
+    kinds = np.array(list(parts) * (count // len(parts) + 1))[:count]
     rng = np.random.default_rng([seed, 1])
     return tuple(str(k) for k in rng.permutation(kinds))
 

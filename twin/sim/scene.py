@@ -20,6 +20,7 @@ from dm_control import mjcf
 from planner.layout import CellLayout, default_cell_layout
 from planner.nextage import JOINTS
 from twin.sim.cell_mjcf import apply_layout
+from twin.sim.part_check import check_fits_bin
 from twin.sim.parts import PartShape, load_shape, part_mjcf
 from twin.sim.paths import CELL_XML, GRIPPER_XML, NEXTAGE_XML, require
 
@@ -105,6 +106,8 @@ def _compose(part_kinds: Sequence[str], layout: CellLayout
     lifter = arena.worldbody.add("body", name="lifter", mocap=True, pos=[0, 0, 3.0])
     lifter.add("site", name="lifter", size=[0.005], group=4)
     shapes = {kind: load_shape(kind) for kind in set(part_kinds)}
+    for kind, shape in shapes.items():
+        check_fits_bin(shape, layout, kind)  # a user's part file may not fit this cell's bin
     frames, links, welds = [], [], []
     for i, kind in enumerate(part_kinds):
         part = part_mjcf(shapes[kind], f"part{i}")

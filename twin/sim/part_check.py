@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -35,8 +35,18 @@ from planner.gripper import GRIPPER
 from planner.layout import CellLayout
 from twin.errors import PartFileError
 
-if TYPE_CHECKING:
-    from twin.sim.parts import PartShape
+
+class PartShape(Protocol):
+    """What the checks read of a ``twin.sim.parts.PartShape`` (in metres)."""
+
+    @property
+    def centreline(self) -> npt.NDArray[np.float64]: ...  # (N, 3) nodes [m]
+    @property
+    def diameter(self) -> float: ...  # wire diameter or strip width [m]
+    @property
+    def height(self) -> float: ...  # strip height or wire diameter [m]
+    @property
+    def thickness(self) -> float: ...  # extent along z lying flat [m]
 
 MIN_POINTS = 3
 MAX_POINTS = 200

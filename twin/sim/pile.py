@@ -18,7 +18,7 @@ from planner.layout import CellLayout
 from twin.errors import PileConfigError
 from twin.sim.jitter import PhysicsDraw, PhysicsJitterConfig, apply_jitter, draw_jitter
 from twin.sim.part_set import BUILTIN_PILES, check_part_set, pile_parts
-from twin.sim.parts import PART_KINDS
+from twin.sim.parts import PART_KINDS, part_file
 from twin.sim.world import TwinWorld
 
 PileKind = str
@@ -74,10 +74,16 @@ class PileConfig:
     jitter: PhysicsJitterConfig | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.kind, str) or (self.kind not in PILE_KINDS
-                                               and not all(pile_parts(self.kind))):
-            raise PileConfigError(
-                f"unknown pile kind {self.kind!r}; valid: {', '.join(PILE_KINDS)} or part files")
+        if not isinstance(self.kind, str):
+            raise PileConfigError(f"pile kind must be a string, got {self.kind!r}")
+        if self.kind not in PILE_KINDS:
+            try:  # only that the files exist: build_cell loads and checks them
+                for part in pile_parts(self.kind):
+                    part_file(part)
+            except PileConfigError as e:
+                raise PileConfigError(
+                    f"unknown pile kind {self.kind!r}; valid: {', '.join(PILE_KINDS)}, or part "
+                    f"kinds and part files joined by '+' ({e})") from None
         if isinstance(self.count, bool) or not isinstance(self.count, int | np.integer):
             raise PileConfigError(f"count must be an integer, got {self.count!r}")
         if not 1 <= self.count <= MAX_PARTS:

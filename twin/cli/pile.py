@@ -134,12 +134,14 @@ def run_tangle(args: argparse.Namespace) -> int:
         stats = run_jobs(jobs, engine, finished)
     finally:
         bar.close()
-    print(f"{'pile':6} {'lifts':>5} {'dragged':>7} {'rate':>6} {'extra parts':>11} {'lost':>4}")
+    print(f"{'pile':6} {'lifts':>5} {'dragged':>7} {'rate':>6} {'extra parts':>11} {'lost':>4} "
+          f"{'linked pairs/pile':>17}")
     for kind in kinds:
         s = combine(kind, [results[i] for i, spec in enumerate(specs)
                            if spec.kind == kind and i in results])
+        per = s.linked_pairs / s.piles if s.piles else 0.0
         print(f"{pile_label(kind):6} {s.lifts:5d} {s.dragged:7d} {s.drag_rate:6.0%} "
-              f"{s.extra_parts:11d} {s.lost:4d}")
+              f"{s.extra_parts:11d} {s.lost:4d} {per:17.2f}")
     for line in stats.lines():
         print(line)
     return 1 if stats.failed else 0

@@ -1,7 +1,8 @@
 """Ground truth the real cell does not have: which parts a lift took along, and which are held.
 
 Two uses: scoring a pick (after the gripper lifted), and measuring how tangled a pile is
-(lift one part alone by a kinematic weld, count the parts that come along).
+(lift one part alone by a kinematic weld, count the parts that come along; or, without moving
+anything, the linking integral between the parts' true centrelines).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from planner.grasp.writhe import gli
 from twin.sim.world import TwinWorld
 
 LIFTED_RISE = 0.05  # m; a part counts as lifted when its COM rose this much (lift is 0.15 m)
@@ -106,3 +108,42 @@ def weld_lift(world: TwinWorld, i: int, height: float = 0.15, duration: float = 
     report = lift_report(world, z0, arm=None)
     d.eq_active[eq] = 0
     return report
+
+
+def part_centrelines(world: TwinWorld) -> list[npt.NDArray[np.float64]]:
+    """Every part's centreline (its shape file's polyline) in the world frame: (N_i, 3) [m]."""
+    d = world.data
+    out = []
+    for p, shape in zip(world.parts, world.cell.part_shapes, strict=True):
+        rot = d.xmat[p.link].reshape(3, 3)
+        out.append(d.xpos[p.link] + shape.centreline @ rot.T)
+    return out
+
+
+LINKED = 0.5
+"""Pair linking at or above which two parts count as linked: a wire crossing over another
+gives at most about 0.5 and cancels as it leaves, a hook around it adds up; the two C rings
+hooked through each other of ``twin.sim.fixtures.interlocked_c_pair`` give 0.58."""
+
+
+def pair_linking(world: TwinWorld) -> npt.NDArray[np.float64]:
+    """How much every two parts' true centrelines wind around each other (ground truth).
+
+    Entry (i, j) is |sum of the signed Gaussian linking integrals| over all edge pairs of
+    parts i and j (``planner.grasp.writhe.gli``, here on the shape files' polylines where the
+    planner has image segments): 1 for two closed rings linked once, about 0 for parts apart
+    or lying across each other without hooking (their crossings cancel).
+
+    Returns:
+        (N, N) symmetric, zero diagonal, dimensionless.
+    """
+    mujoco.mj_kinematics(world.model, world.data)
+    lines = part_centrelines(world)
+    n = len(lines)
+    out = np.zeros((n, n))
+    for i in range(n):
+        a0, a1 = lines[i][:-1, None, :], lines[i][1:, None, :]
+        for j in range(i + 1, n):
+            b0, b1 = lines[j][None, :-1, :], lines[j][None, 1:, :]
+            out[i, j] = out[j, i] = abs(float(gli(a0, a1, b0, b1, signed=True).sum()))
+    return out

@@ -13,7 +13,7 @@ from typing import Literal, TypedDict, Unpack
 
 import numpy as np
 
-from twin.sim.oracle import top_parts, weld_lift
+from twin.sim.oracle import LINKED, pair_linking, top_parts, weld_lift
 from twin.sim.pile import PileConfig, PileKind, new_pile
 
 
@@ -28,6 +28,9 @@ class TangleStats:
         extra_parts: total other parts brought along.
         lost: parts lost through the floor or out of the bin while settling.
         settle_wall_s: median wall time [s] to settle one pile.
+        piles: number of piles.
+        linked_pairs: pairs of parts in the bin linked by the oracle (``pair_linking`` >=
+            ``LINKED``) after the pour, summed over the piles.
     """
 
     kind: str
@@ -36,6 +39,8 @@ class TangleStats:
     extra_parts: int
     lost: int
     settle_wall_s: float
+    piles: int = 0
+    linked_pairs: int = 0
 
     @property
     def drag_rate(self) -> float:
@@ -73,6 +78,7 @@ class PileTangle:
     extra_parts: int
     lost: int
     settle_wall_s: float
+    linked_pairs: int = 0
 
 
 def tangle_pile(spec: TanglePile, **pile_kwargs: Unpack[PileOptions]) -> PileTangle:
@@ -82,6 +88,9 @@ def tangle_pile(spec: TanglePile, **pile_kwargs: Unpack[PileOptions]) -> PileTan
     world, report = new_pile(PileConfig(kind=spec.kind, count=spec.count, seed=spec.seed,
                                         **pile_kwargs))
     lifts = dragged = extra = 0
+    inside = world.parts_in_bin()
+    link = pair_linking(world)[np.ix_(inside, inside)]
+    linked = int(np.triu(link >= LINKED, k=1).sum())
     state = world.snapshot()
     for i in top_parts(world, spec.top_k, candidates=world.parts_in_bin()):
         world.restore(state)
@@ -92,7 +101,7 @@ def tangle_pile(spec: TanglePile, **pile_kwargs: Unpack[PileOptions]) -> PileTan
         extra += len(others)
     world.restore(state)
     return PileTangle(lifts=lifts, dragged=dragged, extra_parts=extra, lost=len(report.lost),
-                      settle_wall_s=report.settle_wall_s)
+                      settle_wall_s=report.settle_wall_s, linked_pairs=linked)
 
 
 def combine(kind: str, piles: Iterable[PileTangle]) -> TangleStats:
@@ -103,7 +112,8 @@ def combine(kind: str, piles: Iterable[PileTangle]) -> TangleStats:
                        dragged=sum(p.dragged for p in piles),
                        extra_parts=sum(p.extra_parts for p in piles),
                        lost=sum(p.lost for p in piles),
-                       settle_wall_s=float(np.median(walls)) if walls else 0.0)
+                       settle_wall_s=float(np.median(walls)) if walls else 0.0,
+                       piles=len(piles), linked_pairs=sum(p.linked_pairs for p in piles))
 
 
 def measure_tangle(kind: PileKind, seeds: Iterable[int], top_k: int = 3, count: int = 10,

@@ -36,9 +36,9 @@ def _seeds(text: str) -> range:
     return range(a, b)
 
 
-def run_job(job: tuple[int, bool, str, str]) -> list[dict[str, object]]:
+def run_job(job: tuple[int, bool, str, str, str]) -> list[dict[str, object]]:
     """One fresh pile; a row per staging check."""
-    seed, noise, method, mode = job
+    seed, noise, method, mode, kind = job
     from twin.cell.observer import CycleObserverBase
     from twin.cell.poses import observe_pose_full
     from twin.cell.run import move_to
@@ -48,7 +48,7 @@ def run_job(job: tuple[int, bool, str, str]) -> list[dict[str, object]]:
     from twin.sim.noise import DepthNoiseConfig
     from twin.sim.pile import PileConfig, new_pile
 
-    world, _ = new_pile(PileConfig(kind="mixed", count=10, seed=seed))
+    world, _ = new_pile(PileConfig(kind=kind, count=10, seed=seed))
     rows: list[dict[str, object]] = []
 
     class Truth(CycleObserverBase):
@@ -126,15 +126,21 @@ def main() -> int:
     p.add_argument("--method", default="topology-rerank")
     p.add_argument("--mode", choices=("candidates", "cycles"), default="candidates")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--parts", nargs="+", default=["mixed"], metavar="KIND_OR_FILE",
+                   help="pile kind or part files, as twin pile --parts (default mixed)")
     p.add_argument("--out", type=Path, default=Path("logs/verifier_study"))
     args = p.parse_args()
     if set(args.seeds) & set(TUNING):
         print("warning: these seeds overlap the tuning seeds 30000-30999", file=sys.stderr)
-    jobs = [(s, args.noise, args.method, args.mode) for s in args.seeds]
+    from twin.sim.part_set import part_set_kind, pile_label
+
+    kind = part_set_kind(args.parts)
+    jobs = [(s, args.noise, args.method, args.mode, kind) for s in args.seeds]
     t0 = time.perf_counter()
     rows: list[dict[str, object]] = []
     args.out.mkdir(parents=True, exist_ok=True)
-    tag = f"{args.seeds.start}_{args.seeds.stop}{'_noise' if args.noise else ''}"
+    tag = (f"{'' if kind == 'mixed' else pile_label(kind) + '_'}{args.seeds.start}_"
+           f"{args.seeds.stop}{'_noise' if args.noise else ''}")
     partial = args.out / f"checks_{tag}.partial.jsonl"
     with mp.get_context("spawn").Pool(args.workers) as pool, partial.open("w") as sink:
         for i, part in enumerate(pool.imap(run_job, jobs)):
@@ -147,7 +153,7 @@ def main() -> int:
     partial.replace(args.out / f"checks_{tag}.jsonl")
     laid = [r for r in rows if r["stage"] == "laid"]
     print(f"## Verifier study ({args.mode}), seeds {args.seeds.start}-{args.seeds.stop - 1}, "
-          f"{'noise' if args.noise else 'clean depth'}, {args.method}, "
+          f"{'noise' if args.noise else 'clean depth'}, {args.method}, {pile_label(kind)} piles, "
           f"{time.perf_counter() - t0:.0f} s\n")
     print("### Checks after a lay-down\n")
     print(confusion(laid))

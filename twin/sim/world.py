@@ -59,7 +59,7 @@ class PartHandle:
 
     Attributes:
         index: slot index.
-        kind: "c" or "s".
+        kind: part kind: "c", "s", a shipped shape's stem or a part file's path.
         body: free (root) body id; its qpos position is the part's centre of mass.
         link: id of the child body that carries the geoms and the mass.
         qpos: qpos address of its free joint (7 values: pos, quat wxyz).

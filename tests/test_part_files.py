@@ -20,6 +20,7 @@ from twin.sim.part_set import part_set_identity, part_set_kind, pile_label, pile
 from twin.sim.parts import load_shape
 from twin.sim.paths import PARTS_DIR
 from twin.sim.pile import PileConfig, part_kinds_for
+from twin.sim.tangle import TanglePile, tangle_pile
 
 SHIPPED = ("c", "s", "u_hook", "spring")
 
@@ -184,3 +185,14 @@ def test_a_pile_and_a_pick_of_a_user_part_file_end_to_end(tmp_path, capsys):
     assert summary["parts"]["sha256"] == part_set_identity("u_hook").sha256
     assert summary["parts"]["parts"][0]["name"] == "u_hook"
     assert len(summary["cycles"]) == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape,seeds", [("u_hook", range(4)), ("spring", range(6))])
+def test_the_shipped_example_shapes_tangle_in_the_twin(shape, seeds):
+    # twin tangle --parts u_hook spring --seeds 20: 45 % and 17 % of lone top-part lifts drag
+    # another part along (README, "Entanglement of the twin's piles")
+    piles = [tangle_pile(TanglePile(kind=shape, seed=s, top_k=3)) for s in seeds]
+    assert sum(p.lost for p in piles) == 0
+    assert sum(p.dragged for p in piles) >= 1  # a lift of one part brought another along
+    assert sum(p.linked_pairs for p in piles) >= 1  # and the true centrelines wind

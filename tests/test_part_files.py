@@ -196,3 +196,15 @@ def test_the_shipped_example_shapes_tangle_in_the_twin(shape, seeds):
     assert sum(p.lost for p in piles) == 0
     assert sum(p.dragged for p in piles) >= 1  # a lift of one part brought another along
     assert sum(p.linked_pairs for p in piles) >= 1  # and the true centrelines wind
+
+
+def test_the_camera_check_allows_a_taller_single_part_only_for_thicker_parts():
+    from twin.cell.poses import staging_config
+    from twin.cell.twin_wiring import staging_for_parts
+
+    base = staging_config("larm")
+    cs = [load_shape("c"), load_shape("s"), load_shape("u_hook")]
+    assert staging_for_parts(base, cs) is base  # C, S and the 6 mm U-hook: as calibrated
+    spring = load_shape("spring")  # lies 28 mm high, 18 mm more than the C ring
+    tall = staging_for_parts(base, [*cs, spring]).tall_height
+    assert tall == pytest.approx(base.tall_height + spring.thickness - 0.010)

@@ -5,6 +5,7 @@ shared cycle modules know no simulator.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,6 +16,7 @@ from planner.config import PlannerConfig
 from planner.layout import ARMS, CellLayout
 from planner.nextage import ArmName
 from planner.presets import DEFAULT_PRESET, preset
+from planner.verify.config import VerifyConfig
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.judges import LiftVerdict
@@ -24,6 +26,7 @@ from twin.cell.poses import drop_pose, observe_pose, staging_config
 from twin.cell.strategy import strategy_for
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.oracle import lift_report
+from twin.sim.parts import PartShape
 from twin.sim.world import TwinWorld
 
 
@@ -57,6 +60,18 @@ class OracleJudge:
         return LiftVerdict(n_lifted=report.n_lifted, held=len(report.held), lifted=report.lifted)
 
 
+def staging_for_parts(cfg: VerifyConfig, shapes: Sequence[PartShape]) -> VerifyConfig:
+    """``cfg`` with its "one part lying flat is never taller" bound raised for parts that lie
+    higher than the thickest calibrated kind (the C ring's 10 mm): by the difference, so a
+    lone 28 mm coil spring is not taken for a part standing in another. Parts no thicker
+    than C and S leave ``cfg`` as it is."""
+    calibrated = max(m.thickness for m in cfg.kinds.values())
+    thickest = max((s.thickness for s in shapes), default=0.0)
+    if thickest <= calibrated:
+        return cfg
+    return dataclasses.replace(cfg, tall_height=cfg.tall_height + thickest - calibrated)
+
+
 def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "larm", *,
                verify: bool, planner: PlannerConfig | None = None,
                rerank: Ranker | None = None, observers: Sequence[CycleObserver] = (),
@@ -77,7 +92,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
         raise ValueError(f"arm must be larm or rarm, got {arm!r}")
     side: ArmName = arm
     cfg = CycleConfig(method=method, arm=side, planner=planner or preset(DEFAULT_PRESET),
-                      staging=staging_config(side, layout), layout=layout)
+                      staging=staging_for_parts(staging_config(side, layout),
+                                                world.cell.part_shapes), layout=layout)
     return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),
                      drop_pose(side, layout), strategy=strategy_for(verify), ranker=rerank,
                      motion_check=CellCollisionChecker(world).check, observers=observers)

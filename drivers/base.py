@@ -119,6 +119,40 @@ class CellDriver(Protocol):
         """Stop all motion now and hold position."""
 
 
+@dataclass(frozen=True, slots=True)
+class Wrench:
+    """A wrist force/torque reading, averaged while the arm holds still.
+
+    Attributes:
+        arm: which wrist.
+        force: (3,) force [N] in the sensor frame (what the hand and its load exert).
+        torque: (3,) torque [Nm] in the sensor frame.
+        samples: readings averaged.
+        window: how long the arm held still while they were taken [s] (robot time).
+    """
+
+    arm: Arm
+    force: npt.NDArray[np.float64]
+    torque: npt.NDArray[np.float64]
+    samples: int
+    window: float
+
+
+@runtime_checkable
+class ForceSensing(Protocol):
+    """A cell whose wrists carry force/torque sensors (optional: a cell without them does not
+    implement it, and the pick cycle then skips the load check)."""
+
+    def has_wrist_sensor(self, arm: Arm) -> bool:
+        """True if ``arm``'s wrist has a sensor this driver reads."""
+
+    def measure_wrench(self, arm: Arm, window: float) -> Wrench:
+        """Hold the arm still for ``window`` [s] and average its wrist sensor over it.
+
+        Raises SensorUnavailableError if the arm has no sensor or no reading arrived.
+        """
+
+
 def validate_trajectories(trajectories: Sequence[JointTrajectory], q_now: npt.NDArray[np.float64],
                           speed_scale: float = 1.0, start_tolerance: float = START_TOLERANCE
                           ) -> float:

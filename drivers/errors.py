@@ -22,3 +22,7 @@ class ExecutionFault(DriverError):
 
     The driver has stopped the robot; it does not resume by itself.
     """
+
+
+class SensorUnavailableError(DriverError):
+    """A sensor the cycle asked for is not fitted, or sent no reading in time."""

@@ -30,6 +30,9 @@
       <!-- SMC body, 25 mm along the approach axis -->
       <geom name="body" size="0.042 0.02 0.0125" pos="0 0 0.0795" mass="0.25"/>
       <site name="tcp" pos="0 0 0.158"/>
+      <!-- wrist force/torque sensor frame at the flange (a Dynpick-like F/T between the tool
+           changer and the wrist): it reads what the hand and its load weigh on the arm -->
+      <site name="ft" pos="0 0 0"/>
       <body name="finger_left">
         <joint name="finger_left" class="finger" axis="1 0 0"/>
         <geom name="finger_left" class="finger" size="0.004 0.0125 0.033" pos="0.004 0 0.125" mass="0.03"/>
@@ -58,6 +61,11 @@
     <!-- The two fingers are coupled, like a rack-and-pinion pneumatic gripper. -->
     <joint joint1="finger_left" joint2="finger_right" solimp="0.95 0.99 0.001" solref="0.005 1"/>
   </equality>
+
+  <sensor>
+    <force name="ft_force" site="ft"/>
+    <torque name="ft_torque" site="ft"/>
+  </sensor>
 
   <actuator>
     <!--

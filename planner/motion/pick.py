@@ -127,3 +127,32 @@ def plan_pick(
     phases["retreat"] = plan_segment(drop_ik.q, q_home, limits, dt, speed_scale=speed_scale)
     return PickPlan(arm=arm, phases=phases,
                     ik={"grasp": grasp_ik, "pregrasp": pregrasp_ik, "drop": drop_ik})
+
+
+def plan_transfer(
+    arm: ArmName,
+    q_from: npt.ArrayLike,
+    world_T_drop: Transform,
+    q_home: npt.ArrayLike,
+    limits: JointLimits,
+    *,
+    use_torso: bool = True,
+    speed_scale: float = 1.0,
+    ik_config: IKConfig = IKConfig(),  # noqa: B008 (frozen, immutable)
+    dt: float = CONTROL_PERIOD,
+) -> PickPlan:
+    """The end of a pick decided after the lift: "transfer" from ``q_from`` (7,) [rad] (the
+    hand holding its part above the bin) to ``world_T_drop`` (4, 4), and "retreat" to
+    ``q_home`` (7,) [rad].
+
+    Raises:
+        UnreachableError: no IK solution at the drop pose.
+        PlanningError: any other planning failure.
+    """
+    q_from = joint_vector("q_from", q_from, limits.dof)
+    q_home = joint_vector("q_home", q_home, limits.dof)
+    drop_ik = solve_grasp_ik(arm, world_T_drop, q_from, use_torso, config=ik_config)
+    return PickPlan(arm=arm, phases={
+        "transfer": plan_segment(q_from, drop_ik.q, limits, dt, speed_scale=speed_scale),
+        "retreat": plan_segment(drop_ik.q, q_home, limits, dt, speed_scale=speed_scale)},
+        ik={"drop": drop_ik})

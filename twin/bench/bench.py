@@ -64,6 +64,7 @@ class Trial:
     protocol: Protocol = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
     preset: str = DEFAULT_PRESET  # planner preset (planner.presets)
     physics_jitter: bool = False  # perturb each pile's physics from its seed (twin.sim.jitter)
+    load_check: bool = True  # verified picks weigh each lift with the wrist sensor
 
 
 def pour_seed(seed: int, pick: int) -> int:
@@ -111,6 +112,7 @@ class PickRow:
     part_friction: float = 1.0
     part_mass: float = 1.0
     pad_friction: float = 1.0
+    load_check: bool = True
 
 
 VERIFY_LABEL = "+verify"
@@ -172,7 +174,7 @@ def run_trial(trial: Trial) -> list[PickRow]:
             rerank = ranker.rank  # same candidates, learned order
         cycle = twin_cycle(world, driver, trial.method, trial.arm,
                            planner=planner_preset(trial.preset), rerank=rerank,
-                           verify=trial.verify)
+                           verify=trial.verify, load_check=trial.load_check)
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
                 report = repour(world, trial, k)
@@ -189,7 +191,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
                                 reason=(r.reason or "").replace("\n", " ")[:200],
                                 protocol=trial.protocol, tries=r.tries,
                                 verdict=r.verdict or "", delivered=r.delivered or 0,
-                                robot_s=round(r.sim_s, 3), preset=trial.preset, **scales))
+                                robot_s=round(r.sim_s, 3), preset=trial.preset,
+                                load_check=trial.load_check, **scales))
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
@@ -201,7 +204,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
 def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
                seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
                protocol: str = "redrop", preset: str = DEFAULT_PRESET,
-               checks: Sequence[bool] = (False,), physics_jitter: bool = False) -> list[Trial]:
+               checks: Sequence[bool] = (False,), physics_jitter: bool = False,
+               load_check: bool = True) -> list[Trial]:
     """All trials: every method once per camera-check setting in ``checks`` (in that order);
     seeds depend on pile and trial only (shared by methods and settings)."""
     chosen = next((p for p in PROTOCOLS if p == protocol), None)
@@ -214,7 +218,8 @@ def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, pick
             seed = seed0 + 1000 * p_i + t
             out.extend(Trial(pile=pile_kind(pile), method=m, trial=t, seed=seed, picks=picks,
                              verify=v, noise=noise, count=count, model=model,
-                             protocol=chosen, preset=preset, physics_jitter=physics_jitter)
+                             protocol=chosen, preset=preset, physics_jitter=physics_jitter,
+                             load_check=load_check)
                        for m in methods for v in checks)
     return out
 

@@ -32,12 +32,15 @@ def trial_key(trial: Trial) -> dict[str, Any]:
     """Everything that fixes a trial's rows (the journal key): its settings and the versions.
 
     The camera check stays in the key as the method's label suffix, as journals written
-    before ``verify`` was a field have it; ``physics_jitter`` enters only when on.
+    before ``verify`` was a field have it; ``physics_jitter`` enters only when on, and
+    ``load_check`` only when off.
     """
     fields = dataclasses.asdict(trial)
     fields["method"] = variant_label(fields["method"], fields.pop("verify"))
     if not trial.physics_jitter:
         del fields["physics_jitter"]
+    if trial.load_check:
+        del fields["load_check"]
     return {"job": "bench", **fields, "versions": software_versions()}
 
 

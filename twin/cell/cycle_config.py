@@ -9,6 +9,7 @@ from planner.config import PlannerConfig
 from planner.grasp.methods import grasp_method
 from planner.layout import CellLayout, default_cell_layout
 from planner.verify.config import VerifyConfig
+from planner.verify.load import LoadConfig
 from twin.cell.recovery import RecoveryConfig
 
 
@@ -35,6 +36,8 @@ class CycleConfig:
         recovery: what a verified cycle does when a check fails.
         layout: the cell (the bin's rim and interior; default: the shipped
             ``config/cell.toml``).
+        load: the wrist load check of verified picks (None: not checked; it also needs a
+            driver with a wrist force sensor on the picking arm).
     """
 
     method: str = "topology"
@@ -49,6 +52,7 @@ class CycleConfig:
     staging: VerifyConfig = field(default_factory=VerifyConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     layout: CellLayout = field(default_factory=default_cell_layout)
+    load: LoadConfig | None = None
 
     def __post_init__(self) -> None:
         if self.arm not in ("larm", "rarm"):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from drivers.base import CellDriver, GripperCommand, GripperState
+from drivers.base import CellDriver, ForceSensing, GripperCommand, GripperState
 from drivers.errors import DriverError
 from planner.errors import UnreachableError
 from planner.grasp.grasps import PlanResult
@@ -24,6 +24,7 @@ from planner.grasp.methods import GraspMethod, grasp_method
 from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.types import DepthFrame, Transform
+from planner.verify.load import LoadReading, judge_load, payload_kg
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.joints import arm_q7
 from twin.cell.judges import LiftJudge, LiftVerdict
@@ -49,6 +50,24 @@ class RobotTime:
     def add(self, seconds: float) -> None:
         """Count ``seconds`` more."""
         self.s += seconds
+
+
+@dataclass(frozen=True, slots=True)
+class Grasped:
+    """What a grasp came to, at the top of its lift.
+
+    Attributes:
+        closed: the closed gripper's state (its width).
+        verdict: the lift judge's verdict (None when not judged).
+        load: the wrist load check at the top of the lift (None when not weighed).
+        tare: (3,) the wrist force [N] with the open hand at the pre-grasp (None when not
+            weighed): a later ``CellOps.weigh`` compares against it.
+    """
+
+    closed: GripperState
+    verdict: LiftVerdict | None
+    load: LoadReading | None
+    tare: npt.NDArray[np.float64] | None
 
 
 class CellOps:
@@ -191,26 +210,49 @@ class CellOps:
             o.on_gripper(self.cfg.arm, command, state)
         return state
 
-    def grasp(self, pick: PickPlan, clock: RobotTime, *, judged: bool = True
-              ) -> tuple[GripperState, LiftVerdict | None]:
-        """Open, approach, descend, close and lift; (the closed gripper's state, lift verdict).
+    def can_weigh(self) -> bool:
+        """True if this cycle checks loads and the picking arm's wrist has a force sensor."""
+        d = self.driver
+        return (self.cfg.load is not None and isinstance(d, ForceSensing)
+                and d.has_wrist_sensor(self.cfg.arm))
+
+    def _wrench_force(self, clock: RobotTime) -> npt.NDArray[np.float64]:
+        assert self.cfg.load is not None and isinstance(self.driver, ForceSensing)
+        wrench = self.driver.measure_wrench(self.cfg.arm, self.cfg.load.window)
+        clock.add(wrench.window)
+        return wrench.force
+
+    def grasp(self, pick: PickPlan, clock: RobotTime, *, judged: bool = True,
+              weighed: bool = False) -> Grasped:
+        """Open, approach, descend, close and lift.
 
         ``judged``: the lift judge snapshots before the descent and judges at the top of the
-        lift (the verdict goes to the observers); else the verdict is None.
+        lift (the verdict goes to the observers). ``weighed`` (and ``can_weigh()``): the wrist
+        sensor is tared at the pre-grasp and read at the top of the lift (``load``).
         """
+        weigh = weighed and self.can_weigh()
         self.gripper("open")
         self.run_phases(pick, ("approach",), clock)
+        tare = self._wrench_force(clock) if weigh else None
         if judged:
             self.judge.before_pick()
         self.run_phases(pick, ("descend",), clock)
         closed = self.gripper("close")
         self.run_phases(pick, ("lift",), clock)
+        load = self.weigh(tare, clock) if tare is not None else None
         if not judged:
-            return closed, None
+            return Grasped(closed, None, load, tare)
         verdict = self.judge.after_lift(self.cfg.arm, closed.width)
         for o in self.observers:
             o.on_verdict(verdict, closed.width)
-        return closed, verdict
+        return Grasped(closed, verdict, load, tare)
+
+    def weigh(self, tare: npt.NDArray[np.float64], clock: RobotTime) -> LoadReading:
+        """Hold still, read the wrist and judge the load against ``tare`` (3,) [N]."""
+        assert self.cfg.load is not None
+        load = judge_load(payload_kg(tare, self._wrench_force(clock)), self.cfg.load)
+        self.event(load.describe())
+        return load
 
     def release(self, pick: PickPlan, clock: RobotTime, before: Sequence[str],
                 after: Sequence[str]) -> None:

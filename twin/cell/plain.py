@@ -74,7 +74,8 @@ class PlainPicking:
         t0 = time.perf_counter()
         clock = RobotTime()
         try:
-            closed, verdict = ops.grasp(pick, clock)
+            grasped = ops.grasp(pick, clock)
+            closed, verdict = grasped.closed, grasped.verdict
             assert verdict is not None
             if not probe:
                 clock.add(self._finish(ops, pick, closed.width))

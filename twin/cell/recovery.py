@@ -13,7 +13,12 @@ It touches no driver, no simulator and no file, so every rule is a table row in
 - the staging-clear rule: a staging spot that is not empty (before the cycle, or after a pick
   counted more than one part) is picked back into the bin, at most ``max_clear_picks`` times;
   if it is still not empty, the cycle ends as a fault (the cell needs an operator);
-- one part counted: it is re-picked into the output tray (``repick_attempts`` tries).
+- one part counted: it is re-picked into the output tray (``repick_attempts`` tries);
+- the load check at the top of the lift ("weighed"): "several" drops the load back into the bin
+  at once (no lay-down, nothing to clear; the pile changed, so the next plan uses a fresh
+  frame), "none" is an empty grasp caught before the transfer; both count as a try. A load
+  that is surely one part (weighed twice) may go straight to the tray ("delivered"): the
+  cycle ends in success with no lay-down.
 
 The executor is ``twin.cell.verified.VerifiedPicking``; it announces the ``announce`` steps to
 the observers in order, then does what ``kind`` says.
@@ -27,10 +32,12 @@ from typing import Literal
 
 Verdict = Literal["none", "one", "several"]
 VERDICTS: tuple[Verdict, ...] = ("none", "one", "several")
-RecoveryAction = Literal["retry", "return_to_bin", "fresh_frame", "repick", "clear_staging"]
+RecoveryAction = Literal["retry", "return_to_bin", "fresh_frame", "repick", "clear_staging",
+                         "deliver"]
 Stage = Literal["start", "picking", "clearing", "repicking"]
 ActionKind = Literal["plan", "lay_down", "clear", "repick", "finish"]
-ObservationKind = Literal["checked", "no_grasp", "unreachable", "chosen"]
+ObservationKind = Literal["checked", "weighed", "delivered", "no_grasp", "unreachable",
+                          "chosen"]
 CANNOT_CLEAR = "the staging spot cannot be cleared: the cell needs an operator"
 
 
@@ -68,7 +75,8 @@ class Recovery:
 
     Attributes:
         action: "retry" (next candidate), "return_to_bin", "fresh_frame", "repick" (the single
-            part from staging to the tray) or "clear_staging".
+            part from staging to the tray), "clear_staging" or "deliver" (a load weighed as
+            surely one part, straight to the tray).
         reason: why.
     """
 
@@ -106,7 +114,10 @@ class Observation:
     """What the step the policy asked for came to.
 
     Attributes:
-        kind: "checked" (a camera check of the staging spot: ``verdict``), "no_grasp" (the
+        kind: "checked" (a camera check of the staging spot: ``verdict``), "weighed" (the
+            load check at the top of a bin lift said ``verdict`` "none" or "several" and the
+            load went back into the bin; "one" goes on to the lay-down), "delivered" (the
+            load weighed surely one part and went straight to the tray), "no_grasp" (the
             bin plan has no grasp: ``reason`` is the planner's), "unreachable" (no candidate
             has a checked plan) or "chosen" (a bin candidate has one).
         verdict: the check's verdict (kind "checked" only).
@@ -177,8 +188,10 @@ def next_action(state: RecoveryState, observation: Observation,
     """
     cfg = cfg or RecoveryConfig()
     kind, verdict = observation.kind, observation.verdict
-    if kind == "checked" and verdict is None:
-        raise ValueError("a 'checked' observation needs its verdict")
+    if kind in ("checked", "weighed") and verdict is None:
+        raise ValueError(f"a {kind!r} observation needs its verdict")
+    if kind == "weighed" and (state.stage != "picking" or verdict == "one"):
+        raise ValueError("a load check ends a bin lift early only with 'none' or 'several'")
     if state.stage == "start":
         if kind != "checked":
             raise ValueError(f"the cycle starts with a staging check, not {kind!r}")
@@ -208,6 +221,17 @@ def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Act
     if obs.kind == "chosen":
         return Action(kind="lay_down", state=dataclasses.replace(
             state, tries=state.tries + 1, on_frame=state.on_frame + 1))
+    if obs.kind == "delivered":
+        outcome = "success" if state.tries == 1 else "success_after_retry"
+        return _finish(state, outcome,
+                       f"one part weighed and delivered, no lay-down (try {state.tries})")
+    if obs.kind == "weighed" and obs.verdict == "several":
+        return _plan_or_give_up(
+            dataclasses.replace(state, several=True, on_frame=0), cfg, exclude_last=True,
+            fresh_frame=True, announce=(
+                Recovery("return_to_bin", "the wrist weighed more than one part: dropped back "
+                         "into the bin at the lift"),
+                Recovery("fresh_frame", "the pile changed")))
     if obs.verdict == "one":
         return Action(kind="repick", state=dataclasses.replace(state, stage="repicking",
                                                                repicks=1))
@@ -216,7 +240,9 @@ def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Act
             state, stage="clearing", several=True, clear_picks=1, clearing_after="several"),
             announce=(Recovery("return_to_bin", "more than one part counted"),),
             exclude_last=True)
-    announce = [Recovery("retry", "nothing counted on the staging spot (empty grasp)")]
+    announce = [Recovery("retry", "nothing counted on the staging spot (empty grasp)"
+                         if obs.kind == "checked" else
+                         "nothing in the hand at the top of the lift (empty grasp)")]
     fresh = state.on_frame >= cfg.fresh_frame_after
     if fresh:
         announce.append(Recovery("fresh_frame", f"{state.on_frame} tries on one frame"))

@@ -62,6 +62,8 @@ class PickRunConfig:
         verify: check every pick with the bin camera at the staging spot and recover
             (default ``DEFAULT_VERIFY``).
         physics_jitter: perturb the twin's physics, drawn from the pile seed (sim only).
+        load_check: verified picks weigh each lift with the wrist force sensor and drop a
+            load of nothing or of more than one part back at once (needs a sensor on the arm).
         real: real-cell settings (``driver == "nextage"`` only).
         layout: the cell (``--cell FILE``; default: the shipped ``config/cell.toml``).
     """
@@ -80,6 +82,7 @@ class PickRunConfig:
     noise: bool = False
     verify: bool = DEFAULT_VERIFY
     physics_jitter: bool = False
+    load_check: bool = True
     real: RealCellConfig = field(default_factory=RealCellConfig)
     layout: CellLayout = field(default_factory=default_cell_layout)
 

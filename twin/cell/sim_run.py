@@ -41,7 +41,8 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
     with driver:
         move_to(driver, observe_pose_full(cfg.layout))
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
-                           rerank=ranker, observers=(recorder, *observers), verify=cfg.verify)
+                           rerank=ranker, observers=(recorder, *observers), verify=cfg.verify,
+                           load_check=cfg.load_check)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
     write_summary(run_dir, summary, driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict(),

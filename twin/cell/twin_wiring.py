@@ -15,6 +15,7 @@ from planner.config import PlannerConfig
 from planner.layout import ARMS, CellLayout
 from planner.nextage import ArmName
 from planner.presets import DEFAULT_PRESET, preset
+from planner.verify.load import LoadConfig
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.judges import LiftVerdict
@@ -60,7 +61,7 @@ class OracleJudge:
 def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "larm", *,
                verify: bool, planner: PlannerConfig | None = None,
                rerank: Ranker | None = None, observers: Sequence[CycleObserver] = (),
-               layout: CellLayout | None = None) -> PickCycle:
+               layout: CellLayout | None = None, load_check: bool = True) -> PickCycle:
     """The twin's pick cycle for grasp method ``method`` (``planner.grasp.methods``).
 
     The oracle judges every lift, the twin collision-checks every planned motion, and
@@ -69,6 +70,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
     ``verify`` picks the camera-checked strategy (the oracle then only measures what reached
     the tray); the caller says which: its default lives in ``twin.cell.run_config``. The
     cell's geometry is the twin's own layout (``layout``, if given, must be that one).
+    ``load_check``: verified picks weigh each lift with the wrist force sensor, against the
+    nominal masses of the twin's part kinds (their definitions, not the perturbed physics).
     """
     if layout is not None and layout != world.layout:
         raise ValueError("twin_cycle: the layout differs from the one the twin was built from")
@@ -77,7 +80,9 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
         raise ValueError(f"arm must be larm or rarm, got {arm!r}")
     side: ArmName = arm
     cfg = CycleConfig(method=method, arm=side, planner=planner or preset(DEFAULT_PRESET),
-                      staging=staging_config(side, layout), layout=layout)
+                      staging=staging_config(side, layout), layout=layout,
+                      load=LoadConfig(part_masses=world.nominal_part_masses())
+                      if verify and load_check else None)
     return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),
                      drop_pose(side, layout), strategy=strategy_for(verify), ranker=rerank,
                      motion_check=CellCollisionChecker(world).check, observers=observers)

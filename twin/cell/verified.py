@@ -5,7 +5,10 @@ The sequence of one cycle (the ``VerifiedPicking`` strategy):
 
 1. Plan on the bin frame; take the first reachable candidate outside the neighbourhoods that
    already failed on this frame.
-2. Pick it and lay what came up on the staging spot (a free, flat table area in the bin
+2. Pick it. At the top of the lift the wrist load check (if the arm has a force sensor) and
+   the finger gap may already tell "nothing" or "more than one": the hand then opens over the
+   bin at once and the policy goes on from there (no transfer, nothing to clear). Else
+   lay what came up on the staging spot (a free, flat table area in the bin
    camera's view), then go home, out of the view.
 3. Capture and count with ``planner.verify`` (the frame before the lay-down is the reference;
    the robot is masked by projecting its own geometry).
@@ -36,15 +39,15 @@ from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
 from planner.motion.ik import top_down_grasp_pose
-from planner.motion.pick import PickPlan, plan_pick
+from planner.motion.pick import PickPlan, plan_pick, plan_transfer
 from planner.motion.place import plan_place
 from planner.motion.trajectory import chain
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
 from twin.cell.joints import arm_q7
-from twin.cell.ops import CellOps, RobotTime
-from twin.cell.outcome import CycleResult, Outcome, cycle_result
+from twin.cell.ops import CellOps, Grasped, RobotTime
+from twin.cell.outcome import EMPTY_WIDTH, CycleResult, Outcome, cycle_result
 from twin.cell.recovery import (
     Action,
     Observation,
@@ -56,6 +59,18 @@ from twin.cell.recovery import (
 from twin.cell.staging_check import StagingCheck, check_staging
 
 STAGING_GRASP_GAP_PX = 12  # re-pick grasps this close to the counted pixels are tried first
+TRAY_LOWER = 0.05  # m; a part delivered by its weight is lowered this far into the tray
+
+
+def early_verdict(grasped: Grasped) -> Verdict | None:
+    """What the top of a bin lift already tells, before any transfer: the load check's "none"
+    or "several", or "none" when the measured finger gap closed on nothing; None: lay it
+    down and let the camera count."""
+    if grasped.load is not None and grasped.load.verdict != "one":
+        return grasped.load.verdict
+    if grasped.closed.measured and grasped.closed.width < EMPTY_WIDTH:
+        return "none"
+    return None
 
 
 class VerifiedPicking:
@@ -181,14 +196,64 @@ class VerifiedCycle:
         finally:
             self.motion_ms += (time.perf_counter() - t0) * 1e3
 
-    def lay_down(self, pick: PickPlan) -> float:
-        """Execute a pick that lays its parts on the staging spot; returns the closed width."""
-        closed, verdict = self.ops.grasp(pick, self.clock)
-        assert verdict is not None
-        self.n_lifted = verdict.n_lifted
+    def lay_down(self, pick: PickPlan) -> Observation | None:
+        """Execute a pick that lays its parts on the staging spot (None: laid down, the camera
+        check comes next), unless the top of the lift already tells it failed: then the load
+        goes back into the bin and the observation says why ("weighed")."""
+        grasped = self.ops.grasp(pick, self.clock, weighed=True)
+        assert grasped.verdict is not None
+        self.n_lifted = grasped.verdict.n_lifted
+        early = early_verdict(grasped)
+        if early is not None:
+            self._drop_back(pick, early)
+            return Observation("weighed", verdict=early)
+        self.ops.run_phases(pick, ("raise",), self.clock)
+        if self._deliver_by_load(grasped):
+            return Observation("delivered")
         # the transfer ends with the straight lowering
-        self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))
-        return closed.width
+        self.ops.release(pick, self.clock, ("transfer",), ("rise", "retreat"))
+        return None
+
+    def _deliver_by_load(self, grasped: Grasped) -> bool:
+        """Take a load that weighs surely one part, at the top of the lift and again high over
+        the bin (where a part hooked to it would hang too), straight to the tray. False: it is
+        not sure, or the tray is out of reach; the lay-down and the camera decide."""
+        load_cfg = self.ops.cfg.load
+        if (load_cfg is None or not load_cfg.deliver_sure or grasped.load is None
+                or grasped.tare is None or not grasped.load.sure):
+            return False
+        if not self.ops.weigh(grasped.tare, self.clock).sure:
+            return False
+        c = self.ops.cfg
+        try:
+            plan = plan_transfer(c.arm, arm_q7(self.ops.driver.read_joints(), c.arm),
+                                 self._tray_drop(), self.ops.home, self.ops.limits,
+                                 speed_scale=c.speed_scale)
+            # lower into the tray, open, rise straight out: the part is set down, not
+            # dropped, and a ring caught on a finger is not swung away by the retreat
+            place = plan_place(c.arm, plan.phases["transfer"].q[-1], self.ops.home,
+                               self.verify.clear_height, self.ops.limits, lower=TRAY_LOWER,
+                               speed_scale=c.speed_scale)
+            plan = PickPlan(arm=plan.arm, ik=plan.ik, phases={
+                "transfer": chain([plan.phases["transfer"], place.phases["lower"]]),
+                "rise": place.phases["rise"], "retreat": place.phases["retreat"]})
+            self.ops.check_motion(plan)
+        except (UnreachableError, PlanningError) as e:
+            self.ops.event(f"load says one part, but the tray is out of reach ({e}): lay down")
+            return False
+        self._recover(Recovery("deliver", "the wrist weighed surely one part: to the tray"))
+        self.ops.release(plan, self.clock, ("transfer",), ("rise", "retreat"))
+        return True
+
+    def _drop_back(self, pick: PickPlan, verdict: Verdict) -> None:
+        """Open over the bin at the top of the lift (what hangs from the hand falls back where
+        it came from), rise empty to the transfer height, go home and capture the changed
+        pile."""
+        self.ops.event(f"load check: {verdict}; the hand opens over the bin at the lift")
+        self.ops.gripper("open")
+        self.ops.run_phases(pick, ("raise",), self.clock)
+        self.clock.add(self.ops.go_home())
+        self.latest = self.capture()
 
     def _deliver(self, pick: PickPlan) -> None:
         """Execute a plain pick (approach ... transfer, open, retreat) into ``pick``'s drop."""
@@ -297,7 +362,10 @@ class VerifiedCycle:
                     rank_done = chosen[0]
                     ops.show_motion(chosen[2])
                     before = self.latest
-                    self.lay_down(chosen[2])
+                    early = self.lay_down(chosen[2])
+                    if early is not None:
+                        obs = early
+                        continue
                     obs = self._checked("laid", before)
                     last = self.last_check.verdict
                 elif action.kind == "clear":

@@ -52,6 +52,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="also run every method with the camera check and recovery (a verify "
                         f"column; labelled <method>{variant_label('', True)} in the tables) on "
                         "the very same piles, and report them paired")
+    p.add_argument("--no-load-check", dest="load_check", action="store_false",
+                   help="verified picks do not weigh each lift with the wrist force sensor "
+                        "(the camera alone decides)")
     add_engine_args(p, "trial: pile, trial, method")
     p.add_argument("--out", type=Path, default=Path("logs/bench"),
                    help=f"results folder; finished trials are kept in its {JOURNAL}, and a "
@@ -81,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
                             noise=args.noise, count=args.count,
                             model=str(args.model) if args.model else None,
                             protocol=args.protocol, preset=args.preset, checks=checks,
-                            physics_jitter=args.physics_jitter)
+                            physics_jitter=args.physics_jitter, load_check=args.load_check)
     done: list[PickRow] = []
     bar = tqdm(total=len(trials) * args.picks, unit="pick", desc="bench")
     t0 = time.perf_counter()
@@ -105,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
                  f"{' --noise' if args.noise else ''}"
                  f"{' --physics-jitter' if args.physics_jitter else ''}"
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
-                 f"{' --verify' if args.verify else ''}")
+                 f"{' --verify' if args.verify else ''}"
+                 f"{' --no-load-check' if not args.load_check else ''}")
         table = markdown_table(rows, args.piles, labels, title)
         (args.out / "table.md").write_text(f"{versions_header()}\n\n{table}")
         bar_chart(rows, args.piles, labels, args.out / "success.png")

@@ -79,6 +79,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="count every pick with the bin camera at the staging spot and recover "
                         f"(default {'on' if DEFAULT_VERIFY else 'off'}; --no-verify drops "
                         "whatever was lifted into the tray)")
+    p.add_argument("--load-check", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --verify: weigh each lift with the wrist force sensor and drop "
+                        "nothing-or-several back into the bin at once (default on; needs a "
+                        "sensor on the picking arm, see docs/real-robot.md)")
     p.add_argument("--cell", type=Path, default=None, metavar="FILE",
                    help="cell layout TOML: bin, table, trays, staging spots (default "
                         f"{default_cell_file().name}, the twin's cell; format: "
@@ -195,7 +199,8 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real,
-                         physics_jitter=args.physics_jitter, **layout)
+                         physics_jitter=args.physics_jitter, load_check=args.load_check,
+                         **layout)
 
 
 class ProgressBar(CycleObserverBase):

@@ -23,9 +23,10 @@ from drivers.base import (
     GripperCommand,
     GripperState,
     JointState,
+    Wrench,
     validate_trajectories,
 )
-from drivers.errors import ExecutionFault, NotConnectedError
+from drivers.errors import ExecutionFault, NotConnectedError, SensorUnavailableError
 from planner.gripper import GRIPPER
 from planner.nextage import JOINT_BY_NAME, JOINT_NAMES
 from planner.types import DepthFrame, Intrinsics, JointTrajectory
@@ -39,6 +40,8 @@ FAULT_TRACKING_ERROR = 0.05  # rad; beyond this the arm is blocked (collision) -
 GRIPPER_OPEN_CTRL = GRIPPER.half_opening  # m half opening (48 mm gap)
 GRIPPER_CLOSE_CTRL = -0.01  # m, below the range: the grip force saturates at forcerange
 GRIPPER_TIMEOUT = 0.6  # s of sim time to let a pneumatic stroke settle
+FT_NOISE = 0.05  # N, white noise of one wrist force sample (a Dynpick-class 6-axis sensor)
+FT_SETTLE = 1 / 3  # share of a wrench window discarded while the arm's sway decays
 
 
 class SimDriver:
@@ -51,8 +54,11 @@ class SimDriver:
     joint_names = JOINT_NAMES
 
     def __init__(self, world: TwinWorld, camera: CameraConfig | None = None,
-                 on_step: Callable[[float], None] | None = None) -> None:
+                 on_step: Callable[[float], None] | None = None, *,
+                 ft_noise: float = FT_NOISE, ft_seed: int = 0) -> None:
         self.world = world
+        self.ft_noise = ft_noise
+        self._ft_rng = np.random.default_rng(ft_seed)
         self.camera_config = camera if camera is not None else CameraConfig()
         self._camera: SimDepthCamera | None = None
         self._connected = False
@@ -201,6 +207,37 @@ class SimDriver:
             if i > 25 and abs(w.data.qvel[dof]) < 1e-4:
                 break
         return GripperState(arm=arm, command=command, width=w.finger_opening(arm), measured=True)
+
+    # ---- wrist force/torque -------------------------------------------------------------
+    def has_wrist_sensor(self, arm: Arm) -> bool:
+        """Both hands of the twin carry a wrist F/T sensor."""
+        return arm in self.world.wrist_ft
+
+    def measure_wrench(self, arm: Arm, window: float) -> Wrench:
+        """Hold position for ``window`` [s] of sim time and average the wrist sensor over its
+        last two thirds (the first third lets the arm's sway decay), with sensor noise."""
+        self._require()
+        if not self.has_wrist_sensor(arm):
+            raise SensorUnavailableError(f"no wrist force sensor on {arm}")
+        if not window > 0:
+            raise ValueError(f"wrench window must be > 0 s, got {window}")
+        w = self.world
+        steps = max(3, int(round(window / w.model.opt.timestep)))
+        forces, torques = [], []
+        for i in range(steps):
+            mujoco.mj_step(w.model, w.data)
+            if self.on_step is not None:
+                self.on_step(w.data.time)
+            if i >= steps * FT_SETTLE:
+                f, t = w.wrist_wrench(arm)
+                forces.append(f)
+                torques.append(t)
+        w.check_health()
+        n = len(forces)
+        noise = self._ft_rng.normal(0.0, self.ft_noise, size=(n, 3))
+        return Wrench(arm=arm, force=np.mean(np.asarray(forces) + noise, axis=0),
+                      torque=np.mean(torques, axis=0), samples=n,
+                      window=steps * w.model.opt.timestep)
 
     # ---- camera -------------------------------------------------------------------------
     def capture(self) -> DepthFrame:

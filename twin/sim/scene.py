@@ -41,6 +41,7 @@ class CellNames:
         fingers: arm -> (left, right) finger joints.
         finger_geoms: arm -> (left, right) finger pad geoms.
         tcp: arm -> TCP site.
+        wrist_ft: arm -> (force, torque) sensors of the wrist F/T at the hand's flange.
         lifter: the tangle oracle's mocap body.
         parts: per part slot, its free body (the attachment frame).
         part_links: per part slot, the child body with the geoms and the mass.
@@ -55,6 +56,7 @@ class CellNames:
     fingers: Mapping[str, tuple[str, str]]
     finger_geoms: Mapping[str, tuple[str, str]]
     tcp: Mapping[str, str]
+    wrist_ft: Mapping[str, tuple[str, str]]
     lifter: str
     parts: tuple[str, ...]
     part_links: tuple[str, ...]
@@ -137,6 +139,9 @@ def _compose(part_kinds: Sequence[str], layout: CellLayout
         fingers=MappingProxyType({a: pair(a, "joint") for a in ARMS}),
         finger_geoms=MappingProxyType({a: pair(a, "geom") for a in ARMS}),
         tcp=ids({a: hands[a].find("site", "tcp") for a in ARMS}),
+        wrist_ft=MappingProxyType({a: (hands[a].find("sensor", "ft_force").full_identifier,
+                                       hands[a].find("sensor", "ft_torque").full_identifier)
+                                   for a in ARMS}),
         lifter=lifter.full_identifier,
         parts=tuple(f.full_identifier for f in frames),
         part_links=tuple(b.full_identifier for b in links),

@@ -108,6 +108,9 @@ class TwinWorld:
             for a in ARMS
         }  # fmt: skip
         self.tcp_site = {a: int(m.site(names.tcp[a]).id) for a in ARMS}
+        # sensordata slices of each wrist's (force, torque), 3 values each [N], [Nm]
+        self.wrist_ft = {a: tuple(slice(int(m.sensor(n).adr[0]), int(m.sensor(n).adr[0]) + 3)
+                                  for n in names.wrist_ft[a]) for a in ARMS}
         self.lifter_mocap = int(m.body_mocapid[m.body(names.lifter).id])
         self.parts: tuple[PartHandle, ...] = tuple(self._part_handle(i, k)
                                                    for i, k in enumerate(self.cell.part_kinds))
@@ -157,6 +160,21 @@ class TwinWorld:
     def finger_opening(self, arm: str) -> float:
         """Gap between the finger pads [m] (twice the coupled half-opening)."""
         return float(2.0 * max(self.data.qpos[self.finger_qpos[arm]], 0.0))
+
+    def nominal_part_masses(self) -> tuple[float, ...]:
+        """The nominal mass [kg] of each part kind in the twin (its definition's, whatever
+        physics perturbation is applied), in the order the kinds first appear."""
+        masses: dict[str, float] = {}
+        for p in self.parts:
+            sub = self.model.body_rootid == p.body
+            masses.setdefault(p.kind, float(self.nominal.body_mass[sub].sum()))
+        return tuple(masses.values())
+
+    def wrist_wrench(self, arm: str) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(force (3,) [N], torque (3,) [Nm]) of ``arm``'s wrist F/T sensor in its frame, as
+        the last physics step computed them."""
+        f, t = self.wrist_ft[arm]
+        return self.data.sensordata[f].copy(), self.data.sensordata[t].copy()
 
     # ---- parts -------------------------------------------------------------------------
     def part_positions(self) -> npt.NDArray[np.float64]:

@@ -1,0 +1,123 @@
+"""The load check: what the wrist force sensor says the hand lifted, before any transfer.
+
+The hand is weighed twice with the arm held still: once open at the pre-grasp over the pile
+(the tare: the hand alone, in the same orientation as at the top of the lift, since both are
+top-down at the grasp's yaw), and once at the top of the lift. The payload is the size of the
+difference of the two force vectors over g, so the sensor's offset and the hand's own weight
+cancel, and a part still hooked in the pile (a drag) adds its pull, whatever its direction.
+
+The payload is compared with the nominal masses of the parts the bin may hold (from the part
+definitions, never from the twin's physics):
+
+- below ``empty_below`` times the lightest part: nothing was lifted ("none");
+- above ``several_above`` times the heaviest part: more than one part, or a part dragging the
+  pile ("several"); the cycle drops it back into the bin at once;
+- in between: "one" as far as the load can tell. In a mixed bin two light parts can weigh as
+  much as one heavy one, so only a payload below what two of the lightest parts can weigh is
+  surely one part (``sure``); a cycle may deliver that one without the camera, the others are
+  laid down and counted.
+
+The margins come from ``mass_tolerance``: the spread of the real parts' masses around their
+nominal ones (material, cut) plus what a hanging part's sway leaves in a short average.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+G = 9.81  # m/s^2
+LoadVerdict = Literal["none", "one", "several"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LoadConfig:
+    """Settings of the load check.
+
+    Attributes:
+        part_masses: nominal mass [kg] of each part kind the bin may hold (> 0).
+        window: how long the arm holds still for each reading [s].
+        mass_tolerance: relative spread of a real part's mass (and of the reading) around
+            its nominal mass, in (0, 0.5).
+        deliver_sure: a cycle may deliver a load that is surely one part straight to the
+            tray, without the camera check (``sure``).
+    """
+
+    part_masses: tuple[float, ...]
+    window: float = 0.25
+    mass_tolerance: float = 0.25
+    deliver_sure: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.part_masses or not all(math.isfinite(m) and m > 0 for m in self.part_masses):
+            raise ValueError(f"part_masses must be positive masses [kg], got {self.part_masses}")
+        if not (self.window > 0 and 0 < self.mass_tolerance < 0.5):
+            raise ValueError("load check needs window > 0 s and 0 < mass_tolerance < 0.5")
+
+    @property
+    def empty_kg(self) -> float:
+        """Payload [kg] below which nothing was lifted: half the lightest part."""
+        return 0.5 * min(self.part_masses)
+
+    @property
+    def several_kg(self) -> float:
+        """Payload [kg] above which more than one part was lifted: the heaviest part at the
+        top of its spread."""
+        return (1 + self.mass_tolerance) * max(self.part_masses)
+
+    @property
+    def sure_kg(self) -> float:
+        """Payload [kg] below which the load is surely one part: two of the lightest at the
+        bottom of their spread (and never above ``several_kg``)."""
+        return min(2 * (1 - self.mass_tolerance) * min(self.part_masses), self.several_kg)
+
+
+@dataclass(frozen=True, slots=True)
+class LoadReading:
+    """One load check.
+
+    Attributes:
+        payload: the lifted load [kg] (size of the force change over g).
+        verdict: "none", "one" or "several" (see the module docstring).
+        sure: "one", and lighter than any two parts can be (``LoadConfig.sure_kg``).
+        empty_kg, sure_kg, several_kg: the thresholds it was judged by [kg].
+    """
+
+    payload: float
+    verdict: LoadVerdict
+    sure: bool
+    empty_kg: float
+    sure_kg: float
+    several_kg: float
+
+    def describe(self) -> str:
+        """One line for the event log."""
+        what = "one, surely" if self.sure else self.verdict
+        return (f"wrist load {self.payload * 1e3:.1f} g: {what} (none < "
+                f"{self.empty_kg * 1e3:.1f} g, surely one < {self.sure_kg * 1e3:.1f} g, "
+                f"several > {self.several_kg * 1e3:.1f} g)")
+
+
+def payload_kg(tare: npt.ArrayLike, loaded: npt.ArrayLike) -> float:
+    """The load [kg] between two (3,) force readings [N] of the same sensor in one orientation.
+
+    Raises:
+        ValueError: a reading that is not three finite numbers.
+    """
+    a, b = np.asarray(tare, dtype=np.float64), np.asarray(loaded, dtype=np.float64)
+    if a.shape != (3,) or b.shape != (3,) or not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError(f"force readings must be three finite values [N], got {a} and {b}")
+    return float(np.linalg.norm(b - a) / G)
+
+
+def judge_load(payload: float, cfg: LoadConfig) -> LoadReading:
+    """The verdict of a ``payload`` [kg] under ``cfg``."""
+    verdict: LoadVerdict = ("none" if payload < cfg.empty_kg else
+                            "several" if payload > cfg.several_kg else "one")
+    return LoadReading(payload=payload, verdict=verdict,
+                       sure=verdict == "one" and payload < cfg.sure_kg, empty_kg=cfg.empty_kg,
+                       sure_kg=cfg.sure_kg, several_kg=cfg.several_kg)

@@ -11,7 +11,7 @@ import pytest
 from polling import wait_for
 
 from drivers.depth_source import CameraError
-from drivers.errors import ExecutionFault, TrajectoryRejectedError
+from drivers.errors import ExecutionFault, SensorUnavailableError, TrajectoryRejectedError
 from drivers.file_camera import FileCamera, replay_files
 from drivers.handeye import HandEyeError, load_handeye, quaternion_matrix
 from drivers.loopback.server import LoopbackRosbridge
@@ -373,3 +373,38 @@ def test_a_handeye_folder_or_binary_file_is_one_line_naming_it(tmp_path):
     binary.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
     with pytest.raises(HandEyeError, match=f"{binary}: not a text .UTF-8. TOML file"):
         load_handeye(binary)
+
+
+def test_the_wrist_load_is_read_from_the_wrench_topic():
+    """A payload on the loopback wrist shows in the averaged wrench; the load check's payload
+    is the change against the tare."""
+    from planner.verify.load import payload_kg
+
+    with LoopbackRosbridge(wrench_topics={"rarm": "/rhsensor"}) as srv:
+        drv = NextageDriver(config(srv.port, wrench_topics={"rarm": "/rhsensor"}))
+        with drv:
+            assert drv.has_wrist_sensor("rarm") and not drv.has_wrist_sensor("larm")
+            srv.payload["rarm"] = 0.0245  # weighs only once the hand is closed
+            tare = drv.measure_wrench("rarm", 0.3)
+            drv.gripper("rarm", "close")
+            loaded = drv.measure_wrench("rarm", 0.3)
+            assert tare.samples > 3 and loaded.window >= 0.3
+            assert payload_kg(tare.force, loaded.force) == pytest.approx(0.0245, abs=1e-6)
+            with pytest.raises(SensorUnavailableError, match="larm"):
+                drv.measure_wrench("larm", 0.1)
+
+
+def test_a_silent_wrist_sensor_is_refused_not_read_as_zero(server):
+    drv = NextageDriver(config(server.port, wrench_topics={"larm": "/lhsensor"}))
+    with drv, pytest.raises(SensorUnavailableError, match="/lhsensor"):
+        drv.measure_wrench("larm", 0.2)
+
+
+def test_wrench_messages_are_parsed_strictly():
+    f, t = rm.parse_wrench(rm.wrench_message([1, 2, 3], [0.1, 0.2, 0.3]))
+    assert f.tolist() == [1, 2, 3] and t.tolist() == [0.1, 0.2, 0.3]
+    with pytest.raises(ValueError):
+        rm.parse_wrench({"wrench": {"force": {"x": 1, "y": "2", "z": 3},
+                                    "torque": {"x": 0, "y": 0, "z": 0}}})
+    with pytest.raises(ValueError):
+        NextageConfig(host="h", wrench_topics={"left": "/lhsensor"})

@@ -65,3 +65,23 @@ def test_a_multi_pick_is_counted_put_back_and_only_one_part_delivered(scripted, 
     for goal in goals:  # every motion within the reduced real-robot speed
         vmax = np.array([JOINT_BY_NAME[n].velocity for n in goal["names"]]) * 0.25
         assert np.all(np.array(goal["max_velocity"]) <= vmax * (1 + 1e-6) + 1e-9), goal["id"]
+
+
+@pytest.mark.parametrize(("grams", "outcome", "closes"), [
+    (50.0, "success_after_retry", 4),  # "one" but not surely (two C weigh as much): camera
+    (110.0, "returned_to_bin", 3)])  # "several" at every lift: dropped back, nothing laid
+def test_the_wrist_load_check_runs_on_the_real_driver(scripted, tmp_path, grams, outcome,
+                                                      closes):
+    with LoopbackRosbridge(time_scale=20.0, wrench_topics={"larm": "/lhsensor"}) as server:
+        server.payload["larm"] = grams / 1e3
+        rc = main(["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port",
+                   str(server.port), "--camera-dir", str(scripted), "--logs", str(tmp_path),
+                   "--gripper-settle", "0.02", "--state-max-age", "2.0",
+                   "--wrench-topic", "larm=/lhsensor",
+                   "--i-understand-this-moves-a-real-robot", "--cycles", "1"])
+        dio = list(server.dio)
+    assert rc == 0
+    (run,) = tmp_path.iterdir()
+    (cycle,) = json.loads((run / "summary.json").read_text())["cycles"]
+    assert cycle["outcome"] == outcome, cycle
+    assert sum(1 for cmd in dio if cmd == ([0, 0, 0x40, 0], [0, 0, 0xC0, 0])) == closes, dio

@@ -29,6 +29,11 @@ CHECKED = {v: Observation("checked", verdict=v) for v in ("none", "one", "severa
 NO_GRASP = Observation("no_grasp", reason="bin_empty")
 UNREACHABLE = Observation("unreachable")
 CHOSEN = Observation("chosen")
+WEIGHED = {v: Observation("weighed", verdict=v) for v in ("none", "several")}
+DELIVERED = Observation("delivered")
+DROPPED = (("return_to_bin", "the wrist weighed more than one part: dropped back into the bin "
+            "at the lift"), ("fresh_frame", "the pile changed"))
+EMPTY_AT_LIFT = ("retry", "nothing in the hand at the top of the lift (empty grasp)")
 
 
 def picking(**kw: object) -> RecoveryState:
@@ -107,6 +112,24 @@ ROWS = [
      clearing(tries=3, on_frame=1, several=True, clear_picks=1, clearing_after="several"),
      CHECKED["none"], "finish", (("fresh_frame", "the pile changed"),), False, True,
      "returned_to_bin", "3 tries without a single part", None),
+    # ---- the load check at the top of the lift --------------------------------------------
+    ("weighed several: dropped back, fresh frame, next try (no clearing)",
+     picking(tries=1, on_frame=1), WEIGHED["several"], "plan", DROPPED, True, True, None, None,
+     picking(tries=1, on_frame=0, several=True)),
+    ("weighed several on the last try: returned_to_bin", picking(tries=3, on_frame=1),
+     WEIGHED["several"], "finish", DROPPED, True, True, "returned_to_bin",
+     "3 tries without a single part", None),
+    ("weighed nothing: retry on the same frame", picking(tries=1, on_frame=1), WEIGHED["none"],
+     "plan", (EMPTY_AT_LIFT,), True, False, None, None, picking(tries=1, on_frame=1)),
+    ("weighed nothing, fresh_frame_after tries: fresh frame", picking(tries=2, on_frame=2),
+     WEIGHED["none"], "plan", (EMPTY_AT_LIFT, ("fresh_frame", "2 tries on one frame")), True,
+     True, None, None, picking(tries=2, on_frame=0)),
+    ("weighed surely one and delivered on the first try: success",
+     picking(tries=1, on_frame=1), DELIVERED, "finish", (), False, False, "success",
+     "one part weighed and delivered, no lay-down (try 1)", None),
+    ("weighed surely one and delivered later: success_after_retry",
+     picking(tries=2, on_frame=1, several=True), DELIVERED, "finish", (), False, False,
+     "success_after_retry", "one part weighed and delivered, no lay-down (try 2)", None),
     # ---- re-picking the single part -------------------------------------------------------
     ("re-picked on the first try: success", repicking(tries=1, repicks=1), CHECKED["none"],
      "finish", (), False, False, "success", "one part counted and delivered (try 1)", None),
@@ -159,7 +182,10 @@ def test_verdict_of_a_count(count, verdict):
 
 @pytest.mark.parametrize(("state", "obs"), [
     (START, NO_GRASP), (START, Observation("checked")),
-    (clearing(clear_picks=1), NO_GRASP), (repicking(repicks=1), CHOSEN)])
+    (clearing(clear_picks=1), NO_GRASP), (repicking(repicks=1), CHOSEN),
+    (PICKING, Observation("weighed")), (PICKING, Observation("weighed", verdict="one")),
+    (clearing(clear_picks=1), WEIGHED["several"]), (repicking(repicks=1), DELIVERED),
+    (START, DELIVERED)])
 def test_impossible_observations_are_refused(state, obs):
     with pytest.raises(ValueError):
         next_action(state, obs, CFG)

@@ -143,7 +143,8 @@ def test_an_isolated_part_is_counted_as_one_and_delivered(kind):
     assert world.parts_in_tray("larm")[0]
 
 
-def test_an_empty_grasp_is_counted_as_none_and_retried():
+def test_an_empty_grasp_is_caught_by_the_finger_gap_and_retried():
+    """Fingers closed on nothing: no lay-down, no camera check for that try; the next one."""
     world = TwinWorld(["c", "c"])
     isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
     settle(world, 0.5)
@@ -152,7 +153,7 @@ def test_an_empty_grasp_is_counted_as_none_and_retried():
     r = _run_forced(cycle, _grasp([0.60, -0.10, BIN_FLOOR_Z + 0.003]))  # empty floor
     drv.disconnect()
     laid = [c.verdict for c in log.checks if c.stage == "laid"]
-    assert laid[0] == "none" and "retry" in log.steps
+    assert log.steps[0] == "retry" and len(laid) < r.tries
     assert r.tries >= 2 and r.outcome in ("success_after_retry", "empty_grasp"), r
 
 

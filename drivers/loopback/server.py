@@ -3,10 +3,11 @@
 It speaks the subset the real driver uses, the way rosbridge + hrpsys_ros_bridge do: actionlib
 topics per group (goals played by interpolating their points from the current position,
 status at 10 Hz, feedback, result), ``/joint_states`` at ~100 Hz in joint-id order (CHEST,
-HEAD, RARM, LARM), the digital-output services (write with mask, recording dout/mask; read
-back), and optionally a depth image + camera_info pair. A goal lacking joints of its group
-stays ACTIVE for ever, as on the real bridge. ``faults`` injects what a real link does wrong
-(see ``LoopbackFaults``).
+HEAD, RARM, LARM), a geometry_msgs/WrenchStamped per wrist force sensor asked for (the hand's
+weight plus a payload a test sets), the digital-output services (write with mask, recording
+dout/mask; read back), and optionally a depth image + camera_info pair. A goal lacking joints
+of its group stays ACTIVE for ever, as on the real bridge. ``faults`` injects what a real link
+does wrong (see ``LoopbackFaults``).
 
 Used by the tests and for a dry run of ``twin pick --driver nextage`` without a robot::
 
@@ -23,7 +24,7 @@ import logging
 import socket
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,13 +33,14 @@ import numpy.typing as npt
 
 from drivers.loopback.robot import Finished, LoopbackFaults, LoopbackRobot, dio_bytes, off_pose
 from drivers.nextage import ros_msgs as rm
-from drivers.nextage.config import DIO_READ_SERVICE, DIO_SERVICE
+from drivers.nextage.config import DIO_READ_SERVICE, DIO_SERVICE, HandIOConfig
 from drivers.nextage.ros_camera import encode_depth
 from planner.nextage import GROUPS, JOINT_NAMES, POSE_ORDER
 from planner.types import DepthFrame, JointGroup
 
 log = logging.getLogger(__name__)
 ACTION = "/{group}_controller/follow_joint_trajectory_action"
+HAND_WEIGHT_N = 6.47  # what the hand alone weighs on its wrist sensor [N]
 
 
 @dataclass
@@ -54,7 +56,8 @@ class LoopbackRosbridge:
     def __init__(self, q0: npt.ArrayLike | None = None, *, rate: float = 100.0,
                  time_scale: float = 1.0, port: int = 0, camera_frames: Sequence[DepthFrame] = (),
                  camera_topic: str = "/camera/depth/image", encoding: str = "32FC1",
-                 camera_rate: float = 10.0) -> None:
+                 camera_rate: float = 10.0, wrench_topics: Mapping[str, str] | None = None
+                 ) -> None:
         self.robot = LoopbackRobot(off_pose() if q0 is None else np.asarray(q0), time_scale)
         self.rate, self._port = rate, port
         self.faults = LoopbackFaults()
@@ -71,6 +74,12 @@ class LoopbackRosbridge:
         self.camera_frames = list(camera_frames)
         self.camera_topic, self.encoding = camera_topic, encoding
         self.camera_period = 1.0 / camera_rate
+        # wrist force sensors: arm -> WrenchStamped topic, published with every joint state;
+        # the hand weighs HAND_WEIGHT_N, plus ``payload[arm]`` [kg] while its outputs say
+        # closed (the default hand pins), as if it held that load
+        self.wrench_topics = dict(wrench_topics or {})
+        self.payload = {arm: 0.0 for arm in self.wrench_topics}
+        self._hand = HandIOConfig()
         self._conns: list[_Conn] = []
         self._lock = threading.RLock()
         self._quit = threading.Event()
@@ -302,6 +311,10 @@ class LoopbackRosbridge:
                     "header": self._header(k), "name": list(POSE_ORDER),
                     "position": q[order].tolist(),
                     "velocity": ((q - q_prev)[order] / period).tolist(), "effort": []})
+            for arm, topic in self.wrench_topics.items():
+                held = self._hand.decode(arm, self.outputs) == "close"
+                load = HAND_WEIGHT_N + 9.81 * self.payload[arm] * held
+                self.publish(topic, rm.wrench_message([0.0, 0.0, -load], [0.0, 0.0, 0.0]))
             with self._lock:
                 self._results(finished)
             if k % max(1, round(self.rate / 10)) == 0:

@@ -122,6 +122,9 @@ class NextageConfig:
         proxy: WebSocket proxy URL for the robot link (``http://host:port``,
             ``socks5h://host:port``); None (the default) connects directly and ignores the
             ``http_proxy``/``https_proxy``/``all_proxy`` environment variables.
+        wrench_topics: arm -> geometry_msgs/WrenchStamped topic of its wrist force sensor
+            (hrpsys_ros_bridge publishes one per sensor, named after it, e.g.
+            ``{"rarm": "/rhsensor"}``); empty: no wrist sensor, no load check.
     """
 
     host: str
@@ -144,8 +147,13 @@ class NextageConfig:
     point_period: float = 0.0
     hand: HandIOConfig = field(default_factory=HandIOConfig)
     proxy: str | None = None
+    wrench_topics: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        bad_arms = [a for a in self.wrench_topics if a not in ("larm", "rarm")]
+        if bad_arms or not all(t.startswith("/") for t in self.wrench_topics.values()):
+            raise ValueError(f"wrench_topics maps larm/rarm to absolute topic names, got "
+                             f"{dict(self.wrench_topics)}")
         if not self.host:
             raise ValueError("NextageConfig.host: the robot PC's host name or address")
         if not 0 < self.port < 65536:

@@ -27,12 +27,15 @@ import threading
 import time
 from collections.abc import Sequence
 
+import numpy as np
+
 from drivers.base import (
     Arm,
     ExecutionReport,
     GripperCommand,
     GripperState,
     JointState,
+    Wrench,
     validate_trajectories,
 )
 from drivers.depth_source import DepthSource
@@ -41,6 +44,7 @@ from drivers.errors import (
     DriverError,
     ExecutionFault,
     NotConnectedError,
+    SensorUnavailableError,
     TrajectoryRejectedError,
 )
 from drivers.nextage import ros_msgs as rm
@@ -352,6 +356,41 @@ class NextageDriver:
                     f"(the answer was lost)")
         return (f"{head}: outputs read back {shown} show {arm} {state}, not {command} "
                 f"(yet); {late}")
+
+    # ---- wrist force/torque -------------------------------------------------------------
+    def has_wrist_sensor(self, arm: Arm) -> bool:
+        """True if ``config.wrench_topics`` names a WrenchStamped topic for ``arm``."""
+        return arm in self.config.wrench_topics
+
+    def measure_wrench(self, arm: Arm, window: float) -> Wrench:
+        """Wait ``window`` [s] with no motion commanded (the arm holds) and average the
+        wrench samples received in its last two thirds (the first lets the sway decay).
+
+        Raises:
+            SensorUnavailableError: no topic for ``arm``, or no sample in the window (a
+                silent sensor: the caller must not trust a load it cannot read).
+            ExecutionFault: a latched fault (the watchdog tripped while waiting).
+        """
+        link = self._require()
+        self._check_fault()
+        if not self.has_wrist_sensor(arm):
+            raise SensorUnavailableError(f"no wrist force sensor topic for {arm} "
+                                         "(NextageConfig.wrench_topics)")
+        if not window > 0:
+            raise ValueError(f"wrench window must be > 0 s, got {window}")
+        t0 = time.monotonic()
+        if self._fault_event.wait(window):
+            self._raise_fault()
+        t_from = t0 + window / 3
+        with self._cond:
+            samples = [(f, t) for ts, f, t in link.wrenches[arm] if ts >= t_from]
+        if not samples:
+            raise SensorUnavailableError(
+                f"no wrench on {self.config.wrench_topics[arm]} in the last "
+                f"{2 * window / 3:.2f} s: is the force sensor publishing?")
+        forces, torques = zip(*samples, strict=True)
+        return Wrench(arm=arm, force=np.mean(forces, axis=0), torque=np.mean(torques, axis=0),
+                      samples=len(samples), window=time.monotonic() - t0)
 
     # ---- camera -------------------------------------------------------------------------
     def capture(self) -> DepthFrame:

@@ -8,6 +8,7 @@ driver waits on.
 
 from __future__ import annotations
 
+import collections
 import functools
 import itertools
 import threading
@@ -69,6 +70,9 @@ class StopRecord:
     no_hold: str = ""
 
 
+WRENCH_SAMPLES = 2000  # per wrist: 2 s of a 1 kHz sensor, 20 s at 100 Hz
+
+
 class NextageLink:
     """Bridge connection, joint states [rad] in JOINT_NAMES order, goal bookkeeping."""
 
@@ -84,6 +88,10 @@ class NextageLink:
         self.goals: dict[str, Goal] = {}  # goals we wait on
         self.samples: Samples | None = None
         self._status_seen: set[str] = set()
+        # arm -> recent (monotonic receive time, force (3,) [N], torque (3,) [Nm]) samples
+        self.wrenches: dict[str, collections.deque[tuple[float, npt.NDArray[np.float64],
+                                                        npt.NDArray[np.float64]]]] = {
+            arm: collections.deque(maxlen=WRENCH_SAMPLES) for arm in config.wrench_topics}
         self._ids = itertools.count(1)
         self._session = uuid.uuid4().hex[:6]
 
@@ -108,6 +116,8 @@ class NextageLink:
                 client.subscribe(f"{ns}/result", rm.RESULT_TYPE, self._on_result)
                 client.subscribe(f"{ns}/feedback", rm.FEEDBACK_TYPE, self._on_feedback,
                                  throttle_rate=100)
+            for arm, topic in c.wrench_topics.items():
+                client.subscribe(topic, rm.WRENCH_TYPE, functools.partial(self._on_wrench, arm))
             deadline = time.monotonic() + c.first_state_timeout
             with self.cond:
                 while self.q is None or len(self._status_seen) < len(c.groups):
@@ -146,6 +156,11 @@ class NextageLink:
             if self.samples is not None:
                 self.samples.append((now, q))
             self.cond.notify_all()
+
+    def _on_wrench(self, arm: str, msg: dict[str, Any]) -> None:
+        force, torque = rm.parse_wrench(msg)
+        with self.cond:
+            self.wrenches[arm].append((time.monotonic(), force, torque))
 
     def _on_status(self, group: JointGroup, msg: dict[str, Any]) -> None:
         statuses = rm.parse_status_array(msg)

@@ -23,6 +23,7 @@ RESULT_TYPE = "control_msgs/FollowJointTrajectoryActionResult"
 FEEDBACK_TYPE = "control_msgs/FollowJointTrajectoryActionFeedback"
 STATUS_TYPE = "actionlib_msgs/GoalStatusArray"
 CANCEL_TYPE = "actionlib_msgs/GoalID"
+WRENCH_TYPE = "geometry_msgs/WrenchStamped"
 
 # actionlib_msgs/GoalStatus
 PENDING, ACTIVE, PREEMPTED, SUCCEEDED, ABORTED, REJECTED = 0, 1, 2, 3, 4, 5
@@ -98,6 +99,26 @@ def as_floats(values: Any, n: int, what: str) -> npt.NDArray[np.float64]:
     if not np.all(np.isfinite(out)):
         raise ValueError(f"{what} contains NaN or inf")
     return out
+
+
+def _vector3(value: Any, what: str) -> npt.NDArray[np.float64]:
+    v = as_dict(value, what)
+    return as_floats([v.get("x"), v.get("y"), v.get("z")], 3, what)
+
+
+def parse_wrench(msg: dict[str, Any]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """geometry_msgs/WrenchStamped -> (force (3,) [N], torque (3,) [Nm]) in its frame."""
+    wrench = as_dict(as_dict(msg, "WrenchStamped").get("wrench"), "WrenchStamped.wrench")
+    return (_vector3(wrench.get("force"), "WrenchStamped.wrench.force"),
+            _vector3(wrench.get("torque"), "WrenchStamped.wrench.torque"))
+
+
+def wrench_message(force: npt.ArrayLike, torque: npt.ArrayLike,
+                   frame_id: str = "") -> dict[str, Any]:
+    """geometry_msgs/WrenchStamped of ``force`` (3,) [N] and ``torque`` (3,) [Nm]."""
+    f, t = (np.asarray(v, dtype=np.float64).tolist() for v in (force, torque))
+    return {"header": header(frame_id), "wrench": {
+        "force": dict(zip("xyz", f, strict=True)), "torque": dict(zip("xyz", t, strict=True))}}
 
 
 def parse_joint_state(msg: dict[str, Any]) -> tuple[list[str], npt.NDArray[np.float64],

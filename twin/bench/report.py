@@ -114,11 +114,18 @@ def _verify_metrics(sel: Sequence[PickRow]) -> dict[str, str]:
     tries = sum(r.tries for r in sel)
     robot = sum(r.robot_s for r in sel)
     per_part = robot / len(singles) if singles else float("nan")
+    stops = sum(r.outcome == "fault" for r in sel)
+    lo, hi = wilson(false, len(delivered))
+    by_load = sum("weighed and delivered" in r.reason for r in singles)
     return {
         "first-try single rate": f"{first}/{n} ({first / n:.0%})" if n else "-",
         "delivered-single rate": _cell(len(singles), n),
         "false accepts (deliveries of more than one part)":
-            f"{false}/{len(delivered)} ({false / len(delivered):.1%})" if delivered else "0/0",
+            f"{false}/{len(delivered)} ({false / len(delivered):.1%}, 95 % {lo:.1%}-{hi:.1%})"
+            if delivered else "0/0",
+        "singles delivered on the wrist load alone (no lay-down)": f"{by_load}/{len(singles)}",
+        "operator stops (fault cycles)": f"{stops}/{n}",
+        "mean cycles between operator stops": f"{n / stops:.1f}" if stops else f"> {n} (none)",
         "mean tries per delivered part": f"{tries / len(singles):.2f}" if singles else "-",
         "robot time per pick": f"{robot / n:.1f} s" if n else "-",
         "robot time per delivered single part": (

@@ -28,6 +28,7 @@ from planner.layout import CellLayout
 from planner.motion.pick import PickPlan
 from planner.nextage import JOINT_BY_NAME
 from planner.presets import preset
+from planner.verify.load import LoadConfig
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.driver_factories import nextage_driver
@@ -42,6 +43,7 @@ from twin.cell.start_check import StartChecked, cell_geometry
 from twin.cell.strategy import strategy_for
 from twin.cell.telemetry import RunRecorder
 from twin.sim.collision import CellCollisionChecker
+from twin.sim.pile import part_kinds_for, pile_kind
 from twin.sim.world import TwinWorld
 
 log = logging.getLogger(__name__)
@@ -174,7 +176,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
             driver, WidthJudge(),
             CycleConfig(method=cfg.method, arm=cfg.arm, speed_scale=real.speed_scale,
                         planner=preset(cfg.preset), staging=staging_config(cfg.arm, cfg.layout),
-                        layout=cfg.layout),
+                        layout=cfg.layout, load=load_config(cfg)),
             observe_pose(cfg.arm, cfg.layout), drop_pose(cfg.arm, cfg.layout),
             strategy=strategy_for(cfg.verify), ranker=ranker, motion_check=check,
             observers=(recorder, OutcomeLog(), *observers))
@@ -190,6 +192,16 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
                   cell=cfg.layout.to_dict())
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
+
+
+def load_config(cfg: PickRunConfig) -> LoadConfig | None:
+    """The load check of a verified real run: the nominal masses of ``cfg.parts``'s kinds
+    (their part definitions); None without ``--verify`` or ``--load-check``. It runs only
+    where the driver reads a wrist sensor on the picking arm (``--wrench-topic``)."""
+    if not (cfg.verify and cfg.load_check):
+        return None
+    kinds = sorted(set(part_kinds_for(pile_kind(cfg.parts), 2, 0)))
+    return LoadConfig(part_masses=TwinWorld(kinds).nominal_part_masses())
 
 
 START_POSE_HINT = (

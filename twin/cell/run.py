@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import signal
 import threading
 import time
@@ -34,6 +35,8 @@ log = logging.getLogger(__name__)
 PICK_OUTCOMES = ("success", "success_after_retry", "multi_pick", "multi_delivered",
                  "returned_to_bin", "empty_grasp")
 SINGLE_OUTCOMES = ("success", "success_after_retry")
+# cycles that count against the success rate: every pick, and every fault (an operator stop)
+ATTEMPT_OUTCOMES = (*PICK_OUTCOMES, "fault")
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,8 +64,24 @@ class RunSummary:
 
     @property
     def success_rate(self) -> float:
-        """Exactly-one-part picks over executed picks."""
+        """Exactly-one-part cycles over executed picks and faults."""
         return success_rate(self.results)
+
+    @property
+    def operator_stops(self) -> int:
+        """Cycles that ended in a fault: a person must come to the cell."""
+        return self.counts["fault"]
+
+    @property
+    def cycles_between_stops(self) -> float:
+        """Mean cycles between operator stops (inf: none in this run)."""
+        return mean_cycles_between_stops(len(self.results), self.operator_stops)
+
+    @property
+    def robot_s_per_single(self) -> float | None:
+        """Robot time [s] of the whole run per cycle that delivered one part (None: none)."""
+        singles = sum(r.outcome in SINGLE_OUTCOMES for r in self.results)
+        return sum(r.sim_s for r in self.results) / singles if singles else None
 
     def median(self, attr: str) -> float:
         """Median of a CycleResult timing field over cycles that planned (NaN if none)."""
@@ -71,9 +90,15 @@ class RunSummary:
 
 
 def success_rate(results: Iterable[CycleResult]) -> float:
-    """Exactly-one-part picks over executed picks (0 when no pick was executed)."""
-    picks = [r for r in results if r.outcome in PICK_OUTCOMES]
+    """Exactly-one-part cycles over executed picks and faulted cycles (a fault's cycle is a
+    failed one, not a pick left out); 0 when there is none."""
+    picks = [r for r in results if r.outcome in ATTEMPT_OUTCOMES]
     return sum(r.outcome in SINGLE_OUTCOMES for r in picks) / len(picks) if picks else 0.0
+
+
+def mean_cycles_between_stops(cycles: int, stops: int) -> float:
+    """``cycles`` over ``stops`` (inf when ``stops`` is 0)."""
+    return cycles / stops if stops else math.inf
 
 
 INTERRUPTED = "interrupted"  # the stop reason of a run ended by Ctrl-C
@@ -90,7 +115,11 @@ def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
         run_dir.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps({
             **extra, "versions": software_versions(), "counts": summary.counts,
-            "success_rate": summary.success_rate, "stop_reason": summary.stop_reason,
+            "success_rate": summary.success_rate, "operator_stops": summary.operator_stops,
+            "cycles_between_operator_stops": (None if math.isinf(summary.cycles_between_stops)
+                                              else summary.cycles_between_stops),
+            "robot_s_per_single": summary.robot_s_per_single,
+            "stop_reason": summary.stop_reason,
             "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},
             indent=1, default=float))
     except OSError as e:

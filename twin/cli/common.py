@@ -157,7 +157,15 @@ def print_summary(summary: RunSummary, header: str) -> None:
     for outcome, n in summary.counts.items():
         print(f"{outcome:20} {n:6d}")
     print(f"{'picks':20} {summary.picks:6d}")
-    print(f"{'success rate':20} {summary.success_rate:6.0%}  (one part delivered / picks)")
+    print(f"{'success rate':20} {summary.success_rate:6.0%}  (one part delivered / picks and "
+          "faults)")
+    between = summary.cycles_between_stops
+    print(f"{'operator stops':20} {summary.operator_stops:6d}  (faults; mean cycles between: "
+          f"{'none in ' + str(len(summary.results)) if math.isinf(between) else f'{between:.1f}'})")
+    per_part = summary.robot_s_per_single
+    if per_part is not None:
+        print(f"{'robot time per part':20} {per_part:6.1f} s  ({3600 / per_part:.0f} parts/h; "
+              "all cycles' robot time over the single-part cycles)")
     tries = [r.tries for r in summary.results if r.tries]
     if tries:  # every cycle that tried a grasp, faulted ones included (issue 23.15)
         print(f"{'tries per cycle':20} {sum(tries) / len(tries):6.2f}  (grasp attempts per cycle "

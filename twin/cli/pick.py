@@ -127,6 +127,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--state-max-age", type=_state_max_age, default=None,
                    help="joint-state watchdog [s]: older states stop the robot (default "
                         f"{ROBOT.state_max_age}, {STATE_AGE_RANGE[0]}..{STATE_AGE_RANGE[1]})")
+    g.add_argument("--wrench-topic", action="append", default=None, metavar="ARM=TOPIC",
+                   type=_wrench_topic,
+                   help="geometry_msgs/WrenchStamped topic of an arm's wrist force sensor, e.g. "
+                        "rarm=/rhsensor (repeatable); with it, --verify weighs each lift "
+                        "(docs/real-robot.md)")
     g.add_argument("--proxy", default=None,
                    help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
                         "whatever the environment's proxy variables say)")
@@ -173,6 +178,15 @@ def _given(**fields: object) -> dict[str, object]:
     return {k: v for k, v in fields.items() if v is not None}
 
 
+def _wrench_topic(text: str) -> tuple[str, str]:
+    arm, sep, topic = text.partition("=")
+    arm = ARMS.get(arm, arm)
+    if not sep or arm not in ("larm", "rarm") or not topic.startswith("/"):
+        raise argparse.ArgumentTypeError(f"expected ARM=/topic with ARM larm or rarm, got "
+                                         f"{text!r}")
+    return arm, topic
+
+
 def robot_config(args: argparse.Namespace) -> NextageConfig | None:
     """The real driver's settings: its defaults, overridden by the options given (None: no
     ``--host``)."""
@@ -184,7 +198,8 @@ def robot_config(args: argparse.Namespace) -> NextageConfig | None:
                                           n_bytes=args.dio_bytes, settle=args.gripper_settle))
     return NextageConfig(host=args.host, hand=hand, **_given(  # type: ignore[arg-type]
         port=args.port, speed_scale=args.speed_scale, proxy=args.proxy,
-        state_max_age=args.state_max_age))
+        state_max_age=args.state_max_age,
+        wrench_topics=dict(args.wrench_topic) if args.wrench_topic else None))
 
 
 def run_config(args: argparse.Namespace) -> PickRunConfig:

@@ -1,0 +1,192 @@
+"""The wrist load check: the verdict rule (pure), the twin's wrist sensor, and verified cycles
+that decide at the top of the lift (the oracle only measures)."""
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from planner.grasp.grasps import Grasp, PlanResult
+from planner.grasp.plan import plan
+from planner.motion.ik import top_down_grasp_pose
+from planner.verify.load import G, LoadConfig, judge_load, payload_kg
+from twin.cell.cycle import PickCycle
+from twin.cell.cycle_config import CycleConfig
+from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
+from twin.cell.run import move_to
+from twin.cell.twin_wiring import OracleJudge
+from twin.cell.verified import VerifiedCycle, VerifiedPicking
+from twin.sim.collision import CellCollisionChecker
+from twin.sim.driver import SimDriver
+from twin.sim.fixtures import interlocked_c_pair, isolated_part
+from twin.sim.pile import settle
+from twin.sim.world import BIN_FLOOR_Z, TwinWorld
+
+C, S = 0.0245, 0.0598  # kg, the nominal C-ring and S-hook
+MIXED = LoadConfig(part_masses=(C, S))
+
+
+@pytest.mark.parametrize(("grams", "verdict", "sure"), [
+    (0.0, "none", False), (12.0, "none", False),  # below half the lightest part
+    (13.0, "one", True), (30.0, "one", True),  # one C at +20 %: surely one
+    (38.0, "one", False),  # two C at -20 % weigh this much: the camera decides
+    (60.0, "one", False), (74.0, "one", False),  # one S (+- its spread) or two C
+    (76.0, "several", False), (120.0, "several", False)])  # above the heaviest at +25 %
+def test_the_verdict_of_a_payload_in_a_mixed_bin(grams, verdict, sure):
+    r = judge_load(grams / 1e3, MIXED)
+    assert (r.verdict, r.sure) == (verdict, sure)
+    assert str(round(grams, 1)) in r.describe()
+
+
+def test_with_one_part_kind_every_single_part_is_sure():
+    cfg = LoadConfig(part_masses=(C,))
+    assert cfg.sure_kg == cfg.several_kg  # nothing between "surely one" and "several"
+    assert judge_load(1.2 * C, cfg).sure and judge_load(1.3 * C, cfg).verdict == "several"
+    assert judge_load(2 * 0.8 * C, cfg).verdict == "several"  # two parts at -20 %
+
+
+def test_the_payload_is_the_size_of_the_force_change():
+    assert payload_kg([0, 0, -6.0], [0, 0, -6.0 - G * 0.02]) == pytest.approx(0.02)
+    assert payload_kg([1.0, 2.0, 3.0], [1.0, 2.0 + 0.3 * G, 3.0 + 0.4 * G]) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("bad", [[0, 0], [0, 0, float("nan")], [[0, 0, 1]]])
+def test_a_bad_force_reading_is_refused(bad):
+    with pytest.raises(ValueError, match="three finite"):
+        payload_kg([0, 0, 0], bad)
+
+
+@pytest.mark.parametrize("kw", [{"part_masses": ()}, {"part_masses": (0.0,)},
+                                {"part_masses": (-0.01,)}, {"part_masses": (C,), "window": 0},
+                                {"part_masses": (C,), "mass_tolerance": 0.5}])
+def test_bad_load_settings_are_refused(kw):
+    with pytest.raises(ValueError):
+        LoadConfig(**kw)
+
+
+# ---- the twin ---------------------------------------------------------------------------
+
+def _cycle(world, events):
+    drv = SimDriver(world)
+    drv.connect()
+    move_to(drv, observe_pose_full())
+    cfg = CycleConfig(method="graspability", staging=staging_config("larm"),
+                      load=LoadConfig(part_masses=world.nominal_part_masses()))
+
+    class Log:
+        def __getattr__(self, name):
+            return lambda *a: events.append((name, a))
+
+    cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
+                      strategy=VerifiedPicking(), motion_check=CellCollisionChecker(world).check,
+                      observers=(Log(),))
+    return drv, cycle
+
+
+def _grasp(xyz, yaw=0.0):
+    pose = top_down_grasp_pose(np.asarray(xyz, float), yaw)
+    return Grasp(u=0, v=0, angle=0.0, depth=1.0, width=0.048, score=1.0, graspability=1.0,
+                 entanglement=None, height=0.002, cam_T_grasp=pose, world_T_grasp=pose)
+
+
+def _run_forced(cycle, grasp):
+    """One verified cycle that tries ``grasp`` first (then whatever the planner finds)."""
+    frame = cycle.driver.capture()
+    cycle.judge.start_cycle()
+    planned = plan(frame, "graspability")
+    result = PlanResult(method="graspability", grasps=[grasp, *planned.grasps])
+    r = VerifiedCycle(cycle.ops).run(0, frame, result, {}, time.perf_counter())
+    return dataclasses.replace(r, delivered=cycle.judge.delivered("larm"))
+
+
+def _texts(events):
+    return [a[0] for name, a in events if name == "on_event"]
+
+
+def _steps(events):
+    return [a[0].action for name, a in events if name == "on_recovery"]
+
+
+@pytest.mark.slow
+def test_the_twin_wrist_reads_the_hand_and_not_the_arm():
+    world = TwinWorld(["c"])
+    drv = SimDriver(world, ft_noise=0.0)
+    drv.connect()
+    move_to(drv, observe_pose_full())
+    w = drv.measure_wrench("larm", 0.3)
+    hand = world.model.body_subtreemass[world.model.site_bodyid[
+        world.model.site(world.cell.names.tcp["larm"]).id]]
+    assert np.linalg.norm(w.force) == pytest.approx(hand * G, rel=0.01)
+    assert w.samples > 10 and w.window == pytest.approx(0.3, abs=0.01)
+    with pytest.raises(ValueError):
+        drv.measure_wrench("larm", 0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["c", "s"])
+def test_an_isolated_part_is_weighed_as_one(kind):
+    """A C alone in a bin of C parts is surely one: straight to the tray; an S in a mixed bin
+    could weigh as two C: it is laid down and counted by the camera."""
+    world = TwinWorld([kind, "c"] if kind == "c" else ["s", "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
+    settle(world, 0.5)
+    events: list = []
+    drv, cycle = _cycle(world, events)
+    r = cycle.run_once(0)
+    drv.disconnect()
+    loads = [t for t in _texts(events) if t.startswith("wrist load")]
+    assert r.outcome == "success" and r.delivered == 1 and world.parts_in_tray("larm")[0], r
+    if kind == "c":
+        assert "deliver" in _steps(events) and "no lay-down" in (r.reason or "")
+        assert len(loads) == 2 and all("surely" in t for t in loads)
+    else:
+        assert "repick" in _steps(events) and r.verdict == "one"
+        assert ": one (" in loads[0]
+
+
+@pytest.mark.slow
+def test_a_lifted_interlocked_pair_is_dropped_back_at_the_lift():
+    world = TwinWorld(["c", "c"])
+    interlocked_c_pair(world)
+    settle(world, 1.5)
+    events: list = []
+    drv, cycle = _cycle(world, events)
+    a = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
+    r = _run_forced(cycle, _grasp([a[0] - 0.040, a[1], BIN_FLOOR_Z + 0.003]))
+    drv.disconnect()
+    first = next(t for t in _texts(events) if t.startswith("wrist load"))
+    assert r.delivered <= 1 and world.parts_in_tray("larm").sum() <= 1, r
+    assert world.parts_in_bin().sum() + world.parts_in_tray("larm").sum() == 2  # none lost
+    # both came up (about 49 g): back at once, nothing laid on the staging spot for it
+    assert ": several" in first and _steps(events)[:2] == ["return_to_bin", "fresh_frame"]
+    laid = [a[0] for name, a in events if name == "on_check" and a[0].stage == "laid"]
+    assert len(laid) < r.tries
+
+
+@pytest.mark.slow
+def test_an_empty_grasp_is_caught_at_the_lift_and_retried():
+    world = TwinWorld(["c", "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
+    settle(world, 0.5)
+    events: list = []
+    drv, cycle = _cycle(world, events)
+    r = _run_forced(cycle, _grasp([0.60, -0.10, BIN_FLOOR_Z + 0.003]))  # empty floor
+    drv.disconnect()
+    assert any(t.startswith("wrist load") and ": none" in t for t in _texts(events))
+    assert _steps(events)[0] == "retry"
+    assert r.tries >= 2 and r.outcome in ("success_after_retry", "empty_grasp"), r
+
+
+def test_the_load_check_needs_a_sensor_on_the_arm():
+    """A driver without wrist sensors (the ForceSensing protocol) is not weighed."""
+    from twin.cell.ops import CellOps
+
+    class NoSensor:
+        pass
+
+    cfg = CycleConfig(load=MIXED)
+    ops = CellOps(NoSensor(), None, cfg, np.zeros(7), np.eye(4))  # type: ignore[arg-type]
+    assert not ops.can_weigh()
+    assert not CellOps(NoSensor(), None, dataclasses.replace(cfg, load=None), np.zeros(7),
+                       np.eye(4)).can_weigh()  # type: ignore[arg-type]

@@ -147,6 +147,15 @@ def verify_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
                 "", f"| | {m} | {v} |", "|---|---|---|"]
         out += [f"| {k} | {off[k]} | {on[k]} |" for k in off]
         out.append("")
+    for v in methods:  # camera-checked runs without their unverified twin (--verified-only)
+        on_rows = [r for r in rows if row_label(r) == v and r.verify]
+        if not on_rows or any(row_label(r) in methods and not r.verify and
+                              variant_label(r.method, True) == v for r in rows):
+            continue
+        on = _verify_metrics(on_rows)
+        out += [f"Camera check and recovery, {v}", "", f"| | {v} |", "|---|---|"]
+        out += [f"| {k} | {on[k]} |" for k in on]
+        out.append("")
     return out
 
 

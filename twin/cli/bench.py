@@ -52,6 +52,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="also run every method with the camera check and recovery (a verify "
                         f"column; labelled <method>{variant_label('', True)} in the tables) on "
                         "the very same piles, and report them paired")
+    p.add_argument("--verified-only", action="store_true",
+                   help="run every method with the camera check only (no unverified column)")
     p.add_argument("--no-load-check", dest="load_check", action="store_false",
                    help="verified picks do not weigh each lift with the wrist force sensor "
                         "(the camera alone decides)")
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if args.trials < 1 or args.picks < 1:
         raise UsageError("--trials and --picks must be >= 1")
     engine = engine_config(args)
-    checks = (False, True) if args.verify else (False,)
+    checks = (True,) if args.verified_only else (False, True) if args.verify else (False,)
     labels = [variant_label(m, v) for m in args.methods for v in checks]
     with usage():
         for m in args.methods:  # a bad model fails here, before any worker starts
@@ -109,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
                  f"{' --physics-jitter' if args.physics_jitter else ''}"
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
                  f"{' --verify' if args.verify else ''}"
+                 f"{' --verified-only' if args.verified_only else ''}"
                  f"{' --no-load-check' if not args.load_check else ''}")
         table = markdown_table(rows, args.piles, labels, title)
         (args.out / "table.md").write_text(f"{versions_header()}\n\n{table}")

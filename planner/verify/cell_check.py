@@ -165,3 +165,36 @@ def check_cell(depth: npt.NDArray[np.floating], intrinsics: Intrinsics,
                      rim_edges=(float(edges[0]), float(edges[1]), float(edges[2]),
                                 float(edges[3])),
                      table_error=table_error, rim_error=rim_error, reason=reason)
+
+
+def outside_view(corners: npt.ArrayLike, intr: Intrinsics, world_T_cam: Transform,
+                 margin_px: float = 2.0) -> list[tuple[float, float]]:
+    """The pixels (u, v) of those ``corners`` (N, 3) [m, world] that the camera does not see:
+    behind it, or outside its image less ``margin_px`` [px]; empty when all are in view."""
+    pts = np.asarray(corners, dtype=np.float64).reshape(-1, 3)
+    cam_T_world = np.linalg.inv(np.asarray(world_T_cam, dtype=np.float64))
+    cam = pts @ cam_T_world[:3, :3].T + cam_T_world[:3, 3]
+    out = []
+    for x, y, z in cam:
+        if z <= 1e-3:
+            out.append((NAN, NAN))
+            continue
+        u, v = intr.fx * x / z + intr.cx, intr.fy * y / z + intr.cy
+        if not (margin_px <= u <= intr.width - 1 - margin_px
+                and margin_px <= v <= intr.height - 1 - margin_px):
+            out.append((float(u), float(v)))
+    return out
+
+
+def view_problem(areas: dict[str, npt.ArrayLike], intr: Intrinsics,
+                 world_T_cam: Transform) -> str | None:
+    """Why the camera cannot check every area of ``areas`` (name -> (N, 3) corners [m,
+    world]): the first area with a corner out of the image, or None when all are in view."""
+    for name, corners in areas.items():
+        missed = outside_view(corners, intr, world_T_cam)
+        if missed:
+            where = ", ".join(f"({u:.0f}, {v:.0f})" for u, v in missed[:2])
+            return (f"the {name} is outside the camera's {intr.width}x{intr.height} image "
+                    f"(corners at pixels {where}): the camera check cannot see it; move it "
+                    f"in the cell layout, or the camera")
+    return None

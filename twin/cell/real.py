@@ -39,7 +39,7 @@ from twin.cell.outcome import CycleResult
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.run import RunReport, RunSummary, move_to, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
-from twin.cell.start_check import StartChecked, cell_geometry
+from twin.cell.start_check import StartChecked, cell_geometry, checked_areas
 from twin.cell.strategy import strategy_for
 from twin.cell.telemetry import RunRecorder
 from twin.sim.collision import CellCollisionChecker
@@ -134,7 +134,8 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
                     real.speed_scale, REAL_SPEED_SCALE)
     camera = StartChecked(WithBinRoi(real_camera(real), bin_interior_corners(cfg.layout)),
-                          cell_geometry(cfg.layout))  # the first frame is checked (calibration)
+                          cell_geometry(cfg.layout),  # the first frame is checked (calibration)
+                          areas=checked_areas(cfg.layout, cfg.arm) if cfg.verify else None)
     driver = nextage_driver(real.robot, camera)
     # the cell without parts, built from the run's layout: collision checks and recordings
     world = TwinWorld([], layout=cfg.layout)

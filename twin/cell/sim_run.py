@@ -11,8 +11,16 @@ from twin.cell.driver_factories import sim_driver
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
 from twin.cell.poses import observe_pose_full
-from twin.cell.run import RunReport, move_to, new_run_dir, run_picks, write_summary
+from twin.cell.run import (
+    RunReport,
+    RunSummary,
+    move_to,
+    new_run_dir,
+    run_picks,
+    write_summary,
+)
 from twin.cell.run_config import PickRunConfig
+from twin.cell.start_check import checked_areas, view_refusal
 from twin.cell.telemetry import RunRecorder
 from twin.cell.twin_wiring import twin_cycle
 from twin.sim.camera import CameraConfig
@@ -40,6 +48,13 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
                         on_step=recorder.sample_bodies)
     with driver:
         move_to(driver, observe_pose_full(cfg.layout))
+        problem = (view_refusal(driver.capture(), checked_areas(cfg.layout, cfg.arm))
+                   if cfg.verify else None)
+        if problem:  # the camera check could not see what it counts: nothing moves
+            log.error("refusing to pick: %s", problem)
+            write_summary(run_dir, RunSummary((), f"refused before the first cycle: {problem}"),
+                          driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict())
+            return RunReport(summary=None, run_dir=run_dir, exit_code=2)
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
                            rerank=ranker, observers=(recorder, *observers), verify=cfg.verify,
                            load_check=cfg.load_check)

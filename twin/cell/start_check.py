@@ -8,10 +8,20 @@ fault with nothing picked) when they are off the cell's layout.
 
 from __future__ import annotations
 
+import numpy as np
+import numpy.typing as npt
+
 from drivers.depth_source import CameraError, DepthSource, WrappedSource
 from planner.layout import CellLayout
+from planner.nextage import ArmName
 from planner.types import DepthFrame
-from planner.verify.cell_check import CellCheck, CellCheckTolerance, CellGeometry, check_cell
+from planner.verify.cell_check import (
+    CellCheck,
+    CellCheckTolerance,
+    CellGeometry,
+    check_cell,
+    view_problem,
+)
 
 
 def cell_geometry(layout: CellLayout) -> CellGeometry:
@@ -24,6 +34,31 @@ def cell_geometry(layout: CellLayout) -> CellGeometry:
         bin_center_xy=box.center_xy, bin_outer_half_xy=box.outer_half, bin_rim_z=box.rim_z)
 
 
+def checked_areas(layout: CellLayout, arm: ArmName) -> dict[str, npt.NDArray[np.float64]]:
+    """What the camera check of ``arm``'s verified picks must see: the corners (4, 3) [m] of
+    its staging spot's watched area on the table top, and of the buffer bin's floor if the
+    layout has one."""
+    z = layout.table.top_z
+    rect = layout.staging[arm].watched
+    (x0, y0), (x1, y1) = rect.lo, rect.hi
+    areas = {f"staging spot of {arm}": np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z],
+                                                 [x0, y1, z]])}
+    if layout.buffer is not None:
+        b = layout.buffer
+        (bx, by), (hx, hy) = b.center_xy, b.inner_half
+        areas["buffer bin"] = np.array([[bx + sx * hx, by + sy * hy, b.floor_z]
+                                        for sx in (-1, 1) for sy in (-1, 1)])
+    return areas
+
+
+def view_refusal(frame: DepthFrame, areas: dict[str, npt.NDArray[np.float64]]) -> str | None:
+    """Why ``frame``'s camera cannot check ``areas`` (None: it can, or the frame carries no
+    calibration to tell)."""
+    if frame.intrinsics is None or frame.world_T_cam is None:
+        return None
+    return view_problem(dict(areas), frame.intrinsics, frame.world_T_cam)
+
+
 class StartChecked(WrappedSource):
     """A DepthSource whose first frame must pass the cell check (later frames pass through).
 
@@ -31,13 +66,16 @@ class StartChecked(WrappedSource):
         source: the wrapped depth source (its frames carry intrinsics and world_T_cam).
         cell: what the layout says the camera sees.
         tol: accepted offsets.
+        areas: what the camera check must see (``checked_areas``; empty: nothing more).
     """
 
     def __init__(self, source: DepthSource, cell: CellGeometry,
-                 tol: CellCheckTolerance = CellCheckTolerance()) -> None:  # noqa: B008
+                 tol: CellCheckTolerance = CellCheckTolerance(),  # noqa: B008
+                 areas: dict[str, npt.NDArray[np.float64]] | None = None) -> None:
         super().__init__(source)
         self.cell = cell
         self.tol = tol
+        self.areas = areas or {}
         self.verdict: CellCheck | None = None  # the first frame's, once checked
 
     def capture(self) -> DepthFrame:
@@ -56,4 +94,7 @@ class StartChecked(WrappedSource):
                                   self.tol)
         if not self.verdict.ok:
             raise CameraError(f"refusing to pick: {self.verdict.reason}")
+        problem = view_refusal(frame, self.areas)
+        if problem:
+            raise CameraError(f"refusing to pick: {problem}")
         return frame

@@ -235,3 +235,34 @@ def test_a_bad_check_frame_is_a_fault_and_delivers_nothing(mode, tmp_path):
     assert np.allclose(q_end, observe_pose_full(), atol=0.02)
     path = write_summary(tmp_path, summary, driver="sim")
     assert '"fault"' in path.read_text()
+
+
+def test_a_staging_spot_that_cannot_be_cleared_is_a_fault_with_the_arm_parked(tmp_path):
+    """A part glued to the staging spot: the clearing picks cannot lift it; after the allowed
+    picks the cycle ends as a typed fault, the arm at its observe pose, the summary written."""
+    from twin.cell.recovery import CANNOT_CLEAR
+
+    world = TwinWorld(["c", "c"])
+    isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
+    x, y = staging_config("larm").place_xy
+    world.set_part_pose(1, [x, y, 0.92], [1, 0, 0, 0])
+    settle(world, 0.5)
+    m, d = world.model, world.data
+    link, eq = world.parts[1].link, world.parts[1].weld
+    d.mocap_pos[world.lifter_mocap] = d.xpos[link]
+    d.mocap_quat[world.lifter_mocap] = d.xquat[link]
+    m.eq_data[eq, 3:6] = 0.0
+    m.eq_data[eq, 6:10] = [1, 0, 0, 0]
+    d.eq_active[eq] = 1  # glued where it lies
+    log = Log()
+    drv, cycle = _cell(world, log)
+    summary = run_picks(cycle, 3, 3)
+    q = drv.read_joints().position
+    drv.disconnect()
+    path = write_summary(tmp_path, summary)
+    (r,) = summary.results
+    assert (r.outcome, r.reason) == ("fault", CANNOT_CLEAR), r
+    assert log.steps.count("clear_staging") >= 1 and world.parts_in_tray("larm").sum() == 0
+    home = observe_pose_full()
+    assert np.max(np.abs(q - home)) < 0.05  # parked where it waits, out of the camera's view
+    assert "fault in cycle 0" in summary.stop_reason and path.exists()

@@ -75,6 +75,7 @@ class Trial:
     preset: str = DEFAULT_PRESET  # planner preset (planner.presets)
     physics_jitter: bool = False  # perturb each pile's physics from its seed (twin.sim.jitter)
     parts_sha256: str = ""  # part_set_identity(pile).sha256 when the trial was made ("": unchecked)
+    load_check: bool = True  # verified picks weigh each lift with the wrist sensor
 
 
 def pour_seed(seed: int, pick: int) -> int:
@@ -123,6 +124,7 @@ class PickRow:
     part_mass: float = 1.0
     pad_friction: float = 1.0
     parts_sha256: str = ""  # the pile's part set (twin.sim.part_set.part_set_identity)
+    load_check: bool = True
 
 
 VERIFY_LABEL = "+verify"
@@ -188,7 +190,7 @@ def run_trial(trial: Trial) -> list[PickRow]:
             rerank = ranker.rank  # same candidates, learned order
         cycle = twin_cycle(world, driver, trial.method, trial.arm,
                            planner=planner_preset(trial.preset), rerank=rerank,
-                           verify=trial.verify)
+                           verify=trial.verify, load_check=trial.load_check)
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
                 report = repour(world, trial, k)
@@ -206,7 +208,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
                                 protocol=trial.protocol, tries=r.tries,
                                 verdict=r.verdict or "", delivered=r.delivered or 0,
                                 robot_s=round(r.sim_s, 3), preset=trial.preset,
-                                parts_sha256=parts_sha, **scales))
+                                parts_sha256=parts_sha, load_check=trial.load_check,
+                                **scales))
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
@@ -218,7 +221,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
 def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, picks: int,
                seed0: int, noise: bool = False, count: int = 10, model: str | None = None,
                protocol: str = "redrop", preset: str = DEFAULT_PRESET,
-               checks: Sequence[bool] = (False,), physics_jitter: bool = False) -> list[Trial]:
+               checks: Sequence[bool] = (False,), physics_jitter: bool = False,
+               load_check: bool = True) -> list[Trial]:
     """All trials: every method once per camera-check setting in ``checks`` (in that order);
     seeds depend on pile and trial only (shared by methods and settings)."""
     chosen = next((p for p in PROTOCOLS if p == protocol), None)
@@ -234,7 +238,7 @@ def trials_for(piles: Sequence[str], methods: Sequence[str], n_trials: int, pick
             out.extend(Trial(pile=kind, method=m, trial=t, seed=seed, picks=picks,
                              verify=v, noise=noise, count=count, model=model,
                              protocol=chosen, preset=preset, physics_jitter=physics_jitter,
-                             parts_sha256=sha)
+                             parts_sha256=sha, load_check=load_check)
                        for m in methods for v in checks)
     return out
 

@@ -28,6 +28,7 @@ from planner.layout import CellLayout
 from planner.motion.pick import PickPlan
 from planner.nextage import JOINT_BY_NAME
 from planner.presets import preset
+from planner.verify.load import LoadConfig
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.driver_factories import nextage_driver
@@ -38,10 +39,11 @@ from twin.cell.outcome import CycleResult
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.run import RunReport, RunSummary, move_to, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
-from twin.cell.start_check import StartChecked, cell_geometry
+from twin.cell.start_check import StartChecked, cell_geometry, checked_areas
 from twin.cell.strategy import strategy_for
 from twin.cell.telemetry import RunRecorder
 from twin.sim.collision import CellCollisionChecker
+from twin.sim.pile import part_kinds_for, pile_kind
 from twin.sim.world import TwinWorld
 
 log = logging.getLogger(__name__)
@@ -132,7 +134,8 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         log.warning("speed scale %.2f is above the reduced real-robot default %.2f",
                     real.speed_scale, REAL_SPEED_SCALE)
     camera = StartChecked(WithBinRoi(real_camera(real), bin_interior_corners(cfg.layout)),
-                          cell_geometry(cfg.layout))  # the first frame is checked (calibration)
+                          cell_geometry(cfg.layout),  # the first frame is checked (calibration)
+                          areas=checked_areas(cfg.layout, cfg.arm) if cfg.verify else None)
     driver = nextage_driver(real.robot, camera)
     # the cell without parts, built from the run's layout: collision checks and recordings
     world = TwinWorld([], layout=cfg.layout)
@@ -174,7 +177,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
             driver, WidthJudge(),
             CycleConfig(method=cfg.method, arm=cfg.arm, speed_scale=real.speed_scale,
                         planner=preset(cfg.preset), staging=staging_config(cfg.arm, cfg.layout),
-                        layout=cfg.layout),
+                        layout=cfg.layout, load=load_config(cfg)),
             observe_pose(cfg.arm, cfg.layout), drop_pose(cfg.arm, cfg.layout),
             strategy=strategy_for(cfg.verify), ranker=ranker, motion_check=check,
             observers=(recorder, OutcomeLog(), *observers))
@@ -190,6 +193,16 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
                   cell=cfg.layout.to_dict())
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
+
+
+def load_config(cfg: PickRunConfig) -> LoadConfig | None:
+    """The load check of a verified real run: the nominal masses of ``cfg.parts``'s kinds
+    (their part definitions); None without ``--verify`` or ``--load-check``. It runs only
+    where the driver reads a wrist sensor on the picking arm (``--wrench-topic``)."""
+    if not (cfg.verify and cfg.load_check):
+        return None
+    kinds = sorted(set(part_kinds_for(pile_kind(cfg.parts), 2, 0)))
+    return LoadConfig(part_masses=TwinWorld(kinds).nominal_part_masses())
 
 
 START_POSE_HINT = (

@@ -57,6 +57,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="also run every method with the camera check and recovery (a verify "
                         f"column; labelled <method>{variant_label('', True)} in the tables) on "
                         "the very same piles, and report them paired")
+    p.add_argument("--verified-only", action="store_true",
+                   help="run every method with the camera check only (no unverified column)")
+    p.add_argument("--no-load-check", dest="load_check", action="store_false",
+                   help="verified picks do not weigh each lift with the wrist force sensor "
+                        "(the camera alone decides)")
     add_engine_args(p, "trial: pile, trial, method")
     p.add_argument("--out", type=Path, default=Path("logs/bench"),
                    help=f"results folder; finished trials are kept in its {JOURNAL}, and a "
@@ -77,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     if args.trials < 1 or args.picks < 1:
         raise UsageError("--trials and --picks must be >= 1")
     engine = engine_config(args)
-    checks = (False, True) if args.verify else (False,)
+    checks = (True,) if args.verified_only else (False, True) if args.verify else (False,)
     labels = [variant_label(m, v) for m in args.methods for v in checks]
     with usage():
         piles = list(args.piles or ([] if args.parts else PILE_KINDS))
@@ -89,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
                             noise=args.noise, count=args.count,
                             model=str(args.model) if args.model else None,
                             protocol=args.protocol, preset=args.preset, checks=checks,
-                            physics_jitter=args.physics_jitter)
+                            physics_jitter=args.physics_jitter, load_check=args.load_check)
     done: list[PickRow] = []
     bar = tqdm(total=len(trials) * args.picks, unit="pick", desc="bench")
     t0 = time.perf_counter()
@@ -113,7 +118,9 @@ def run(args: argparse.Namespace) -> int:
                  f"{' --noise' if args.noise else ''}"
                  f"{' --physics-jitter' if args.physics_jitter else ''}"
                  f"{' --protocol repour' if args.protocol == 'repour' else ''}"
-                 f"{' --verify' if args.verify else ''}")
+                 f"{' --verify' if args.verify else ''}"
+                 f"{' --verified-only' if args.verified_only else ''}"
+                 f"{' --no-load-check' if not args.load_check else ''}")
         labelled = [pile_label(k) for k in piles]
         table = markdown_table(rows, labelled, labels, title)
         (args.out / "table.md").write_text(f"{versions_header()}\n\n{table}")

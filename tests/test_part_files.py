@@ -208,3 +208,17 @@ def test_the_camera_check_allows_a_taller_single_part_only_for_thicker_parts():
     spring = load_shape("spring")  # lies 28 mm high, 18 mm more than the C ring
     tall = staging_for_parts(base, [*cs, spring]).tall_height
     assert tall == pytest.approx(base.tall_height + spring.thickness - 0.010)
+
+
+def test_the_bench_table_has_no_paper_numbers_for_a_users_pile():
+    from twin.bench.bench import PickRow
+    from twin.bench.report import markdown_table
+
+    rows = [PickRow(seed=0, pile=p, method="graspability", verify=False, trial=0, pick=0,
+                    outcome="success", n_lifted=1, plan_ms=1.0, motion_ms=1.0,
+                    cycle_wall_s=1.0, reason="") for p in ("c", "u_hook")]
+    table = markdown_table(rows, ["c", "u_hook"], ["graspability"], "t")
+    hook = next(x for x in table.splitlines() if x.startswith("| u_hook"))  # the rates row
+    assert hook.endswith("| - |") and "0/20" not in hook
+    (total,) = [x for x in table.splitlines() if x.startswith("| **total**")]
+    assert "11/20" in total  # the paper's C row only

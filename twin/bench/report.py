@@ -59,7 +59,8 @@ def markdown_table(rows: Sequence[PickRow], piles: Sequence[str], methods: Seque
                     k = sum(PAPER_TABLE[p][m] for p in piles if p in PAPER_TABLE)
                     n = 20 * sum(p in PAPER_TABLE for p in piles)
                 else:
-                    k, n = PAPER_TABLE.get(pile, {}).get(m, 0), 20
+                    k = PAPER_TABLE.get(pile, {}).get(m, 0)
+                    n = 20 if pile in PAPER_TABLE else 0  # the paper had no such pile: "-"
                 cells.append(f"{k}/{n} ({k / n:.0%})" if n else "-")
         lines.append("| " + " | ".join(cells) + " |")
     times = ["median decision time"]

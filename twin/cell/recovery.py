@@ -57,9 +57,9 @@ class RecoveryConfig:
     max_tries: int = 3
     fresh_frame_after: int = 2
     exclusion_radius: float = 0.03
-    max_clear_picks: int = 3
+    max_clear_picks: int = 4
     return_clearance: float = 0.10
-    repick_attempts: int = 2
+    repick_attempts: int = 3
 
     def __post_init__(self) -> None:
         if self.max_tries < 1 or self.fresh_frame_after < 1 or self.repick_attempts < 1:

@@ -103,6 +103,9 @@ class VerifiedCycle:
         self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
         self.n_lifted: int | None = None  # the lift judge's count of the last lift
         self.last_skip = ""  # why the last candidate was skipped (named when none is left)
+        # grasps already tried on the staging spot since it was last seen empty: a re-pick or
+        # clearing pick that failed is not repeated on the same spot of a part that hardly moved
+        self.spot_tried: list[npt.NDArray[np.float64]] = []
 
     # ---- perception ---------------------------------------------------------------------
     def check(self, stage: str, before: DepthFrame | None, after: DepthFrame) -> StagingCheck:
@@ -111,6 +114,7 @@ class VerifiedCycle:
         check = check_staging(stage, before, after, q, self.verify)
         if check.verdict == "none":  # the empty spot as it looks now: the next reference
             self.ops.staging_reference = after
+            self.spot_tried = []
         for o in self.ops.observers:
             o.on_check(check)
         detail = check.detail
@@ -274,8 +278,7 @@ class VerifiedCycle:
         rc, layout = self.recovery, self.ops.cfg.layout
         spot = free_spot(spot_frame, layout.bin.center_xy, layout.bin.inner_half)
         drop = top_down_grasp_pose(spot + np.array([0.0, 0.0, rc.return_clearance]), 0.0)
-        chosen = self.first_plan(self._staging_grasps(check.after, check), drop, None, [],
-                                 from_staging=True, rise_to=self.ops.cfg.transfer_height)
+        chosen = self._spot_plan(check, drop, None, rise_to=self.ops.cfg.transfer_height)
         if chosen is None:
             return Observation("unreachable")
         self._recover(Recovery("return_to_bin",
@@ -286,8 +289,7 @@ class VerifiedCycle:
     def _repick_one(self, check: StagingCheck, attempt: int) -> Observation:
         """One pick of the single part from the staging spot into the tray; then the check."""
         tray = self._tray_drop()
-        chosen = self.first_plan(self._staging_grasps(check.after, check), tray,
-                                 self.ops.tray_lowering(tray), [], from_staging=True,
+        chosen = self._spot_plan(check, tray, self.ops.tray_lowering(tray),
                                  rise_to=self.verify.surface_z + self.verify.tray_rise)
         if chosen is None:
             self.ops.event(f"re-pick {attempt}: no reachable grasp on the part")
@@ -295,6 +297,20 @@ class VerifiedCycle:
         self._recover(Recovery("repick", f"one part counted; to the tray (attempt {attempt})"))
         self._deliver(chosen[2])
         return self._checked("cleared", self.ops.staging_reference)
+
+    def _spot_plan(self, check: StagingCheck, drop: Transform, lower: float | None,
+                   rise_to: float) -> tuple[int, Grasp, PickPlan] | None:
+        """The first staging-spot grasp with a checked plan, away from those already tried
+        on this spot (if every reachable one was tried, the tried ones again); remembered."""
+        grasps = self._staging_grasps(check.after, check)
+        chosen = (self.first_plan(grasps, drop, lower, self.spot_tried, from_staging=True,
+                                  rise_to=rise_to) if self.spot_tried else None)
+        if chosen is None:
+            chosen = self.first_plan(grasps, drop, lower, [], from_staging=True, rise_to=rise_to)
+        if chosen is not None:
+            assert chosen[1].world_T_grasp is not None
+            self.spot_tried.append(chosen[1].world_T_grasp[:3, 3].copy())
+        return chosen
 
     def _checked(self, stage: str, before: DepthFrame | None) -> Observation:
         self.latest = self.capture()

@@ -43,7 +43,8 @@ from twin.cell.start_check import StartChecked, cell_geometry, checked_areas
 from twin.cell.strategy import strategy_for
 from twin.cell.telemetry import RunRecorder
 from twin.sim.collision import CellCollisionChecker
-from twin.sim.pile import part_kinds_for, pile_kind
+from twin.sim.part_set import pile_parts
+from twin.sim.pile import pile_kind
 from twin.sim.world import TwinWorld
 
 log = logging.getLogger(__name__)
@@ -201,7 +202,7 @@ def load_config(cfg: PickRunConfig) -> LoadConfig | None:
     where the driver reads a wrist sensor on the picking arm (``--wrench-topic``)."""
     if not (cfg.verify and cfg.load_check):
         return None
-    kinds = sorted(set(part_kinds_for(pile_kind(cfg.parts), 2, 0)))
+    kinds = sorted(set(pile_parts(pile_kind(cfg.parts))))
     return LoadConfig(part_masses=TwinWorld(kinds).nominal_part_masses())
 
 

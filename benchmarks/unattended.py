@@ -4,8 +4,9 @@ per delivered part, false accepts, per condition, and paired comparisons between
 Run: python benchmarks/unattended.py "clean=logs/u/clean" "noise=logs/u/noise" \\
          "jitter=logs/u/jitter" ... [--pair clean:camera-only] [--out logs/u/goals.md]
 
-Each argument is ``CONDITION=DIR``, the ``picks.csv`` of one ``twin bench --out DIR`` run. For
-every condition (its camera-checked rows):
+Each argument is ``CONDITION=DIR``, the ``picks.csv`` of one ``twin bench --out DIR`` run (or,
+for a run still going or stopped early, the trials finished in its ``jobs.jsonl``). For every
+condition (its camera-checked rows):
 
 * cycles, operator stops (``fault`` cycles) and the mean cycles between them;
 * robot time per delivered single part: the robot time of every cycle (failed ones included)
@@ -23,6 +24,7 @@ not): wins, losses and the two-sided sign test.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -30,11 +32,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from table1 import read_rows  # noqa: E402
 
-from twin.bench.bench import PickRow, is_single, sign_test, wilson  # noqa: E402
+from twin.bench.bench import PickRow, is_single, row_from_dict, sign_test, wilson  # noqa: E402
 
 GOAL_STOPS_PER = 200  # at most one operator stop per this many cycles
 GOAL_ROBOT_S = 10.0  # robot time per delivered single part [s]
 GOAL_FALSE = 0.005  # false accepts per delivery
+
+
+def run_rows(folder: Path) -> list[PickRow]:
+    """The rows of a bench folder: its ``picks.csv``, else its journal's finished trials."""
+    if (folder / "picks.csv").exists():
+        return read_rows(folder / "picks.csv")
+    rows: list[PickRow] = []
+    for line in (folder / "jobs.jsonl").read_text().splitlines():
+        if line.strip():
+            rows += [row_from_dict(v) for v in json.loads(line)["value"]]
+    return rows
 
 
 def _rate(k: int, n: int) -> str:
@@ -86,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         name, sep, folder = spec.partition("=")
         if not sep:
             p.error(f"expected CONDITION=DIR, got {spec!r}")
-        rows = [r for r in read_rows(Path(folder) / "picks.csv") if r.verify]
+        rows = [r for r in run_rows(Path(folder)) if r.verify]
         if not rows:
             p.error(f"{folder}: no camera-checked rows")
         by.setdefault(name, []).extend(rows)

@@ -20,6 +20,7 @@ from twin.errors import TwinError, UsageError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
 from twin.scale.jobs import Job, JobDone
 from twin.scale.journal import Journal, JournalBusyError, key_text
+from twin.sim.part_set import pile_label
 from twin.versions import describe_drift, software_versions, version_differences
 
 log = logging.getLogger(__name__)
@@ -32,12 +33,17 @@ def trial_key(trial: Trial) -> dict[str, Any]:
     """Everything that fixes a trial's rows (the journal key): its settings and the versions.
 
     The camera check stays in the key as the method's label suffix, as journals written
-    before ``verify`` was a field have it; ``physics_jitter`` enters only when on.
+    before ``verify`` was a field have it; ``physics_jitter`` enters only when on, and
+    ``load_check`` only when off.
     """
     fields = dataclasses.asdict(trial)
     fields["method"] = variant_label(fields["method"], fields.pop("verify"))
     if not trial.physics_jitter:
         del fields["physics_jitter"]
+    if not trial.parts_sha256:  # built-in piles: keys as before part files existed
+        del fields["parts_sha256"]
+    if trial.load_check:
+        del fields["load_check"]
     return {"job": "bench", **fields, "versions": software_versions()}
 
 
@@ -59,7 +65,8 @@ def _other_versions(found: dict[str, Any]) -> dict[str, tuple[str, str]]:
 
 def trial_name(trial: Trial) -> str:
     """A trial's name in reports."""
-    return f"bench {trial.pile} {variant_label(trial.method, trial.verify)} trial {trial.trial}"
+    label = variant_label(trial.method, trial.verify)
+    return f"bench {pile_label(trial.pile)} {label} trial {trial.trial}"
 
 
 def trial_jobs(trials: Sequence[Trial]) -> list[Job[list[PickRow]]]:

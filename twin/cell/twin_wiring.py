@@ -5,6 +5,7 @@ shared cycle modules know no simulator.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,6 +16,8 @@ from planner.config import PlannerConfig
 from planner.layout import ARMS, CellLayout
 from planner.nextage import ArmName
 from planner.presets import DEFAULT_PRESET, preset
+from planner.verify.config import VerifyConfig
+from planner.verify.load import LoadConfig
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.judges import LiftVerdict
@@ -24,6 +27,7 @@ from twin.cell.poses import drop_pose, observe_pose, staging_config
 from twin.cell.strategy import strategy_for
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.oracle import lift_report
+from twin.sim.parts import PartShape
 from twin.sim.world import TwinWorld
 
 
@@ -57,10 +61,22 @@ class OracleJudge:
         return LiftVerdict(n_lifted=report.n_lifted, held=len(report.held), lifted=report.lifted)
 
 
+def staging_for_parts(cfg: VerifyConfig, shapes: Sequence[PartShape]) -> VerifyConfig:
+    """``cfg`` with its "one part lying flat is never taller" bound raised for parts that lie
+    higher than the thickest calibrated kind (the C ring's 10 mm): by the difference, so a
+    lone 28 mm coil spring is not taken for a part standing in another. Parts no thicker
+    than C and S leave ``cfg`` as it is."""
+    calibrated = max(m.thickness for m in cfg.kinds.values())
+    thickest = max((s.thickness for s in shapes), default=0.0)
+    if thickest <= calibrated:
+        return cfg
+    return dataclasses.replace(cfg, tall_height=cfg.tall_height + thickest - calibrated)
+
+
 def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "larm", *,
                verify: bool, planner: PlannerConfig | None = None,
                rerank: Ranker | None = None, observers: Sequence[CycleObserver] = (),
-               layout: CellLayout | None = None) -> PickCycle:
+               layout: CellLayout | None = None, load_check: bool = True) -> PickCycle:
     """The twin's pick cycle for grasp method ``method`` (``planner.grasp.methods``).
 
     The oracle judges every lift, the twin collision-checks every planned motion, and
@@ -69,6 +85,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
     ``verify`` picks the camera-checked strategy (the oracle then only measures what reached
     the tray); the caller says which: its default lives in ``twin.cell.run_config``. The
     cell's geometry is the twin's own layout (``layout``, if given, must be that one).
+    ``load_check``: verified picks weigh each lift with the wrist force sensor, against the
+    nominal masses of the twin's part kinds (their definitions, not the perturbed physics).
     """
     if layout is not None and layout != world.layout:
         raise ValueError("twin_cycle: the layout differs from the one the twin was built from")
@@ -77,7 +95,10 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
         raise ValueError(f"arm must be larm or rarm, got {arm!r}")
     side: ArmName = arm
     cfg = CycleConfig(method=method, arm=side, planner=planner or preset(DEFAULT_PRESET),
-                      staging=staging_config(side, layout), layout=layout)
+                      staging=staging_for_parts(staging_config(side, layout),
+                                                world.cell.part_shapes), layout=layout,
+                      load=LoadConfig(part_masses=world.nominal_part_masses())
+                      if verify and load_check else None)
     return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),
                      drop_pose(side, layout), strategy=strategy_for(verify), ranker=rerank,
                      motion_check=CellCollisionChecker(world).check, observers=observers)

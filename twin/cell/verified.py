@@ -5,7 +5,10 @@ The sequence of one cycle (the ``VerifiedPicking`` strategy):
 
 1. Plan on the bin frame; take the first reachable candidate outside the neighbourhoods that
    already failed on this frame.
-2. Pick it and lay what came up on the staging spot (a free, flat table area in the bin
+2. Pick it. At the top of the lift the wrist load check (if the arm has a force sensor) and
+   the finger gap may already tell "nothing" or "more than one": the hand then opens over the
+   bin at once and the policy goes on from there (no transfer, nothing to clear). Else
+   lay what came up on the staging spot (a free, flat table area in the bin
    camera's view), then go home, out of the view.
 3. Capture and count with ``planner.verify`` (the frame before the lay-down is the reference;
    the robot is masked by projecting its own geometry).
@@ -36,14 +39,14 @@ from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
 from planner.motion.ik import top_down_grasp_pose
-from planner.motion.pick import PickPlan, plan_pick
+from planner.motion.pick import PickPlan, plan_pick, plan_transfer
 from planner.motion.place import with_place
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
 from twin.cell.joints import arm_q7
-from twin.cell.ops import CellOps, RobotTime
-from twin.cell.outcome import CycleResult, Outcome, cycle_result
+from twin.cell.ops import CellOps, Grasped, RobotTime
+from twin.cell.outcome import EMPTY_WIDTH, CycleResult, Outcome, cycle_result
 from twin.cell.recovery import (
     Action,
     Observation,
@@ -55,6 +58,17 @@ from twin.cell.recovery import (
 from twin.cell.staging_check import StagingCheck, check_staging
 
 STAGING_GRASP_GAP_PX = 12  # re-pick grasps this close to the counted pixels are tried first
+
+
+def early_verdict(grasped: Grasped) -> Verdict | None:
+    """What the top of a bin lift already tells, before any transfer: the load check's "none"
+    or "several", or "none" when the measured finger gap closed on nothing; None: lay it
+    down and let the camera count."""
+    if grasped.load is not None and grasped.load.verdict != "one":
+        return grasped.load.verdict
+    if grasped.closed.measured and grasped.closed.width < EMPTY_WIDTH:
+        return "none"
+    return None
 
 
 class VerifiedPicking:
@@ -89,6 +103,9 @@ class VerifiedCycle:
         self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
         self.n_lifted: int | None = None  # the lift judge's count of the last lift
         self.last_skip = ""  # why the last candidate was skipped (named when none is left)
+        # grasps already tried on the staging spot since it was last seen empty: a re-pick or
+        # clearing pick that failed is not repeated on the same spot of a part that hardly moved
+        self.spot_tried: list[npt.NDArray[np.float64]] = []
 
     # ---- perception ---------------------------------------------------------------------
     def check(self, stage: str, before: DepthFrame | None, after: DepthFrame) -> StagingCheck:
@@ -97,6 +114,7 @@ class VerifiedCycle:
         check = check_staging(stage, before, after, q, self.verify)
         if check.verdict == "none":  # the empty spot as it looks now: the next reference
             self.ops.staging_reference = after
+            self.spot_tried = []
         for o in self.ops.observers:
             o.on_check(check)
         detail = check.detail
@@ -181,14 +199,59 @@ class VerifiedCycle:
         finally:
             self.motion_ms += (time.perf_counter() - t0) * 1e3
 
-    def lay_down(self, pick: PickPlan) -> float:
-        """Execute a pick that lays its parts on the staging spot; returns the closed width."""
-        closed, verdict = self.ops.grasp(pick, self.clock)
-        assert verdict is not None
-        self.n_lifted = verdict.n_lifted
+    def lay_down(self, pick: PickPlan) -> Observation | None:
+        """Execute a pick that lays its parts on the staging spot (None: laid down, the camera
+        check comes next), unless the top of the lift already tells it failed: then the load
+        goes back into the bin and the observation says why ("weighed")."""
+        grasped = self.ops.grasp(pick, self.clock, weighed=True)
+        assert grasped.verdict is not None
+        self.n_lifted = grasped.verdict.n_lifted
+        early = early_verdict(grasped)
+        if early is not None:
+            self._drop_back(pick, early)
+            return Observation("weighed", verdict=early)
+        self.ops.run_phases(pick, ("raise",), self.clock)
+        if self._deliver_by_load(grasped):
+            return Observation("delivered")
         # the transfer ends with the straight lowering
-        self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))
-        return closed.width
+        self.ops.release(pick, self.clock, ("transfer",), ("rise", "retreat"))
+        return None
+
+    def _deliver_by_load(self, grasped: Grasped) -> bool:
+        """Take a load that weighs surely one part, at the top of the lift and again high over
+        the bin (where a part hooked to it would hang too), straight to the tray. False: it is
+        not sure, or the tray is out of reach; the lay-down and the camera decide."""
+        load_cfg = self.ops.cfg.load
+        if (load_cfg is None or not load_cfg.deliver_sure or grasped.load is None
+                or grasped.tare is None or not grasped.load.sure):
+            return False
+        if not self.ops.weigh(grasped.tare, self.clock).sure:
+            return False
+        c = self.ops.cfg
+        try:
+            plan = plan_transfer(c.arm, arm_q7(self.ops.driver.read_joints(), c.arm),
+                                 self._tray_drop(), self.ops.home, self.ops.limits,
+                                 speed_scale=c.speed_scale)
+            # lowered into the tray before it opens, then a straight rise: the part is set
+            # down, not dropped, and a ring caught on a finger is not swung away
+            plan = self.ops.into_tray(plan, self.ops.home)
+            self.ops.check_motion(plan)
+        except (UnreachableError, PlanningError) as e:
+            self.ops.event(f"load says one part, but the tray is out of reach ({e}): lay down")
+            return False
+        self._recover(Recovery("deliver", "the wrist weighed surely one part: to the tray"))
+        self.ops.release(plan, self.clock, ("transfer",), ("rise", "retreat"))
+        return True
+
+    def _drop_back(self, pick: PickPlan, verdict: Verdict) -> None:
+        """Open over the bin at the top of the lift (what hangs from the hand falls back where
+        it came from), rise empty to the transfer height, go home and capture the changed
+        pile."""
+        self.ops.event(f"load check: {verdict}; the hand opens over the bin at the lift")
+        self.ops.gripper("open", self.clock)
+        self.ops.run_phases(pick, ("raise",), self.clock)
+        self.clock.add(self.ops.go_home())
+        self.latest = self.capture()
 
     def _deliver(self, pick: PickPlan) -> None:
         """Execute a pick (approach ... transfer [with its lowering], open, [rise,] retreat)
@@ -221,8 +284,7 @@ class VerifiedCycle:
         rc, layout = self.recovery, self.ops.cfg.layout
         spot = free_spot(spot_frame, layout.bin.center_xy, layout.bin.inner_half)
         drop = top_down_grasp_pose(spot + np.array([0.0, 0.0, rc.return_clearance]), 0.0)
-        chosen = self.first_plan(self._staging_grasps(check.after, check), drop, None, [],
-                                 from_staging=True, rise_to=self.ops.cfg.transfer_height)
+        chosen = self._spot_plan(check, drop, None, rise_to=self.ops.cfg.transfer_height)
         if chosen is None:
             return Observation("unreachable")
         self._recover(Recovery("return_to_bin",
@@ -232,8 +294,7 @@ class VerifiedCycle:
 
     def _repick_one(self, check: StagingCheck, attempt: int) -> Observation:
         """One pick of the single part from the staging spot into the tray; then the check."""
-        chosen = self.first_plan(self._staging_grasps(check.after, check), self._tray_drop(),
-                                 None, [], from_staging=True,
+        chosen = self._spot_plan(check, self._tray_drop(), None,
                                  rise_to=self.verify.surface_z + self.verify.tray_rise,
                                  into_tray=True)
         if chosen is None:
@@ -242,6 +303,24 @@ class VerifiedCycle:
         self._recover(Recovery("repick", f"one part counted; to the tray (attempt {attempt})"))
         self._deliver(chosen[2])
         return self._checked("cleared", self.ops.staging_reference)
+
+    def _spot_plan(self, check: StagingCheck, drop: Transform, lower: float | None,
+                   rise_to: float, into_tray: bool = False
+                   ) -> tuple[int, Grasp, PickPlan] | None:
+        """The first staging-spot grasp with a checked plan, away from those already tried
+        on this spot (if every reachable one was tried, the tried ones again); remembered.
+        ``into_tray``: ``drop`` is over the output tray (``_plan``)."""
+        grasps = self._staging_grasps(check.after, check)
+        chosen = (self.first_plan(grasps, drop, lower, self.spot_tried, from_staging=True,
+                                  rise_to=rise_to, into_tray=into_tray)
+                  if self.spot_tried else None)
+        if chosen is None:
+            chosen = self.first_plan(grasps, drop, lower, [], from_staging=True, rise_to=rise_to,
+                                     into_tray=into_tray)
+        if chosen is not None:
+            assert chosen[1].world_T_grasp is not None
+            self.spot_tried.append(chosen[1].world_T_grasp[:3, 3].copy())
+        return chosen
 
     def _checked(self, stage: str, before: DepthFrame | None) -> Observation:
         self.latest = self.capture()
@@ -299,7 +378,10 @@ class VerifiedCycle:
                     rank_done = chosen[0]
                     ops.show_motion(chosen[2])
                     before = self.latest
-                    self.lay_down(chosen[2])
+                    early = self.lay_down(chosen[2])
+                    if early is not None:
+                        obs = early
+                        continue
                     obs = self._checked("laid", before)
                     last = self.last_check.verdict
                 elif action.kind == "clear":

@@ -31,6 +31,7 @@ from twin.cli.common import (
     usage,
 )
 from twin.errors import UsageError
+from twin.sim.part_set import part_set_kind, pile_label
 
 log = logging.getLogger(__name__)
 ROBOT = NextageConfig(host="robot-pc")  # the driver's defaults, shown in --help
@@ -79,6 +80,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="count every pick with the bin camera at the staging spot and recover "
                         f"(default {'on' if DEFAULT_VERIFY else 'off'}; --no-verify drops "
                         "whatever was lifted into the tray)")
+    p.add_argument("--load-check", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --verify: weigh each lift with the wrist force sensor and drop "
+                        "nothing-or-several back into the bin at once (default on; needs a "
+                        "sensor on the picking arm, see docs/real-robot.md)")
     p.add_argument("--cell", type=Path, default=None, metavar="FILE",
                    help="cell layout TOML: bin, table, trays, staging spots (default "
                         f"{default_cell_file().name}, the twin's cell; format: "
@@ -123,6 +128,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--state-max-age", type=_state_max_age, default=None,
                    help="joint-state watchdog [s]: older states stop the robot (default "
                         f"{ROBOT.state_max_age}, {STATE_AGE_RANGE[0]}..{STATE_AGE_RANGE[1]})")
+    g.add_argument("--wrench-topic", action="append", default=None, metavar="ARM=TOPIC",
+                   type=_wrench_topic,
+                   help="geometry_msgs/WrenchStamped topic of an arm's wrist force sensor, e.g. "
+                        "rarm=/rhsensor (repeatable); with it, --verify weighs each lift "
+                        "(docs/real-robot.md)")
     g.add_argument("--proxy", default=None,
                    help="reach the robot PC through this HTTP/SOCKS proxy URL (default: none, "
                         "whatever the environment's proxy variables say)")
@@ -169,6 +179,15 @@ def _given(**fields: object) -> dict[str, object]:
     return {k: v for k, v in fields.items() if v is not None}
 
 
+def _wrench_topic(text: str) -> tuple[str, str]:
+    arm, sep, topic = text.partition("=")
+    arm = ARMS.get(arm, arm)
+    if not sep or arm not in ("larm", "rarm") or not topic.startswith("/"):
+        raise argparse.ArgumentTypeError(f"expected ARM=/topic with ARM larm or rarm, got "
+                                         f"{text!r}")
+    return arm, topic
+
+
 def robot_config(args: argparse.Namespace) -> NextageConfig | None:
     """The real driver's settings: its defaults, overridden by the options given (None: no
     ``--host``)."""
@@ -180,7 +199,8 @@ def robot_config(args: argparse.Namespace) -> NextageConfig | None:
                                           n_bytes=args.dio_bytes, settle=args.gripper_settle))
     return NextageConfig(host=args.host, hand=hand, **_given(  # type: ignore[arg-type]
         port=args.port, speed_scale=args.speed_scale, proxy=args.proxy,
-        state_max_age=args.state_max_age))
+        state_max_age=args.state_max_age,
+        wrench_topics=dict(args.wrench_topic) if args.wrench_topic else None))
 
 
 def run_config(args: argparse.Namespace) -> PickRunConfig:
@@ -190,12 +210,15 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
         camera_dir=args.camera_dir, camera_loop=args.camera_loop, handeye=args.handeye,
         confirmed=args.confirm_real)
     layout = {"layout": load_cell_layout(args.cell)} if args.cell is not None else {}
+    # the twin's parts, checked against the run's bin and hand (unused on a real cell)
+    parts = part_set_kind(args.parts, layout.get("layout")) if args.driver == "sim" else "mixed"
     return PickRunConfig(driver=args.driver, method=args.method, preset=args.preset,
                          arm=ARMS[args.arm],
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
-                         stream=_stream(args), parts=args.parts, count=args.count, seed=args.seed,
+                         stream=_stream(args), parts=parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real,
-                         physics_jitter=args.physics_jitter, **layout)
+                         physics_jitter=args.physics_jitter, load_check=args.load_check,
+                         **layout)
 
 
 class ProgressBar(CycleObserverBase):
@@ -244,7 +267,8 @@ def run(args: argparse.Namespace) -> int:
 
         rr.init(APP_ID, spawn=False)
         rr.spawn(port=9876, connect=False, executable_path=str(viewer_executable()))
-    label = f"pick {args.parts}/{args.method}" if cfg.driver == "sim" else f"pick {cfg.driver}"
+    label = (f"pick {pile_label(cfg.parts)}/{args.method}" if cfg.driver == "sim"
+             else f"pick {cfg.driver}")
     bar = ProgressBar(args.cycles, label)
     try:
         report = run_pick(cfg, ranker.rank if ranker is not None else None, (bar,))
@@ -252,7 +276,7 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
     if report.summary is not None:
         if cfg.driver == "sim":
-            header = (f"twin pick --parts {args.parts} --count {args.count} --method "
+            header = (f"twin pick --parts {' '.join(args.parts)} --count {args.count} --method "
                       f"{args.method} --preset {args.preset} --seed {args.seed} --arm {args.arm}"
                       f"{' --noise' if args.noise else ''}"
                       f"{' --physics-jitter' if args.physics_jitter else ''}")

@@ -20,6 +20,7 @@ from dm_control import mjcf
 from planner.layout import CellLayout, default_cell_layout
 from planner.nextage import JOINTS
 from twin.sim.cell_mjcf import apply_layout
+from twin.sim.part_check import check_fits_bin
 from twin.sim.parts import PartShape, load_shape, part_mjcf
 from twin.sim.paths import CELL_XML, GRIPPER_XML, NEXTAGE_XML, require
 
@@ -41,6 +42,7 @@ class CellNames:
         fingers: arm -> (left, right) finger joints.
         finger_geoms: arm -> (left, right) finger pad geoms.
         tcp: arm -> TCP site.
+        wrist_ft: arm -> (force, torque) sensors of the wrist F/T at the hand's flange.
         lifter: the tangle oracle's mocap body.
         parts: per part slot, its free body (the attachment frame).
         part_links: per part slot, the child body with the geoms and the mass.
@@ -55,6 +57,7 @@ class CellNames:
     fingers: Mapping[str, tuple[str, str]]
     finger_geoms: Mapping[str, tuple[str, str]]
     tcp: Mapping[str, str]
+    wrist_ft: Mapping[str, tuple[str, str]]
     lifter: str
     parts: tuple[str, ...]
     part_links: tuple[str, ...]
@@ -105,6 +108,8 @@ def _compose(part_kinds: Sequence[str], layout: CellLayout
     lifter = arena.worldbody.add("body", name="lifter", mocap=True, pos=[0, 0, 3.0])
     lifter.add("site", name="lifter", size=[0.005], group=4)
     shapes = {kind: load_shape(kind) for kind in set(part_kinds)}
+    for kind, shape in shapes.items():
+        check_fits_bin(shape, layout, kind)  # a user's part file may not fit this cell's bin
     frames, links, welds = [], [], []
     for i, kind in enumerate(part_kinds):
         part = part_mjcf(shapes[kind], f"part{i}")
@@ -137,6 +142,9 @@ def _compose(part_kinds: Sequence[str], layout: CellLayout
         fingers=MappingProxyType({a: pair(a, "joint") for a in ARMS}),
         finger_geoms=MappingProxyType({a: pair(a, "geom") for a in ARMS}),
         tcp=ids({a: hands[a].find("site", "tcp") for a in ARMS}),
+        wrist_ft=MappingProxyType({a: (hands[a].find("sensor", "ft_force").full_identifier,
+                                       hands[a].find("sensor", "ft_torque").full_identifier)
+                                   for a in ARMS}),
         lifter=lifter.full_identifier,
         parts=tuple(f.full_identifier for f in frames),
         part_links=tuple(b.full_identifier for b in links),

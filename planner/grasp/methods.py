@@ -13,6 +13,9 @@ entry in ``METHODS``.
 - ``topology-rerank``: graspability's own best grasps re-ranked by G * (1 - E)
   (``SelectConfig.search = "candidates"``: they already are graspability's, so no fallback).
 - ``cnn``: graspability candidates re-ordered by a trained model (``--model``).
+- ``learned``: graspability candidates re-ordered by the small numpy MLP that ships with the
+  package (``planner.grasp.ranker_model``; ``--model`` takes another one, e.g. from
+  ``twin learn``).
 """
 
 from __future__ import annotations
@@ -27,10 +30,12 @@ from typing import TYPE_CHECKING
 from planner.config import PlannerConfig, Search
 from planner.grasp.grasps import Method, PlanResult
 from planner.grasp.plan import plan
+from planner.grasp.ranker_model import SHIPPED_MODEL
 from planner.types import DepthFrame
 
 if TYPE_CHECKING:  # torch is an optional extra: only its type here
     from planner.grasp.learned import CnnRanker
+    from planner.grasp.ranker_model import MlpRanker, ModelContext
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -44,6 +49,7 @@ class GraspMethod:
         fallback: the method whose grasps the cycle tries when none of this method's can be
             reached (None: no fallback).
         needs_model: a trained ranker re-orders the candidates (``--model``).
+        default_model: the model used when no ``--model`` is given (None: one is required).
     """
 
     name: str
@@ -51,6 +57,7 @@ class GraspMethod:
     search: Search | None = None
     fallback: str | None = None
     needs_model: bool = False
+    default_model: Path | None = None
 
     def config(self, cfg: PlannerConfig) -> PlannerConfig:
         """The planner configuration of this method, starting from ``cfg``."""
@@ -70,6 +77,8 @@ METHODS: Mapping[str, GraspMethod] = MappingProxyType({m.name: m for m in (
                 fallback="graspability"),
     GraspMethod(name="topology-rerank", algorithm="topology", search="candidates"),
     GraspMethod(name="cnn", algorithm="graspability", needs_model=True),
+    GraspMethod(name="learned", algorithm="graspability", needs_model=True,
+                default_model=SHIPPED_MODEL),
 )})
 METHOD_NAMES: tuple[str, ...] = tuple(METHODS)
 
@@ -85,14 +94,29 @@ def grasp_method(name: str) -> GraspMethod:
     return METHODS[name]
 
 
-def load_ranker(name: str, model: Path | None) -> CnnRanker | None:
+def load_ranker(name: str, model: Path | None,
+                ctx: ModelContext | None = None) -> CnnRanker | MlpRanker | None:
     """The trained ranker of method ``name`` (None for a method that needs none).
+
+    ``ctx`` says what the ranker will be used for (preset, camera, parts; default: the default
+    preset, nothing else known); the ``learned`` method's model is refused when it was
+    trained for something else, and without ``model`` it is the shipped one.
 
     Raises:
         ValueError: the method needs a model and ``model`` is None.
+        planner.grasp.learned.ModelFileError: an unreadable or incompatible model file.
     """
-    if not grasp_method(name).needs_model:
+    method = grasp_method(name)
+    if not method.needs_model:
         return None
+    if name == "learned":
+        from planner.grasp.ranker_model import MlpRanker, ModelContext
+        from planner.presets import DEFAULT_PRESET, preset
+
+        ctx = ctx or ModelContext(preset=DEFAULT_PRESET, cfg=preset(DEFAULT_PRESET))
+        path = model or method.default_model
+        assert path is not None
+        return MlpRanker.load(path, ctx)
     if model is None:
         raise ValueError(f"--method {name} needs --model PATH (train one with twin dataset + "
                          "twin train)")

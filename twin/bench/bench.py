@@ -27,6 +27,7 @@ from planner.presets import DEFAULT_PRESET
 from planner.presets import preset as planner_preset
 from twin.cell.poses import observe_pose_full
 from twin.cell.twin_wiring import twin_cycle
+from twin.learn.context import twin_context
 from twin.sim.camera import CameraConfig
 from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
@@ -60,7 +61,7 @@ class Trial:
     noise: bool = False
     count: int = 10
     arm: str = "larm"
-    model: str | None = None  # trained ranker for method "cnn"
+    model: str | None = None  # trained ranker for method "cnn" (and "learned": None = shipped)
     protocol: Protocol = "redrop"  # between picks: "redrop" the lifted parts, or "repour" the pile
     preset: str = DEFAULT_PRESET  # planner preset (planner.presets)
     physics_jitter: bool = False  # perturb each pile's physics from its seed (twin.sim.jitter)
@@ -165,9 +166,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
         move_to(driver, observe_pose_full())
         rerank = None
         if grasp_method(trial.method).needs_model:
-            if trial.model is None:
-                raise ValueError(f"method {trial.method!r} needs a trained model (Trial.model)")
-            ranker = load_ranker(trial.method, Path(trial.model))
+            ranker = load_ranker(trial.method, Path(trial.model) if trial.model else None,
+                                 twin_context(trial.preset, trial.pile))
             assert ranker is not None
             rerank = ranker.rank  # same candidates, learned order
         cycle = twin_cycle(world, driver, trial.method, trial.arm,

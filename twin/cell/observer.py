@@ -2,7 +2,8 @@
 
 A ``CycleObserver`` hears every step of a cycle in order: start, frame, plan, the planned
 motion, each executed phase, each gripper command, the verdict, the camera checks and
-recovery steps of a verified pick, free-text events and the outcome. Observers only watch:
+recovery steps of a verified pick, each checked attempt (grasp and camera verdict), free-text
+events and the outcome. Observers only watch:
 they never change what the cycle does. ``CycleObserverBase`` gives no-op defaults so an
 implementation overrides just what it needs.
 """
@@ -18,6 +19,7 @@ from planner.motion.pick import PickPlan
 from planner.types import DepthFrame, JointGroup, JointTrajectory
 
 if TYPE_CHECKING:  # only types
+    from twin.cell.attempts import Attempt
     from twin.cell.judges import LiftVerdict
     from twin.cell.outcome import CycleResult
     from twin.cell.recovery import Recovery
@@ -56,6 +58,9 @@ class CycleObserver(Protocol):
     def on_recovery(self, step: Recovery) -> None:
         """A recovery step (retry, return to bin, fresh frame, re-pick, clear staging)."""
 
+    def on_attempt(self, attempt: Attempt) -> None:
+        """A verified attempt ended in its camera check: the grasp tried and the verdict."""
+
     def on_event(self, text: str) -> None:
         """A free-text event (skipped grasps, fallbacks, outcomes)."""
 
@@ -93,6 +98,9 @@ class CycleObserverBase:
         """Ignored."""
 
     def on_recovery(self, step: Recovery) -> None:
+        """Ignored."""
+
+    def on_attempt(self, attempt: Attempt) -> None:
         """Ignored."""
 
     def on_event(self, text: str) -> None:

@@ -28,6 +28,7 @@ from planner.layout import CellLayout
 from planner.motion.pick import PickPlan
 from planner.nextage import JOINT_BY_NAME
 from planner.presets import preset
+from twin.cell.attempts import AttemptLog
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.driver_factories import nextage_driver
@@ -170,6 +171,9 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
 
         recorder = RunRecorder(run_dir, run_id, world, cfg.arm, stream=cfg.stream, clock=clock,
                                sync=sync, replay=True)
+        # every camera-checked attempt, for `twin learn` (labels from the verdicts only)
+        attempts = ((AttemptLog(run_dir, preset(cfg.preset), cfg.method),) if cfg.verify
+                    else ())
         cycle = PickCycle(
             driver, WidthJudge(),
             CycleConfig(method=cfg.method, arm=cfg.arm, speed_scale=real.speed_scale,
@@ -177,7 +181,7 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
                         layout=cfg.layout),
             observe_pose(cfg.arm, cfg.layout), drop_pose(cfg.arm, cfg.layout),
             strategy=strategy_for(cfg.verify), ranker=ranker, motion_check=check,
-            observers=(recorder, OutcomeLog(), *observers))
+            observers=(recorder, OutcomeLog(), *attempts, *observers))
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     except DriverError as e:  # the move to the observe pose failed: already stopped
         log.error("stopped before the first cycle: %s", e)
@@ -186,7 +190,8 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
         return RunReport(summary=None, run_dir=run_dir, exit_code=1)
     finally:
         driver.disconnect()
-    write_summary(run_dir, summary, driver="nextage", verify=cfg.verify,
+    write_summary(run_dir, summary, driver="nextage", verify=cfg.verify, method=cfg.method,
+                  preset=cfg.preset,
                   cell=cfg.layout.to_dict())
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)

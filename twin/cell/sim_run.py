@@ -7,6 +7,7 @@ import time
 from collections.abc import Sequence
 
 from planner.presets import preset
+from twin.cell.attempts import AttemptLog
 from twin.cell.driver_factories import sim_driver
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
@@ -40,11 +41,14 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
                         on_step=recorder.sample_bodies)
     with driver:
         move_to(driver, observe_pose_full(cfg.layout))
+        attempts = ((AttemptLog(run_dir, preset(cfg.preset), cfg.method),) if cfg.verify
+                    else ())  # what `twin learn` learns from
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
-                           rerank=ranker, observers=(recorder, *observers), verify=cfg.verify)
+                           rerank=ranker, observers=(recorder, *attempts, *observers),
+                           verify=cfg.verify)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
     write_summary(run_dir, summary, driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict(),
-                  **physics)
+                  parts=cfg.parts, method=cfg.method, preset=cfg.preset, **physics)
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)

@@ -42,6 +42,7 @@ from planner.motion.trajectory import chain
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
+from twin.cell.attempts import Attempt
 from twin.cell.joints import arm_q7
 from twin.cell.ops import CellOps, RobotTime
 from twin.cell.outcome import CycleResult, Outcome, cycle_result
@@ -300,6 +301,11 @@ class VerifiedCycle:
                     self.lay_down(chosen[2])
                     obs = self._checked("laid", before)
                     last = self.last_check.verdict
+                    attempt = Attempt(cycle=cycle, attempt=state.tries, rank=chosen[0],
+                                      grasp=chosen[1], result=result, verdict=last,
+                                      judge_n_lifted=self.n_lifted)
+                    for o in ops.observers:
+                        o.on_attempt(attempt)
                 elif action.kind == "clear":
                     if state.clear_picks == 1:  # a new clearing: the bin as last planned
                         spot_frame = frame

@@ -23,6 +23,7 @@ from twin.cli.common import (
     writable_folder,
 )
 from twin.errors import UsageError
+from twin.learn.context import twin_context
 from twin.sim.pile import PILE_KINDS
 from twin.versions import software_versions
 
@@ -37,7 +38,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    choices=METHOD_NAMES)
     p.add_argument("--model", type=Path, default=None,
                    help="trained model for " + " and ".join(
-                       f"method {m.name}" for m in METHODS.values() if m.needs_model))
+                       f"method {m.name}" for m in METHODS.values() if m.needs_model)
+                   + " (learned: default the shipped model)")
     add_preset_arg(p)
     p.add_argument("--trials", type=positive_int, default=3, help="trials per pile (default 3)")
     p.add_argument("--picks", type=positive_int, default=20, help="picks per trial (default 20)")
@@ -76,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     labels = [variant_label(m, v) for m in args.methods for v in checks]
     with usage():
         for m in args.methods:  # a bad model fails here, before any worker starts
-            load_ranker(m, args.model)
+            for pile in args.piles:
+                load_ranker(m, args.model, twin_context(args.preset, pile))
         trials = trials_for(args.piles, args.methods, args.trials, args.picks, args.seed,
                             noise=args.noise, count=args.count,
                             model=str(args.model) if args.model else None,

@@ -1,5 +1,5 @@
 """Command line: ``twin pick`` (the main job), ``twin plan``, ``twin bench``, ``twin pile``,
-``twin tangle``, ``twin dataset``, ``twin train``."""
+``twin tangle``, ``twin dataset``, ``twin train``, ``twin learn``."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "results (physics, vision, trajectories, recording)")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    from twin.cli import bench, dataset, pick, pile, plan, train
+    from twin.cli import bench, dataset, learn, pick, pile, plan, train
 
     pick.add_parser(sub)
     plan.add_parser(sub)
@@ -80,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     pile.add_parser(sub)
     dataset.add_parser(sub)
     train.add_parser(sub)
+    learn.add_parser(sub)
     return parser
 
 

@@ -31,6 +31,7 @@ from twin.cli.common import (
     usage,
 )
 from twin.errors import UsageError
+from twin.learn.context import twin_context
 
 log = logging.getLogger(__name__)
 ROBOT = NextageConfig(host="robot-pc")  # the driver's defaults, shown in --help
@@ -72,7 +73,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_pile_args(p)
     p.add_argument("--cycles", type=positive_int, default=20, help="maximum cycles (default 20)")
     p.add_argument("--method", default=RUN["method"].default, choices=METHOD_NAMES)
-    p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn")
+    p.add_argument("--model", type=Path, default=None, help="trained model for --method cnn, or "
+                   "another model for --method learned (default: the shipped one)")
     add_preset_arg(p)
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
     p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=DEFAULT_VERIFY,
@@ -236,7 +238,11 @@ def run(args: argparse.Namespace) -> int:
             needing = "/".join(m.name for m in METHODS.values() if m.needs_model)
             raise UsageError(f"--model is only used by --method {needing}, not {args.method}")
         _check_logs(cfg.logs)
-        ranker = load_ranker(args.method, args.model)  # a bad model fails before anything moves
+        # a bad model fails before anything moves; on a real cell the camera size is checked
+        # at the first frame, and the parts are the user's
+        ctx = (twin_context(cfg.preset, cfg.parts) if cfg.driver == "sim" else
+               twin_context(cfg.preset, None, camera=None))
+        ranker = load_ranker(args.method, args.model, ctx)
         if args.connect is not None:
             check_stream(args.connect)  # before the pile is poured or anything moves
     if args.view:  # the viewer listens on the default port; the recorder streams to it

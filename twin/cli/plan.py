@@ -37,6 +37,7 @@ from planner.io import RELATIVE_MM_PER_LEVEL, depth_files, load_depth
 from planner.presets import DEFAULT_PRESET, preset
 from twin.cli.common import add_preset_arg, usage
 from twin.cli.panels import panel
+from twin.learn.context import twin_context
 
 logger = logging.getLogger(__name__)
 
@@ -58,7 +59,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="depth files (.npy, .png) or folders of them")
     p.add_argument("--method", choices=METHOD_NAMES, default="topology")
     p.add_argument("--model", type=Path, default=None,
-                   help="trained model for --method cnn (from twin train)")
+                   help="trained model for --method cnn (from twin train), or another "
+                   "one for --method learned (default: the shipped one)")
     add_preset_arg(p)
     p.add_argument("--maps", action="store_true",
                    help="also write <stem>_E.npy and <stem>_G.npy: float32 entanglement and "
@@ -162,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     range_mm = args.height_range_mm or DEFAULT_HEIGHT_RANGE_MM
     with usage():  # model errors stop the run, before any file
-        ranker = load_ranker(args.method, args.model)
+        ranker = load_ranker(args.method, args.model, twin_context(args.preset, None, None))
     entries: list[dict[str, object]] = []
     status, names = 0, dict[str, Path]()
     for path in files:

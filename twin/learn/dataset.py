@@ -392,8 +392,8 @@ def load_dataset(folder: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     if manifest.get("format") != FORMAT or manifest.get("schema_version") != SCHEMA_VERSION:
         raise DatasetError(f"{path} is not a {FORMAT} of schema version {SCHEMA_VERSION}")
     parts = [read_shard(folder / p["shard"]) for p in manifest["piles"]]
-    keys = ("patch", "label", "graspability", "height", "rank", "outcome", "state", "probe",
-            "topology_top", "entanglement", "n_lifted")
+    keys = ("patch", "label", "graspability", "height", "width", "rank", "outcome", "state",
+            "probe", "topology_top", "entanglement", "n_lifted")
     arrays = {k: np.concatenate([a[k] for a in parts]) for k in keys}
     arrays["pile_seed"] = np.concatenate([np.full(a["label"].size, p["seed"], np.int64)
                                           for a, p in zip(parts, manifest["piles"], strict=True)])

@@ -117,7 +117,10 @@ def test_method_names_map_to_planner_settings():
     rerank = grasp_method("topology-rerank")
     assert rerank.algorithm == "topology" and rerank.fallback is None
     assert rerank.config(base).select.search == "candidates"
-    assert [m for m in METHODS.values() if m.needs_model] == [cnn]
+    learned = grasp_method("learned")  # the shipped MLP re-orders graspability's grasps
+    assert learned.algorithm == "graspability" and learned.default_model is not None
+    assert [m for m in METHODS.values() if m.needs_model] == [cnn, learned]
+    assert cnn.default_model is None
     with pytest.raises(ValueError, match="method must be one of"):
         grasp_method("tangle-magic")
 

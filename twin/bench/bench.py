@@ -165,7 +165,10 @@ def run_trial(trial: Trial) -> list[PickRow]:
     with driver:
         move_to(driver, observe_pose_full())
         rerank = None
-        if grasp_method(trial.method).needs_model:
+        method = grasp_method(trial.method)
+        if method.needs_model:
+            if trial.model is None and method.default_model is None:
+                raise ValueError(f"method {trial.method!r} needs a trained model (Trial.model)")
             ranker = load_ranker(trial.method, Path(trial.model) if trial.model else None,
                                  twin_context(trial.preset, trial.pile))
             assert ranker is not None

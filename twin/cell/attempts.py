@@ -17,42 +17,19 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass
 from pathlib import Path
 
 from planner.config import PlannerConfig
 from planner.grasp.candidate_features import candidate_features, feature_fingerprint
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.ranker_model import RERANK_TOP
+from twin.cell.attempt import Attempt
 from twin.cell.observer import CycleObserverBase
 
 log = logging.getLogger(__name__)
 
 ATTEMPTS = "attempts.jsonl"
 ATTEMPT_SCHEMA = 1
-
-
-@dataclass(frozen=True, slots=True)
-class Attempt:
-    """One verified attempt: the grasp laid on the staging spot and what the camera counted.
-
-    Attributes:
-        cycle: cycle index.
-        attempt: attempt number within the cycle (1 = first try).
-        rank: the grasp's rank in ``result`` (0 = best).
-        grasp: the grasp tried.
-        result: the plan it came from.
-        verdict: the camera check's verdict ("none", "one", "several").
-        judge_n_lifted: the lift judge's count (twin: the oracle), None if unknown.
-    """
-
-    cycle: int
-    attempt: int
-    rank: int
-    grasp: Grasp
-    result: PlanResult
-    verdict: str
-    judge_n_lifted: int | None
 
 
 def attempt_features(result: PlanResult, grasp: Grasp) -> list[float] | None:

@@ -19,7 +19,7 @@ from planner.motion.pick import PickPlan
 from planner.types import DepthFrame, JointGroup, JointTrajectory
 
 if TYPE_CHECKING:  # only types
-    from twin.cell.attempts import Attempt
+    from twin.cell.attempt import Attempt
     from twin.cell.judges import LiftVerdict
     from twin.cell.outcome import CycleResult
     from twin.cell.recovery import Recovery

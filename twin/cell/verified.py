@@ -42,7 +42,7 @@ from planner.motion.trajectory import chain
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
-from twin.cell.attempts import Attempt
+from twin.cell.attempt import Attempt
 from twin.cell.joints import arm_q7
 from twin.cell.ops import CellOps, RobotTime
 from twin.cell.outcome import CycleResult, Outcome, cycle_result

@@ -38,6 +38,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"patch side [px] at {PatchSpec().pitch * 1e3:.1f} mm/px "
                         f"(default {PatchSpec().size_px})")
     p.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")
+    p.add_argument("--verdict", action="store_true",
+                   help="also lay every labelled try on the staging spot and record the camera "
+                        "check's verdict beside the oracle's label (about 2x the time)")
     add_engine_args(p, "pile")
     p.set_defaults(run=run)
 
@@ -48,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     with usage():
         cfg = DatasetConfig(piles=args.piles, seed=args.seed, picks=args.picks,
                             count=args.count, top_n=args.top_n, probe=args.probe,
-                            kinds=tuple(args.kinds), noise=args.noise,
+                            kinds=tuple(args.kinds), noise=args.noise, verdict=args.verdict,
                             patch=PatchSpec(size_px=args.patch_px))
     bar = tqdm(total=cfg.piles, unit="pile", desc="dataset")
     totals = {"samples": 0, "positive": 0, "fresh": 0}
@@ -74,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{counts['samples']} samples ({counts['positive']} single picks, label balance "
           f"{manifest['label_balance']}), skipped {counts['skipped']}; "
           f"outcomes {counts['outcomes']}")
+    if manifest["verdict_vs_oracle"]:
+        print(f"camera verdict -> oracle outcome: {manifest['verdict_vs_oracle']}")
     per = f", {wall / totals['fresh']:.1f} s per new sample" if totals["fresh"] else ""
     print(f"{wall:.0f} s wall{per}; wrote {args.out}/manifest.json and {cfg.piles} shards")
     return 0

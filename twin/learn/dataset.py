@@ -7,7 +7,12 @@ close, lift, oracle verdict, then the twin restores the snapshot exactly). One o
 graspability candidates, drawn uniformly (seeded), is then picked for real (to the tray), and
 the operator redrop puts the lifted parts back, so the pile keeps its size and re-tangles.
 Each try is labelled 1 iff the oracle saw exactly one part lifted; unreachable, no-grasp and
-faulted tries are skipped, not labelled. Every sample also stores E at its grasp (from the
+faulted tries are skipped, not labelled. With ``verdict`` each labelled try is also run as the
+verified cycle runs it, from the same snapshot: laid on the staging spot, counted by the bin
+camera (``twin.cell.staging_check``), then the snapshot is restored; the camera's verdict
+("one", "several", "none"; "" when not recorded or the lay-down was unreachable) is stored
+beside the oracle's label, so camera-only labels can be studied on the very same tries. The
+pile evolves exactly as without it. Every sample also stores E at its grasp (from the
 same frame's entanglement map), so the methods can be compared on the very same states.
 
 One ``pile_<seed>.npz`` shard per pile (one seeded job, on the local process pool or a Ray
@@ -48,7 +53,9 @@ from twin.versions import software_versions
 log = logging.getLogger(__name__)
 
 FORMAT = "tangle-twin-grasp-dataset"
-SCHEMA_VERSION = 2  # 2: probes of every candidate per state, source/state/E per sample
+SCHEMA_VERSION = 3  # 2: probes of every candidate per state, source/state/E per sample;
+# 3: the camera verdict per sample ("" without --verdict)
+READABLE_SCHEMAS = (2, 3)  # schema 2 folders read with an empty verdict
 MANIFEST = "manifest.json"
 SKIPPED = ("unreachable", "no_grasp", "fault")  # outcomes that give no label
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)  # fixed member timestamps: identical bytes for a seed
@@ -75,6 +82,8 @@ class DatasetConfig:
         noise: sensor noise on the depth frames.
         arm: picking arm.
         patch: patch size and pitch.
+        verdict: also lay every labelled try on the staging spot and record the camera's
+            verdict (about twice the simulation per sample).
     """
 
     piles: int
@@ -87,6 +96,7 @@ class DatasetConfig:
     noise: bool = False
     arm: str = "larm"
     patch: PatchSpec = field(default_factory=PatchSpec)
+    verdict: bool = False
 
     def __post_init__(self) -> None:
         if min(self.piles, self.picks, self.count, self.top_n) < 1 or self.seed < 0:
@@ -105,7 +115,7 @@ class DatasetConfig:
                 "kind": kind, "picks": self.picks, "count": self.count, "top_n": self.top_n,
                 "probe": self.probe, "noise": self.noise, "arm": self.arm,
                 "patch": self.patch.as_dict(), "features": list(FEATURES),
-                "versions": software_versions()}
+                "verdict": self.verdict, "versions": software_versions()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,6 +140,7 @@ class Sample:
     u: float
     v: float
     angle: float
+    verdict: str = ""  # the camera check's verdict of the same try laid down ("": none)
 
 
 def pick_sample(cycle: PickCycle, result: PlanResult, index: int, spec: PatchSpec,
@@ -153,6 +164,31 @@ def pick_sample(cycle: PickCycle, result: PlanResult, index: int, spec: PatchSpe
                   topology_top=topology_top, entanglement=entanglement,
                   graspability=g.graspability, score=g.score, height=g.height, width=g.width,
                   u=g.u, v=g.v, angle=g.angle), r
+
+
+def camera_verdict(cycle: PickCycle, world: Any, frame: Any, result: PlanResult,
+                   index: int) -> str:
+    """Lay ``result.grasps[index]`` on the staging spot as a verified cycle does and return the
+    camera's verdict ("one", "several", "none"; "" if the lay-down was not reachable); the
+    twin is restored to its state before, whatever happened."""
+    from drivers.errors import DriverError
+    from planner.errors import PlannerError
+    from twin.cell.verified import VerifiedCycle
+
+    state = world.snapshot()
+    try:
+        vc = VerifiedCycle(cycle.ops)
+        vc.latest = frame
+        vc.check("start", cycle.ops.staging_reference, frame)
+        chosen = vc.first_plan([result.grasps[index]], vc.staging_above(), vc.verify.lower, [])
+        if chosen is None:
+            return ""
+        vc.lay_down(chosen[2])
+        return str(vc.check("laid", frame, cycle.ops.capture()).verdict)
+    except (DriverError, PlannerError):  # a fault or a bad frame: no verdict for this try
+        return ""
+    finally:
+        world.restore(state)
 
 
 def entanglement_at(result: PlanResult, g: Grasp) -> float:
@@ -191,17 +227,19 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
     samples: list[Sample] = []
     skipped = dict.fromkeys(SKIPPED, 0)
 
-    def keep(sample: Sample | None, r: CycleResult) -> None:
+    def keep(sample: Sample | None, r: CycleResult, verdict: str = "") -> None:
         if sample is None:
             skipped[r.outcome] += 1
         else:
-            samples.append(sample)
+            samples.append(dataclasses.replace(sample, verdict=verdict))
 
     with driver:
         move_to(driver, observe_pose_full())
         # unverified probes: the oracle labels each lift, nothing is laid down to be counted
         cycle = twin_cycle(world, driver, "graspability", cfg.arm, planner=planner,
                            verify=False)
+        checked = twin_cycle(world, driver, "graspability", cfg.arm, planner=planner,
+                             verify=True)  # the camera verdicts (cfg.verdict)
         for k in range(cfg.picks):
             frame = driver.capture()
             result = plan(frame, "graspability", planner)
@@ -221,13 +259,18 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
                 for res, j, rank, top, ej in tries:
                     state = world.snapshot()
                     try:
-                        keep(*pick_sample(cycle, res, j, cfg.patch, k, probe=True, rank=rank,
-                                          topology_top=top, entanglement=ej))
+                        probed = pick_sample(cycle, res, j, cfg.patch, k, probe=True, rank=rank,
+                                             topology_top=top, entanglement=ej)
                     finally:  # whatever the probe did, the pile state is the one before it
                         world.restore(state)
+                    keep(*probed, camera_verdict(checked, world, frame, res, j)
+                         if cfg.verdict and probed[0] is not None else "")
+            # the verdict of the real pick first, from the state it starts in
+            real_verdict = (camera_verdict(checked, world, frame, result, index)
+                            if cfg.verdict else "")
             sample, r = pick_sample(cycle, result, index, cfg.patch, k,
                                     topology_top=is_top[index], entanglement=e[index])
-            keep(sample, r)
+            keep(sample, r, real_verdict)
             if r.outcome == "fault":  # the operator clears the fault and resets the arm
                 world.set_robot_pose(observe_pose_full())
                 world.step(10)
@@ -248,6 +291,7 @@ def _arrays(cfg: DatasetConfig, i: int, samples: list[Sample],
             "n_candidates": np.array(col["n_candidates"], np.int16),
             "state": np.array(col["state"], np.int16), "probe": np.array(col["probe"], np.uint8),
             "topology_top": np.array(col["topology_top"], np.uint8), **f32,
+            "verdict": np.array(col["verdict"], "<U8"),
             "skipped": np.array([skipped[k] for k in SKIPPED], np.int32),
             "meta": np.array(json.dumps(cfg.shard_meta(i), sort_keys=True))}
 
@@ -353,6 +397,7 @@ def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, Any]:
     """Rebuild ``manifest.json`` from the shards of ``cfg`` (deterministic: no timestamps)."""
     piles: list[dict[str, Any]] = []  # JSON objects of the manifest
     outcomes = {"success": 0, "multi_pick": 0, "empty_grasp": 0}
+    verdicts: dict[str, dict[str, int]] = {}  # camera verdict -> oracle outcome -> tries
     skipped = dict.fromkeys(SKIPPED, 0)
     for i in range(cfg.piles):
         path = shard_path(out, cfg, i)
@@ -360,6 +405,10 @@ def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, Any]:
         seed, kind = cfg.pile(i)
         for o in a["outcome"]:
             outcomes[str(o)] = outcomes.get(str(o), 0) + 1
+        for o, v in zip(a["outcome"], a["verdict"], strict=True):
+            if v:  # the camera's verdict against the oracle's outcome, on the same try
+                row = verdicts.setdefault(str(v), {})
+                row[str(o)] = row.get(str(o), 0) + 1
         for k, n in zip(SKIPPED, a["skipped"].tolist(), strict=True):
             skipped[k] += n
         piles.append({"seed": seed, "kind": kind, "shard": path.name,
@@ -372,11 +421,12 @@ def write_manifest(cfg: DatasetConfig, out: Path) -> dict[str, Any]:
         "patch": cfg.patch.as_dict(), "pitch": cfg.patch.pitch, "features": list(FEATURES),
         "config": {"piles": cfg.piles, "seed": cfg.seed, "picks": cfg.picks, "count": cfg.count,
                    "top_n": cfg.top_n, "probe": cfg.probe, "kinds": list(cfg.kinds),
-                   "noise": cfg.noise, "arm": cfg.arm},
+                   "noise": cfg.noise, "arm": cfg.arm, "verdict": cfg.verdict},
         "seeds": [p["seed"] for p in piles],
         "counts": {"samples": n, "positive": pos, "negative": n - pos, "outcomes": outcomes,
                    "skipped": skipped},
         "label_balance": round(pos / n, 6) if n else None,
+        "verdict_vs_oracle": verdicts,
         "piles": piles,
     }
     (out / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
@@ -389,12 +439,15 @@ def load_dataset(folder: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     if not path.is_file():
         raise DatasetError(f"no {MANIFEST} in {folder}; make one with `twin dataset`")
     manifest = json.loads(path.read_text())
-    if manifest.get("format") != FORMAT or manifest.get("schema_version") != SCHEMA_VERSION:
-        raise DatasetError(f"{path} is not a {FORMAT} of schema version {SCHEMA_VERSION}")
+    if manifest.get("format") != FORMAT or manifest.get("schema_version") not in READABLE_SCHEMAS:
+        raise DatasetError(f"{path} is not a {FORMAT} of schema version "
+                           f"{' or '.join(map(str, READABLE_SCHEMAS))}")
     parts = [read_shard(folder / p["shard"]) for p in manifest["piles"]]
     keys = ("patch", "label", "graspability", "height", "width", "rank", "outcome", "state",
             "probe", "topology_top", "entanglement", "n_lifted")
     arrays = {k: np.concatenate([a[k] for a in parts]) for k in keys}
+    arrays["verdict"] = np.concatenate([a["verdict"] if "verdict" in a else
+                                        np.full(a["label"].size, "", "<U8") for a in parts])
     arrays["pile_seed"] = np.concatenate([np.full(a["label"].size, p["seed"], np.int64)
                                           for a, p in zip(parts, manifest["piles"], strict=True)])
     return manifest, arrays

@@ -1,0 +1,31 @@
+"""One verified attempt as the observers hear it: the grasp laid on the staging spot and the
+camera's verdict (``CycleObserver.on_attempt``; recorded by ``twin.cell.attempts``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from planner.grasp.grasps import Grasp, PlanResult
+
+
+@dataclass(frozen=True, slots=True)
+class Attempt:
+    """One verified attempt: the grasp laid on the staging spot and what the camera counted.
+
+    Attributes:
+        cycle: cycle index.
+        attempt: attempt number within the cycle (1 = first try).
+        rank: the grasp's rank in ``result`` (0 = best).
+        grasp: the grasp tried.
+        result: the plan it came from.
+        verdict: the camera check's verdict ("none", "one", "several").
+        judge_n_lifted: the lift judge's count (twin: the oracle), None if unknown.
+    """
+
+    cycle: int
+    attempt: int
+    rank: int
+    grasp: Grasp
+    result: PlanResult
+    verdict: str
+    judge_n_lifted: int | None

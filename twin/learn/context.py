@@ -2,32 +2,28 @@
 
 A model records these when it is trained (``twin.learn.ranker``) and is refused when it is used
 for something else (``planner.grasp.ranker_model.check_context``). The part set names each part
-shape by the SHA-256 of its definition file (``models/parts/<shape>.json``): a changed shape is
-another part for the model.
+by its name and the SHA-256 of its definition file (``twin.sim.part_set.part_set_identity``):
+a changed shape is another part for the model, and a pile of parts it was not trained on is
+refused until ``twin learn`` has fine-tuned it on verified runs of them.
 """
 
 from __future__ import annotations
 
-import hashlib
-
 from planner.grasp.ranker_model import ModelContext
 from planner.presets import preset
 from twin.sim.camera import DEFAULT_RESOLUTION
-from twin.sim.parts import PART_KINDS
-from twin.sim.paths import PARTS_DIR, require
-from twin.sim.pile import PILE_KINDS, pile_kind
+from twin.sim.part_set import part_set_identity
+from twin.sim.pile import PILE_KINDS
 
 
 def part_set(kind: str) -> dict[str, str]:
-    """Shape name -> SHA-256 of its definition, of the shapes in a pile of ``kind``.
+    """Part name -> SHA-256 of its file, of the parts in a pile of ``kind`` ("mixed",
+    "u_hook", a user's file, ...).
 
     Raises:
-        twin.errors.PileConfigError: unknown kind.
+        twin.errors.PartFileError: an unknown part or an unreadable file.
     """
-    k = pile_kind(kind)
-    shapes = [PART_KINDS[k]] if k in PART_KINDS else [PART_KINDS[c] for c in PART_KINDS]
-    return {s: hashlib.sha256(require(PARTS_DIR / f"{s}.json").read_bytes()).hexdigest()
-            for s in shapes}
+    return {p.name: p.sha256 for p in part_set_identity(kind).parts}
 
 
 def all_parts(kinds: tuple[str, ...] = PILE_KINDS) -> dict[str, str]:

@@ -92,7 +92,8 @@ def read_run(folder: Path, fingerprint: str, camera: Sequence[int]) -> RunRecord
         ys.append(label)
     if not ys:
         return None
-    parts = summary.get("parts") if summary.get("driver") == "sim" else None
+    recorded = summary.get("parts") if summary.get("driver") == "sim" else None
+    parts = recorded.get("kind") if isinstance(recorded, dict) else recorded
     return RunRecords(folder=folder, x=np.asarray(xs, np.float32), y=np.asarray(ys, np.float64),
                       parts=parts, skipped=skipped)
 

@@ -46,7 +46,7 @@ def tiny_data(tmp_path_factory):
 
 def test_dataset_writes_labelled_shards_and_a_manifest(tiny_data):
     manifest = json.loads((tiny_data / "manifest.json").read_text())
-    assert manifest["schema_version"] == 2 and manifest["seeds"] == [10000, 10001]
+    assert manifest["schema_version"] == 3 and manifest["seeds"] == [10000, 10001]
     assert [p["kind"] for p in manifest["piles"]] == ["c", "s"]
     assert manifest["patch"]["size_px"] == 64 and manifest["pitch"] == 0.0015
     counts = manifest["counts"]
@@ -157,3 +157,34 @@ def test_an_interlocked_pair_is_labelled_not_single():
                                 DatasetConfig(piles=1).patch)
     assert r.outcome == "multi_pick" and r.n_lifted == 2, r
     assert sample is not None and sample.label == 0 and sample.n_lifted == 2
+
+
+def test_verdicts_sit_beside_the_same_oracle_labels(tiny_data, tmp_path):
+    """--verdict lays each try on the staging spot from the same snapshot: the labels and the
+    pile's course do not change, and every labelled try gets the camera's verdict."""
+    out = tmp_path / "verdict"
+    _cli("dataset", *TINY, "--verdict", "--out", out)
+    _, plain = load_dataset(tiny_data)
+    _, checked = load_dataset(out)
+    for k in ("label", "rank", "state", "graspability"):
+        assert np.array_equal(plain[k], checked[k]), k
+    assert set(checked["verdict"].tolist()) <= {"one", "several", "none", ""}
+    assert (checked["verdict"] != "").mean() > 0.5  # most lay-downs are reachable
+    table = json.loads((out / "manifest.json").read_text())["verdict_vs_oracle"]
+    assert sum(sum(r.values()) for r in table.values()) == (checked["verdict"] != "").sum()
+    assert set(plain["verdict"].tolist()) == {""}
+
+
+def test_the_learned_ranker_trains_deterministically(tiny_data, tmp_path):
+    from planner.grasp.ranker_model import MlpRanker
+    from twin.learn.context import twin_context
+    from twin.learn.mlp import FitConfig
+    from twin.learn.ranker import train_ranker
+
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    meta = train_ranker([tiny_data], a, FitConfig(epochs=5, seed=3))
+    train_ranker([tiny_data], b, FitConfig(epochs=5, seed=3))
+    assert a.read_bytes() == b.read_bytes()
+    assert meta["training"]["data"][0]["seeds"] == [10000, 10001]
+    assert set(meta["trained_on"]["parts"]) == {"c_shape", "s_shape"}
+    MlpRanker.load(a, twin_context("metric", "mixed"))

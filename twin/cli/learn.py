@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     ft = meta["fine_tune"]
     print(f"{ft['attempts']} camera-checked attempts ({ft['positive']} counted one part) from "
           f"{len(ft['runs'])} run(s); generation {meta['generation']}, parent "
-          f"{meta['parent']['file']} ({meta['parent']['sha256'][:12]}); {ft['wall_s']} s")
+          f"{meta['parent']['file']} ({meta['parent']['sha256'][:12]}); {meta['wall_s']} s")
     print(f"wrote {args.out}; use it with --method learned --model {args.out}")
     return 0
 

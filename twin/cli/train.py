@@ -90,6 +90,6 @@ def run_learned(args: argparse.Namespace) -> int:
               f"(graspability's order {sel['graspability']:.1%}, best possible "
               f"{sel['oracle']:.1%})")
     t = meta["training"]
-    print(f"fitted on {t['samples']} candidates ({t['positive']} single) in {t['wall_s']} s; "
+    print(f"fitted on {t['samples']} candidates ({t['positive']} single) in {meta['wall_s']} s; "
           f"wrote {args.out}")
     return 0

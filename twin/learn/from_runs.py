@@ -115,7 +115,7 @@ def learn_from_runs(paths: Sequence[Path], out: Path, base: Path = SHIPPED_MODEL
                     cfg: FitConfig = FINE_TUNE, force: bool = False) -> dict[str, Any]:
     """Fine-tune ``base`` on the camera verdicts of the verified runs under ``paths``.
 
-    Returns the new model's meta record.
+    Returns the new model's meta record (and ``wall_s``, not in the file).
 
     Raises:
         ShippedModelError: see :func:`check_out`.
@@ -151,8 +151,7 @@ def learn_from_runs(paths: Sequence[Path], out: Path, base: Path = SHIPPED_MODEL
                       "fit": asdict(cfg), "attempts": len(y), "positive": int(y.sum()),
                       "runs": [{"folder": r.folder.name, "attempts": len(r.y),
                                 "positive": int(r.y.sum()), "skipped": r.skipped,
-                                "parts": r.parts} for r in runs],
-                      "wall_s": round(time.perf_counter() - t0, 2)},
+                                "parts": r.parts} for r in runs]},
     }
-    write_model(out, tuned, new_meta)
-    return new_meta
+    write_model(out, tuned, new_meta)  # no wall time in the file: same runs, same bytes
+    return {**new_meta, "wall_s": round(time.perf_counter() - t0, 2)}

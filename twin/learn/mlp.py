@@ -34,11 +34,11 @@ class FitConfig:
         seed: weight initialisation and batch order.
     """
 
-    hidden: tuple[int, ...] = (32,)
+    hidden: tuple[int, ...] = (16,)
     epochs: int = 60
     batch_size: int = 64
     lr: float = 3e-3
-    weight_decay: float = 1e-4
+    weight_decay: float = 1e-2
     anchor: float = 0.0
     seed: int = 0
 

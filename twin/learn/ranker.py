@@ -107,7 +107,8 @@ def trained_on(kinds: Sequence[str], noise: Sequence[bool]) -> dict[str, Any]:
 
 def train_ranker(folders: Sequence[Path], out: Path, cfg: FitConfig | None = None,
                  val_fraction: float = 0.25) -> dict[str, Any]:
-    """Fit the ranker on ``folders``, write it to ``out``; returns the model's meta record."""
+    """Fit the ranker on ``folders``, write it to ``out``; returns the model's meta record
+    (and ``wall_s``, the time it took, which is not in the file)."""
     cfg = cfg or FitConfig()
     t0 = time.perf_counter()
     s, manifests = dataset_samples(folders)
@@ -127,12 +128,11 @@ def train_ranker(folders: Sequence[Path], out: Path, cfg: FitConfig | None = Non
                      "val_fraction": val_fraction, "samples": len(s.y),
                      "positive": int(s.y.sum()),
                      "data": [{"folder": f.name, "seeds": m["seeds"], "config": m["config"]}
-                              for f, m in zip(folders, manifests, strict=True)],
-                     "wall_s": round(time.perf_counter() - t0, 1)},
+                              for f, m in zip(folders, manifests, strict=True)]},
         "metrics": metrics, "generation": 0, "parent": None,
     }
-    write_model(out, w, meta)
-    return meta
+    write_model(out, w, meta)  # no wall time in the file: the same data and seed, same bytes
+    return {**meta, "wall_s": round(time.perf_counter() - t0, 2)}
 
 
 def write_model(out: Path, w: MlpWeights, meta: dict[str, Any]) -> None:

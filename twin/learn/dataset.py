@@ -244,8 +244,9 @@ def run_pile(cfg: DatasetConfig, i: int) -> dict[str, np.ndarray]:
         # unverified probes: the oracle labels each lift, nothing is laid down to be counted
         cycle = twin_cycle(world, driver, "graspability", cfg.arm, planner=planner,
                            verify=False)
-        checked = twin_cycle(world, driver, "graspability", cfg.arm, planner=planner,
-                             verify=True)  # the camera verdicts (cfg.verdict)
+        # the camera verdicts (cfg.verdict); without them nothing else is built
+        checked = (twin_cycle(world, driver, "graspability", cfg.arm, planner=planner,
+                              verify=True) if cfg.verdict else cycle)
         for k in range(cfg.picks):
             frame = driver.capture()
             result = plan(frame, "graspability", planner)

@@ -106,7 +106,12 @@ def main() -> None:
                          "picks": len(got), "vs_graspability": f"+{win} / -{loss}",
                          "p": round(sign_test(win, loss), 4)})
         method, model = "learned", camera  # the next round collects with the camera model
-        (args.out / "curve.json").write_text(json.dumps(rows, indent=1))
+        report(rows, args)  # after every round: a stopped run keeps its rounds
+
+
+def report(rows: list[dict], args: argparse.Namespace) -> None:
+    """Write curve.json, curve.md and curve.png."""
+    (args.out / "curve.json").write_text(json.dumps(rows, indent=1))
     lines = [f"Learning on the job, parts {args.parts}: first try single on {args.eval_picks} "
              f"held-out repour piles (seeds from {args.eval_seed}), paired with graspability", "",
              "| verified cycles | labels | first try single (Wilson 95 %) | vs graspability | p |",

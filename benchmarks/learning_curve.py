@@ -88,7 +88,8 @@ def main() -> None:
         for k in range(0, args.cycles, args.cycles_per_run):
             argv = ["pick", "--parts", args.parts, "--count", "10", "--cycles",
                     str(min(args.cycles_per_run, args.cycles - k)), "--method", method,
-                    "--seed", str(args.train_seed + done + k), "--logs", str(logs)]
+                    "--seed", str(args.train_seed + done + k), "--logs", str(logs),
+                    "--max-failures", str(args.cycles_per_run)]  # failures are data here
             if model is not None:
                 argv += ["--model", str(model)]
             twin(argv)

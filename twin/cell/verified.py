@@ -44,6 +44,7 @@ from planner.motion.place import with_place
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
+from twin.cell.attempt import Attempt
 from twin.cell.joints import arm_q7
 from twin.cell.ops import CellOps, Grasped, RobotTime
 from twin.cell.outcome import EMPTY_WIDTH, CycleResult, Outcome, cycle_result
@@ -379,11 +380,18 @@ class VerifiedCycle:
                     ops.show_motion(chosen[2])
                     before = self.latest
                     early = self.lay_down(chosen[2])
-                    if early is not None:
+                    if early is None:
+                        obs = self._checked("laid", before)
+                        last = self.last_check.verdict
+                    else:  # decided at the lift by the wrist load or the finger gap
                         obs = early
-                        continue
-                    obs = self._checked("laid", before)
-                    last = self.last_check.verdict
+                    # the cell's own verdict of this grasp (camera or load, never the oracle)
+                    attempt = Attempt(cycle=cycle, attempt=state.tries, rank=chosen[0],
+                                      grasp=chosen[1], result=result,
+                                      verdict=obs.verdict or "one",
+                                      judge_n_lifted=self.n_lifted)
+                    for o in ops.observers:
+                        o.on_attempt(attempt)
                 elif action.kind == "clear":
                     if state.clear_picks == 1:  # a new clearing: the bin as last planned
                         spot_frame = frame

@@ -23,6 +23,7 @@ from twin.cli.common import (
     writable_folder,
 )
 from twin.errors import UsageError
+from twin.learn.context import twin_context
 from twin.sim.part_set import part_set_kind, pile_label
 from twin.sim.pile import PILE_KINDS
 from twin.versions import software_versions
@@ -42,7 +43,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    choices=METHOD_NAMES)
     p.add_argument("--model", type=Path, default=None,
                    help="trained model for " + " and ".join(
-                       f"method {m.name}" for m in METHODS.values() if m.needs_model))
+                       f"method {m.name}" for m in METHODS.values() if m.needs_model)
+                   + " (learned: default the shipped model)")
     add_preset_arg(p)
     p.add_argument("--trials", type=positive_int, default=3, help="trials per pile (default 3)")
     p.add_argument("--picks", type=positive_int, default=20, help="picks per trial (default 20)")
@@ -89,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
         if args.parts:
             piles.append(part_set_kind(args.parts))
         for m in args.methods:  # a bad model fails here, before any worker starts
-            load_ranker(m, args.model)
+            for pile in piles:
+                load_ranker(m, args.model, twin_context(args.preset, pile))
         trials = trials_for(piles, args.methods, args.trials, args.picks, args.seed,
                             noise=args.noise, count=args.count,
                             model=str(args.model) if args.model else None,

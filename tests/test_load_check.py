@@ -2,21 +2,18 @@
 that decide at the top of the lift (the oracle only measures)."""
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
+from forced_pick import forced_grasp, run_forced
 
-from planner.grasp.grasps import Grasp, PlanResult
-from planner.grasp.plan import plan
-from planner.motion.ik import top_down_grasp_pose
 from planner.verify.load import G, LoadConfig, judge_load, payload_kg
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.run import move_to
 from twin.cell.twin_wiring import OracleJudge
-from twin.cell.verified import VerifiedCycle, VerifiedPicking
+from twin.cell.verified import VerifiedPicking
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.driver import SimDriver
 from twin.sim.fixtures import interlocked_c_pair, isolated_part
@@ -84,22 +81,6 @@ def _cycle(world, events):
     return drv, cycle
 
 
-def _grasp(xyz, yaw=0.0):
-    pose = top_down_grasp_pose(np.asarray(xyz, float), yaw)
-    return Grasp(u=0, v=0, angle=0.0, depth=1.0, width=0.048, score=1.0, graspability=1.0,
-                 entanglement=None, height=0.002, cam_T_grasp=pose, world_T_grasp=pose)
-
-
-def _run_forced(cycle, grasp):
-    """One verified cycle that tries ``grasp`` first (then whatever the planner finds)."""
-    frame = cycle.driver.capture()
-    cycle.judge.start_cycle()
-    planned = plan(frame, "graspability")
-    result = PlanResult(method="graspability", grasps=[grasp, *planned.grasps])
-    r = VerifiedCycle(cycle.ops).run(0, frame, result, {}, time.perf_counter())
-    return dataclasses.replace(r, delivered=cycle.judge.delivered("larm"))
-
-
 def _texts(events):
     return [a[0] for name, a in events if name == "on_event"]
 
@@ -153,7 +134,7 @@ def test_a_lifted_interlocked_pair_is_dropped_back_at_the_lift():
     events: list = []
     drv, cycle = _cycle(world, events)
     a = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
-    r = _run_forced(cycle, _grasp([a[0] - 0.040, a[1], BIN_FLOOR_Z + 0.003]))
+    r = run_forced(cycle, forced_grasp([a[0] - 0.040, a[1], BIN_FLOOR_Z + 0.003]))
     drv.disconnect()
     first = next(t for t in _texts(events) if t.startswith("wrist load"))
     assert r.delivered <= 1 and world.parts_in_tray("larm").sum() <= 1, r
@@ -171,7 +152,7 @@ def test_an_empty_grasp_is_caught_at_the_lift_and_retried():
     settle(world, 0.5)
     events: list = []
     drv, cycle = _cycle(world, events)
-    r = _run_forced(cycle, _grasp([0.60, -0.10, BIN_FLOOR_Z + 0.003]))  # empty floor
+    r = run_forced(cycle, forced_grasp([0.60, -0.10, BIN_FLOOR_Z + 0.003]))  # empty floor
     drv.disconnect()
     assert any(t.startswith("wrist load") and ": none" in t for t in _texts(events))
     assert _steps(events)[0] == "retry"

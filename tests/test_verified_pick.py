@@ -4,15 +4,12 @@ The oracle only measures here: the cycle decides from the camera check alone.
 """
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
+from forced_pick import forced_grasp, run_forced
 
 from drivers.errors import DriverError
-from planner.grasp.grasps import Grasp, PlanResult
-from planner.grasp.plan import plan
-from planner.motion.ik import top_down_grasp_pose
 from planner.nextage import JOINT_BY_NAME
 from planner.types import DepthFrame
 from twin.cell.cycle import PickCycle
@@ -56,22 +53,6 @@ def _cell(world, log, driver=None):
                       strategy=VerifiedPicking(),
                       motion_check=CellCollisionChecker(world).check, observers=(log,))
     return drv, cycle
-
-
-def _grasp(xyz, yaw=0.0):
-    pose = top_down_grasp_pose(np.asarray(xyz, float), yaw)
-    return Grasp(u=0, v=0, angle=0.0, depth=1.0, width=0.048, score=1.0, graspability=1.0,
-                 entanglement=None, height=0.002, cam_T_grasp=pose, world_T_grasp=pose)
-
-
-def _run_forced(cycle, grasp):
-    """One verified cycle that tries ``grasp`` first (then whatever the planner finds)."""
-    frame = cycle.driver.capture()
-    cycle.judge.start_cycle()
-    planned = plan(frame, "graspability")
-    result = PlanResult(method="graspability", grasps=[grasp, *planned.grasps])
-    r = VerifiedCycle(cycle.ops).run(0, frame, result, {}, time.perf_counter())
-    return dataclasses.replace(r, delivered=cycle.judge.delivered("larm"))
 
 
 def _laid_check(world, arrange):
@@ -122,7 +103,7 @@ def test_a_forced_pick_of_the_interlocked_pair_never_delivers_two():
     log = Log()
     drv, cycle = _cell(world, log)
     a_centre = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
-    r = _run_forced(cycle, _grasp([a_centre[0] - 0.040, a_centre[1], BIN_FLOOR_Z + 0.003]))
+    r = run_forced(cycle, forced_grasp([a_centre[0] - 0.040, a_centre[1], BIN_FLOOR_Z + 0.003]))
     drv.disconnect()
     assert [c.stage for c in log.checks][:2] == ["start", "laid"]
     assert r.delivered <= 1 and world.parts_in_tray("larm").sum() <= 1, r
@@ -150,7 +131,7 @@ def test_an_empty_grasp_is_caught_by_the_finger_gap_and_retried():
     settle(world, 0.5)
     log = Log()
     drv, cycle = _cell(world, log)
-    r = _run_forced(cycle, _grasp([0.60, -0.10, BIN_FLOOR_Z + 0.003]))  # empty floor
+    r = run_forced(cycle, forced_grasp([0.60, -0.10, BIN_FLOOR_Z + 0.003]))  # empty floor
     drv.disconnect()
     laid = [c.verdict for c in log.checks if c.stage == "laid"]
     assert log.steps[0] == "retry" and len(laid) < r.tries

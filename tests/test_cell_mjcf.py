@@ -183,7 +183,9 @@ def test_a_verified_pick_cycle_runs_on_the_shifted_cell(tmp_path):
     """The whole verified cycle (bin pick, lay-down, camera check, re-pick into the tray) on a
     cell whose bin moved 5 cm and whose table rose 2 cm: every pose and check follows."""
     layout = shifted_layout()
-    cfg = PickRunConfig(cycles=1, count=3, seed=5, logs=tmp_path, verify=True, layout=layout)
+    # the camera path itself (the load check would deliver a lone C-ring without a lay-down)
+    cfg = PickRunConfig(cycles=1, count=3, seed=5, logs=tmp_path, verify=True, layout=layout,
+                        load_check=False)
     report = run_sim(cfg)
     assert report.summary is not None and report.run_dir is not None
     (first,) = report.summary.results

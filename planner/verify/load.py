@@ -23,7 +23,6 @@ nominal ones (material, cut) plus what a hanging part's sway leaves in a short a
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -53,7 +52,7 @@ class LoadConfig:
     deliver_sure: bool = True
 
     def __post_init__(self) -> None:
-        if not self.part_masses or not all(math.isfinite(m) and m > 0 for m in self.part_masses):
+        if not self.part_masses or not all(np.isfinite(m) and m > 0 for m in self.part_masses):
             raise ValueError(f"part_masses must be positive masses [kg], got {self.part_masses}")
         if not (self.window > 0 and 0 < self.mass_tolerance < 0.5):
             raise ValueError("load check needs window > 0 s and 0 < mass_tolerance < 0.5")

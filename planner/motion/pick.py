@@ -186,11 +186,10 @@ def plan_pick(
         raised[2, 3] = transfer_height
         phases["raise"] = line(q_lifted, raised, "raise")
         q_lifted = phases["raise"].q[-1]
-    drop_ik = solve_grasp_ik(arm, world_T_drop, q_lifted, use_torso, config=ik_config)
-    phases["transfer"] = plan_segment(q_lifted, drop_ik.q, limits, dt, speed_scale=speed_scale)
-    phases["retreat"] = plan_segment(drop_ik.q, q_home, limits, dt, speed_scale=speed_scale)
-    return PickPlan(arm=arm, phases=phases,
-                    ik={"grasp": grasp_ik, "pregrasp": pregrasp_ik, "drop": drop_ik})
+    tail = plan_transfer(arm, q_lifted, world_T_drop, q_home, limits, use_torso=use_torso,
+                         speed_scale=speed_scale, ik_config=ik_config, dt=dt)
+    return PickPlan(arm=arm, phases={**phases, **tail.phases},
+                    ik={"grasp": grasp_ik, "pregrasp": pregrasp_ik, **tail.ik})
 
 
 def plan_transfer(
@@ -205,9 +204,9 @@ def plan_transfer(
     ik_config: IKConfig = IKConfig(),  # noqa: B008 (frozen, immutable)
     dt: float = CONTROL_PERIOD,
 ) -> PickPlan:
-    """The end of a pick decided after the lift: "transfer" from ``q_from`` (7,) [rad] (the
-    hand holding its part above the bin) to ``world_T_drop`` (4, 4), and "retreat" to
-    ``q_home`` (7,) [rad].
+    """The end of a pick: "transfer" from ``q_from`` (7,) [rad] (the hand holding its part
+    above the bin) to ``world_T_drop`` (4, 4), and "retreat" to ``q_home`` (7,) [rad]. The tail
+    of ``plan_pick``, and on its own the end of a pick decided after the lift.
 
     Raises:
         UnreachableError: no IK solution at the drop pose.

@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from table1 import read_rows  # noqa: E402
 
 from twin.bench.bench import PickRow, is_single, row_from_dict, sign_test, wilson  # noqa: E402
+from twin.bench.report import verify_counts  # noqa: E402
 
 GOAL_STOPS_PER = 200  # at most one operator stop per this many cycles
 GOAL_ROBOT_S = 10.0  # robot time per delivered single part [s]
@@ -57,25 +58,20 @@ def _rate(k: int, n: int) -> str:
 
 def condition_row(name: str, rows: list[PickRow]) -> dict[str, str]:
     """The goals figures of one condition's camera-checked rows."""
-    n = len(rows)
-    singles = [r for r in rows if is_single(r)]
-    stops = sum(r.outcome == "fault" for r in rows)
-    delivered = [r for r in rows if r.delivered > 0]
-    false = sum(r.delivered > 1 for r in rows)
-    robot = sum(r.robot_s for r in rows)
-    per_part = robot / len(singles) if singles else float("nan")
+    c = verify_counts(rows)
+    n, per_part = c.cycles, c.robot_s_per_single
     return {
         "condition": name,
         "cycles": str(n),
-        "operator stops": f"{stops}",
-        "mean cycles between stops": f"{n / stops:.0f}" if stops else f"> {n}",
+        "operator stops": f"{c.stops}",
+        "mean cycles between stops": f"{n / c.stops:.0f}" if c.stops else f"> {n}",
         "robot s per delivered single": f"{per_part:.1f}",
-        "parts/h": f"{3600 / per_part:.0f}" if singles else "-",
-        "delivered single": _rate(len(singles), n),
-        "first-try single": _rate(sum(is_single(r) and r.tries == 1 for r in rows), n),
-        "false accepts / deliveries": _rate(false, len(delivered)),
-        "by load alone": f"{sum('weighed and delivered' in r.reason for r in singles)}",
-        "mean tries": f"{sum(r.tries for r in rows) / n:.2f}" if n else "-",
+        "parts/h": f"{3600 / per_part:.0f}" if c.singles else "-",
+        "delivered single": _rate(c.singles, n),
+        "first-try single": _rate(c.first_try, n),
+        "false accepts / deliveries": _rate(c.false_accepts, c.deliveries),
+        "by load alone": f"{c.by_load}",
+        "mean tries": f"{c.tries / n:.2f}" if n else "-",
     }
 
 

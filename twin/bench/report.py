@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -20,6 +22,7 @@ from twin.bench.bench import (
     variant_label,
     wilson,
 )
+from twin.cell.recovery import DELIVERED_BY_LOAD
 
 PILE_LABEL = {"c": "C-shaped", "s": "S-shaped", "mixed": "mixed"}
 
@@ -106,31 +109,69 @@ def paired_lines(rows: Sequence[PickRow], methods: Sequence[str]) -> list[str]:
     return [*out, ""]
 
 
+@dataclass(frozen=True, slots=True)
+class VerifyCounts:
+    """What the verified picks of a set of rows came to.
+
+    Attributes:
+        cycles: rows (cycles).
+        singles: cycles that put exactly one part in the tray.
+        first_try: of them, on the first try.
+        deliveries: cycles that put any part in the tray.
+        false_accepts: cycles that put more than one part in the tray.
+        by_load: singles delivered on the wrist load alone (no lay-down).
+        stops: cycles that ended in a fault (an operator stop).
+        tries: grasp attempts over all cycles.
+        robot_s: robot time over all cycles [s].
+    """
+
+    cycles: int
+    singles: int
+    first_try: int
+    deliveries: int
+    false_accepts: int
+    by_load: int
+    stops: int
+    tries: int
+    robot_s: float
+
+    @property
+    def robot_s_per_single(self) -> float:
+        """Robot time of every cycle over the single-part cycles [s] (NaN without any)."""
+        return self.robot_s / self.singles if self.singles else math.nan
+
+
+def verify_counts(rows: Sequence[PickRow]) -> VerifyCounts:
+    """The counts of ``rows`` (camera-checked or not: ``is_single`` knows which)."""
+    singles = [r for r in rows if is_single(r)]
+    return VerifyCounts(
+        cycles=len(rows), singles=len(singles),
+        first_try=sum(r.tries == 1 for r in singles),
+        deliveries=sum(r.delivered > 0 for r in rows),
+        false_accepts=sum(r.delivered > 1 for r in rows),
+        by_load=sum(r.reason.startswith(DELIVERED_BY_LOAD) for r in singles),
+        stops=sum(r.outcome == "fault" for r in rows), tries=sum(r.tries for r in rows),
+        robot_s=sum(r.robot_s for r in rows))
+
+
 def _verify_metrics(sel: Sequence[PickRow]) -> dict[str, str]:
-    n = len(sel)
-    singles = [r for r in sel if is_single(r)]
-    first = sum(is_single(r) and r.tries == 1 for r in sel)
-    delivered = [r for r in sel if r.delivered > 0]
-    false = sum(r.delivered > 1 for r in sel)
-    tries = sum(r.tries for r in sel)
-    robot = sum(r.robot_s for r in sel)
-    per_part = robot / len(singles) if singles else float("nan")
-    stops = sum(r.outcome == "fault" for r in sel)
-    lo, hi = wilson(false, len(delivered))
-    by_load = sum("weighed and delivered" in r.reason for r in singles)
+    c = verify_counts(sel)
+    n, per_part = c.cycles, c.robot_s_per_single
+    lo, hi = wilson(c.false_accepts, c.deliveries)
     return {
-        "first-try single rate": f"{first}/{n} ({first / n:.0%})" if n else "-",
-        "delivered-single rate": _cell(len(singles), n),
+        "first-try single rate": f"{c.first_try}/{n} ({c.first_try / n:.0%})" if n else "-",
+        "delivered-single rate": _cell(c.singles, n),
         "false accepts (deliveries of more than one part)":
-            f"{false}/{len(delivered)} ({false / len(delivered):.1%}, 95 % {lo:.1%}-{hi:.1%})"
-            if delivered else "0/0",
-        "singles delivered on the wrist load alone (no lay-down)": f"{by_load}/{len(singles)}",
-        "operator stops (fault cycles)": f"{stops}/{n}",
-        "mean cycles between operator stops": f"{n / stops:.1f}" if stops else f"> {n} (none)",
-        "mean tries per delivered part": f"{tries / len(singles):.2f}" if singles else "-",
-        "robot time per pick": f"{robot / n:.1f} s" if n else "-",
+            f"{c.false_accepts}/{c.deliveries} ({c.false_accepts / c.deliveries:.1%}, "
+            f"95 % {lo:.1%}-{hi:.1%})" if c.deliveries else "0/0",
+        "singles delivered on the wrist load alone (no lay-down)": f"{c.by_load}/{c.singles}",
+        "operator stops (fault cycles)": f"{c.stops}/{n}",
+        "mean cycles between operator stops":
+            f"{n / c.stops:.1f}" if c.stops else f"> {n} (none)",
+        "mean tries per delivered part": f"{c.tries / c.singles:.2f}" if c.singles else "-",
+        "robot time per pick": f"{c.robot_s / n:.1f} s" if n else "-",
         "robot time per delivered single part": (
-            f"{per_part:.1f} s ({3600 / per_part:.0f} parts/h)" if singles else "-"),
+            f"{per_part:.1f} s ({3600 / per_part:.0f} parts/h)" if c.singles else "-"),
     }
 
 

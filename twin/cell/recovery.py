@@ -39,6 +39,8 @@ ActionKind = Literal["plan", "lay_down", "clear", "repick", "finish"]
 ObservationKind = Literal["checked", "weighed", "delivered", "no_grasp", "unreachable",
                           "chosen"]
 CANNOT_CLEAR = "the staging spot cannot be cleared: the cell needs an operator"
+DELIVERED_BY_LOAD = "one part weighed and delivered, no lay-down"
+"""How the reason of a cycle delivered on the wrist load alone begins (reports count them)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -224,7 +226,7 @@ def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Act
     if obs.kind == "delivered":
         outcome = "success" if state.tries == 1 else "success_after_retry"
         return _finish(state, outcome,
-                       f"one part weighed and delivered, no lay-down (try {state.tries})")
+                       f"{DELIVERED_BY_LOAD} (try {state.tries})")
     if obs.kind == "weighed" and obs.verdict == "several":
         return _plan_or_give_up(
             dataclasses.replace(state, several=True, on_frame=0), cfg, exclude_last=True,

@@ -9,9 +9,9 @@ cancel, and a part still hooked in the pile (a drag) adds its pull, whatever its
 The payload is compared with the nominal masses of the parts the bin may hold (from the part
 definitions, never from the twin's physics):
 
-- below ``empty_below`` times the lightest part: nothing was lifted ("none");
-- above ``several_above`` times the heaviest part: more than one part, or a part dragging the
-  pile ("several"); the cycle drops it back into the bin at once;
+- below half the lightest part: nothing was lifted ("none");
+- above the heaviest part at the top of its spread (``mass_tolerance``): more than one part,
+  or a part dragging the pile ("several"); the cycle drops it back into the bin at once;
 - in between: "one" as far as the load can tell. In a mixed bin two light parts can weigh as
   much as one heavy one, so only a payload below what two of the lightest parts can weigh is
   surely one part (``sure``); a cycle may deliver that one without the camera, the others are

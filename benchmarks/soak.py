@@ -15,6 +15,9 @@ unchecked ones are deleted unless ``--keep`` (1000 recordings would fill the dis
 * parts outside the bin, either output tray and the staging area after a cycle (counted once
   per pile), and how many of them fell below the table top; parts left at the staging spot
   (a failed re-pick, which the next cycle's start check clears) are counted apart;
+* where each escaped part left: after every executed phase and gripper stroke the parts that
+  lie outside those areas, neither held nor in the air, are charged to that step (stage:
+  bin pick, re-pick, clear, deliver by load, drop back; and the phase), ``escaped_during``;
 * repours by the "operator": after 3 failed cycles in a row (where ``twin pick`` stops) the
   pile is repoured, as after a fault, a ``no_grasp`` or an empty bin;
 * memory: RSS (``/proc/self/status`` VmRSS) sampled after every cycle; growth per 100 cycles
@@ -37,6 +40,7 @@ import subprocess
 import sys
 import time
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -46,12 +50,18 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 
+from drivers.base import ExecutionReport, GripperState  # noqa: E402
 from planner.grasp.methods import METHODS  # noqa: E402
+from planner.motion.pick import PickPlan  # noqa: E402
+from planner.types import JointGroup, JointTrajectory  # noqa: E402
+from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.cell.poses import observe_pose_full, staging_config  # noqa: E402
+from twin.cell.recovery import Recovery  # noqa: E402
 from twin.cell.run import SINGLE_OUTCOMES, move_to  # noqa: E402
 from twin.cell.telemetry import RunRecorder  # noqa: E402
 from twin.cell.twin_wiring import twin_cycle  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
+from twin.sim.oracle import held_parts  # noqa: E402
 from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402
 
@@ -120,6 +130,62 @@ def fell_off_table(world: TwinWorld, parts: set[int]) -> int:
     return int(np.sum(z < table_top - 0.02))
 
 
+AIRBORNE_ABOVE_RIM = 0.03  # m; a part this far above the bin rim is in the hand or falling
+
+
+class EscapeWatch(CycleObserverBase):
+    """Where each part that left the cell was first seen out.
+
+    After every executed phase and gripper stroke: the parts outside the bin, the trays and
+    the staging area, not held by the hand and not in the air (above the rim), are noted with
+    the step, "<stage>/<phase or stroke>" (the stage follows the cycle's own reports). The
+    soak charges a part that is still out at the end of its cycle to the step it was first
+    seen out at (``first_out``).
+    """
+
+    def __init__(self, world: TwinWorld, arm: str) -> None:
+        self.world = world
+        self.arm = arm
+        self.stage = "bin pick"
+        self.first_out: dict[int, str] = {}  # part -> step it was first seen out (this cycle)
+
+    def on_cycle_start(self, cycle: int) -> None:
+        """A new cycle: parts out since earlier cycles are the soak's already."""
+        self.first_out = {}
+        self.stage = "start"
+
+    def on_motion(self, pick: PickPlan) -> None:
+        """A new bin pick was planned."""
+        self.stage = "bin pick"
+
+    def on_recovery(self, step: Recovery) -> None:
+        """The next motions belong to a re-pick, a clearing or a delivery by load."""
+        self.stage = {"repick": "re-pick", "deliver": "deliver by load"}.get(
+            step.action, "clear" if step.reason.startswith("to the bin") else self.stage)
+
+    def on_event(self, text: str) -> None:
+        """The load check's drop back over the bin."""
+        if text.startswith("load check:") and "opens over the bin" in text:
+            self.stage = "drop back"
+
+    def on_executed(self, phase: str, planned: Mapping[JointGroup, JointTrajectory],
+                    report: ExecutionReport) -> None:
+        """After a phase."""
+        self._note(phase)
+
+    def on_gripper(self, arm: str, command: str, state: GripperState) -> None:
+        """After a stroke."""
+        self._note(command)
+
+    def _note(self, step: str) -> None:
+        z = self.world.part_positions()[:, 2]
+        rim = self.world.layout.bin.rim_z
+        held = set(held_parts(self.world, self.arm))
+        for i in escaped_parts(self.world, self.arm):
+            if z[i] < rim + AIRBORNE_ABOVE_RIM and i not in held:
+                self.first_out.setdefault(i, f"{self.stage}/{step}")
+
+
 @dataclass
 class SoakFigures:
     """What the soak measured (written as soak.json)."""
@@ -133,6 +199,8 @@ class SoakFigures:
     escaped_parts: int = 0
     escaped_at: list[int] = field(default_factory=list)  # cycle of each escape
     escaped_to_floor: int = 0  # of escaped_parts: below the table top (the rest lie on it)
+    escaped_during: dict[str, int] = field(default_factory=dict)  # "<stage>/<step>" -> parts
+    escapes: list[dict[str, object]] = field(default_factory=list)  # cycle, step, xyz [m]
     staging_leftovers: int = 0  # parts left at the staging spot after a cycle (summed)
     operator_repours: int = 0  # repours after MAX_FAILURES failed cycles in a row
     rss_start_mib: float = 0.0
@@ -182,6 +250,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
     t_start = time.perf_counter()
     world, _ = new_pile(PileConfig(kind=kind, count=count, seed=seed))
     recorder = RunRecorder(out, out.name, world, arm)
+    watch = EscapeWatch(world, arm)
+    during: Counter[str] = Counter()
     driver = SimDriver(world, on_step=recorder.sample_bodies)
     fig = SoakFigures(cycles_requested=cycles)
     warnings: Counter[str] = Counter()
@@ -206,6 +276,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
     def write() -> None:
         fig.mujoco_warnings = dict(warnings + Counter(warning_counts(world)))
         fig.outcomes = dict(outcomes)
+        fig.escaped_during = dict(during.most_common())
         fig.wall_s = round(time.perf_counter() - t_start, 1)
         summarize(fig, cycle_s, repour_s, rss)
         (out / "soak.json").write_text(json.dumps({**asdict(fig), "clean": fig.clean},
@@ -213,7 +284,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
 
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, method, arm, observers=(recorder,), verify=verify)
+        cycle = twin_cycle(world, driver, method, arm, observers=(recorder, watch),
+                           verify=verify)
         failures = 0
         for i in range(cycles):
             r = cycle.run_once(i)
@@ -232,6 +304,12 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
                 fig.escaped_parts += len(new)
                 fig.escaped_at.extend([i] * len(new))
                 fig.escaped_to_floor += fell_off_table(world, new)
+                xyz = world.part_positions()
+                for p in sorted(new):
+                    step = watch.first_out.get(p, "between steps")
+                    during[step] += 1
+                    fig.escapes.append({"cycle": i, "step": step,
+                                        "xyz": [round(float(v), 3) for v in xyz[p]]})
             rss.append(rss_mib())
             rrd = out / f"cycle_{i:04d}.rrd"
             if rrd.exists():

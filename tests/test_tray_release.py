@@ -73,7 +73,7 @@ def test_a_plain_pick_lowers_into_the_tray_before_it_opens(cell):
 def test_no_lowering_below_the_release_height_and_bad_settings(cell):
     _, ops = cell
     low = ops.drop.copy()
-    low[2, 3] = ops.cfg.layout.trays[ARM].floor_z + 0.05
+    low[2, 3] = ops.cfg.layout.trays[ARM].floor_z + ops.cfg.tray_release_height - 0.02
     assert ops.tray_lowering(low) == 0.0
     with pytest.raises(ValueError, match="tray_release_height"):
         CycleConfig(tray_release_height=0.0)

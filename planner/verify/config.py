@@ -53,7 +53,10 @@ class VerifyConfig:
             larger than the spot where parts are laid, since a part hanging from another
             swings and lands a few centimetres away, and what lands must be seen.
         place_xy: (2,) world x, y where the hand lays parts down [m].
-        drop_height: TCP height above the surface where the hand opens [m].
+        drop_height: TCP (fingertip) height above the surface where the hand opens [m]: low
+            enough that a hanging part touches the table first and is set down, not dropped
+            (released at 0.10 m, laid parts bounced off the table's edge or behind the bin
+            wall, where the camera cannot see them, about one in 40 verified cycles).
         lower: straight TCP descent [m] onto ``drop_height`` after the transfer (0: the
             joint-space transfer itself ends at ``drop_height``; from the bin that sweeps the
             fingers through its wall, so the transfer stays above and a line goes down).
@@ -96,8 +99,8 @@ class VerifyConfig:
     staging_xy: tuple[float, float] = _SPOT.watched_center_xy
     staging_half: tuple[float, float] = _SPOT.watched_half
     place_xy: tuple[float, float] = _SPOT.place_xy
-    drop_height: float = 0.10
-    lower: float = 0.04
+    drop_height: float = 0.05
+    lower: float = 0.09
     clear_height: float = 0.04
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15

@@ -34,13 +34,15 @@ class CycleConfig:
         transfer_height: world z [m] the hand rises to before moving to the tray.
         tray_release_height: TCP height above the output tray's floor [m] where the hand
             opens: the transfer ends over the tray, clear of its walls, and a straight line
-            lowers the hand to here (released from 0.22 m, 21 of 60 parts bounced out of the
-            tray; from 0.12 m and lower none: benchmarks/tray_drop.py).
+            lowers the hand to here. The TCP is the fingertips: at 0.05 m they are 8 mm above
+            the walls' top and a hanging part already touches the tray floor when the hand
+            opens (released from 0.22 m, 21 of 60 parts bounced out of the tray in
+            benchmarks/tray_drop.py; at 0.10 m the soak still saw parts bounce out over a
+            wall, about one per 50 verified cycles).
         release_rise: straight rise of the open hand after a release into the tray [m]
-            before the joint move home; 0 (default) = none: the hand opens with the fingertips
-            ~5 cm above the tray's walls, the released part falls to the tray floor, and the
-            move home (the observe pose is above the tray) starts upwards (the staging
-            lay-down keeps its rise, ``VerifyConfig.clear_height``).
+            before the joint move home; 0 (default) = none: the move home (the observe pose
+            is above the tray) starts upwards and clears the walls (the collision check
+            checks it; the staging lay-down keeps its rise, ``VerifyConfig.clear_height``).
         lines: TCP speed and acceleration [m/s, m/s^2] of each straight line (descent, lift,
             raise, lowering, rise), gentle near the grasp.
         planner: planner parameters (the method adjusts its search, see ``GraspMethod``).
@@ -60,7 +62,7 @@ class CycleConfig:
     lift_height: float = 0.15
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
-    tray_release_height: float = 0.10
+    tray_release_height: float = 0.05
     release_rise: float = 0.0
     lines: LineSpeeds = field(default_factory=LineSpeeds)
     planner: PlannerConfig = field(default_factory=PlannerConfig)

@@ -31,8 +31,8 @@ def test_corners_in_view_pass_and_those_outside_are_named():
 def test_twin_pick_refuses_a_staging_spot_out_of_view(tmp_path):
     text = default_cell_file().read_text()
     moved = re.sub(r"\[staging\.rarm\]\nplace_xy_m = \[0\.47, -0\.325\]\n"
-                   r"watched_center_xy_m = \[0\.50, -0\.325\]\n"
-                   r"watched_size_xy_m = \[0\.24, 0\.11\]",
+                   r"watched_center_xy_m = \[0\.51, -0\.325\]\n"
+                   r"watched_size_xy_m = \[0\.22, 0\.11\]",
                    "[staging.rarm]\nplace_xy_m = [0.47, -0.39]\nwatched_center_xy_m = "
                    "[0.51, -0.39]\nwatched_size_xy_m = [0.22, 0.10]", text)
     assert moved != text

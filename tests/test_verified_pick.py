@@ -140,7 +140,9 @@ def test_an_empty_grasp_is_caught_by_the_finger_gap_and_retried():
 
 def test_every_motion_of_a_recovery_sequence_stays_in_the_limits():
     """A scripted multi-pick: while the hand lays its part down, a second part lands beside
-    it; the check counts several, both go back into the bin, a fresh frame, a new try."""
+    it; the check counts several, and the spot is cleared a pick at a time: a part goes back
+    into the bin, and the part left alone is counted and re-picked into the tray (or, when
+    the spot is empty, a fresh frame and a new try)."""
     world = TwinWorld(["s", "c"])
     isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
     settle(world, 0.5)
@@ -161,8 +163,9 @@ def test_every_motion_of_a_recovery_sequence_stays_in_the_limits():
     drv.disconnect()
     laid = [c.verdict for c in log.checks if c.stage == "laid"]
     assert laid[0] == "several", laid
-    assert {"return_to_bin", "fresh_frame"} <= set(log.steps), log.steps
-    assert r.tries >= 2 and r.delivered <= 1, r
+    assert "return_to_bin" in log.steps, log.steps
+    assert "repick" in log.steps or ("fresh_frame" in log.steps and r.tries >= 2), log.steps
+    assert r.delivered <= 1, r
     phases = {p for p, _ in log.phases}
     assert {"rise", "approach", "descend", "lift", "transfer", "retreat"} <= phases
     for phase, planned in log.phases:

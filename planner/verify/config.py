@@ -59,7 +59,10 @@ class VerifyConfig:
             wall, where the camera cannot see them, about one in 40 verified cycles).
         lower: straight TCP descent [m] onto ``drop_height`` after the transfer (0: the
             joint-space transfer itself ends at ``drop_height``; from the bin that sweeps the
-            fingers through its wall, so the transfer stays above and a line goes down).
+            fingers through its wall, so the transfer stays above and a line goes down). The
+            transfer ends 0.10 m above the bin's rim: a part hanging 8 cm below the fingers
+            clears the wall on the way (ending 1 cm above the rim, parts were knocked off
+            onto the wall's top).
         clear_height: straight TCP rise after opening, before the joint move home, and the
             pre-grasp height of a re-pick from the staging spot [m].
         tray_drop_lowering: a verified single part is dropped this much lower over the
@@ -100,7 +103,7 @@ class VerifyConfig:
     staging_half: tuple[float, float] = _SPOT.watched_half
     place_xy: tuple[float, float] = _SPOT.place_xy
     drop_height: float = 0.05
-    lower: float = 0.09
+    lower: float = 0.18
     clear_height: float = 0.04
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15

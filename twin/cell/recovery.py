@@ -12,8 +12,10 @@ It touches no driver, no simulator and no file, so every rule is a table row in
   are forgotten);
 - the staging-clear rule: a staging spot that is not empty (before the cycle, or after a pick
   counted more than one part) is picked back into the bin, at most ``max_clear_picks`` times;
-  if it is still not empty, the cycle ends as a fault (the cell needs an operator);
-- one part counted: it is re-picked into the output tray (``repick_attempts`` tries);
+  if it is still not empty, the cycle ends as a fault (the cell needs an operator). When the
+  clearing of a multi-pick leaves exactly one part counted, it is re-picked into the tray;
+- one part counted: it is re-picked into the output tray (``repick_attempts`` tries, counted
+  over the whole cycle); a check that counts more than one after a re-pick clears the spot;
 - the load check at the top of the lift ("weighed"): "several" drops the load back into the bin
   at once (no lay-down, nothing to clear; the pile changed, so the next plan uses a fresh
   frame), "none" is an empty grasp caught before the transfer; both count as a try. A load
@@ -259,6 +261,12 @@ def _clearing(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Ac
             Recovery("clear_staging", "no reachable grasp on the staging spot"),))
     if obs.kind != "checked":
         raise ValueError(f"clearing the staging spot cannot observe {obs.kind!r}")
+    if (obs.verdict == "one" and state.clearing_after == "several"
+            and state.repicks < cfg.repick_attempts):
+        # one part of a multi-pick is left: it is counted, so deliver it instead of carrying
+        # it back (a part left over from an earlier cycle's failed re-pick goes to the bin)
+        return Action(kind="repick", state=dataclasses.replace(
+            state, stage="repicking", repicks=state.repicks + 1))
     if obs.verdict != "none":
         if state.clear_picks >= cfg.max_clear_picks:
             return _finish(state, "fault", CANNOT_CLEAR)
@@ -281,6 +289,13 @@ def _repicking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> A
     if obs.verdict == "none":
         outcome = "success" if state.tries == 1 else "success_after_retry"
         return _finish(state, outcome, f"one part counted and delivered (try {state.tries})")
+    if obs.verdict == "several":  # the re-pick disturbed more parts onto the spot: clear it
+        if state.clear_picks >= cfg.max_clear_picks:
+            return _finish(state, "fault", CANNOT_CLEAR)
+        return Action(kind="clear", state=dataclasses.replace(
+            state, stage="clearing", several=True, clear_picks=state.clear_picks + 1,
+            clearing_after="several"),
+            announce=(Recovery("return_to_bin", "more than one part counted"),))
     if state.repicks >= cfg.repick_attempts:
         return _finish(state, "unreachable", failed)
     return Action(kind="repick", state=dataclasses.replace(state, repicks=state.repicks + 1))

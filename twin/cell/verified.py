@@ -140,8 +140,9 @@ class VerifiedCycle:
         return top_down_grasp_pose(np.array([*v.place_xy, z]), 0.0)
 
     def _tray_drop(self) -> Transform:
-        """Over the output tray, lower than a plain pick's drop: one part hangs, not a clump
-        (the hand is then lowered into the tray before it opens: ``CellOps.tray_lowering``)."""
+        """Over the output tray, lower than a plain pick's drop, for a re-pick from the staging
+        spot (it crosses no wall higher than the tray's; the hand is then lowered into the
+        tray before it opens: ``CellOps.tray_lowering``)."""
         drop = self.ops.drop.copy()
         drop[2, 3] -= self.verify.tray_drop_lowering
         return drop
@@ -230,8 +231,10 @@ class VerifiedCycle:
             return False
         c = self.ops.cfg
         try:
+            # to the plain pick's drop, 0.25 m over the tray floor: from the bin the transfer
+            # crosses the bin's wall, and a ring hanging 8 cm below the fingers must clear it
             plan = plan_transfer(c.arm, arm_q7(self.ops.driver.read_joints(), c.arm),
-                                 self._tray_drop(), self.ops.home, self.ops.limits,
+                                 self.ops.drop, self.ops.home, self.ops.limits,
                                  speed_scale=c.speed_scale)
             # lowered into the tray before it opens, then a straight rise: the part is set
             # down, not dropped, and a ring caught on a finger is not swung away
@@ -255,9 +258,15 @@ class VerifiedCycle:
         self.latest = self.capture()
 
     def _deliver(self, pick: PickPlan) -> None:
-        """Execute a pick (approach ... transfer [with its lowering], open, [rise,] retreat)
-        into ``pick``'s drop."""
-        self.ops.grasp(pick, self.clock, judged=False)
+        """Execute a staging-spot pick (approach ... transfer [with its lowering], open,
+        [rise,] retreat) into ``pick``'s drop; a hand that closed on nothing (the load check
+        at the top of the lift, or the finger gap) goes home without the transfer, and the
+        camera check that follows counts what still lies there."""
+        grasped = self.ops.grasp(pick, self.clock, judged=False, weighed=True)
+        if early_verdict(grasped) == "none":
+            self.ops.event("staging pick: nothing in the hand at the lift; home")
+            self.clock.add(self.ops.go_home())
+            return
         self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))
 
     def _staging_grasps(self, frame: DepthFrame, check: StagingCheck) -> list[Grasp]:

@@ -34,11 +34,12 @@ class CycleConfig:
         transfer_height: world z [m] the hand rises to before moving to the tray.
         tray_release_height: TCP height above the output tray's floor [m] where the hand
             opens: the transfer ends over the tray, clear of its walls, and a straight line
-            lowers the hand to here. The TCP is the fingertips: at 0.05 m they are 8 mm above
-            the walls' top and a hanging part already touches the tray floor when the hand
-            opens (released from 0.22 m, 21 of 60 parts bounced out of the tray in
-            benchmarks/tray_drop.py; at 0.10 m the soak still saw parts bounce out over a
-            wall, about one per 50 verified cycles).
+            lowers the hand to here (the TCP is the fingertips). Released from 0.22 m, 21 of
+            60 parts bounced out of the tray (benchmarks/tray_drop.py). Lower, at 0.05 m, a
+            hanging part touches the floor of an empty tray first, but the fingers then push
+            into the parts already delivered: in a 10-part `twin pick` run two parts were
+            pushed out and delivered twice, so the release stays at 0.10 m until the tray's
+            fill is known (about one part per 50 verified soak cycles still bounces out).
         release_rise: straight rise of the open hand after a release into the tray [m]
             before the joint move home; 0 (default) = none: the move home (the observe pose
             is above the tray) starts upwards and clears the walls (the collision check
@@ -62,7 +63,7 @@ class CycleConfig:
     lift_height: float = 0.15
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
-    tray_release_height: float = 0.05
+    tray_release_height: float = 0.10
     release_rise: float = 0.0
     lines: LineSpeeds = field(default_factory=LineSpeeds)
     planner: PlannerConfig = field(default_factory=PlannerConfig)

@@ -251,7 +251,6 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
     world, _ = new_pile(PileConfig(kind=kind, count=count, seed=seed))
     recorder = RunRecorder(out, out.name, world, arm)
     watch = EscapeWatch(world, arm)
-    during: Counter[str] = Counter()
     driver = SimDriver(world, on_step=recorder.sample_bodies)
     fig = SoakFigures(cycles_requested=cycles)
     warnings: Counter[str] = Counter()
@@ -276,7 +275,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
     def write() -> None:
         fig.mujoco_warnings = dict(warnings + Counter(warning_counts(world)))
         fig.outcomes = dict(outcomes)
-        fig.escaped_during = dict(during.most_common())
+        fig.escaped_during = dict(Counter(str(e["step"]) for e in fig.escapes).most_common())
         fig.wall_s = round(time.perf_counter() - t_start, 1)
         summarize(fig, cycle_s, repour_s, rss)
         (out / "soak.json").write_text(json.dumps({**asdict(fig), "clean": fig.clean},
@@ -306,9 +305,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
                 fig.escaped_to_floor += fell_off_table(world, new)
                 xyz = world.part_positions()
                 for p in sorted(new):
-                    step = watch.first_out.get(p, "between steps")
-                    during[step] += 1
-                    fig.escapes.append({"cycle": i, "step": step,
+                    fig.escapes.append({"cycle": i,
+                                        "step": watch.first_out.get(p, "between steps"),
                                         "xyz": [round(float(v), 3) for v in xyz[p]]})
             rss.append(rss_mib())
             rrd = out / f"cycle_{i:04d}.rrd"

@@ -174,6 +174,19 @@ def _give_up(state: RecoveryState) -> str:
     return "returned_to_bin" if state.several else "empty_grasp"
 
 
+def _clear_several(state: RecoveryState, cfg: RecoveryConfig, *,
+                   exclude_last: bool = False) -> Action:
+    """Clear a spot that holds more than one part into the bin, one more clearing pick (a
+    fault once ``max_clear_picks`` are spent; from the bin none has been made yet)."""
+    if state.clear_picks >= cfg.max_clear_picks:
+        return _finish(state, "fault", CANNOT_CLEAR)
+    return Action(kind="clear", state=dataclasses.replace(
+        state, stage="clearing", several=True, clear_picks=state.clear_picks + 1,
+        clearing_after="several"),
+        announce=(Recovery("return_to_bin", "more than one part counted"),),
+        exclude_last=exclude_last)
+
+
 def _plan_or_give_up(state: RecoveryState, cfg: RecoveryConfig, **kw: object) -> Action:
     """The next attempt while tries remain, else the end of the cycle."""
     picking = dataclasses.replace(state, stage="picking")
@@ -240,10 +253,7 @@ def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Act
         return Action(kind="repick", state=dataclasses.replace(state, stage="repicking",
                                                                repicks=1))
     if obs.verdict == "several":
-        return Action(kind="clear", state=dataclasses.replace(
-            state, stage="clearing", several=True, clear_picks=1, clearing_after="several"),
-            announce=(Recovery("return_to_bin", "more than one part counted"),),
-            exclude_last=True)
+        return _clear_several(state, cfg, exclude_last=True)
     announce = [Recovery("retry", "nothing counted on the staging spot (empty grasp)"
                          if obs.kind == "checked" else
                          "nothing in the hand at the top of the lift (empty grasp)")]
@@ -290,12 +300,7 @@ def _repicking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> A
         outcome = "success" if state.tries == 1 else "success_after_retry"
         return _finish(state, outcome, f"one part counted and delivered (try {state.tries})")
     if obs.verdict == "several":  # the re-pick disturbed more parts onto the spot: clear it
-        if state.clear_picks >= cfg.max_clear_picks:
-            return _finish(state, "fault", CANNOT_CLEAR)
-        return Action(kind="clear", state=dataclasses.replace(
-            state, stage="clearing", several=True, clear_picks=state.clear_picks + 1,
-            clearing_after="several"),
-            announce=(Recovery("return_to_bin", "more than one part counted"),))
+        return _clear_several(state, cfg)
     if state.repicks >= cfg.repick_attempts:
         return _finish(state, "unreachable", failed)
     return Action(kind="repick", state=dataclasses.replace(state, repicks=state.repicks + 1))

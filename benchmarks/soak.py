@@ -53,6 +53,7 @@ import numpy.typing as npt  # noqa: E402
 from drivers.base import ExecutionReport, GripperState  # noqa: E402
 from planner.grasp.methods import METHODS  # noqa: E402
 from planner.motion.pick import PickPlan  # noqa: E402
+from planner.nextage import ArmName  # noqa: E402
 from planner.types import JointGroup, JointTrajectory  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.cell.poses import observe_pose_full, staging_config  # noqa: E402
@@ -107,14 +108,14 @@ def warning_counts(world: TwinWorld) -> dict[str, int]:
 MAX_FAILURES = 3  # failed cycles in a row before an "operator" repours (twin pick stops there)
 
 
-def at_staging(world: TwinWorld, arm: str) -> npt.NDArray[np.bool_]:
+def at_staging(world: TwinWorld, arm: ArmName) -> npt.NDArray[np.bool_]:
     """(N,) parts on the table in ``arm``'s watched staging area (the next cycle clears it)."""
     cfg = staging_config(arm)
     xy = world.part_positions()[:, :2]
     return np.all(np.abs(xy - np.asarray(cfg.staging_xy)) <= np.asarray(cfg.staging_half), axis=1)
 
 
-def escaped_parts(world: TwinWorld, arm: str = "larm") -> set[int]:
+def escaped_parts(world: TwinWorld, arm: ArmName = "larm") -> set[int]:
     """Parts neither in the bin, an output tray, nor the staging area (nor held: cycles end
     open). A part left at the staging spot (a failed re-pick) is the next cycle's: its start
     check clears the spot first."""
@@ -143,7 +144,7 @@ class EscapeWatch(CycleObserverBase):
     seen out at (``first_out``).
     """
 
-    def __init__(self, world: TwinWorld, arm: str) -> None:
+    def __init__(self, world: TwinWorld, arm: ArmName) -> None:
         self.world = world
         self.arm = arm
         self.stage = "bin pick"
@@ -242,7 +243,7 @@ def summarize(fig: SoakFigures, cycle_s: list[float], repour_s: list[float],
 
 
 def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, seed: int = 0,
-             method: str = "topology", arm: str = "larm", verify_every: int = 10,
+             method: str = "topology", arm: ArmName = "larm", verify_every: int = 10,
              keep: bool = False, progress: bool = True, verify: bool = True) -> SoakFigures:
     """Run the soak; returns (and writes ``out/soak.json``) the figures."""
     out.mkdir(parents=True, exist_ok=True)

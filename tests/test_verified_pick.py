@@ -96,6 +96,43 @@ def test_nothing_on_the_staging_spot_is_counted_as_none():
     assert _laid_check(world, lambda: settle(world, 0.2)).verdict == "none"
 
 
+def test_a_staging_pick_that_closes_on_nothing_goes_home_without_the_transfer():
+    """A re-pick from the staging spot whose fingers close on bare table: the finger gap says
+    empty at the lift, so the hand goes home instead of carrying nothing over the tray, and
+    the check that follows still counts the part lying there."""
+    world = TwinWorld(["s", "c"])
+
+    class Events(Log):
+        def __init__(self):
+            super().__init__()
+            self.events = []
+
+        def on_event(self, text):
+            self.events.append(text)
+
+    log = Events()
+    drv, cycle = _cell(world, log)
+    verified = VerifiedCycle(cycle.ops)
+    before = drv.capture()
+    place = staging_config("larm").place_xy
+    isolated_part(world, 0, xy=place, yaw=0.7)
+    world.set_part_pose(0, world.part_positions()[0] - [0, 0, 0.008], [1, 0, 0, 0])
+    settle(world, 0.5)
+    check = verified.check("laid", before, drv.capture())
+    assert check.verdict == "one"
+    verified.ops.staging_reference = before
+    at = world.part_positions()[0].copy()
+    bare = forced_grasp([place[0] - 0.055, place[1] + 0.03, world.layout.table.top_z + 0.003])
+    verified._staging_grasps = lambda frame, chk: [bare]  # the planner's pick, scripted
+    log.phases.clear()
+    obs = verified._repick_one(check, 1)
+    drv.disconnect()
+    assert "staging pick: nothing in the hand at the lift; home" in log.events, log.events
+    assert "transfer" not in [p for p, _ in log.phases], log.phases
+    assert obs.verdict == "one" and not world.parts_in_tray("larm").any()
+    assert np.linalg.norm(world.part_positions()[0][:2] - at[:2]) < 0.02  # left where it lay
+
+
 def test_a_forced_pick_of_the_interlocked_pair_never_delivers_two():
     world = TwinWorld(["c", "c"])
     interlocked_c_pair(world)

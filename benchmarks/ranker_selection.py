@@ -1,0 +1,122 @@
+"""Choose the learned ranker's settings by grouped cross-validation over training piles.
+
+For each setting (hidden widths, weight decay, epochs, pooled patch size) the MLP is fitted on
+all piles but one fold and scored on the held-out fold's pile states: the *selection rate*
+(share of states whose top-ranked candidate lifted exactly one part) against graspability's own
+first candidate and the best of the 5, and the ROC-AUC. Folds hold out whole piles (a pile's
+states share parts), every k-th pile seed in turn. Only training data is read: the held-out
+benchmark piles are never seen here.
+
+    python benchmarks/ranker_selection.py DATA_DIR... [--folds 5] [--quick]
+
+Prints one Markdown row per setting, best selection rate first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+
+from planner.grasp import candidate_features as cf
+from twin.learn.dataset import load_dataset
+from twin.learn.mlp import FitConfig, fit
+from twin.learn.ranker import Samples, selection_rates
+from twin.learn.train import roc_auc
+
+
+def samples(folders: list[Path], pool: int) -> Samples:
+    """The graspability candidates of ``folders`` with the patch pooled to ``pool`` cells."""
+    parts = []
+    old = cf.POOL
+    cf.POOL = pool  # the feature module reads its pool size at call time
+    try:
+        for folder in folders:
+            _, a = load_dataset(folder)
+            keep = a["rank"] >= 0
+            x = cf.features_from_patches(a["patch"][keep], a["graspability"][keep],
+                                         a["height"][keep], a["width"][keep], a["rank"][keep])
+            pile = a["pile_seed"][keep].astype(np.int64)
+            parts.append(Samples(x=x, y=a["label"][keep].astype(np.float64),
+                                 rank=a["rank"][keep].astype(np.int64), pile=pile,
+                                 state=pile * 1000 + a["state"][keep].astype(np.int64)))
+    finally:
+        cf.POOL = old
+    return Samples(*(np.concatenate(c) for c in zip(*map(dataclasses.astuple, parts),
+                                                      strict=True)))
+
+
+def with_relative(s: Samples) -> Samples:
+    """``s`` with two per-state features: G over the state's best G, and the fingertip height
+    below the state's highest candidate (in the height feature's units)."""
+    g, h = s.x[:, -4], s.x[:, -3]
+    g_max = np.zeros_like(g)
+    h_max = np.zeros_like(h)
+    for k in np.unique(s.state):
+        idx = s.state == k
+        g_max[idx] = g[idx].max()
+        h_max[idx] = h[idx].max()
+    extra = np.stack([g / np.maximum(g_max, 1e-6), h - h_max], axis=1).astype(np.float32)
+    return dataclasses.replace(s, x=np.concatenate([s.x, extra], axis=1))
+
+
+def cross_validate(s: Samples, cfg: FitConfig, folds: int, pool: int) -> dict[str, float]:
+    """Pooled held-out selection rates and AUC over ``folds`` pile folds."""
+    piles = np.unique(s.pile)
+    old = cf.POOL
+    cf.POOL = pool  # ``turned`` (inside ``fit``) reshapes by the pool size
+    prob = np.zeros(len(s.y))
+    try:
+        for k in range(folds):
+            held = np.isin(s.pile, piles[k::folds])
+            w = fit(s.x[~held], s.y[~held], cfg)
+            prob[held] = w.probability(s.x[held])
+    finally:
+        cf.POOL = old
+    sel = selection_rates(s, prob)
+    return {"states": float(sel["states"]), "model": float(sel["model"]),
+            "graspability": float(sel["graspability"]), "oracle": float(sel["oracle"]),
+            "auc": roc_auc(s.y, prob) or float("nan")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("data", nargs="+", type=Path, help="twin dataset folders (training seeds)")
+    ap.add_argument("--folds", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="a few settings only")
+    args = ap.parse_args()
+    pools = (8, 16)
+    variants = ("plain", "relative")
+    grid = [((16,), 1e-2, 60), ((32,), 1e-2, 60), ((32,), 3e-2, 60), ((64,), 3e-2, 60),
+            ((32, 16), 1e-2, 60), ((32,), 1e-1, 60), ((32,), 3e-2, 120)]
+    if args.quick:
+        grid = grid[:2]
+    by_pool = {p: samples(args.data, p) for p in pools}
+    s8 = by_pool[8]
+    feats = {(p, "plain"): by_pool[p] for p in pools}
+    feats.update({(p, "relative"): with_relative(by_pool[p]) for p in pools})
+    print(f"{len(s8.y)} candidates, {len(np.unique(s8.state))} states, "
+          f"{len(np.unique(s8.pile))} piles, {s8.y.mean():.1%} single")
+    rows = []
+    for pool, var, (hidden, wd, epochs) in itertools.product(pools, variants, grid):
+        t0 = time.perf_counter()
+        cfg = FitConfig(hidden=hidden, weight_decay=wd, epochs=epochs)
+        r = cross_validate(feats[(pool, var)], cfg, args.folds, pool)
+        rows.append((r["model"], f"{pool} {var}", hidden, wd, epochs, r,
+                     time.perf_counter() - t0))
+        print(f"  pool {pool} {var} hidden {hidden} wd {wd} epochs {epochs}: "
+              f"selection {r['model']:.3f} auc {r['auc']:.3f} ({rows[-1][-1]:.0f} s)", flush=True)
+    print("\n| pool, features | hidden | weight decay | epochs | held-out selection | graspability"
+          " | best of 5 | ROC-AUC | fit s |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for sel, name, hidden, wd, epochs, r, dt in sorted(rows, key=lambda t: -t[0]):
+        print(f"| {name} | {hidden} | {wd} | {epochs} | {sel:.3f} | {r['graspability']:.3f} | "
+              f"{r['oracle']:.3f} | {r['auc']:.3f} | {dt:.0f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -23,10 +23,24 @@ from pathlib import Path
 import numpy as np
 
 from planner.grasp import candidate_features as cf
-from twin.learn.dataset import load_dataset
+from twin.learn.dataset import MANIFEST, load_dataset, read_shard
 from twin.learn.mlp import FitConfig, fit
 from twin.learn.ranker import Samples, selection_rates
 from twin.learn.train import roc_auc
+
+
+def folder_arrays(folder: Path) -> dict[str, np.ndarray]:
+    """A dataset folder's arrays; a folder still being written (no manifest yet) is read
+    shard by shard, so settings can be studied while the data grows."""
+    if (folder / MANIFEST).is_file():
+        return load_dataset(folder)[1]
+    shards = sorted(folder.glob("pile_*.npz"))
+    parts = [read_shard(f) for f in shards]
+    keys = ("patch", "label", "graspability", "height", "width", "rank", "state")
+    a = {k: np.concatenate([s[k] for s in parts]) for k in keys}
+    a["pile_seed"] = np.concatenate([np.full(s["label"].size, int(f.stem.split("_")[1]))
+                                     for s, f in zip(parts, shards, strict=True)])
+    return a
 
 
 def samples(folders: list[Path], pool: int) -> Samples:
@@ -36,7 +50,7 @@ def samples(folders: list[Path], pool: int) -> Samples:
     cf.POOL = pool  # the feature module reads its pool size at call time
     try:
         for folder in folders:
-            _, a = load_dataset(folder)
+            a = folder_arrays(folder)
             keep = a["rank"] >= 0
             x = cf.features_from_patches(a["patch"][keep], a["graspability"][keep],
                                          a["height"][keep], a["width"][keep], a["rank"][keep])

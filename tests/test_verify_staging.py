@@ -213,3 +213,28 @@ def test_points_over_the_bin_or_near_its_walls_are_never_counted():
     near_bin = dataclasses.replace(CFG, bin_xy=(0.40, 0.30))  # the bin where the part lies
     assert _count(h).count == 1
     assert _count(h, cfg=near_bin).count == 0
+
+
+def test_what_lies_in_the_band_next_to_the_bin_wall_stays_in_the_staging_view():
+    """Not counted (the pile's overhang lies there), but real to the fingers: a staged part
+    leaning into the band must not vanish from the view the re-pick is planned on."""
+    from planner.verify.staging import staging_view
+
+    # the bin's outer wall at x = 0.33, 1 cm short of the rectangle: the band reaches x = 0.36
+    cfg = dataclasses.replace(CFG, bin_xy=(0.23, 0.30), bin_outer_half=(0.10, 0.20),
+                              bin_margin=0.03)
+    h = np.zeros((INTR.height, INTR.width))
+    u, v = _px((0.345, 0.30))  # in the band, inside the watched rectangle
+    h[v - 3:v + 4, u - 10:u + 11] = 0.040  # a wire leaning 4 cm high
+    u2, v2 = _px((0.40, 0.36))  # over the rectangle, outside the band
+    h[v2 - 3:v2 + 4, u2 - 10:u2 + 11] = 0.007
+    u3, v3 = _px((0.30, 0.30))  # beyond the rectangle: flattened
+    h[v3 - 3:v3 + 4, u3 - 3:u3 + 4] = 0.030
+    view = staging_view(_frame(h), cfg)
+    assert view.depth[v, u] == pytest.approx(PLANE_DEPTH - 0.040, abs=1e-4)
+    assert view.depth[v2, u2] == pytest.approx(PLANE_DEPTH - 0.007, abs=1e-4)
+    assert view.depth[v3, u3] == pytest.approx(PLANE_DEPTH, abs=1e-4)
+    # the count still leaves the band out: only the flat wire is seen
+    only_band = np.zeros_like(h)
+    only_band[v - 3:v + 4, u - 10:u + 11] = 0.040
+    assert _count(only_band, cfg=cfg).count == 0

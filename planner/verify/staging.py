@@ -182,8 +182,11 @@ def count_parts_on_surface(before: DepthFrame, after: DepthFrame,
                           components=tuple(comps), voxels=voxels, top=top, changed=full)
 
 
-def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig) -> npt.NDArray[np.bool_]:
-    """(v1 - v0, u1 - u0) bool: pixels whose world point lies over the staging rectangle."""
+def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig, *, counted: bool = True
+                ) -> npt.NDArray[np.bool_]:
+    """(v1 - v0, u1 - u0) bool: pixels whose world point lies over the staging rectangle;
+    ``counted``: only those the check counts (not the band next to the bin's wall, where the
+    pile's own overhang lies)."""
     assert frame.intrinsics is not None and frame.world_T_cam is not None
     u0, v0, u1, v1 = roi
     z = frame.depth[v0:v1, u0:u1].astype(np.float64)
@@ -194,8 +197,8 @@ def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig) -> npt.NDArray[n
     (bx, by), (bhx, bhy) = cfg.bin_xy, cfg.bin_outer_half
     pile = (np.abs(world[..., 0] - bx) <= bhx + cfg.bin_margin) \
         & (np.abs(world[..., 1] - by) <= bhy + cfg.bin_margin)  # the pile's overhang
-    return (z > 0) & (np.abs(world[..., 0] - cx) <= hx) & (np.abs(world[..., 1] - cy) <= hy) \
-        & ~pile
+    over = (z > 0) & (np.abs(world[..., 0] - cx) <= hx) & (np.abs(world[..., 1] - cy) <= hy)
+    return over & ~pile if counted else over
 
 
 def occupied_voxels(frame: DepthFrame, sel: npt.NDArray[np.bool_], roi: Roi, size: float) -> int:
@@ -226,10 +229,11 @@ def occupied_voxels(frame: DepthFrame, sel: npt.NDArray[np.bool_], roi: Roi, siz
 def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
     """The staging spot alone, as a frame the grasp planner can use to re-pick from it.
 
-    Every pixel whose world point is not over the staging rectangle, or is higher than parts
-    lying flat can be (the bin wall, a tray edge, the robot), gets the depth the bare table
-    plane would have there, so the planner (which looks a little beyond its ROI for the hand
-    body) sees the staged parts on an empty, flat table and nothing else.
+    Every pixel whose world point is not over the staging rectangle, or is higher than
+    ``max_height`` (the bin wall's top, the robot), gets the depth the bare table plane would
+    have there, so the planner (which looks a little beyond its ROI for the hand body) sees the
+    staged parts on an empty, flat table. The band of the rectangle next to the bin's wall
+    keeps its depth: the check does not count what lies there, but the fingers can land on it.
 
     Args:
         frame: depth frame with intrinsics and world_T_cam; depth (H, W) [m].
@@ -249,7 +253,10 @@ def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
     roi = staging_roi(cfg, frame.world_T_cam, k)
     u0, v0, u1, v1 = roi
     height, _ = surface_geometry(frame, cfg.surface_z, roi)
-    keep = _on_staging(frame, roi, cfg) & (np.nan_to_num(height, nan=0.0) < cfg.max_height)
+    # the band next to the bin's wall is not counted, but what lies there is real to the
+    # fingers: flattened, a staged part leaning on the wall let a finger land on its wire
+    keep = _on_staging(frame, roi, cfg, counted=False) \
+        & (np.nan_to_num(height, nan=0.0) < cfg.max_height)
     crop = depth[v0:v1, u0:u1]
     crop[keep] = frame.depth[v0:v1, u0:u1][keep]
     return dataclasses.replace(frame, depth=depth, roi=roi)

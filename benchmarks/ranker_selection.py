@@ -43,8 +43,10 @@ def folder_arrays(folder: Path) -> dict[str, np.ndarray]:
     return a
 
 
-def samples(folders: list[Path], pool: int) -> Samples:
-    """The graspability candidates of ``folders`` with the patch pooled to ``pool`` cells."""
+def samples(folders: list[Path], pool: int, crop: int | None = None) -> Samples:
+    """The graspability candidates of ``folders`` with the patch pooled to ``pool`` cells;
+    ``crop``: only the central ``crop`` x ``crop`` px of each stored patch (a wider stored patch
+    then gives the default view, to compare views on the very same tries)."""
     parts = []
     old = cf.POOL
     cf.POOL = pool  # the feature module reads its pool size at call time
@@ -52,7 +54,11 @@ def samples(folders: list[Path], pool: int) -> Samples:
         for folder in folders:
             a = folder_arrays(folder)
             keep = a["rank"] >= 0
-            x = cf.features_from_patches(a["patch"][keep], a["graspability"][keep],
+            patch = a["patch"][keep]
+            if crop is not None:
+                m = (patch.shape[1] - crop) // 2
+                patch = patch[:, m:m + crop, m:m + crop]
+            x = cf.features_from_patches(patch, a["graspability"][keep],
                                          a["height"][keep], a["width"][keep], a["rank"][keep])
             pile = a["pile_seed"][keep].astype(np.int64)
             parts.append(Samples(x=x, y=a["label"][keep].astype(np.float64),
@@ -102,15 +108,19 @@ def main() -> None:
     ap.add_argument("data", nargs="+", type=Path, help="twin dataset folders (training seeds)")
     ap.add_argument("--folds", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="a few settings only")
+    ap.add_argument("--pools", type=int, nargs="+", default=[8, 16], help="pooled cells per side")
+    ap.add_argument("--crop", type=int, default=None,
+                    help="use only the central CROP px of the stored patches")
+    ap.add_argument("--plain", action="store_true", help="no per-state features")
     args = ap.parse_args()
-    pools = (8, 16)
-    variants = ("plain", "relative")
+    pools = tuple(args.pools)
+    variants = ("plain",) if args.plain else ("plain", "relative")
     grid = [((16,), 1e-2, 60), ((32,), 1e-2, 60), ((32,), 3e-2, 60), ((64,), 3e-2, 60),
             ((32, 16), 1e-2, 60), ((32,), 1e-1, 60), ((32,), 3e-2, 120)]
     if args.quick:
         grid = grid[:2]
-    by_pool = {p: samples(args.data, p) for p in pools}
-    s8 = by_pool[8]
+    by_pool = {p: samples(args.data, p, args.crop) for p in pools}
+    s8 = by_pool[pools[0]]
     feats = {(p, "plain"): by_pool[p] for p in pools}
     feats.update({(p, "relative"): with_relative(by_pool[p]) for p in pools})
     print(f"{len(s8.y)} candidates, {len(np.unique(s8.state))} states, "

@@ -18,6 +18,8 @@ import argparse
 import dataclasses
 import itertools
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +27,7 @@ import numpy as np
 from planner.grasp import candidate_features as cf
 from twin.learn.dataset import MANIFEST, load_dataset, read_shard
 from twin.learn.mlp import FitConfig, fit
-from twin.learn.ranker import Samples, selection_rates
+from twin.learn.ranker import Samples, candidate_samples, selection_rates
 from twin.learn.train import roc_auc
 
 
@@ -43,31 +45,31 @@ def folder_arrays(folder: Path) -> dict[str, np.ndarray]:
     return a
 
 
+@contextmanager
+def pooled(size: int) -> Iterator[None]:
+    """Patch features pooled to ``size`` x ``size`` cells while inside (the feature module reads
+    its pool size at call time, in the features and in ``turned`` inside ``fit``)."""
+    old = cf.POOL
+    cf.POOL = size
+    try:
+        yield
+    finally:
+        cf.POOL = old
+
+
 def samples(folders: list[Path], pool: int, crop: int | None = None) -> Samples:
     """The graspability candidates of ``folders`` with the patch pooled to ``pool`` cells;
     ``crop``: only the central ``crop`` x ``crop`` px of each stored patch (a wider stored patch
     then gives the default view, to compare views on the very same tries)."""
     parts = []
-    old = cf.POOL
-    cf.POOL = pool  # the feature module reads its pool size at call time
-    try:
+    with pooled(pool):
         for folder in folders:
             a = folder_arrays(folder)
-            keep = a["rank"] >= 0
-            patch = a["patch"][keep]
             if crop is not None:
-                m = (patch.shape[1] - crop) // 2
-                patch = patch[:, m:m + crop, m:m + crop]
-            x = cf.features_from_patches(patch, a["graspability"][keep],
-                                         a["height"][keep], a["width"][keep], a["rank"][keep])
-            pile = a["pile_seed"][keep].astype(np.int64)
-            parts.append(Samples(x=x, y=a["label"][keep].astype(np.float64),
-                                 rank=a["rank"][keep].astype(np.int64), pile=pile,
-                                 state=pile * 1000 + a["state"][keep].astype(np.int64)))
-    finally:
-        cf.POOL = old
-    return Samples(*(np.concatenate(c) for c in zip(*map(dataclasses.astuple, parts),
-                                                      strict=True)))
+                m = (a["patch"].shape[1] - crop) // 2
+                a = {**a, "patch": a["patch"][:, m:m + crop, m:m + crop]}
+            parts.append(candidate_samples(a))
+    return Samples.concat(parts)
 
 
 def with_relative(s: Samples) -> Samples:
@@ -87,16 +89,12 @@ def with_relative(s: Samples) -> Samples:
 def cross_validate(s: Samples, cfg: FitConfig, folds: int, pool: int) -> dict[str, float]:
     """Pooled held-out selection rates and AUC over ``folds`` pile folds."""
     piles = np.unique(s.pile)
-    old = cf.POOL
-    cf.POOL = pool  # ``turned`` (inside ``fit``) reshapes by the pool size
     prob = np.zeros(len(s.y))
-    try:
+    with pooled(pool):
         for k in range(folds):
             held = np.isin(s.pile, piles[k::folds])
             w = fit(s.x[~held], s.y[~held], cfg)
             prob[held] = w.probability(s.x[held])
-    finally:
-        cf.POOL = old
     sel = selection_rates(s, prob)
     return {"states": float(sel["states"]), "model": float(sel["model"]),
             "graspability": float(sel["graspability"]), "oracle": float(sel["oracle"]),
@@ -119,12 +117,12 @@ def main() -> None:
             ((32, 16), 1e-2, 60), ((32,), 1e-1, 60), ((32,), 3e-2, 120)]
     if args.quick:
         grid = grid[:2]
-    by_pool = {p: samples(args.data, p, args.crop) for p in pools}
-    s8 = by_pool[pools[0]]
-    feats = {(p, "plain"): by_pool[p] for p in pools}
-    feats.update({(p, "relative"): with_relative(by_pool[p]) for p in pools})
-    print(f"{len(s8.y)} candidates, {len(np.unique(s8.state))} states, "
-          f"{len(np.unique(s8.pile))} piles, {s8.y.mean():.1%} single")
+    feats = {(p, "plain"): samples(args.data, p, args.crop) for p in pools}
+    if "relative" in variants:
+        feats.update({(p, "relative"): with_relative(feats[(p, "plain")]) for p in pools})
+    first = feats[(pools[0], "plain")]
+    print(f"{len(first.y)} candidates, {len(np.unique(first.state))} states, "
+          f"{len(np.unique(first.pile))} piles, {first.y.mean():.1%} single")
     rows = []
     for pool, var, (hidden, wd, epochs) in itertools.product(pools, variants, grid):
         t0 = time.perf_counter()

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +51,23 @@ class Samples:
         """The samples where ``mask``."""
         return Samples(*(a[mask] for a in dataclasses.astuple(self)))
 
+    @staticmethod
+    def concat(parts: Sequence[Samples]) -> Samples:
+        """``parts`` one after the other (at least one)."""
+        return Samples(*(np.concatenate(c) for c in zip(*map(dataclasses.astuple, parts),
+                                                          strict=True)))
+
+
+def candidate_samples(a: Mapping[str, npt.NDArray[Any]]) -> Samples:
+    """The graspability candidates (rank >= 0) of one dataset's arrays (``load_dataset``)."""
+    keep = a["rank"] >= 0
+    x = features_from_patches(a["patch"][keep], a["graspability"][keep],
+                              a["height"][keep], a["width"][keep], a["rank"][keep])
+    pile = a["pile_seed"][keep].astype(np.int64)
+    return Samples(x=x, y=a["label"][keep].astype(np.float64),
+                   rank=a["rank"][keep].astype(np.int64), pile=pile,
+                   state=pile * 1000 + a["state"][keep].astype(np.int64))
+
 
 def dataset_samples(folders: Sequence[Path]) -> tuple[Samples, list[dict[str, Any]]]:
     """The graspability candidates of dataset ``folders`` and their manifests."""
@@ -58,17 +75,10 @@ def dataset_samples(folders: Sequence[Path]) -> tuple[Samples, list[dict[str, An
     for folder in folders:
         manifest, a = load_dataset(folder)
         manifests.append(manifest)
-        keep = a["rank"] >= 0
-        x = features_from_patches(a["patch"][keep], a["graspability"][keep],
-                                  a["height"][keep], a["width"][keep], a["rank"][keep])
-        pile = a["pile_seed"][keep].astype(np.int64)
-        parts.append(Samples(x=x, y=a["label"][keep].astype(np.float64),
-                             rank=a["rank"][keep].astype(np.int64), pile=pile,
-                             state=pile * 1000 + a["state"][keep].astype(np.int64)))
+        parts.append(candidate_samples(a))
     if not parts or sum(len(p.y) for p in parts) == 0:
         raise DatasetError(f"{[str(f) for f in folders]} hold no labelled candidates")
-    return Samples(*(np.concatenate(c) for c in zip(*map(dataclasses.astuple, parts),
-                                                      strict=True))), manifests
+    return Samples.concat(parts), manifests
 
 
 def selection_rates(s: Samples, prob: npt.NDArray[np.float64]) -> dict[str, float | int]:

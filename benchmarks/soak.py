@@ -202,6 +202,7 @@ class SoakFigures:
     escaped_to_floor: int = 0  # of escaped_parts: below the table top (the rest lie on it)
     escaped_during: dict[str, int] = field(default_factory=dict)  # "<stage>/<step>" -> parts
     escapes: list[dict[str, object]] = field(default_factory=list)  # cycle, step, xyz [m]
+    faults: list[dict[str, object]] = field(default_factory=list)  # cycle, reason
     staging_leftovers: int = 0  # parts left at the staging spot after a cycle (summed)
     operator_repours: int = 0  # repours after MAX_FAILURES failed cycles in a row
     rss_start_mib: float = 0.0
@@ -290,6 +291,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
         for i in range(cycles):
             r = cycle.run_once(i)
             outcomes[r.outcome] += 1
+            if r.outcome == "fault":
+                fig.faults.append({"cycle": i, "reason": r.reason})
             failures = 0 if r.outcome in SINGLE_OUTCOMES else failures + 1
             fig.cycles_run = i + 1
             if r.outcome != "no_grasp":

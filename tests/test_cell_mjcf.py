@@ -153,7 +153,7 @@ def test_a_pile_pours_into_the_shifted_bin():
 
 def test_a_buffer_bin_is_generated_and_checked_for_collisions():
     data = default_cell_layout().to_dict()
-    data["buffer"] = {"center_xy_m": [0.73, -0.33], "inner_size_xy_m": [0.16, 0.16],
+    data["buffer"] = {"center_xy_m": [0.77, -0.33], "inner_size_xy_m": [0.12, 0.10],
                       "wall_height_m": 0.06, "wall_thickness_m": 0.005,
                       "floor_thickness_m": 0.008}
     layout = cell_layout_from_dict(data)

@@ -52,12 +52,12 @@
     <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="1" conaffinity="3"/>
 
     <body name="table" childclass="cell">
-      <!-- top 0.60 x 0.90 m, 25 mm thick, surface at z = 0.911 -->
-      <geom name="table_top" class="table" pos="0.54 0 0.8985" size="0.30 0.45 0.0125"/>
-      <geom name="table_leg0" class="table" pos="0.3425 0.2925 0.443" size="0.0225 0.0225 0.443"/>
-      <geom name="table_leg1" class="table" pos="0.7375 0.2925 0.443" size="0.0225 0.0225 0.443"/>
-      <geom name="table_leg2" class="table" pos="0.3425 -0.2925 0.443" size="0.0225 0.0225 0.443"/>
-      <geom name="table_leg3" class="table" pos="0.7375 -0.2925 0.443" size="0.0225 0.0225 0.443"/>
+      <!-- top 0.60 x 1.10 m, 25 mm thick, surface at z = 0.911 -->
+      <geom name="table_top" class="table" pos="0.54 0 0.8985" size="0.3 0.55 0.0125"/>
+      <geom name="table_leg0" class="table" pos="0.3425 0.3575 0.443" size="0.0225 0.0225 0.443"/>
+      <geom name="table_leg1" class="table" pos="0.7375 0.3575 0.443" size="0.0225 0.0225 0.443"/>
+      <geom name="table_leg2" class="table" pos="0.3425 -0.3575 0.443" size="0.0225 0.0225 0.443"/>
+      <geom name="table_leg3" class="table" pos="0.7375 -0.3575 0.443" size="0.0225 0.0225 0.443"/>
     </body>
 
     <!-- Main bin: outer 0.435 x 0.518 x 0.128 m, walls 20 mm, floor 8 mm (container.wrl). -->
@@ -71,31 +71,31 @@
     </body>
 
     <!-- Output trays, one per arm on the table strip between the robot and the bin's side,
-         under that arm's observe pose: outer 0.13 x 0.12 x 0.05 m, 5 mm walls, 8 mm floor.
+         under that arm's observe pose: outer 0.15 x 0.17 x 0.05 m, 5 mm walls, 8 mm floor.
          Beyond each tray (further from the robot) lies the free table area where verified
          picks lay parts down for the camera to count (the staging spot, twin/cell/poses.py). -->
-    <body name="tray_left" pos="0.31 0.385 0.911" childclass="cell">
-      <geom name="tray_left_floor" class="tray" pos="0 0 0.004" size="0.065 0.06 0.004"/>
-      <geom name="tray_left_wall0" class="tray" pos="0.0625 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_left_wall1" class="tray" pos="-0.0625 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_left_wall2" class="tray" pos="0 0.0575 0.025" size="0.06 0.0025 0.025"/>
-      <geom name="tray_left_wall3" class="tray" pos="0 -0.0575 0.025" size="0.06 0.0025 0.025"/>
+    <body name="tray_left" pos="0.32 0.42 0.911" childclass="cell">
+      <geom name="tray_left_floor" class="tray" pos="0 0 0.004" size="0.075 0.085 0.004"/>
+      <geom name="tray_left_wall0" class="tray" pos="0.0725 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_left_wall1" class="tray" pos="-0.0725 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_left_wall2" class="tray" pos="0 0.0825 0.025" size="0.07 0.0025 0.025"/>
+      <geom name="tray_left_wall3" class="tray" pos="0 -0.0825 0.025" size="0.07 0.0025 0.025"/>
       <site name="tray_left_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
-    <body name="tray_right" pos="0.31 -0.325 0.911" childclass="cell">
-      <geom name="tray_right_floor" class="tray" pos="0 0 0.004" size="0.065 0.06 0.004"/>
-      <geom name="tray_right_wall0" class="tray" pos="0.0625 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_right_wall1" class="tray" pos="-0.0625 0 0.025" size="0.0025 0.06 0.025"/>
-      <geom name="tray_right_wall2" class="tray" pos="0 0.0575 0.025" size="0.06 0.0025 0.025"/>
-      <geom name="tray_right_wall3" class="tray" pos="0 -0.0575 0.025" size="0.06 0.0025 0.025"/>
+    <body name="tray_right" pos="0.32 -0.36 0.911" childclass="cell">
+      <geom name="tray_right_floor" class="tray" pos="0 0 0.004" size="0.075 0.085 0.004"/>
+      <geom name="tray_right_wall0" class="tray" pos="0.0725 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_right_wall1" class="tray" pos="-0.0725 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_right_wall2" class="tray" pos="0 0.0825 0.025" size="0.07 0.0025 0.025"/>
+      <geom name="tray_right_wall3" class="tray" pos="0 -0.0825 0.025" size="0.07 0.0025 0.025"/>
       <site name="tray_right_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
 
     <!-- Staging spots: the areas the camera check watches on the free table beyond each tray
          (flat boxes on the table top, group 4: drawn only when asked for). -->
-    <site name="staging_left" type="box" pos="0.51 0.385 0.9115" size="0.11 0.055 0.0005"
+    <site name="staging_left" type="box" pos="0.545 0.42 0.9115" size="0.135 0.08 0.0005"
           group="4" rgba="1 0.8 0 0.3"/>
-    <site name="staging_right" type="box" pos="0.51 -0.325 0.9115" size="0.11 0.055 0.0005"
+    <site name="staging_right" type="box" pos="0.545 -0.325 0.9115" size="0.135 0.055 0.0005"
           group="4" rgba="1 0.8 0 0.3"/>
 
     <!--

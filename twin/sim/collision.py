@@ -9,9 +9,18 @@ Before a pick is executed (in the sim or on the real cell), every phase is repla
 the kinematics of a private copy of the model and checked for contact between the robot and
 the table, bin and trays. Parts are left out on purpose: the fingers are meant to enter the
 pile. A hit makes the grasp "unreachable" and the cycle moves to the next candidate.
+
+The output trays are the exception: what they hold was delivered and must stay there, and a
+heap of delivered parts can reach the rim. So the checker's copy of the cell has each tray
+filled solid to ``TRAY_FILL_ABOVE_RIM`` over its rim: a motion that would sweep a finger
+through the tray's contents (a staging pick's approach passing low over the tray) is refused
+like one that hits a wall. A release into the tray stops higher (``CycleConfig``'s
+``tray_release_height``).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import mujoco
 import numpy as np
@@ -19,8 +28,22 @@ import numpy as np
 from planner.motion.kinematics import joint_frames, tcp_poses
 from planner.motion.pick import PickPlan
 from planner.nextage import GROUPS, ArmName
+from planner.layout import CellLayout
 from twin.sim.cell_mjcf import cell_bodies
 from twin.sim.world import TwinWorld
+
+TRAY_FILL_ABOVE_RIM = 0.02  # m; delivered parts heaped in a tray can stand this far over its rim
+
+
+def with_filled_trays(layout: CellLayout, above_rim: float = TRAY_FILL_ABOVE_RIM
+                      ) -> CellLayout:
+    """``layout`` with each output tray a solid block ``above_rim`` [m] over its rim (its
+    floor raised to just under the raised walls): the trays' contents as an obstacle."""
+    trays = {}
+    for arm, tray in layout.trays.items():
+        top = tray.wall_height + above_rim
+        trays[arm] = dataclasses.replace(tray, wall_height=top, floor_thickness=top - 1e-3)
+    return dataclasses.replace(layout, trays=trays)
 
 
 class CellCollisionChecker:
@@ -30,7 +53,7 @@ class CellCollisionChecker:
         self.world = world
         # A private cell without parts: 3x fewer geoms for the broadphase, and the live world's
         # state is never touched. Only the robot's joints are copied in.
-        self._empty = TwinWorld([], layout=world.layout)
+        self._empty = TwinWorld([], layout=with_filled_trays(world.layout))
         self.model = self._empty.model
         self.data = self._empty.data
         self.spacing = spacing

@@ -17,7 +17,7 @@ from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_
 from twin.cell.run import move_to
 from twin.cell.twin_wiring import OracleJudge
 from twin.cell.verified import VerifiedPicking
-from twin.sim.collision import CellCollisionChecker
+from twin.sim.collision import TRAY_FILL_ABOVE_RIM, CellCollisionChecker, with_filled_trays
 from twin.sim.driver import SimDriver
 from twin.sim.fixtures import isolated_part
 from twin.sim.pile import settle
@@ -68,6 +68,26 @@ def test_a_plain_pick_lowers_into_the_tray_before_it_opens(cell):
     rise = _world_tcp(risen.into_tray(ops.plan_bin_pick(q_home, grasp, ops.drop),
                                       q_home).phases["rise"].q)[:, :3, 3]
     assert rise[-1, 2] - rise[0, 2] == pytest.approx(0.04, abs=1e-3)
+
+
+def test_the_collision_check_keeps_the_hand_out_of_the_trays_contents(cell):
+    """The check sees the tray filled to 2 cm over its rim: a release lowered to 3 cm over the
+    tray floor would push the fingers into the parts already delivered, and is refused; the
+    cycle's own release height (10 cm over the floor, 5.2 cm over the rim) passes."""
+    world, ops = cell
+    tray = ops.cfg.layout.trays[ARM]
+    assert tray.floor_z + ops.cfg.tray_release_height > tray.rim_z + TRAY_FILL_ABOVE_RIM
+    filled = with_filled_trays(world.layout).trays[ARM]
+    assert filled.rim_z == pytest.approx(tray.rim_z + TRAY_FILL_ABOVE_RIM)
+    assert filled.floor_z > tray.rim_z + TRAY_FILL_ABOVE_RIM - 2e-3  # a solid block
+    assert world.layout.trays[ARM] == tray  # the live cell is untouched
+    grasp = top_down_grasp_pose(np.array([0.53, 0.06, tray.floor_z + 0.03]), 0.3)
+    q_home = observe_pose(ARM)
+    deep = CellOps(ops.driver, ops.judge, dataclasses.replace(ops.cfg, tray_release_height=0.03),
+                   ops.home, ops.drop)
+    pick = deep.into_tray(deep.plan_bin_pick(q_home, grasp, ops.drop), q_home)
+    problem = CellCollisionChecker(world).check(pick)
+    assert problem is not None and "tray_left" in problem, problem
 
 
 def test_no_lowering_below_the_release_height_and_bad_settings(cell):

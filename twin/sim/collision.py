@@ -25,10 +25,10 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from planner.layout import CellLayout
 from planner.motion.kinematics import joint_frames, tcp_poses
 from planner.motion.pick import PickPlan
 from planner.nextage import GROUPS, ArmName
-from planner.layout import CellLayout
 from twin.sim.cell_mjcf import cell_bodies
 from twin.sim.world import TwinWorld
 

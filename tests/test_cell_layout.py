@@ -53,13 +53,13 @@ def test_default_is_the_twin_cell():
     assert cell.bin.inner_half == (0.1975, 0.239)
     assert cell.bin.outer_half == (0.2175, 0.259)
     assert cell.bin.floor_z == 0.919 and cell.bin.rim_z == 1.039  # bit for bit, not approx
-    assert cell.trays["larm"].center_xy == (0.32, 0.42)
-    assert cell.trays["rarm"].center_xy == (0.32, -0.36)
-    assert cell.trays["larm"].inner_half == (0.07, 0.08)
+    assert cell.trays["larm"].center_xy == (0.31, 0.42)
+    assert cell.trays["rarm"].center_xy == (0.31, -0.36)
+    assert cell.trays["larm"].inner_half == (0.065, 0.08)
     assert cell.trays["larm"].floor_z == 0.919
-    assert cell.staging["larm"].place_xy == (0.50, 0.42)
-    assert cell.staging["rarm"].watched_center_xy == (0.545, -0.325)
-    assert cell.staging["larm"].watched_half == (0.135, 0.08)
+    assert cell.staging["larm"].place_xy == (0.47, 0.385)
+    assert cell.staging["rarm"].watched_center_xy == (0.51, -0.325)
+    assert cell.staging["larm"].watched_half == (0.11, 0.055)
     assert cell.observe_tcp == {"larm": (0.30, 0.42, 1.12), "rarm": (0.30, -0.30, 1.12)}
     assert cell.camera_position == (0.53, 0.06, 1.919)
     assert cell.buffer is None
@@ -110,11 +110,12 @@ def _with(**edits) -> dict:
     ({"table__top_z_m": float("nan")}, "table.top_z_m must be finite, got nan"),
     ({"bin__center_xy_m": [0.53, float("inf")]}, "bin.center_xy_m[1] must be finite"),
     ({"tray__larm__center_xy_m": [0.45, 0.2]}, "tray.larm overlaps bin"),
-    ({"tray__larm__center_xy_m": [0.32, -0.30]}, "tray.rarm overlaps tray.larm"),
+    ({"tray__larm__center_xy_m": [0.31, -0.30]}, "tray.rarm overlaps tray.larm"),
     ({"tray__larm__center_xy_m": [0.31, 0.50]}, "tray.larm (outer"),
     ({"bin__center_xy_m": [1.0, 0.06]}, "bin (outer"),
-    ({"staging__larm__watched_center_xy_m": [0.545, 0.49]}, "staging.larm: the watched area"),
-    ({"staging__larm__watched_center_xy_m": [0.545, 0.36]}, "overlaps bin: the camera check"),
+    ({"staging__larm__watched_center_xy_m": [0.51, 0.52],
+      "staging__larm__place_xy_m": [0.47, 0.52]}, "staging.larm: the watched area"),
+    ({"staging__larm__watched_center_xy_m": [0.51, 0.33]}, "overlaps bin: the camera check"),
     ({"staging__rarm__place_xy_m": [0.30, -0.325]}, "staging.rarm: place_xy_m (0.3, -0.325) "
                                                     "lies outside its watched area"),
     ({"observe__larm__tcp_m": [0.3, 0.42, 1.0]}, "observe.larm.tcp_m z = 1.0 must be above"),
@@ -195,7 +196,7 @@ def test_camera_check_defaults_come_from_the_layout():
     cell = default_cell_layout()
     v = VerifyConfig()
     assert (v.surface_z, v.staging_xy, v.staging_half, v.place_xy) == (
-        0.911, (0.545, 0.42), (0.135, 0.08), (0.50, 0.42))
+        0.911, (0.51, 0.385), (0.11, 0.055), (0.47, 0.385))
     assert (v.bin_xy, v.bin_outer_half) == ((0.53, 0.06), (0.2175, 0.259))
     for arm in ("larm", "rarm"):
         assert verify_config_for(cell, arm) == staging_config(arm)

@@ -30,11 +30,11 @@ def test_corners_in_view_pass_and_those_outside_are_named():
 @pytest.mark.slow
 def test_twin_pick_refuses_a_staging_spot_out_of_view(tmp_path):
     text = default_cell_file().read_text()
-    moved = re.sub(r"\[staging\.rarm\]\nplace_xy_m = \[0\.50, -0\.325\]\n"
-                   r"watched_center_xy_m = \[0\.545, -0\.325\]\n"
-                   r"watched_size_xy_m = \[0\.27, 0\.11\]",
-                   "[staging.rarm]\nplace_xy_m = [0.50, -0.39]\nwatched_center_xy_m = "
-                   "[0.545, -0.39]\nwatched_size_xy_m = [0.27, 0.10]", text)
+    moved = re.sub(r"\[staging\.rarm\]\nplace_xy_m = \[0\.47, -0\.325\]\n"
+                   r"watched_center_xy_m = \[0\.51, -0\.325\]\n"
+                   r"watched_size_xy_m = \[0\.22, 0\.11\]",
+                   "[staging.rarm]\nplace_xy_m = [0.47, -0.39]\nwatched_center_xy_m = "
+                   "[0.51, -0.39]\nwatched_size_xy_m = [0.22, 0.10]", text)
     assert moved != text
     cell = tmp_path / "cell.toml"
     cell.write_text(moved)

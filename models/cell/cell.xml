@@ -74,28 +74,28 @@
          under that arm's observe pose: outer 0.15 x 0.17 x 0.05 m, 5 mm walls, 8 mm floor.
          Beyond each tray (further from the robot) lies the free table area where verified
          picks lay parts down for the camera to count (the staging spot, twin/cell/poses.py). -->
-    <body name="tray_left" pos="0.32 0.42 0.911" childclass="cell">
-      <geom name="tray_left_floor" class="tray" pos="0 0 0.004" size="0.075 0.085 0.004"/>
-      <geom name="tray_left_wall0" class="tray" pos="0.0725 0 0.025" size="0.0025 0.085 0.025"/>
-      <geom name="tray_left_wall1" class="tray" pos="-0.0725 0 0.025" size="0.0025 0.085 0.025"/>
-      <geom name="tray_left_wall2" class="tray" pos="0 0.0825 0.025" size="0.07 0.0025 0.025"/>
-      <geom name="tray_left_wall3" class="tray" pos="0 -0.0825 0.025" size="0.07 0.0025 0.025"/>
+    <body name="tray_left" pos="0.31 0.42 0.911" childclass="cell">
+      <geom name="tray_left_floor" class="tray" pos="0 0 0.004" size="0.07 0.085 0.004"/>
+      <geom name="tray_left_wall0" class="tray" pos="0.0675 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_left_wall1" class="tray" pos="-0.0675 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_left_wall2" class="tray" pos="0 0.0825 0.025" size="0.065 0.0025 0.025"/>
+      <geom name="tray_left_wall3" class="tray" pos="0 -0.0825 0.025" size="0.065 0.0025 0.025"/>
       <site name="tray_left_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
-    <body name="tray_right" pos="0.32 -0.36 0.911" childclass="cell">
-      <geom name="tray_right_floor" class="tray" pos="0 0 0.004" size="0.075 0.085 0.004"/>
-      <geom name="tray_right_wall0" class="tray" pos="0.0725 0 0.025" size="0.0025 0.085 0.025"/>
-      <geom name="tray_right_wall1" class="tray" pos="-0.0725 0 0.025" size="0.0025 0.085 0.025"/>
-      <geom name="tray_right_wall2" class="tray" pos="0 0.0825 0.025" size="0.07 0.0025 0.025"/>
-      <geom name="tray_right_wall3" class="tray" pos="0 -0.0825 0.025" size="0.07 0.0025 0.025"/>
+    <body name="tray_right" pos="0.31 -0.36 0.911" childclass="cell">
+      <geom name="tray_right_floor" class="tray" pos="0 0 0.004" size="0.07 0.085 0.004"/>
+      <geom name="tray_right_wall0" class="tray" pos="0.0675 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_right_wall1" class="tray" pos="-0.0675 0 0.025" size="0.0025 0.085 0.025"/>
+      <geom name="tray_right_wall2" class="tray" pos="0 0.0825 0.025" size="0.065 0.0025 0.025"/>
+      <geom name="tray_right_wall3" class="tray" pos="0 -0.0825 0.025" size="0.065 0.0025 0.025"/>
       <site name="tray_right_center" pos="0 0 0.008" size="0.005" group="4"/>
     </body>
 
     <!-- Staging spots: the areas the camera check watches on the free table beyond each tray
          (flat boxes on the table top, group 4: drawn only when asked for). -->
-    <site name="staging_left" type="box" pos="0.545 0.42 0.9115" size="0.135 0.08 0.0005"
+    <site name="staging_left" type="box" pos="0.51 0.385 0.9115" size="0.11 0.055 0.0005"
           group="4" rgba="1 0.8 0 0.3"/>
-    <site name="staging_right" type="box" pos="0.545 -0.325 0.9115" size="0.135 0.055 0.0005"
+    <site name="staging_right" type="box" pos="0.51 -0.325 0.9115" size="0.11 0.055 0.0005"
           group="4" rgba="1 0.8 0 0.3"/>
 
     <!--

@@ -71,15 +71,16 @@ def test_a_plain_pick_lowers_into_the_tray_before_it_opens(cell):
 
 
 def test_the_collision_check_keeps_the_hand_out_of_the_trays_contents(cell):
-    """The check sees the tray filled to 2 cm over its rim: a release lowered to 3 cm over the
-    tray floor would push the fingers into the parts already delivered, and is refused; the
-    cycle's own release height (10 cm over the floor, 5.2 cm over the rim) passes."""
+    """The check sees the tray filled to its rim: a release lowered to 3 cm over the tray
+    floor would push the fingers into the parts already delivered, and is refused; the cycle's
+    own release height (10 cm over the floor, 5.8 cm over the rim) passes."""
     world, ops = cell
     tray = ops.cfg.layout.trays[ARM]
     assert tray.floor_z + ops.cfg.tray_release_height > tray.rim_z + TRAY_FILL_ABOVE_RIM
     filled = with_filled_trays(world.layout).trays[ARM]
     assert filled.rim_z == pytest.approx(tray.rim_z + TRAY_FILL_ABOVE_RIM)
     assert filled.floor_z > tray.rim_z + TRAY_FILL_ABOVE_RIM - 2e-3  # a solid block
+    assert TRAY_FILL_ABOVE_RIM >= 0
     assert world.layout.trays[ARM] == tray  # the live cell is untouched
     grasp = top_down_grasp_pose(np.array([0.53, 0.06, tray.floor_z + 0.03]), 0.3)
     q_home = observe_pose(ARM)

@@ -12,7 +12,7 @@ pile. A hit makes the grasp "unreachable" and the cycle moves to the next candid
 
 The output trays are the exception: what they hold was delivered and must stay there, and a
 heap of delivered parts can reach the rim. So the checker's copy of the cell has each tray
-filled solid to ``TRAY_FILL_ABOVE_RIM`` over its rim: a motion that would sweep a finger
+filled solid to its rim (``TRAY_FILL_ABOVE_RIM``): a motion that would sweep a finger
 through the tray's contents (a staging pick's approach passing low over the tray) is refused
 like one that hits a wall. A release into the tray stops higher (``CycleConfig``'s
 ``tray_release_height``).
@@ -32,7 +32,9 @@ from planner.nextage import GROUPS, ArmName
 from twin.sim.cell_mjcf import cell_bodies
 from twin.sim.world import TwinWorld
 
-TRAY_FILL_ABOVE_RIM = 0.02  # m; delivered parts heaped in a tray can stand this far over its rim
+# m over the rim. 0.02 was tried: the block then also stood in the way of the hand's body
+# over the staging spot next to the tray, and a spot could not be cleared (a soak fault)
+TRAY_FILL_ABOVE_RIM = 0.0
 
 
 def with_filled_trays(layout: CellLayout, above_rim: float = TRAY_FILL_ABOVE_RIM

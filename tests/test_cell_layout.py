@@ -45,7 +45,8 @@ def _toml(data: dict) -> str:
 
 
 def test_default_is_the_twin_cell():
-    """The numbers the twin used before the layout existed (cell.xml, world.py, poses.py)."""
+    """The numbers of the twin's cell (cell.xml): the lab's bin and camera, this project's table
+    (1.10 m wide), trays and staging spots."""
     cell = default_cell_layout()
     assert default_cell_file() == DEFAULT  # a checkout reads its config/ (no packaged copy)
     assert cell.table.top_z == 0.911

@@ -71,7 +71,7 @@
     </body>
 
     <!-- Output trays, one per arm on the table strip between the robot and the bin's side,
-         under that arm's observe pose: outer 0.15 x 0.17 x 0.05 m, 5 mm walls, 8 mm floor.
+         under that arm's observe pose: outer 0.14 x 0.17 x 0.05 m, 5 mm walls, 8 mm floor.
          Beyond each tray (further from the robot) lies the free table area where verified
          picks lay parts down for the camera to count (the staging spot, twin/cell/poses.py). -->
     <body name="tray_left" pos="0.31 0.42 0.911" childclass="cell">

@@ -206,3 +206,27 @@ def test_held_torso_may_lie_outside_the_range() -> None:
     assert sol.q[0] == seed[0] == 0.0
     free = solve_grasp_ik("larm", target, seed, config=config)
     assert 0.2 <= free.q[0] <= 0.5
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.26, -0.52])
+def test_a_leaned_grasp_keeps_both_fingertips_at_one_height_and_none_lower(angle):
+    """Leaning turns the hand about its closing direction (tcp x): the fingers, which lie
+    along x, stay at one height, and no fingertip corner goes below the top-down fingertips."""
+    from planner.gripper import GRIPPER
+    from planner.motion.ik import leaned_grasp_pose
+
+    grasp = top_down_grasp_pose((0.5, 0.4, 0.913), 0.7)
+    leaned = leaned_grasp_pose(grasp, angle)
+    rot = leaned[:3, :3]
+    assert np.allclose(rot.T @ rot, np.eye(3)) and np.isclose(np.linalg.det(rot), 1.0)
+    assert np.allclose(rot[:, 0], grasp[:3, 0])  # the closing direction is kept
+    assert np.isclose(np.degrees(np.arccos(-rot[2, 2])), abs(math.degrees(angle)))
+    half_open, half_len = GRIPPER.half_opening, GRIPPER.finger_half[1]
+    corners = [leaned @ [sx * half_open, sy * half_len, 0.0, 1.0]
+               for sx in (-1, 1) for sy in (-1, 1)]
+    lowest = min(c[2] for c in corners)
+    assert lowest >= grasp[2, 3] - 1e-12
+    assert np.isclose(lowest, grasp[2, 3])  # raised just enough, not more
+    left = min(c[2] for c in corners[:2])
+    right = min(c[2] for c in corners[2:])
+    assert np.isclose(left, right)  # both fingers at one height

@@ -13,7 +13,7 @@ from twin.cell.cycle_config import CycleConfig
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
 from twin.cell.run import move_to
 from twin.cell.twin_wiring import OracleJudge
-from twin.cell.verified import VerifiedPicking
+from twin.cell.verified import VerifiedCycle, VerifiedPicking
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.driver import SimDriver
 from twin.sim.fixtures import interlocked_c_pair, isolated_part
@@ -171,3 +171,34 @@ def test_the_load_check_needs_a_sensor_on_the_arm():
     assert not ops.can_weigh()
     assert not CellOps(NoSensor(), None, dataclasses.replace(cfg, load=None), np.zeros(7),
                        np.eye(4)).can_weigh()  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_a_repick_that_weighs_two_parts_sets_them_back_and_delivers_nothing():
+    """A re-pick from the staging spot that lifts two parts (here an interlocked pair) never
+    carries them to the tray: the wrist weighs "several" at the lift, the hand lowers them
+    back onto the spot and opens, and both stay on the table in the camera's view."""
+    world = TwinWorld(["c", "c"])
+    place = staging_config("larm").place_xy
+    events: list = []
+    drv, cycle = _cycle(world, events)
+    verified = VerifiedCycle(cycle.ops)
+    before = drv.capture()
+    interlocked_c_pair(world, center_xy=place)
+    settle(world, 1.5)
+    check = verified.check("laid", before, drv.capture())
+    verified.ops.staging_reference = before
+    a = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
+    grasp = forced_grasp([a[0] - 0.040, a[1], world.layout.table.top_z + 0.003])
+    verified._staging_grasps = lambda frame, chk: [grasp]  # the planner's pick, scripted
+    obs = verified._repick_one(check, 1)
+    drv.disconnect()
+    texts = _texts(events)
+    phases = [a[0] for name, a in events if name == "on_executed"]
+    assert any(t.startswith("wrist load") and ": several" in t for t in texts), texts
+    assert any("set back on the spot" in t for t in texts) and "transfer" not in phases
+    assert not world.parts_in_tray("larm").any() and obs.kind == "checked"
+    pos = world.part_positions()
+    (cx, cy), (hx, hy) = staging_config("larm").staging_xy, staging_config("larm").staging_half
+    assert np.all(np.abs(pos[:, 0] - cx) < hx + 0.03) and np.all(np.abs(pos[:, 1] - cy) < hy + 0.03)
+    assert np.all(pos[:, 2] < world.layout.table.top_z + 0.05)  # lying on the table again

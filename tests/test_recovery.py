@@ -212,8 +212,8 @@ def test_impossible_observations_are_refused(state, obs):
 
 
 def test_the_policy_module_imports_only_the_standard_library():
-    """No driver, simulator, viewer or I/O: the policy's imports are these three, nothing
-    else (lazy ones included)."""
+    """No driver, simulator, viewer or I/O: the policy's imports are these standard modules,
+    nothing else (lazy ones included)."""
     path = Path(__file__).resolve().parents[1] / "twin" / "cell" / "recovery.py"
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
@@ -221,4 +221,11 @@ def test_the_policy_module_imports_only_the_standard_library():
             found |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
             found.add(node.module)
-    assert found == {"__future__", "dataclasses", "typing"}
+    assert found == {"__future__", "dataclasses", "math", "typing"}
+
+
+@pytest.mark.parametrize("bad", [dict(spot_candidates=0), dict(spot_leans=()),
+                                 dict(spot_leans=(0.0, 1.6))])
+def test_a_recovery_config_without_a_usable_staging_grasp_setting_is_refused(bad):
+    with pytest.raises(ValueError, match="spot_candidates"):
+        RecoveryConfig(**bad)

@@ -287,3 +287,35 @@ def test_a_staging_spot_that_cannot_be_cleared_is_a_fault_with_the_arm_parked(tm
     home = observe_pose_full()
     assert np.max(np.abs(q - home)) < 0.05  # parked where it waits, out of the camera's view
     assert "fault in cycle 0" in summary.stop_reason and path.exists()
+
+
+@pytest.mark.parametrize("leans, delivered", [((0.0,), False), (None, True)])
+def test_a_part_past_the_top_down_reach_is_repicked_with_a_leaned_hand(leans, delivered):
+    """A C-ring at the far corner of the staging spot, where the soak saw the spot declared
+    uncleared: no planned grasp on it is in the top-down hand's reach, so with the top-down
+    hand alone the re-pick finds nothing reachable; leaned about its closing direction (the
+    default), the hand takes the ring to the tray."""
+    from twin.cell.recovery import RecoveryConfig
+
+    world = TwinWorld(["c", "c"])
+    log = Log()
+    drv = SimDriver(world)
+    drv.connect()
+    move_to(drv, observe_pose_full())
+    recovery = RecoveryConfig() if leans is None else RecoveryConfig(spot_leans=leans)
+    cfg = CycleConfig(method="graspability", staging=staging_config("larm"), recovery=recovery)
+    cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
+                      strategy=VerifiedPicking(),
+                      motion_check=CellCollisionChecker(world).check, observers=(log,))
+    verified = VerifiedCycle(cycle.ops)
+    before = drv.capture()
+    isolated_part(world, 0, xy=(0.60, 0.42))
+    world.set_part_pose(0, world.part_positions()[0] - [0, 0, 0.008], [1, 0, 0, 0])
+    settle(world, 0.5)  # lying flat on the table (the fixture puts it on the bin floor)
+    check = verified.check("laid", before, drv.capture())
+    assert check.verdict == "one"
+    verified.ops.staging_reference = before
+    obs = verified._repick_one(check, 1)
+    drv.disconnect()
+    assert bool(world.parts_in_tray("larm")[0]) is delivered, obs
+    assert obs.kind == ("checked" if delivered else "unreachable")

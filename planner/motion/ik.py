@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from planner.errors import UnreachableError
+from planner.gripper import GRIPPER
 from planner.motion.ik_lm import LMProblem, lm_problem, lm_step, residual, solver_bounds
 from planner.motion.ik_seeds import check_reach, restart_seeds, selection_cost
 from planner.motion.kinematics import WORLD_T_WAIST, waist_from_world
@@ -141,6 +142,30 @@ def top_down_grasp_pose(position: npt.ArrayLike, yaw: float) -> Transform:
     pose = np.eye(4)
     pose[:3, :3] = [[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]]
     pose[:3, 3] = np.asarray(position, dtype=np.float64)
+    return pose
+
+
+def leaned_grasp_pose(world_T_grasp: Transform, angle: float) -> Transform:
+    """A grasp pose turned by ``angle`` about its closing direction (tcp x), raised so that no
+    fingertip corner goes lower than the fingertips did before the turn.
+
+    Both fingers stay at one height (they lie along tcp x), so a wire lying flat between them
+    is closed on as before; the hand leans, which brings a grasp past the top-down reach
+    (further from the shoulder) in range, or takes the hand's body off a wall beside the part.
+
+    Args:
+        world_T_grasp: (4, 4) TCP grasp pose in the world [m] (``top_down_grasp_pose``).
+        angle: lean about tcp x [rad], either sign; 0 returns a copy.
+
+    Returns:
+        (4, 4) the leaned TCP pose, its position raised by the finger's half length across the
+        closing direction x |sin(angle)| [m].
+    """
+    c, s = math.cos(angle), math.sin(angle)
+    turn = np.eye(4)
+    turn[1:3, 1:3] = [[c, -s], [s, c]]
+    pose = np.asarray(world_T_grasp, dtype=np.float64) @ turn
+    pose[2, 3] += GRIPPER.finger_half[1] * abs(s)
     return pose
 
 

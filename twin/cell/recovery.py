@@ -29,6 +29,7 @@ the observers in order, then does what ``kind`` says.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -56,6 +57,13 @@ class RecoveryConfig:
         max_clear_picks: picks to clear the staging spot back into the bin.
         return_clearance: height [m] above the emptiest bin area where parts are released.
         repick_attempts: picks tried to take a single part from the staging spot.
+        spot_candidates: ranked staging-spot grasps tried for a checked plan per pick (more
+            than the bin's: a part on the open table has few, and the tray's and the bin's
+            walls next to the spot veto many).
+        spot_leans: leans about the closing direction [rad] tried, in order, for each
+            staging-spot grasp until one plans and passes the motion check
+            (``planner.motion.ik.leaned_grasp_pose``): the top-down hand reaches only so far
+            from the shoulder, and beside a wall its body strikes the wall.
     """
 
     max_tries: int = 3
@@ -64,6 +72,9 @@ class RecoveryConfig:
     max_clear_picks: int = 4
     return_clearance: float = 0.10
     repick_attempts: int = 3
+    spot_candidates: int = 10
+    spot_leans: tuple[float, ...] = (0.0, math.radians(15), -math.radians(15),
+                                     math.radians(30), -math.radians(30))
 
     def __post_init__(self) -> None:
         if self.max_tries < 1 or self.fresh_frame_after < 1 or self.repick_attempts < 1:
@@ -71,6 +82,10 @@ class RecoveryConfig:
         if self.exclusion_radius < 0 or self.max_clear_picks < 1 or self.return_clearance <= 0:
             raise ValueError("exclusion_radius >= 0, max_clear_picks >= 1, "
                              "return_clearance > 0 required")
+        if self.spot_candidates < 1 or not self.spot_leans or any(
+                not abs(a) < math.pi / 2 for a in self.spot_leans):
+            raise ValueError("spot_candidates >= 1 and at least one lean, each within "
+                             "(-90, 90) deg, required")
 
 
 @dataclass(frozen=True, slots=True)

@@ -29,6 +29,7 @@ geometry come from the cycle's ``CellLayout`` and camera-check settings.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -38,9 +39,10 @@ from drivers.errors import DriverError
 from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
-from planner.motion.ik import top_down_grasp_pose
+from planner.motion.ik import leaned_grasp_pose, top_down_grasp_pose
+from planner.motion.kinematics import tcp_pose, world_from_waist
 from planner.motion.pick import PickPlan, plan_pick, plan_transfer
-from planner.motion.place import with_place
+from planner.motion.place import plan_place, with_place
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
@@ -155,20 +157,44 @@ class VerifiedCycle:
 
         From the staging spot (a flat, open table) the pre-grasp and the lift are short and
         the hand then rises straight to ``rise_to`` (world z [m]: over the tray's walls, or
-        over the bin's rim); from the bin they clear the rim.
+        over the bin's rim); from the bin they clear the rim. A staging-spot grasp that the
+        top-down hand cannot reach, or whose plan the motion check vetoes, is tried leaned
+        about its closing direction (``RecoveryConfig.spot_leans``).
         """
-        ops, c = self.ops, self.ops.cfg
         assert grasp.world_T_grasp is not None
+        if not from_staging:
+            return self._planned(grasp.world_T_grasp, drop, lower, False, rise_to, into_tray)
+        # the first lean (top-down first) that plans and passes the check; the last refusal
+        # is the one told
+        error: UnreachableError | PlanningError | None = None
+        for angle in self.recovery.spot_leans:
+            try:
+                pick = self._planned(leaned_grasp_pose(grasp.world_T_grasp, angle), drop,
+                                     lower, True, rise_to, into_tray)
+            except (UnreachableError, PlanningError) as e:
+                error = e
+                continue
+            if angle:
+                self.ops.event(f"staging grasp leaned {math.degrees(angle):+.0f} deg about "
+                               "its closing direction")
+            return pick
+        assert error is not None
+        raise error
+
+    def _planned(self, world_T_grasp: Transform, drop: Transform, lower: float | None,
+                 from_staging: bool, rise_to: float | None, into_tray: bool) -> PickPlan:
+        """``_plan`` for one (4, 4) TCP grasp pose [m], checked."""
+        ops, c = self.ops, self.ops.cfg
         # start where the arm is (the driver refuses a plan off the measured state); every
         # verified motion ends at the observe pose, which is where it then is
         q_home = arm_q7(ops.driver.read_joints(), c.arm)
         if from_staging:  # one straight lift to ``rise_to``: no rim to clear first
-            lift = max(self.verify.clear_height, (rise_to or 0.0) - grasp.world_T_grasp[2, 3])
-            pick = plan_pick(c.arm, q_home, grasp.world_T_grasp, drop, ops.limits,
+            lift = max(self.verify.clear_height, (rise_to or 0.0) - world_T_grasp[2, 3])
+            pick = plan_pick(c.arm, q_home, world_T_grasp, drop, ops.limits,
                              self.verify.clear_height, lift, speed_scale=c.speed_scale,
                              transfer_height=None, lines=c.lines)
         else:
-            pick = ops.plan_bin_pick(q_home, grasp.world_T_grasp, drop)
+            pick = ops.plan_bin_pick(q_home, world_T_grasp, drop)
         if lower is not None:  # the lowering is chained onto the transfer (with_place)
             pick = with_place(pick, q_home, self.verify.clear_height, ops.limits, lower=lower,
                               speed_scale=c.speed_scale, lines=c.lines)
@@ -183,8 +209,9 @@ class VerifiedCycle:
                    ) -> tuple[int, Grasp, PickPlan] | None:
         """The first candidate outside ``exclude``'s neighbourhoods with a full, checked plan."""
         t0 = time.perf_counter()
+        n = self.recovery.spot_candidates if from_staging else self.ops.cfg.max_candidates
         try:
-            for rank, g in enumerate(grasps[: self.ops.cfg.max_candidates]):
+            for rank, g in enumerate(grasps[:n]):
                 if g.world_T_grasp is None:
                     continue
                 xy = g.world_T_grasp[:2, 3]
@@ -257,23 +284,53 @@ class VerifiedCycle:
         self.clock.add(self.ops.go_home())
         self.latest = self.capture()
 
-    def _deliver(self, pick: PickPlan) -> None:
+    def _deliver(self, pick: PickPlan, into_tray: bool = False) -> None:
         """Execute a staging-spot pick (approach ... transfer [with its lowering], open,
         [rise,] retreat) into ``pick``'s drop; a hand that closed on nothing (the load check
         at the top of the lift, or the finger gap) goes home without the transfer, and the
-        camera check that follows counts what still lies there."""
+        camera check that follows counts what still lies there. A re-pick (``into_tray``)
+        that weighs more than one part never goes to the tray: it is set back on the spot."""
         grasped = self.ops.grasp(pick, self.clock, judged=False, weighed=True)
-        if early_verdict(grasped) == "none":
+        early = early_verdict(grasped)
+        if early == "none":
             self.ops.event("staging pick: nothing in the hand at the lift; home")
             self.clock.add(self.ops.go_home())
             return
+        if early == "several" and into_tray:
+            self.ops.event("staging re-pick: the wrist weighs more than one part at the lift "
+                           "(a second part, or one held down); set back on the spot")
+            self._set_back()
+            return
         self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))
+
+    def _set_back(self) -> None:
+        """Lower the hand straight down from where it is to the lay-down's release height
+        over the staging surface, open, rise and go home (what it holds is laid back where it
+        came from, not dropped from the top of the lift); if that cannot be planned, open
+        where it is."""
+        ops, c = self.ops, self.ops.cfg
+        q = arm_q7(ops.driver.read_joints(), c.arm)
+        z = world_from_waist(tcp_pose(c.arm, float(q[0]), q[1:]))[2, 3]
+        lower = max(0.0, z - (self.verify.surface_z + self.verify.drop_height))
+        try:
+            back = plan_place(c.arm, q, ops.home, self.verify.clear_height, ops.limits,
+                              lower=lower, speed_scale=c.speed_scale, lines=c.lines)
+            ops.check_motion(back)
+        except (UnreachableError, PlanningError) as e:
+            ops.event(f"cannot lower the hand back ({e}): it opens where it is")
+            ops.gripper("open", self.clock)
+            self.clock.add(ops.go_home())
+            return
+        ops.release(back, self.clock, [p for p in ("lower",) if p in back.phases],
+                    [p for p in ("rise", "retreat") if p in back.phases])
 
     def _staging_grasps(self, frame: DepthFrame, check: StagingCheck) -> list[Grasp]:
         """Graspability on the staging spot: grasps over the rectangle, nearest to what the
         check counted first."""
-        result = grasp_method("graspability").plan(staging_view(frame, self.verify),
-                                                   self.ops.cfg.planner)
+        planner = self.ops.cfg.planner
+        planner = dataclasses.replace(planner, select=dataclasses.replace(
+            planner.select, n_grasps=max(planner.select.n_grasps, self.recovery.spot_candidates)))
+        result = grasp_method("graspability").plan(staging_view(frame, self.verify), planner)
         (cx, cy), (hx, hy) = self.verify.staging_xy, self.verify.staging_half
         vv, uu = np.nonzero(check.changed)
         scored = []
@@ -311,7 +368,7 @@ class VerifiedCycle:
             self.ops.event(f"re-pick {attempt}: no reachable grasp on the part")
             return Observation("unreachable")
         self._recover(Recovery("repick", f"one part counted; to the tray (attempt {attempt})"))
-        self._deliver(chosen[2])
+        self._deliver(chosen[2], into_tray=True)
         return self._checked("cleared", self.ops.staging_reference)
 
     def _spot_plan(self, check: StagingCheck, drop: Transform, lower: float | None,

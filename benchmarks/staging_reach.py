@@ -1,0 +1,83 @@
+"""How much of a staging spot's watched area the hand reaches: top-down against leaned grasps.
+
+Run: python benchmarks/staging_reach.py [--arm larm] [--step 0.02] [--yaws 4]
+
+For grasp positions on a grid (``--step`` [m], the first a half step in from the corner) over
+the arm's watched staging area (``config/cell.toml``), at the height of a staging-spot grasp
+(2 mm over the table), and ``--yaws`` closing directions in [0, 180) deg, it solves the grasp
+IK (``planner.motion.ik.solve_grasp_ik``, seeded at the observe pose, the torso free) first
+top-down, then leaned about the closing direction by each of ``RecoveryConfig.spot_leans`` in
+turn, and counts the (position, yaw) pairs reached top-down and with the leans. IK only: a pick
+also needs its pre-grasp, its lines and the motion check, so this is an upper bound on what the
+cycle can plan. Prints the counts and a map (rows: y, columns: x; "#" every yaw reached
+top-down, "+" some yaw only with a lean, "." some yaw top-down, "-" none).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from planner.errors import UnreachableError
+from planner.motion.ik import leaned_grasp_pose, solve_grasp_ik, top_down_grasp_pose
+from planner.nextage import ArmName
+from twin.cell.poses import observe_pose, staging_config
+from twin.cell.recovery import RecoveryConfig
+
+GRASP_OVER_TABLE = 0.002  # m, TCP height of a staging-spot grasp over the table top
+
+
+def first_lean(arm: ArmName, xyz: np.ndarray, yaw: float, leans: tuple[float, ...],
+               seed: np.ndarray) -> float | None:
+    """The first of ``leans`` [rad] whose grasp IK at ``xyz`` (3,) [m], ``yaw`` [rad] solves."""
+    for angle in leans:
+        try:
+            solve_grasp_ik(arm, leaned_grasp_pose(top_down_grasp_pose(xyz, yaw), angle), seed)
+            return angle
+        except UnreachableError:
+            continue
+    return None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--arm", default="larm", choices=["larm", "rarm"])
+    ap.add_argument("--step", type=float, default=0.02, help="grid step [m]")
+    ap.add_argument("--yaws", type=int, default=4, help="closing directions in [0, 180) deg")
+    args = ap.parse_args()
+    if not (args.step > 0 and args.yaws >= 1):
+        ap.error("--step must be > 0 m and --yaws >= 1")
+    spot = staging_config(args.arm)
+    (cx, cy), (hx, hy) = spot.staging_xy, spot.staging_half
+    z = spot.surface_z + GRASP_OVER_TABLE
+    leans = RecoveryConfig().spot_leans
+    seed = observe_pose(args.arm)
+    xs = np.arange(cx - hx + args.step / 2, cx + hx, args.step)
+    ys = np.arange(cy - hy + args.step / 2, cy + hy, args.step)
+    yaws = [k * math.pi / args.yaws for k in range(args.yaws)]
+    pairs = top = leaned = 0
+    rows = []
+    for y in ys[::-1]:
+        row = ""
+        for x in xs:
+            found = [first_lean(args.arm, np.array([x, y, z]), yaw, leans, seed) for yaw in yaws]
+            n_top = sum(a == 0.0 for a in found)
+            n_any = sum(a is not None for a in found)
+            pairs, top, leaned = pairs + len(yaws), top + n_top, leaned + n_any
+            row += ("#" if n_top == len(yaws) else "+" if n_any > n_top else
+                    "." if n_top else "-")
+        rows.append(f"y {y:+.3f} {row}")
+    print(f"{args.arm} watched area x {cx - hx:.3f}..{cx + hx:.3f}, "
+          f"y {cy - hy:.3f}..{cy + hy:.3f} m, {len(xs)} x {len(ys)} positions x {len(yaws)} "
+          f"yaws = {pairs} grasps at z {z:.3f} m")
+    print(f"leans tried after top-down: {[round(math.degrees(a)) for a in leans[1:]]} deg")
+    print(f"reached top-down: {top}/{pairs} ({100 * top / pairs:.0f} %); "
+          f"with the leans: {leaned}/{pairs} ({100 * leaned / pairs:.0f} %)")
+    print("\n".join(rows))
+    print(f"x from {xs[0]:.3f} m (left) to {xs[-1]:.3f} m (right), step {args.step} m")
+
+
+if __name__ == "__main__":
+    main()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,6 +42,48 @@ def first_lean(arm: ArmName, xyz: np.ndarray, yaw: float, leans: tuple[float, ..
     return None
 
 
+@dataclass(frozen=True)
+class Reach:
+    """What the hand reaches of one watched area.
+
+    Attributes:
+        pairs: (position, yaw) grasps tried.
+        top_down: of them reached by the top-down hand.
+        leaned: of them reached top-down or with a lean.
+        rows: one map line per grid row, the highest y first.
+    """
+
+    pairs: int
+    top_down: int
+    leaned: int
+    rows: list[str]
+
+
+def reach(arm: ArmName, step: float, n_yaws: int, leans: tuple[float, ...]) -> Reach:
+    """IK reach over ``arm``'s watched staging area on a ``step`` [m] grid at ``n_yaws``
+    closing directions, top-down and with ``leans`` [rad] (the module docstring)."""
+    spot = staging_config(arm)
+    (cx, cy), (hx, hy) = spot.staging_xy, spot.staging_half
+    z = spot.surface_z + GRASP_OVER_TABLE
+    seed = observe_pose(arm)
+    xs = np.arange(cx - hx + step / 2, cx + hx, step)
+    ys = np.arange(cy - hy + step / 2, cy + hy, step)
+    yaws = [k * math.pi / n_yaws for k in range(n_yaws)]
+    pairs = top = leaned = 0
+    rows = []
+    for y in ys[::-1]:
+        row = ""
+        for x in xs:
+            found = [first_lean(arm, np.array([x, y, z]), yaw, leans, seed) for yaw in yaws]
+            n_top = sum(a == 0.0 for a in found)
+            n_any = sum(a is not None for a in found)
+            pairs, top, leaned = pairs + len(yaws), top + n_top, leaned + n_any
+            row += ("#" if n_top == len(yaws) else "+" if n_any > n_top else
+                    "." if n_top else "-")
+        rows.append(f"y {y:+.3f} {row}")
+    return Reach(pairs=pairs, top_down=top, leaned=leaned, rows=rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--arm", default="larm", choices=["larm", "rarm"])
@@ -51,32 +94,16 @@ def main() -> None:
         ap.error("--step must be > 0 m and --yaws >= 1")
     spot = staging_config(args.arm)
     (cx, cy), (hx, hy) = spot.staging_xy, spot.staging_half
-    z = spot.surface_z + GRASP_OVER_TABLE
     leans = RecoveryConfig().spot_leans
-    seed = observe_pose(args.arm)
-    xs = np.arange(cx - hx + args.step / 2, cx + hx, args.step)
-    ys = np.arange(cy - hy + args.step / 2, cy + hy, args.step)
-    yaws = [k * math.pi / args.yaws for k in range(args.yaws)]
-    pairs = top = leaned = 0
-    rows = []
-    for y in ys[::-1]:
-        row = ""
-        for x in xs:
-            found = [first_lean(args.arm, np.array([x, y, z]), yaw, leans, seed) for yaw in yaws]
-            n_top = sum(a == 0.0 for a in found)
-            n_any = sum(a is not None for a in found)
-            pairs, top, leaned = pairs + len(yaws), top + n_top, leaned + n_any
-            row += ("#" if n_top == len(yaws) else "+" if n_any > n_top else
-                    "." if n_top else "-")
-        rows.append(f"y {y:+.3f} {row}")
+    r = reach(args.arm, args.step, args.yaws, leans)
     print(f"{args.arm} watched area x {cx - hx:.3f}..{cx + hx:.3f}, "
-          f"y {cy - hy:.3f}..{cy + hy:.3f} m, {len(xs)} x {len(ys)} positions x {len(yaws)} "
-          f"yaws = {pairs} grasps at z {z:.3f} m")
+          f"y {cy - hy:.3f}..{cy + hy:.3f} m, {args.yaws} yaws, {args.step} m grid: "
+          f"{r.pairs} grasps at z {spot.surface_z + GRASP_OVER_TABLE:.3f} m")
     print(f"leans tried after top-down: {[round(math.degrees(a)) for a in leans[1:]]} deg")
-    print(f"reached top-down: {top}/{pairs} ({100 * top / pairs:.0f} %); "
-          f"with the leans: {leaned}/{pairs} ({100 * leaned / pairs:.0f} %)")
-    print("\n".join(rows))
-    print(f"x from {xs[0]:.3f} m (left) to {xs[-1]:.3f} m (right), step {args.step} m")
+    print(f"reached top-down: {r.top_down}/{r.pairs} ({100 * r.top_down / r.pairs:.0f} %); "
+          f"with the leans: {r.leaned}/{r.pairs} ({100 * r.leaned / r.pairs:.0f} %)")
+    print("\n".join(r.rows))
+    print("columns: x from the near edge (left) to the far edge (right)")
 
 
 if __name__ == "__main__":

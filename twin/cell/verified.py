@@ -151,35 +151,18 @@ class VerifiedCycle:
 
     def _plan(self, grasp: Grasp, drop: Transform, lower: float | None,
               from_staging: bool = False, rise_to: float | None = None,
-              into_tray: bool = False) -> PickPlan:
+              into_tray: bool = False, lean: float = 0.0) -> PickPlan:
         """Pick ``grasp``; drop over ``drop``, or lay down ``lower`` [m] below it and go home
         (``into_tray``: ``drop`` is over the output tray, lower into it: ``CellOps.into_tray``).
 
         From the staging spot (a flat, open table) the pre-grasp and the lift are short and
         the hand then rises straight to ``rise_to`` (world z [m]: over the tray's walls, or
-        over the bin's rim); from the bin they clear the rim. A staging-spot grasp that the
-        top-down hand cannot reach, or whose plan the motion check vetoes, is tried leaned
-        about its closing direction (``RecoveryConfig.spot_leans``).
+        over the bin's rim); from the bin they clear the rim. ``lean`` [rad]: the grasp turned
+        about its closing direction first (``leaned_grasp_pose``; staging-spot picks only).
         """
         assert grasp.world_T_grasp is not None
-        if not from_staging:
-            return self._planned(grasp.world_T_grasp, drop, lower, False, rise_to, into_tray)
-        # the first lean (top-down first) that plans and passes the check; the last refusal
-        # is the one told
-        error: UnreachableError | PlanningError | None = None
-        for angle in self.recovery.spot_leans:
-            try:
-                pick = self._planned(leaned_grasp_pose(grasp.world_T_grasp, angle), drop,
-                                     lower, True, rise_to, into_tray)
-            except (UnreachableError, PlanningError) as e:
-                error = e
-                continue
-            if angle:
-                self.ops.event(f"staging grasp leaned {math.degrees(angle):+.0f} deg about "
-                               "its closing direction")
-            return pick
-        assert error is not None
-        raise error
+        pose = leaned_grasp_pose(grasp.world_T_grasp, lean) if lean else grasp.world_T_grasp
+        return self._planned(pose, drop, lower, from_staging, rise_to, into_tray)
 
     def _planned(self, world_T_grasp: Transform, drop: Transform, lower: float | None,
                  from_staging: bool, rise_to: float | None, into_tray: bool) -> PickPlan:
@@ -207,23 +190,36 @@ class VerifiedCycle:
                    exclude: list[npt.NDArray[np.float64]], from_staging: bool = False,
                    rise_to: float | None = None, into_tray: bool = False
                    ) -> tuple[int, Grasp, PickPlan] | None:
-        """The first candidate outside ``exclude``'s neighbourhoods with a full, checked plan."""
+        """The first candidate outside ``exclude``'s neighbourhoods with a full, checked plan.
+
+        From the staging spot every candidate is tried top-down first; only when none plans
+        are they tried again leaned, one lean at a time (``RecoveryConfig.spot_leans``), so a
+        lean never displaces a top-down grasp that plans."""
         t0 = time.perf_counter()
         n = self.recovery.spot_candidates if from_staging else self.ops.cfg.max_candidates
+        leans = self.recovery.spot_leans if from_staging else (0.0,)
         try:
-            for rank, g in enumerate(grasps[:n]):
-                if g.world_T_grasp is None:
-                    continue
-                xy = g.world_T_grasp[:2, 3]
-                if any(np.linalg.norm(xy - e[:2]) < self.recovery.exclusion_radius
-                       for e in exclude):
-                    continue
-                try:
-                    return rank, g, self._plan(g, drop, lower, from_staging, rise_to,
-                                               into_tray)
-                except (UnreachableError, PlanningError) as e:
-                    self.ops.event(f"grasp #{rank + 1} skipped: {e}")
-                    self.last_skip = str(e)
+            for lean in leans:
+                for rank, g in enumerate(grasps[:n]):
+                    if g.world_T_grasp is None:
+                        continue
+                    xy = g.world_T_grasp[:2, 3]
+                    if any(np.linalg.norm(xy - e[:2]) < self.recovery.exclusion_radius
+                           for e in exclude):
+                        continue
+                    try:
+                        plan = self._plan(g, drop, lower, from_staging, rise_to, into_tray,
+                                          lean)
+                    except (UnreachableError, PlanningError) as e:
+                        if lean == leans[0]:  # told once per candidate, not once per lean
+                            self.ops.event(f"grasp #{rank + 1} skipped: {e}")
+                        self.last_skip = str(e)
+                        continue
+                    if lean:
+                        self.ops.event(f"staging grasp #{rank + 1} leaned "
+                                       f"{math.degrees(lean):+.0f} deg about its closing "
+                                       "direction (no candidate plans top-down)")
+                    return rank, g, plan
             return None
         finally:
             self.motion_ms += (time.perf_counter() - t0) * 1e3

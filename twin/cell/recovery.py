@@ -60,8 +60,9 @@ class RecoveryConfig:
         spot_candidates: ranked staging-spot grasps tried for a checked plan per pick (more
             than the bin's: a part on the open table has few, and the tray's and the bin's
             walls next to the spot veto many).
-        spot_leans: leans about the closing direction [rad] tried, in order, for each
-            staging-spot grasp until one plans and passes the motion check
+        spot_leans: leans about the closing direction [rad] tried in order, each over all
+            staging-spot candidates, until one plans and passes the motion check; the first
+            is 0 (top-down), so a lean is taken only when no candidate plans top-down
             (``planner.motion.ik.leaned_grasp_pose``): the top-down hand reaches only so far
             from the shoulder, and beside a wall its body strikes the wall.
     """

@@ -31,7 +31,7 @@ PLACE_PHASES = ("lower", "rise", "retreat")
 at the home pose."""
 
 
-def _world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
+def world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
     """(4, 4) world_T_tcp [m] of the (7,) configuration ``q7`` [rad]."""
     return world_from_waist(tcp_pose(arm, float(q7[0]), q7[1:]))
 
@@ -69,14 +69,14 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
     q_home = joint_vector("q_home", q_home, limits.dof)
     phases = {}
     if lower > 0:
-        bottom = _world_tcp(arm, q)
+        bottom = world_tcp(arm, q)
         bottom[2, 3] -= lower
         phases["lower"] = plan_cartesian_line(arm, q, bottom, limits, dt=dt,
                                                line_limits=lines.limits("lower"),
                                                speed_scale=speed_scale)
         q = phases["lower"].q[-1]
     if rise > 0:
-        top = _world_tcp(arm, q)
+        top = world_tcp(arm, q)
         top[2, 3] += rise
         phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt,
                                              line_limits=lines.limits("rise"),

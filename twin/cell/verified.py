@@ -40,9 +40,8 @@ from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
 from planner.motion.ik import leaned_grasp_pose, top_down_grasp_pose
-from planner.motion.kinematics import tcp_pose, world_from_waist
 from planner.motion.pick import PickPlan, plan_pick, plan_transfer
-from planner.motion.place import plan_place, with_place
+from planner.motion.place import plan_place, with_place, world_tcp
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
@@ -160,14 +159,10 @@ class VerifiedCycle:
         over the bin's rim); from the bin they clear the rim. ``lean`` [rad]: the grasp turned
         about its closing direction first (``leaned_grasp_pose``; staging-spot picks only).
         """
-        assert grasp.world_T_grasp is not None
-        pose = leaned_grasp_pose(grasp.world_T_grasp, lean) if lean else grasp.world_T_grasp
-        return self._planned(pose, drop, lower, from_staging, rise_to, into_tray)
-
-    def _planned(self, world_T_grasp: Transform, drop: Transform, lower: float | None,
-                 from_staging: bool, rise_to: float | None, into_tray: bool) -> PickPlan:
-        """``_plan`` for one (4, 4) TCP grasp pose [m], checked."""
         ops, c = self.ops, self.ops.cfg
+        assert grasp.world_T_grasp is not None
+        world_T_grasp = (leaned_grasp_pose(grasp.world_T_grasp, lean) if lean
+                         else grasp.world_T_grasp)
         # start where the arm is (the driver refuses a plan off the measured state); every
         # verified motion ends at the observe pose, which is where it then is
         q_home = arm_q7(ops.driver.read_joints(), c.arm)
@@ -306,7 +301,7 @@ class VerifiedCycle:
         where it is."""
         ops, c = self.ops, self.ops.cfg
         q = arm_q7(ops.driver.read_joints(), c.arm)
-        z = world_from_waist(tcp_pose(c.arm, float(q[0]), q[1:]))[2, 3]
+        z = world_tcp(c.arm, q)[2, 3]
         lower = max(0.0, z - (self.verify.surface_z + self.verify.drop_height))
         try:
             back = plan_place(c.arm, q, ops.home, self.verify.clear_height, ops.limits,

@@ -1,28 +1,14 @@
 """The cycle time breakdown (benchmarks/cycle_breakdown.py): its spans add up to the cycle's."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
+from benchmark_module import load_benchmark
 
 pytestmark = [pytest.mark.slow, pytest.mark.render]
-ROOT = Path(__file__).parents[1]
 MOTION = ("approach", "descend", "lift", "transfer", "return", "settle")
 
 
-def load_breakdown():
-    path = ROOT / "benchmarks" / "cycle_breakdown.py"
-    spec = importlib.util.spec_from_file_location("cycle_breakdown", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["cycle_breakdown"] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_an_unverified_cycle_splits_into_phases_that_add_up():
-    bd = load_breakdown()
+    bd = load_benchmark("cycle_breakdown")
     (rec,) = bd.run_series(80010, "graspability", verify=False, cycles=1, noise=False,
                            jitter=True)
     assert rec.outcome != "fault" and rec.physics is not None

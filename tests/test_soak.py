@@ -1,27 +1,15 @@
 """A few cycles of the soak benchmark (benchmarks/soak.py): clean physics, recordings verify."""
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
+from benchmark_module import load_benchmark
 
 pytestmark = [pytest.mark.slow, pytest.mark.render]
-ROOT = Path(__file__).parents[1]
-
-
-def load_soak():
-    spec = importlib.util.spec_from_file_location("soak", ROOT / "benchmarks" / "soak.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["soak"] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_soak_few_cycles_are_clean_and_recordings_verify(tmp_path):
-    soak = load_soak()
+    soak = load_benchmark("soak")
     # 3 C parts so the bin empties and is repoured. The unverified graspability cycle: parts
     # can bounce out of the output tray (an open finding of the 1,000-cycle soak), and this
     # pile is one where none does, so a new escape is a regression

@@ -2,24 +2,13 @@
 
 import csv
 import dataclasses
-import importlib.util
 import sys
 from pathlib import Path
 
 import pytest
+from benchmark_module import load_benchmark
 
 from twin.bench.bench import PickRow, as_dict
-
-ROOT = Path(__file__).parents[1]
-
-
-def load():
-    spec = importlib.util.spec_from_file_location("table1", ROOT / "benchmarks" / "table1.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["table1"] = mod
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def row(method, pick, outcome, preset="metric"):
@@ -38,7 +27,7 @@ def write(folder: Path, rows):
 
 
 def test_presets_are_labelled_and_paired_against_one_graspability(tmp_path, capsys):
-    t1 = load()
+    t1 = load_benchmark("table1")
     metric = write(tmp_path / "m", [row("graspability", 0, "multi_pick"),
                                     row("graspability", 1, "success"),
                                     row("topology", 0, "success"), row("topology", 1, "success")])
@@ -55,6 +44,6 @@ def test_presets_are_labelled_and_paired_against_one_graspability(tmp_path, caps
 
 
 def test_disagreeing_graspability_picks_stop_the_merge():
-    t1 = load()
+    t1 = load_benchmark("table1")
     with pytest.raises(ValueError, match="disagree"):
         t1.merge([[row("graspability", 0, "success")], [row("graspability", 0, "multi_pick")]])

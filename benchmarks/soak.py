@@ -110,9 +110,8 @@ MAX_FAILURES = 3  # failed cycles in a row before an "operator" repours (twin pi
 
 def at_staging(world: TwinWorld, arm: ArmName) -> npt.NDArray[np.bool_]:
     """(N,) parts on the table in ``arm``'s watched staging area (the next cycle clears it)."""
-    cfg = staging_config(arm)
     xy = world.part_positions()[:, :2]
-    return np.all(np.abs(xy - np.asarray(cfg.staging_xy)) <= np.asarray(cfg.staging_half), axis=1)
+    return staging_config(arm).over_watched(xy[:, 0], xy[:, 1])
 
 
 def escaped_parts(world: TwinWorld, arm: ArmName = "larm") -> set[int]:

@@ -3,14 +3,15 @@
 Run: python benchmarks/staging_reach.py [--arm larm] [--step 0.02] [--yaws 4]
 
 For grasp positions on a grid (``--step`` [m], the first a half step in from the corner) over
-the arm's watched staging area (``config/cell.toml``), at the height of a staging-spot grasp
-(2 mm over the table), and ``--yaws`` closing directions in [0, 180) deg, it solves the grasp
-IK (``planner.motion.ik.solve_grasp_ik``, seeded at the observe pose, the torso free) first
-top-down, then leaned about the closing direction by each of ``RecoveryConfig.spot_leans`` in
-turn, and counts the (position, yaw) pairs reached top-down and with the leans. IK only: a pick
-also needs its pre-grasp, its lines and the motion check, so this is an upper bound on what the
-cycle can plan. Prints the counts and a map (rows: y, columns: x; "#" every yaw reached
-top-down, "+" some yaw only with a lean, "." some yaw top-down, "-" none).
+each rectangle of the arm's watched staging area (``config/cell.toml``), at the height of a
+staging-spot grasp (2 mm over the table), and ``--yaws`` closing directions in [0, 180) deg,
+it solves the grasp IK (``planner.motion.ik.solve_grasp_ik``, seeded at the observe pose, the
+torso free) first top-down, then leaned about the closing direction by each of
+``RecoveryConfig.spot_leans`` in turn, and counts the (position, yaw) pairs reached top-down
+and with the leans. IK only: a pick also needs its pre-grasp, its lines and the motion check,
+so this is an upper bound on what the cycle can plan. Prints the counts and a map per
+rectangle (rows: y, columns: x; "#" every yaw reached top-down, "+" some yaw only with a
+lean, "." some yaw top-down, "-" none).
 """
 
 from __future__ import annotations
@@ -59,11 +60,13 @@ class Reach:
     rows: list[str]
 
 
-def reach(arm: ArmName, step: float, n_yaws: int, leans: tuple[float, ...]) -> Reach:
-    """IK reach over ``arm``'s watched staging area on a ``step`` [m] grid at ``n_yaws``
-    closing directions, top-down and with ``leans`` [rad] (the module docstring)."""
+def reach(arm: ArmName, step: float, n_yaws: int, leans: tuple[float, ...],
+          rect: int = 0) -> Reach:
+    """IK reach over rectangle ``rect`` of ``arm``'s watched staging area (0: the main one)
+    on a ``step`` [m] grid at ``n_yaws`` closing directions, top-down and with ``leans``
+    [rad] (the module docstring)."""
     spot = staging_config(arm)
-    (cx, cy), (hx, hy) = spot.staging_xy, spot.staging_half
+    (cx, cy), (hx, hy) = spot.watched_rects[rect]
     z = spot.surface_z + GRASP_OVER_TABLE
     seed = observe_pose(arm)
     xs = np.arange(cx - hx + step / 2, cx + hx, step)
@@ -93,16 +96,16 @@ def main() -> None:
     if not (args.step > 0 and args.yaws >= 1):
         ap.error("--step must be > 0 m and --yaws >= 1")
     spot = staging_config(args.arm)
-    (cx, cy), (hx, hy) = spot.staging_xy, spot.staging_half
     leans = RecoveryConfig().spot_leans
-    r = reach(args.arm, args.step, args.yaws, leans)
-    print(f"{args.arm} watched area x {cx - hx:.3f}..{cx + hx:.3f}, "
-          f"y {cy - hy:.3f}..{cy + hy:.3f} m, {args.yaws} yaws, {args.step} m grid: "
-          f"{r.pairs} grasps at z {spot.surface_z + GRASP_OVER_TABLE:.3f} m")
     print(f"leans tried after top-down: {[round(math.degrees(a)) for a in leans[1:]]} deg")
-    print(f"reached top-down: {r.top_down}/{r.pairs} ({100 * r.top_down / r.pairs:.0f} %); "
-          f"with the leans: {r.leaned}/{r.pairs} ({100 * r.leaned / r.pairs:.0f} %)")
-    print("\n".join(r.rows))
+    for k, ((cx, cy), (hx, hy)) in enumerate(spot.watched_rects):
+        r = reach(args.arm, args.step, args.yaws, leans, k)
+        print(f"\n{args.arm} watched rectangle {k + 1}: x {cx - hx:.3f}..{cx + hx:.3f}, "
+              f"y {cy - hy:.3f}..{cy + hy:.3f} m, {args.yaws} yaws, {args.step} m grid: "
+              f"{r.pairs} grasps at z {spot.surface_z + GRASP_OVER_TABLE:.3f} m")
+        print(f"reached top-down: {r.top_down}/{r.pairs} ({100 * r.top_down / r.pairs:.0f} %);"
+              f" with the leans: {r.leaned}/{r.pairs} ({100 * r.leaned / r.pairs:.0f} %)")
+        print("\n".join(r.rows))
     print("columns: x from the near edge (left) to the far edge (right)")
 
 

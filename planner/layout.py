@@ -181,12 +181,15 @@ class StagingSpot:
         watched_center_xy: (2,) centre of the area the camera check counts parts in [m].
         watched_size_xy: (2,) full extents of that area [m]: wider than the spot, since a part
             hanging from another swings and lands a few centimetres away.
+        also_watched: more rectangles the check watches besides that one (the watched area
+            is their union): table the hand still reaches where laid parts come to rest.
     """
 
     arm: ArmName
     place_xy: Vec2
     watched_center_xy: Vec2
     watched_size_xy: Vec2
+    also_watched: tuple[Rect, ...] = ()
 
     def __post_init__(self) -> None:
         where = f"staging.{self.arm}"
@@ -196,6 +199,10 @@ class StagingSpot:
             _finite(f"{where}.watched_center_xy_m[{i}]", v)
         for i, v in enumerate(self.watched_size_xy):
             _finite(f"{where}.watched_size_xy_m[{i}]", v, positive=True)
+        for k, r in enumerate(self.also_watched):
+            for i in (0, 1):
+                _finite(f"{where}.also_watched[{k}].center_xy_m[{i}]", r.center[i])
+                _finite(f"{where}.also_watched[{k}].size_xy_m[{i}]", r.half[i], positive=True)
         if not self.watched.contains_point(self.place_xy):
             raise CellLayoutError(f"{where}: place_xy_m {self.place_xy} lies outside its watched "
                                   f"area {self.watched.lo}..{self.watched.hi}")
@@ -207,7 +214,13 @@ class StagingSpot:
 
     @property
     def watched(self) -> Rect:
+        """The main watched rectangle (the one ``place_xy`` lies in)."""
         return Rect(self.watched_center_xy, self.watched_half)
+
+    @property
+    def watched_rects(self) -> tuple[Rect, ...]:
+        """Every rectangle of the watched area: the main one first, then ``also_watched``."""
+        return (self.watched, *self.also_watched)
 
 
 def _arm_map(name: str, value: Mapping[ArmName, T]) -> MappingProxyType[ArmName, T]:
@@ -260,15 +273,16 @@ class CellLayout:
                                           f"{b.footprint.lo}..{b.footprint.hi} and "
                                           f"{a.footprint.lo}..{a.footprint.hi})")
         for arm, spot in self.staging.items():
-            if not top.contains(spot.watched):
-                raise CellLayoutError(f"staging.{arm}: the watched area {spot.watched.lo}.."
-                                      f"{spot.watched.hi} lies outside the table top "
-                                      f"({top.lo}..{top.hi})")
-            for box in boxes:
-                if spot.watched.overlaps(box.footprint):
-                    raise CellLayoutError(f"staging.{arm}: the watched area {spot.watched.lo}.."
-                                          f"{spot.watched.hi} overlaps {box.name}: the camera "
-                                          f"check needs free table")
+            for rect in spot.watched_rects:
+                if not top.contains(rect):
+                    raise CellLayoutError(f"staging.{arm}: the watched area {rect.lo}.."
+                                          f"{rect.hi} lies outside the table top "
+                                          f"({top.lo}..{top.hi})")
+                for box in boxes:
+                    if rect.overlaps(box.footprint):
+                        raise CellLayoutError(f"staging.{arm}: the watched area {rect.lo}.."
+                                              f"{rect.hi} overlaps {box.name}: the camera "
+                                              f"check needs free table")
         for arm, tcp in self.observe_tcp.items():
             if len(tcp) != 3 or not all(math.isfinite(v) for v in tcp):
                 raise CellLayoutError(f"observe.{arm}.tcp_m: three finite numbers, got {tcp}")
@@ -303,7 +317,11 @@ class CellLayout:
             "tray": {a: box(c) for a, c in self.trays.items()},
             "staging": {a: {"place_xy_m": list(s.place_xy),
                             "watched_center_xy_m": list(s.watched_center_xy),
-                            "watched_size_xy_m": list(s.watched_size_xy)}
+                            "watched_size_xy_m": list(s.watched_size_xy),
+                            **({"also_watched": [
+                                {"center_xy_m": list(r.center),
+                                 "size_xy_m": [nm(2 * r.half[0]), nm(2 * r.half[1])]}
+                                for r in s.also_watched]} if s.also_watched else {})}
                         for a, s in self.staging.items()},
             "observe": {a: {"tcp_m": list(p)} for a, p in self.observe_tcp.items()},
             "camera": {"position_m": list(self.camera_position)},
@@ -379,6 +397,22 @@ class _Reader:
                          floor_thickness=self.number(t, "floor_thickness_m", where),
                          base_z=base_z)
 
+    def rects(self, parent: Mapping[str, Any], key: str, where: str) -> tuple[Rect, ...]:
+        """A list of ``{center_xy_m = [x, y], size_xy_m = [sx, sy]}`` tables as rectangles."""
+        value = parent[key]
+        if not isinstance(value, list):
+            raise self.fail(f"{where}.{key} must be a list of tables "
+                            f"{{center_xy_m = [x, y], size_xy_m = [sx, sy]}}, got {value!r}")
+        out = []
+        for k, item in enumerate(value):
+            at = f"{where}.{key}[{k}]"
+            if not isinstance(item, dict):
+                raise self.fail(f"{at} must be a table, got {item!r}")
+            self.exact(item, at, ("center_xy_m", "size_xy_m"))
+            (sx, sy) = self.vec2(item, "size_xy_m", at)
+            out.append(Rect(self.vec2(item, "center_xy_m", at), (nm(sx / 2), nm(sy / 2))))
+        return tuple(out)
+
     def per_arm(self, root: Mapping[str, Any], key: str) -> Mapping[str, Any]:
         return self.table(root, key, key, ARMS)
 
@@ -411,10 +445,13 @@ def cell_layout_from_dict(data: Mapping[str, Any], source: str = "cell layout") 
 
         def spot(arm: ArmName) -> StagingSpot:
             where = f"staging.{arm}"
-            s = r.table(staging, arm, where, spot_keys)
+            optional = ("also_watched",) if "also_watched" in staging.get(arm, {}) else ()
+            s = r.table(staging, arm, where, spot_keys + optional)
             return StagingSpot(arm=arm, place_xy=r.vec2(s, "place_xy_m", where),
                                watched_center_xy=r.vec2(s, "watched_center_xy_m", where),
-                               watched_size_xy=r.vec2(s, "watched_size_xy_m", where))
+                               watched_size_xy=r.vec2(s, "watched_size_xy_m", where),
+                               also_watched=r.rects(s, "also_watched", where) if optional
+                               else ())
 
         cam = r.table(data, "camera", "camera", ("position_m",))
         return CellLayout(

@@ -28,14 +28,21 @@ def _data() -> dict:
 
 
 def _toml(data: dict) -> str:
-    """A minimal TOML writer for the layout's shape (tables of numbers and number lists)."""
+    """A minimal TOML writer for the layout's shape (tables of numbers, number lists and
+    lists of inline tables)."""
     lines: list[str] = []
+
+    def value(v) -> str:
+        if isinstance(v, list) and v and isinstance(v[0], dict):
+            return "[" + ", ".join("{" + ", ".join(f"{k} = {value(x)}" for k, x in d.items())
+                                   + "}" for d in v) + "]"
+        return repr(v)
 
     def emit(prefix: str, table: dict) -> None:
         scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
         if scalars:
             lines.append(f"[{prefix}]")
-            lines.extend(f"{k} = {v!r}" for k, v in scalars.items())
+            lines.extend(f"{k} = {value(v)}" for k, v in scalars.items())
         for k, v in table.items():
             if isinstance(v, dict):
                 emit(f"{prefix}.{k}" if prefix else k, v)
@@ -117,6 +124,12 @@ def _with(**edits) -> dict:
     ({"staging__larm__watched_center_xy_m": [0.51, 0.52],
       "staging__larm__place_xy_m": [0.47, 0.52]}, "staging.larm: the watched area"),
     ({"staging__larm__watched_center_xy_m": [0.51, 0.33]}, "overlaps bin: the camera check"),
+    ({"staging__larm__also_watched": [{"center_xy_m": [0.45, 0.56], "size_xy_m": [0.1, 0.06]}]},
+     "staging.larm: the watched area (0.4, 0.53)..(0.5, 0.59) lies outside the table top"),
+    ({"staging__larm__also_watched": [{"center_xy_m": [0.40, 0.33], "size_xy_m": [0.1, 0.06]}]},
+     "overlaps bin: the camera check"),
+    ({"staging__larm__also_watched": [{"center_xy_m": [0.45, 0.47], "size_xy_m": [0.1, 0.0]}]},
+     "staging.larm.also_watched[0].size_xy_m[1] must be > 0"),
     ({"staging__rarm__place_xy_m": [0.30, -0.325]}, "staging.rarm: place_xy_m (0.3, -0.325) "
                                                     "lies outside its watched area"),
     ({"observe__larm__tcp_m": [0.3, 0.42, 1.0]}, "observe.larm.tcp_m z = 1.0 must be above"),
@@ -141,6 +154,12 @@ def test_impossible_geometry_is_refused(edits, message):
     ({"camera__position_m": [0.5, 0.0, "x"]}, "camera.position_m must be a list of 3 numbers"),
     ({"tray__larm": None}, "tray.larm missing (needed: larm, rarm)"),
     ({"staging__left": {}}, "unknown key staging.left (known: larm, rarm)"),
+    ({"staging__larm__also_watched": [0.45, 0.47]},
+     "staging.larm.also_watched[0] must be a table, got 0.45"),
+    ({"staging__larm__also_watched": {"center_xy_m": [0.45, 0.47]}},
+     "staging.larm.also_watched must be a list of tables"),
+    ({"staging__larm__also_watched": [{"center_xy_m": [0.45, 0.47]}]},
+     "staging.larm.also_watched[0].size_xy_m missing"),
     ({"observe__larm__tcp_m": None, "observe__larm__tcp": [0.3, 0.4, 1.1]},
      "observe.larm.tcp_m missing"),
     ({"camera": None}, "[camera] missing"),

@@ -32,8 +32,9 @@ WORLD_T_CAM = np.array([[0.0, 1.0, 0.0, 0.40], [1.0, 0.0, 0.0, 0.30],
 # also sees part flanks; this straight-down synthetic view sees a flat C as ~34 and the S
 # stand-in as ~48 voxels, so the logic is tested with a threshold between one and two. The
 # synthetic scene has no bin: its exclusion zone is moved far away.
-CFG = VerifyConfig(staging_xy=(0.40, 0.30), staging_half=(0.06, 0.08), surface_z=0.911,
-                   max_single_voxels=55, volume_discount=0.0, bin_xy=(-5.0, -5.0))
+CFG = VerifyConfig(staging_xy=(0.40, 0.30), staging_half=(0.06, 0.08), staging_more=(),
+                   surface_z=0.911, max_single_voxels=55, volume_discount=0.0,
+                   bin_xy=(-5.0, -5.0))
 PLANE_DEPTH = CAM_Z - SURFACE_Z
 
 
@@ -103,6 +104,22 @@ def test_one_part_counts_one(draw, kind):
     v = _count(h)
     assert v.count == 1, v.components
     assert v.components[0][0] == kind
+
+
+def test_a_part_in_a_further_watched_rectangle_is_counted_and_beyond_it_is_not():
+    """The watched area is the union of its rectangles: a part laid in the second one counts
+    (and the ROI grows to take it in); without that rectangle it is not seen."""
+    h = _empty()
+    _c_part(h, (0.40, 0.445))  # beyond the main rectangle's y edge (0.38)
+    assert _count(h).count == 0
+    more = dataclasses.replace(CFG, staging_more=(((0.40, 0.44), (0.05, 0.05)),))
+    assert more.watched_rects[0] == (CFG.staging_xy, CFG.staging_half)
+    np.testing.assert_array_equal(more.over_watched([0.40, 0.40, 0.40], [0.30, 0.44, 0.50]),
+                                  [True, True, False])
+    v = _count(h, cfg=more)
+    assert v.count == 1 and v.components[0][0] == "c", v.components
+    with pytest.raises(ValueError, match="staging_more"):
+        dataclasses.replace(CFG, staging_more=(((0.40, 0.44), (0.05, 0.0)),))
 
 
 def test_two_separate_parts_count_two():

@@ -7,6 +7,9 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Literal
 
+import numpy as np
+import numpy.typing as npt
+
 from planner.layout import CellLayout, default_cell_layout
 from planner.nextage import ArmName
 
@@ -52,6 +55,8 @@ class VerifyConfig:
         staging_half: (2,) half extents of the watched staging area on the surface [m]:
             larger than the spot where parts are laid, since a part hanging from another
             swings and lands a few centimetres away, and what lands must be seen.
+        staging_more: more rectangles of the watched area, each ((2,) centre, (2,) half
+            extents) [m]; the area is the union of the main one and these.
         place_xy: (2,) world x, y where the hand lays parts down [m].
         drop_height: TCP (fingertip) height above the surface where the hand opens [m]: low
             enough that a hanging part touches the table first and is set down, not dropped
@@ -101,6 +106,8 @@ class VerifyConfig:
     surface_z: float = _CELL.table.top_z
     staging_xy: tuple[float, float] = _SPOT.watched_center_xy
     staging_half: tuple[float, float] = _SPOT.watched_half
+    staging_more: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = tuple(
+        (r.center, r.half) for r in _SPOT.also_watched)
     place_xy: tuple[float, float] = _SPOT.place_xy
     drop_height: float = 0.05
     lower: float = 0.18
@@ -130,12 +137,30 @@ class VerifyConfig:
     def __post_init__(self) -> None:
         if self.min_height <= 0 or self.multi_ratio <= 1 or self.close_px < 0:
             raise ValueError("min_height > 0, multi_ratio > 1 and close_px >= 0 required")
-        if any(h <= 0 for h in self.staging_half) or self.robot_margin_px < 0:
-            raise ValueError("staging_half > 0 and robot_margin_px >= 0 required")
+        if (any(h <= 0 for h in self.staging_half)
+                or any(h <= 0 for _, half in self.staging_more for h in half)
+                or self.robot_margin_px < 0):
+            raise ValueError("staging_half > 0 (and staging_more's) and robot_margin_px >= 0 "
+                             "required")
         if self.rule not in ("volume", "voxels") or self.voxel <= 0:
             raise ValueError("rule must be 'volume' or 'voxels' and voxel > 0")
         if not {"c", "s"} <= set(self.kinds):
             raise ValueError("kinds must describe both 'c' and 's'")
+
+
+    @property
+    def watched_rects(self) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
+        """Every rectangle of the watched area, ((2,) centre, (2,) half extents) [m]: the main
+        one first."""
+        return ((self.staging_xy, self.staging_half), *self.staging_more)
+
+    def over_watched(self, x: npt.ArrayLike, y: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """True where world points (``x``, ``y``) [m] (same shapes) lie over the watched area."""
+        x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+        out = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        for (cx, cy), (hx, hy) in self.watched_rects:
+            out |= (np.abs(x - cx) <= hx) & (np.abs(y - cy) <= hy)
+        return out
 
 
 def verify_config_for(layout: CellLayout, arm: ArmName, base: VerifyConfig | None = None
@@ -145,5 +170,6 @@ def verify_config_for(layout: CellLayout, arm: ArmName, base: VerifyConfig | Non
     spot = layout.staging[arm]
     return dataclasses.replace(base or VerifyConfig(), surface_z=layout.table.top_z,
                                staging_xy=spot.watched_center_xy, staging_half=spot.watched_half,
+                               staging_more=tuple((r.center, r.half) for r in spot.also_watched),
                                place_xy=spot.place_xy, bin_xy=layout.bin.center_xy,
                                bin_outer_half=layout.bin.outer_half)

@@ -57,7 +57,8 @@ class StagingVerdict:
 
 def staging_roi(cfg: VerifyConfig, world_T_cam: Transform, intr: Intrinsics,
                 rise: float = 0.03) -> Roi:
-    """Pixel box around the staging rectangle, from the surface up to ``rise`` [m] above it.
+    """Pixel box around the staging area (all its rectangles), from the surface up to
+    ``rise`` [m] above it.
 
     Args:
         cfg: camera check settings (``staging_xy``, ``staging_half``, ``surface_z``).
@@ -68,9 +69,8 @@ def staging_roi(cfg: VerifyConfig, world_T_cam: Transform, intr: Intrinsics,
     Returns:
         (u0, v0, u1, v1) [px], half-open, clipped to the image.
     """
-    cx, cy = cfg.staging_xy
-    hx, hy = cfg.staging_half
     pts = np.array([[cx + sx * hx, cy + sy * hy, cfg.surface_z + dz, 1.0]
+                    for (cx, cy), (hx, hy) in cfg.watched_rects
                     for sx in (-1, 1) for sy in (-1, 1) for dz in (0.0, rise)])
     cam = (np.linalg.inv(world_T_cam) @ pts.T)[:3]
     u = intr.fx * cam[0] / cam[2] + intr.cx
@@ -184,7 +184,7 @@ def count_parts_on_surface(before: DepthFrame, after: DepthFrame,
 
 def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig, *, counted: bool = True
                 ) -> npt.NDArray[np.bool_]:
-    """(v1 - v0, u1 - u0) bool: pixels whose world point lies over the staging rectangle;
+    """(v1 - v0, u1 - u0) bool: pixels whose world point lies over the staging area;
     ``counted``: only those the check counts (not the band next to the bin's wall, where the
     pile's own overhang lies)."""
     assert frame.intrinsics is not None and frame.world_T_cam is not None
@@ -193,11 +193,10 @@ def _on_staging(frame: DepthFrame, roi: Roi, cfg: VerifyConfig, *, counted: bool
     uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
     pose = np.asarray(frame.world_T_cam, dtype=np.float64)
     world = frame.intrinsics.backproject(uu, vv, z) @ pose[:3, :3].T + pose[:3, 3]
-    (cx, cy), (hx, hy) = cfg.staging_xy, cfg.staging_half
     (bx, by), (bhx, bhy) = cfg.bin_xy, cfg.bin_outer_half
     pile = (np.abs(world[..., 0] - bx) <= bhx + cfg.bin_margin) \
         & (np.abs(world[..., 1] - by) <= bhy + cfg.bin_margin)  # the pile's overhang
-    over = (z > 0) & (np.abs(world[..., 0] - cx) <= hx) & (np.abs(world[..., 1] - cy) <= hy)
+    over = (z > 0) & cfg.over_watched(world[..., 0], world[..., 1])
     return over & ~pile if counted else over
 
 

@@ -39,10 +39,11 @@ def checked_areas(layout: CellLayout, arm: ArmName) -> dict[str, npt.NDArray[np.
     its staging spot's watched area on the table top, and of the buffer bin's floor if the
     layout has one."""
     z = layout.table.top_z
-    rect = layout.staging[arm].watched
-    (x0, y0), (x1, y1) = rect.lo, rect.hi
-    areas = {f"staging spot of {arm}": np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z],
-                                                 [x0, y1, z]])}
+    areas: dict[str, npt.NDArray[np.float64]] = {}
+    for k, rect in enumerate(layout.staging[arm].watched_rects):
+        (x0, y0), (x1, y1) = rect.lo, rect.hi
+        name = f"staging spot of {arm}" + (f" (watched rectangle {k + 1})" if k else "")
+        areas[name] = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]])
     if layout.buffer is not None:
         b = layout.buffer
         (bx, by), (hx, hy) = b.center_xy, b.inner_half

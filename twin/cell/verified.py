@@ -322,14 +322,13 @@ class VerifiedCycle:
         planner = dataclasses.replace(planner, select=dataclasses.replace(
             planner.select, n_grasps=max(planner.select.n_grasps, self.recovery.spot_candidates)))
         result = grasp_method("graspability").plan(staging_view(frame, self.verify), planner)
-        (cx, cy), (hx, hy) = self.verify.staging_xy, self.verify.staging_half
         vv, uu = np.nonzero(check.changed)
         scored = []
         for g in result.grasps:
             if g.world_T_grasp is None:
                 continue
             x, y = g.world_T_grasp[0, 3], g.world_T_grasp[1, 3]
-            if abs(x - cx) > hx or abs(y - cy) > hy:
+            if not self.verify.over_watched(x, y):
                 continue
             gap = float(np.min(np.hypot(uu - g.u, vv - g.v))) if len(uu) else 0.0
             scored.append((gap > STAGING_GRASP_GAP_PX, -g.score, g))

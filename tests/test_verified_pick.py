@@ -319,3 +319,43 @@ def test_a_part_past_the_top_down_reach_is_repicked_with_a_leaned_hand(leans, de
     drv.disconnect()
     assert bool(world.parts_in_tray("larm")[0]) is delivered, obs
     assert obs.kind == ("checked" if delivered else "unreachable")
+
+
+@pytest.mark.parametrize("watch_beyond", [False, True])
+def test_a_part_that_came_to_rest_beyond_the_main_rectangle_is_seen_and_delivered(watch_beyond):
+    """An S-hook lying on the table beyond the spot's main rectangle, towards the table's edge
+    (where laid S-hooks fell over and were lost): the left spot's second watched rectangle
+    (``also_watched``) shows it to the check, which counts it as one, and the re-pick takes it
+    to the tray; watching the main rectangle alone, the check sees nothing there."""
+    world = TwinWorld(["s", "c"])
+    log = Log()
+    drv = SimDriver(world)
+    drv.connect()
+    move_to(drv, observe_pose_full())
+    staging = staging_config("larm")
+    assert staging.staging_more, "the shipped layout watches beyond the left spot"
+    if not watch_beyond:
+        staging = dataclasses.replace(staging, staging_more=())
+    cfg = CycleConfig(method="graspability", staging=staging)
+    cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
+                      strategy=VerifiedPicking(),
+                      motion_check=CellCollisionChecker(world).check, observers=(log,))
+    verified = VerifiedCycle(cycle.ops)
+    before = drv.capture()
+    isolated_part(world, 0, xy=(0.45, 0.478))
+    turn = np.array([1.0, 0.0, 0.0, 1.0]) / np.sqrt(2.0)  # its length along world x
+    world.set_part_pose(0, world.part_positions()[0] - [0, 0, 0.008], turn)
+    settle(world, 0.5)  # lying flat on the table (the fixture puts it on the bin floor)
+    wire = world.data.geom_xpos[list(world.parts[0].geoms)]
+    main_y_max = staging.staging_xy[1] + staging.staging_half[1]
+    assert wire[:, 1].min() > main_y_max + 0.01  # wholly beyond the main rectangle
+    check = verified.check("laid", before, drv.capture())
+    if not watch_beyond:
+        drv.disconnect()
+        assert check.verdict == "none"
+        return
+    assert check.verdict == "one"
+    verified.ops.staging_reference = before
+    obs = verified._repick_one(check, 1)
+    drv.disconnect()
+    assert obs.kind == "checked" and world.parts_in_tray("larm")[0], obs

@@ -147,7 +147,6 @@ class VerifyConfig:
         if not {"c", "s"} <= set(self.kinds):
             raise ValueError("kinds must describe both 'c' and 's'")
 
-
     @property
     def watched_rects(self) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
         """Every rectangle of the watched area, ((2,) centre, (2,) half extents) [m]: the main

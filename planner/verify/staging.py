@@ -61,7 +61,7 @@ def staging_roi(cfg: VerifyConfig, world_T_cam: Transform, intr: Intrinsics,
     ``rise`` [m] above it.
 
     Args:
-        cfg: camera check settings (``staging_xy``, ``staging_half``, ``surface_z``).
+        cfg: camera check settings (``watched_rects``, ``surface_z``).
         world_T_cam: (4, 4) OpenCV camera pose in the world [m].
         intr: intrinsics [px].
         rise: height [m] above the surface the box must still contain.

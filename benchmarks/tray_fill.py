@@ -4,6 +4,7 @@ counts the parts that left the cell and the parts left hanging on the open hand.
 
 Run: python benchmarks/tray_fill.py [--trials 4] [--parts 10] [--seed 84000] [--height 0.10]
                                     [--out rows.jsonl]
+     python benchmarks/tray_fill.py --compare before.jsonl after.jsonl
 
 Each trial starts with an empty tray and ``--parts`` parts (C-rings and S-hooks, shuffled from
 the seed). Part k is laid alone (flat, random place and yaw) on the bin floor, the earlier
@@ -17,8 +18,12 @@ part left on the staging area is not lost (the next cycle's start check clears i
 counted apart. ``--height`` sets the TCP height over the tray floor where the hand opens
 (``CycleConfig.tray_release_height``).
 
-Why this exists: in 1 000-cycle soaks the parts lost most often lay just outside the tray's
-walls or hung on the open hand after a release onto a tray holding 7 or more parts.
+Why this exists: in 1 000-cycle soaks many lost parts lay just outside the tray's walls, or
+hung on the open hand after a release onto a tray holding 7 or more parts, so the tray's fill
+was suspected. With isolated parts it is not the cause: no part was left hanging and none
+lost at the tray in 400 deliveries, opening at 0.10 m over the floor or at 0.07 m rising
+5 mm per part in the tray; most lost parts were laid S-hooks that fell over on the staging
+spot and came to rest beyond its watched area (docs/verify.md §2).
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from soak import at_staging  # noqa: E402
 
+from planner.nextage import ArmName  # noqa: E402
+from twin.bench.bench import sign_test  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
 from twin.cell.run import move_to  # noqa: E402
 from twin.cell.twin_wiring import twin_cycle  # noqa: E402
@@ -47,7 +54,7 @@ from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.pile import settle  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402
 
-ARM = "larm"
+ARM: ArmName = "larm"
 HANG_ABOVE_RIM = 0.05  # m
 
 
@@ -128,6 +135,40 @@ def summarize(rows: list[dict[str, object]]) -> str:
     return "\n".join(lines)
 
 
+def lost_per_trial(rows: list[dict[str, object]]) -> tuple[dict[int, int], dict[int, int], int]:
+    """(trial seed -> parts lost, trial seed -> of them on the floor, deliveries) of ``rows``;
+    a part is one position, however many rows list it."""
+    lost: dict[int, list[list[float]]] = defaultdict(list)
+    for r in rows:
+        seed = int(r["seed"])  # type: ignore[call-overload]
+        lost.setdefault(seed, [])
+        for xyz in r["out_xyz"]:  # type: ignore[attr-defined]
+            if not any(abs(a[0] - xyz[0]) < 0.01 and abs(a[1] - xyz[1]) < 0.01
+                       for a in lost[seed]):
+                lost[seed].append(xyz)
+    floor = {s: sum(p[2] < 0.5 for p in ps) for s, ps in lost.items()}
+    return {s: len(ps) for s, ps in lost.items()}, floor, len(rows)
+
+
+def compare(before: list[dict[str, object]], after: list[dict[str, object]]) -> str:
+    """Parts lost before and after, and the sign test over the trials both ran (paired by
+    seed: the same parts laid at the same places)."""
+    lb, fb, nb = lost_per_trial(before)
+    la, fa, na = lost_per_trial(after)
+    both = sorted(set(lb) & set(la))
+    better = sum(la[s] < lb[s] for s in both)
+    worse = sum(la[s] > lb[s] for s in both)
+    return (f"before: {sum(lb.values())} lost ({sum(fb.values())} on the floor) in {nb} "
+            f"deliveries; after: {sum(la.values())} lost ({sum(fa.values())} on the floor) in "
+            f"{na}; {len(both)} paired trials: after better in {better}, worse in {worse}, "
+            f"sign test p = {sign_test(better, worse):.3f}")
+
+
+def read_rows(path: Path) -> list[dict[str, object]]:
+    """The rows of a ``--out`` file (JSON lines)."""
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=4)
@@ -136,7 +177,12 @@ def main() -> None:
     ap.add_argument("--height", type=float, default=None,
                     help="release height over an empty tray's floor [m] (the cycle's default)")
     ap.add_argument("--out", type=Path, default=None, help="write the rows here (JSON lines)")
+    ap.add_argument("--compare", type=Path, nargs=2, metavar=("BEFORE", "AFTER"),
+                    help="compare two --out files (no run)")
     args = ap.parse_args()
+    if args.compare:
+        print(compare(read_rows(args.compare[0]), read_rows(args.compare[1])))
+        return
     rows: list[dict[str, object]] = []
     for t in range(args.trials):
         rows += run_trial(args.seed + t, args.parts, args.height)

@@ -21,8 +21,9 @@ counted apart. ``--height`` sets the TCP height over the tray floor where the ha
 Why this exists: in 1 000-cycle soaks many lost parts lay just outside the tray's walls, or
 hung on the open hand after a release onto a tray holding 7 or more parts, so the tray's fill
 was suspected. With isolated parts it is not the cause: no part was left hanging and none
-lost at the tray in 400 deliveries, opening at 0.10 m over the floor or at 0.07 m rising
-5 mm per part in the tray; most lost parts were laid S-hooks that fell over on the staging
+lost at the tray in 400 deliveries, opening at 0.10 m over the floor or (a release height
+that rose 5 mm per part already in the tray from 0.07 m: tried, and not kept for that) at the
+fill-aware height; most lost parts were laid S-hooks that fell over on the staging
 spot and came to rest beyond its watched area (docs/verify.md §2).
 """
 

@@ -115,8 +115,9 @@ def main(argv: list[str] | None = None) -> int:
         if not sep or a not in by or b not in by:
             p.error(f"--pair {spec!r}: two condition names given above")
         win, loss, n = paired(by[a], by[b])
-        lines.append(f"- {a} vs {b}, delivered single per pick: +{win} / -{loss} of {n} "
-                     f"paired picks (two-sided sign test p = {sign_test(win, loss):.3f})")
+        lines.append(f"- {a} vs {b}, delivered single per pick: {a} better in {win}, {b} better "
+                     f"in {loss} of {n} paired picks (two-sided sign test p = "
+                     f"{sign_test(win, loss):.3f})")
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out is not None:

@@ -94,6 +94,25 @@ def test_the_commented_buffer_example_is_a_valid_layout(tmp_path):
     assert cell.to_dict()["buffer"]["inner_size_xy_m"] == [0.12, 0.10]
 
 
+def test_the_commented_also_watched_example_is_a_valid_layout(tmp_path):
+    """Uncommenting the file's also_watched example gives the left spot a second watched
+    rectangle, and the layout writes it back."""
+    text = DEFAULT.read_text()
+    line = "# also_watched = "
+    assert line in text
+    path = tmp_path / "cell.toml"
+    path.write_text(text.replace(line, line[2:]))
+    cell = load_cell_layout(path)
+    spot = cell.staging["larm"]
+    assert [(r.center, r.half) for r in spot.also_watched] == [((0.45, 0.47), (0.05, 0.03))]
+    assert spot.watched_rects[0] == default_cell_layout().staging["larm"].watched
+    assert cell.to_dict()["staging"]["larm"]["also_watched"] == [
+        {"center_xy_m": [0.45, 0.47], "size_xy_m": [0.1, 0.06]}]
+    path.write_text(_toml(cell.to_dict()))
+    assert load_cell_layout(path) == cell
+    assert not default_cell_layout().staging["larm"].also_watched  # shipped off
+
+
 def _with(**edits) -> dict:
     """The default file's tables with dotted keys replaced (value None: key removed)."""
     data = copy.deepcopy(_data())

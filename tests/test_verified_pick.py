@@ -324,18 +324,18 @@ def test_a_part_past_the_top_down_reach_is_repicked_with_a_leaned_hand(leans, de
 @pytest.mark.parametrize("watch_beyond", [False, True])
 def test_a_part_that_came_to_rest_beyond_the_main_rectangle_is_seen_and_delivered(watch_beyond):
     """An S-hook lying on the table beyond the spot's main rectangle, towards the table's edge
-    (where laid S-hooks fell over and were lost): the left spot's second watched rectangle
-    (``also_watched``) shows it to the check, which counts it as one, and the re-pick takes it
-    to the tray; watching the main rectangle alone, the check sees nothing there."""
+    (where laid S-hooks fell over and were lost): a second watched rectangle there (the layout
+    file's commented ``also_watched`` example) shows it to the check, which counts it as one,
+    and the re-pick takes it to the tray; watching the main rectangle alone, the check sees
+    nothing there."""
     world = TwinWorld(["s", "c"])
     log = Log()
     drv = SimDriver(world)
     drv.connect()
     move_to(drv, observe_pose_full())
     staging = staging_config("larm")
-    assert staging.staging_more, "the shipped layout watches beyond the left spot"
-    if not watch_beyond:
-        staging = dataclasses.replace(staging, staging_more=())
+    if watch_beyond:
+        staging = dataclasses.replace(staging, staging_more=(((0.45, 0.47), (0.05, 0.03)),))
     cfg = CycleConfig(method="graspability", staging=staging)
     cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
                       strategy=VerifiedPicking(),

@@ -66,7 +66,7 @@ def condition_row(name: str, rows: list[PickRow]) -> dict[str, str]:
         "operator stops": f"{c.stops}",
         "mean cycles between stops": f"{n / c.stops:.0f}" if c.stops else f"> {n}",
         "robot s per delivered single": f"{per_part:.1f}",
-        "parts/h": f"{3600 / per_part:.0f}" if c.singles else "-",
+        "parts/h": f"{3600 / per_part:.0f}" if c.singles and per_part > 0 else "-",
         "delivered single": _rate(c.singles, n),
         "first-try single": _rate(c.first_try, n),
         "false accepts / deliveries": _rate(c.false_accepts, c.deliveries),

@@ -445,7 +445,9 @@ def cell_layout_from_dict(data: Mapping[str, Any], source: str = "cell layout") 
 
         def spot(arm: ArmName) -> StagingSpot:
             where = f"staging.{arm}"
-            optional = ("also_watched",) if "also_watched" in staging.get(arm, {}) else ()
+            raw = staging.get(arm)  # r.table refuses a missing or non-table entry below
+            optional = ("also_watched",) if isinstance(raw, dict) and "also_watched" in raw \
+                else ()
             s = r.table(staging, arm, where, spot_keys + optional)
             return StagingSpot(arm=arm, place_xy=r.vec2(s, "place_xy_m", where),
                                watched_center_xy=r.vec2(s, "watched_center_xy_m", where),

@@ -173,6 +173,7 @@ def test_impossible_geometry_is_refused(edits, message):
     ({"camera__position_m": [0.5, 0.0, "x"]}, "camera.position_m must be a list of 3 numbers"),
     ({"tray__larm": None}, "tray.larm missing (needed: larm, rarm)"),
     ({"staging__left": {}}, "unknown key staging.left (known: larm, rarm)"),
+    ({"staging__larm": 3}, "staging.larm must be a table ([staging.larm]), got int"),
     ({"staging__larm__also_watched": [0.45, 0.47]},
      "staging.larm.also_watched[0] must be a table, got 0.45"),
     ({"staging__larm__also_watched": {"center_xy_m": [0.45, 0.47]}},

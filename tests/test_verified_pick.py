@@ -44,11 +44,13 @@ class Log(CycleObserverBase):
         self.phases.append((phase, planned))
 
 
-def _cell(world, log, driver=None):
+def _cell(world, log, driver=None, cfg=None):
+    """A connected driver at the observe pose and a verified cycle on the left arm (``cfg``:
+    its settings, default graspability on the left staging spot)."""
     drv = driver or SimDriver(world)
     drv.connect()
     move_to(drv, observe_pose_full())
-    cfg = CycleConfig(method="graspability", staging=staging_config("larm"))
+    cfg = cfg or CycleConfig(method="graspability", staging=staging_config("larm"))
     cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
                       strategy=VerifiedPicking(),
                       motion_check=CellCollisionChecker(world).check, observers=(log,))
@@ -298,15 +300,9 @@ def test_a_part_past_the_top_down_reach_is_repicked_with_a_leaned_hand(leans, de
     from twin.cell.recovery import RecoveryConfig
 
     world = TwinWorld(["c", "c"])
-    log = Log()
-    drv = SimDriver(world)
-    drv.connect()
-    move_to(drv, observe_pose_full())
     recovery = RecoveryConfig() if leans is None else RecoveryConfig(spot_leans=leans)
     cfg = CycleConfig(method="graspability", staging=staging_config("larm"), recovery=recovery)
-    cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
-                      strategy=VerifiedPicking(),
-                      motion_check=CellCollisionChecker(world).check, observers=(log,))
+    drv, cycle = _cell(world, Log(), cfg=cfg)
     verified = VerifiedCycle(cycle.ops)
     before = drv.capture()
     isolated_part(world, 0, xy=(0.60, 0.42))
@@ -329,17 +325,10 @@ def test_a_part_that_came_to_rest_beyond_the_main_rectangle_is_seen_and_delivere
     and the re-pick takes it to the tray; watching the main rectangle alone, the check sees
     nothing there."""
     world = TwinWorld(["s", "c"])
-    log = Log()
-    drv = SimDriver(world)
-    drv.connect()
-    move_to(drv, observe_pose_full())
     staging = staging_config("larm")
     if watch_beyond:
         staging = dataclasses.replace(staging, staging_more=(((0.45, 0.47), (0.05, 0.03)),))
-    cfg = CycleConfig(method="graspability", staging=staging)
-    cycle = PickCycle(drv, OracleJudge(world), cfg, observe_pose("larm"), drop_pose("larm"),
-                      strategy=VerifiedPicking(),
-                      motion_check=CellCollisionChecker(world).check, observers=(log,))
+    drv, cycle = _cell(world, Log(), cfg=CycleConfig(method="graspability", staging=staging))
     verified = VerifiedCycle(cycle.ops)
     before = drv.capture()
     isolated_part(world, 0, xy=(0.45, 0.478))

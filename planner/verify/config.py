@@ -10,13 +10,18 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from planner.layout import CellLayout, default_cell_layout
+from planner.layout import CellLayout, StagingSpot, default_cell_layout
 from planner.nextage import ArmName
 
 # Where the check looks by default: the left arm's staging spot of the default cell
 # (config/cell.toml); verify_config_for() gives another arm's or another cell's.
 _CELL = default_cell_layout()
 _SPOT = _CELL.staging["larm"]
+
+
+def _more_rects(spot: StagingSpot) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
+    """``spot``'s further watched rectangles as ((2,) centre, (2,) half extents) [m]."""
+    return tuple((r.center, r.half) for r in spot.also_watched)
 
 
 def _default_kinds() -> MappingProxyType[str, PartModel]:
@@ -106,8 +111,8 @@ class VerifyConfig:
     surface_z: float = _CELL.table.top_z
     staging_xy: tuple[float, float] = _SPOT.watched_center_xy
     staging_half: tuple[float, float] = _SPOT.watched_half
-    staging_more: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = tuple(
-        (r.center, r.half) for r in _SPOT.also_watched)
+    staging_more: tuple[tuple[tuple[float, float], tuple[float, float]], ...] = (
+        _more_rects(_SPOT))
     place_xy: tuple[float, float] = _SPOT.place_xy
     drop_height: float = 0.05
     lower: float = 0.18
@@ -169,6 +174,6 @@ def verify_config_for(layout: CellLayout, arm: ArmName, base: VerifyConfig | Non
     spot = layout.staging[arm]
     return dataclasses.replace(base or VerifyConfig(), surface_z=layout.table.top_z,
                                staging_xy=spot.watched_center_xy, staging_half=spot.watched_half,
-                               staging_more=tuple((r.center, r.half) for r in spot.also_watched),
+                               staging_more=_more_rects(spot),
                                place_xy=spot.place_xy, bin_xy=layout.bin.center_xy,
                                bin_outer_half=layout.bin.outer_half)

@@ -62,6 +62,47 @@ def test_bad_load_settings_are_refused(kw):
         LoadConfig(**kw)
 
 
+GAPPED = LoadConfig(part_masses=(C, S), part_widths=(0.002, 0.007))  # a 2 mm strip, a 7 mm wire
+
+
+@pytest.mark.parametrize(("grams", "gap_mm", "verdict", "sure"), [
+    (49.0, 3.0, "several", False),  # a C-ring in the fingers: a second part, not an S-hook
+    (49.0, 8.8, "one", False),  # an S-hook's wire fits too: the camera decides, as before
+    (49.0, None, "one", False),  # no gap measured: as before
+    (25.0, 3.0, "one", True), (30.0, 2.5, "one", True),  # one C-ring, up to its spread
+    (32.0, 3.0, "several", False),  # above one C-ring's spread
+    (60.0, 6.6, "one", False),  # the pads give 0.4 mm on the 7 mm wire: still an S-hook
+    (49.0, 0.0, "one", False)])  # closed on nothing: no kind fits, every kind is kept
+def test_the_finger_gap_names_the_kinds_the_hand_can_hold(grams, gap_mm, verdict, sure):
+    gap = None if gap_mm is None else gap_mm / 1e3
+    r = judge_load(grams / 1e3, GAPPED, gap)
+    assert (r.verdict, r.sure) == (verdict, sure)
+    assert ("finger gap" in r.describe()) == (gap is not None)
+    # without the widths the gap is never used
+    assert judge_load(grams / 1e3, MIXED, gap).verdict == judge_load(grams / 1e3, MIXED).verdict
+
+
+def test_the_gap_rule_keeps_the_old_thresholds_when_every_kind_fits():
+    assert GAPPED.several_kg_for(0.01) == MIXED.several_kg
+    assert GAPPED.sure_kg_for(0.01) == MIXED.sure_kg
+    assert GAPPED.kinds_for_gap(0.003) == (0,) and GAPPED.kinds_for_gap(0.006) == (0, 1)
+    assert GAPPED.kinds_for_gap(float("nan")) == (0, 1)
+
+
+@pytest.mark.parametrize("kw", [{"part_widths": (0.002,)}, {"part_widths": (0.002, 0.0)},
+                                {"part_widths": (0.002, float("nan"))},
+                                {"width_tolerance": -0.001}])
+def test_bad_part_widths_are_refused(kw):
+    with pytest.raises(ValueError):
+        LoadConfig(part_masses=(C, S), **kw)
+
+
+def test_the_twin_gives_each_kind_its_thinnest_section():
+    world = TwinWorld(["c", "s", "c"])
+    assert world.nominal_part_widths() == pytest.approx((0.002, 0.007))
+    assert len(world.nominal_part_widths()) == len(world.nominal_part_masses())
+
+
 # ---- the twin ---------------------------------------------------------------------------
 
 def _cycle(world, events):
@@ -69,7 +110,8 @@ def _cycle(world, events):
     drv.connect()
     move_to(drv, observe_pose_full())
     cfg = CycleConfig(method="graspability", staging=staging_config("larm"),
-                      load=LoadConfig(part_masses=world.nominal_part_masses()))
+                      load=LoadConfig(part_masses=world.nominal_part_masses(),
+                                      part_widths=world.nominal_part_widths()))
 
     class Log:
         def __getattr__(self, name):
@@ -146,6 +188,27 @@ def test_a_lifted_interlocked_pair_is_dropped_back_at_the_lift():
 
 
 @pytest.mark.slow
+def test_in_a_mixed_bin_two_c_rings_are_told_from_one_s_hook_by_the_finger_gap():
+    """Two interlocked C-rings weigh like one S-hook (about 49 g), so in a mixed bin the load
+    alone would lay them down for the camera. The fingers closed on a 2 mm strip, though,
+    which no S-hook's 7 mm wire leaves: the wrist says "several" and they go back at once."""
+    world = TwinWorld(["c", "c", "s"])
+    interlocked_c_pair(world)
+    settle(world, 1.5)
+    events: list = []
+    drv, cycle = _cycle(world, events)
+    a = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
+    r = run_forced(cycle, forced_grasp([a[0] - 0.040, a[1], BIN_FLOOR_Z + 0.003]))
+    drv.disconnect()
+    first = next(t for t in _texts(events) if t.startswith("wrist load"))
+    assert ": several" in first and "1 part kind(s) fit" in first, first
+    assert _steps(events)[:2] == ["return_to_bin", "fresh_frame"]
+    assert r.delivered <= 1 and world.parts_in_tray("larm").sum() <= 1, r
+    # none lost (the S-hook is parked: it only makes the bin a mixed one)
+    assert world.parts_in_bin().sum() + world.parts_in_tray("larm").sum() == 2
+
+
+@pytest.mark.slow
 def test_an_empty_grasp_is_caught_at_the_lift_and_retried():
     world = TwinWorld(["c", "c"])
     isolated_part(world, 0, xy=(0.50, 0.10), yaw=0.4)
@@ -202,3 +265,41 @@ def test_a_repick_that_weighs_two_parts_sets_them_back_and_delivers_nothing():
     (cx, cy), (hx, hy) = staging_config("larm").staging_xy, staging_config("larm").staging_half
     assert np.all(np.abs(pos[:, 0] - cx) < hx + 0.03) and np.all(np.abs(pos[:, 1] - cy) < hy + 0.03)
     assert np.all(pos[:, 2] < world.layout.table.top_z + 0.05)  # lying on the table again
+
+
+def _repick_with(width, grams, measured=True):
+    """What a staging re-pick does after a close to ``width`` [m] and a load of ``grams``
+    (None: not weighed): the steps it took, with the hand and the wrist scripted."""
+    from drivers.base import GripperState
+    from twin.cell.ops import CellOps, Grasped
+
+    ops = CellOps(None, None, CycleConfig(load=GAPPED), np.zeros(7),  # type: ignore[arg-type]
+                  np.eye(4))
+    load = None if grams is None else judge_load(grams / 1e3, GAPPED, width)
+    grasped = Grasped(GripperState("larm", "close", width, measured, 0.3), None, load,
+                      np.zeros(3))
+    steps: list[str] = []
+    ops.grasp = lambda *a, **k: grasped  # type: ignore[method-assign]
+    ops.release = lambda pick, clock, before, after: steps.append("transfer")  # type: ignore
+    ops.go_home = lambda: steps.append("home") or 0.0  # type: ignore[method-assign]
+    ops.event = steps.append  # type: ignore[method-assign]
+    verified = VerifiedCycle(ops)
+    verified._set_back = lambda: steps.append("set back")  # type: ignore[method-assign]
+    verified._deliver(None, into_tray=True)  # type: ignore[arg-type]
+    return steps
+
+
+def test_a_repick_whose_fingers_stopped_open_but_weighs_a_part_sets_it_back():
+    """The fingers stopped 46.6 mm open (a fingertip held the wire down), yet the wrist
+    weighs an S-hook: it hangs on the outside of a finger, and a fast transfer would fling it
+    (a soak lost a part this way). It is set back on the spot, never carried to the tray."""
+    steps = _repick_with(0.0466, 60.0)
+    assert steps[-1] == "set back" and "transfer" not in steps
+    assert "nothing between them, but the wrist weighs a part" in steps[-2]
+    assert _repick_with(0.0466, None)[-1] == "set back"  # not weighed: set back all the same
+    assert _repick_with(0.0466, 1.0) == ["staging pick: nothing in the hand at the lift; home",
+                                         "home"]
+    # a real grasp (the S-hook's wire at an angle) goes to the tray; so does an unmeasured
+    # gap (a hand without a gap sensor reports the nominal full opening)
+    assert _repick_with(0.0125, 60.0) == ["transfer"]
+    assert _repick_with(0.048, 60.0, measured=False) == ["transfer"]

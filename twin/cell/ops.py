@@ -323,7 +323,8 @@ class CellOps:
         self.run_phases(pick, ("descend",), clock)
         closed = self.gripper("close", clock)
         self.run_phases(pick, ("lift",), clock)
-        load = self.weigh(tare, clock) if tare is not None else None
+        load = (self.weigh(tare, clock, closed.width if closed.measured else None)
+                if tare is not None else None)
         if not judged:
             return Grasped(closed, None, load, tare)
         verdict = self.judge.after_lift(self.cfg.arm, closed.width)
@@ -331,10 +332,12 @@ class CellOps:
             o.on_verdict(verdict, closed.width)
         return Grasped(closed, verdict, load, tare)
 
-    def weigh(self, tare: npt.NDArray[np.float64], clock: RobotTime) -> LoadReading:
-        """Hold still, read the wrist and judge the load against ``tare`` (3,) [N]."""
+    def weigh(self, tare: npt.NDArray[np.float64], clock: RobotTime,
+              gap: float | None = None) -> LoadReading:
+        """Hold still, read the wrist and judge the load against ``tare`` (3,) [N], knowing
+        the finger gap ``gap`` [m] the hand closed to (None: not measured)."""
         assert self.cfg.load is not None
-        load = judge_load(payload_kg(tare, self._wrench_force(clock)), self.cfg.load)
+        load = judge_load(payload_kg(tare, self._wrench_force(clock)), self.cfg.load, gap)
         self.event(load.describe())
         return load
 

@@ -208,7 +208,9 @@ def load_config(cfg: PickRunConfig) -> LoadConfig | None:
     if not (cfg.verify and cfg.load_check):
         return None
     kinds = sorted(set(pile_parts(pile_kind(cfg.parts))))
-    return LoadConfig(part_masses=TwinWorld(kinds).nominal_part_masses())
+    parts = TwinWorld(kinds)
+    return LoadConfig(part_masses=parts.nominal_part_masses(),
+                      part_widths=parts.nominal_part_widths())
 
 
 START_POSE_HINT = (

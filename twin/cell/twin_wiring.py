@@ -97,7 +97,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
     cfg = CycleConfig(method=method, arm=side, planner=planner or preset(DEFAULT_PRESET),
                       staging=staging_for_parts(staging_config(side, layout),
                                                 world.cell.part_shapes), layout=layout,
-                      load=LoadConfig(part_masses=world.nominal_part_masses())
+                      load=LoadConfig(part_masses=world.nominal_part_masses(),
+                                      part_widths=world.nominal_part_widths())
                       if verify and load_check else None)
     return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),
                      drop_pose(side, layout), strategy=strategy_for(verify), ranker=rerank,

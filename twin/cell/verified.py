@@ -39,6 +39,7 @@ from drivers.errors import DriverError
 from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
+from planner.gripper import GRIPPER
 from planner.motion.ik import leaned_grasp_pose, top_down_grasp_pose
 from planner.motion.pick import PickPlan, plan_pick, plan_transfer
 from planner.motion.place import plan_place, with_place, world_tcp
@@ -60,6 +61,17 @@ from twin.cell.recovery import (
 from twin.cell.staging_check import StagingCheck, check_staging
 
 STAGING_GRASP_GAP_PX = 12  # re-pick grasps this close to the counted pixels are tried first
+# m; a measured gap this close to the full opening: the fingers did not close on anything
+# between them (a fingertip landed on the wire and held it down)
+BLOCKED_OPEN_MARGIN = 0.003
+
+
+def fingers_blocked_open(grasped: Grasped) -> bool:
+    """True when the hand measured its gap and the fingers stopped (nearly) fully open:
+    nothing is between them, so whatever the wrist weighs hangs on the outside of a
+    finger and would swing off in a fast transfer."""
+    return (grasped.closed.measured
+            and grasped.closed.width >= GRIPPER.max_opening - BLOCKED_OPEN_MARGIN)
 
 
 def early_verdict(grasped: Grasped) -> Verdict | None:
@@ -245,7 +257,8 @@ class VerifiedCycle:
         if (load_cfg is None or not load_cfg.deliver_sure or grasped.load is None
                 or grasped.tare is None or not grasped.load.sure):
             return False
-        if not self.ops.weigh(grasped.tare, self.clock).sure:
+        gap = grasped.closed.width if grasped.closed.measured else None
+        if not self.ops.weigh(grasped.tare, self.clock, gap).sure:
             return False
         c = self.ops.cfg
         try:
@@ -290,6 +303,12 @@ class VerifiedCycle:
         if early == "several" and into_tray:
             self.ops.event("staging re-pick: the wrist weighs more than one part at the lift "
                            "(a second part, or one held down); set back on the spot")
+            self._set_back()
+            return
+        if into_tray and fingers_blocked_open(grasped):
+            hangs = ", but the wrist weighs a part (it hangs on a finger)" if grasped.load else ""
+            self.ops.event(f"staging re-pick: the fingers stopped {grasped.closed.width * 1e3:.1f}"
+                           f" mm open, nothing between them{hangs}; set back on the spot")
             self._set_back()
             return
         self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))

@@ -170,6 +170,17 @@ class TwinWorld:
             masses.setdefault(p.kind, float(self.nominal.body_mass[sub].sum()))
         return tuple(masses.values())
 
+    def nominal_part_widths(self) -> tuple[float, ...]:
+        """The thinnest section [m] of each part kind (a wire's diameter, a strip's
+        thickness), in the order of ``nominal_part_masses``: the narrowest finger gap a part
+        of that kind leaves (``planner.verify.load.LoadConfig.part_widths``)."""
+        widths: dict[str, float] = {}
+        for p in self.parts:
+            shape = self.cell.part_shapes[p.index]
+            widths.setdefault(p.kind, shape.diameter if shape.section == "circle"
+                              else min(shape.diameter, shape.height))
+        return tuple(widths.values())
+
     def wrist_wrench(self, arm: str) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """(force (3,) [N], torque (3,) [Nm]) of ``arm``'s wrist F/T sensor in its frame, as
         the last physics step computed them."""

@@ -348,3 +348,29 @@ def test_a_part_that_came_to_rest_beyond_the_main_rectangle_is_seen_and_delivere
     obs = verified._repick_one(check, 1)
     drv.disconnect()
     assert obs.kind == "checked" and world.parts_in_tray("larm")[0], obs
+
+
+@pytest.mark.parametrize("xy", [(0.41, 0.40), (0.47, 0.39), (0.52, 0.40)])
+def test_a_staging_pick_approaches_high_and_descends_straight_beside_the_tray(xy):
+    """The approach to the staging spot starts over the output tray (the observe pose). It
+    ends ``spot_approach`` over the table, and a straight line goes down from there, so the
+    fingers never pass low over the tray, where delivered parts can stand above its rim (a
+    soak approach that ended 4 cm over the grasp pulled four parts out of the tray)."""
+    from planner.motion.place import world_tcp
+
+    world = TwinWorld(["s"])
+    drv, cycle = _cell(world, Log())
+    verified = VerifiedCycle(cycle.ops)
+    v, tray = verified.verify, world.layout.trays["larm"]
+    grasp = forced_grasp([*xy, v.surface_z + 0.003], 0.0)
+    pick = verified._plan(grasp, verified._tray_drop(), None, from_staging=True,
+                          rise_to=v.surface_z + v.tray_rise, into_tray=True)
+    drv.disconnect()
+    approach = np.array([world_tcp("larm", q)[:3, 3] for q in pick.phases["approach"].q])
+    descend = np.array([world_tcp("larm", q)[:3, 3] for q in pick.phases["descend"].q])
+    assert approach[-1, 2] == pytest.approx(v.surface_z + v.spot_approach, abs=2e-3)
+    over_tray = np.all(np.abs(approach[:, :2] - tray.center_xy) <= np.asarray(tray.outer_half)
+                       + 0.03, axis=1)
+    assert np.all(approach[over_tray, 2] >= tray.rim_z + 0.05)
+    assert np.ptp(descend[:, :2], axis=0).max() < 2e-3  # straight down
+    assert descend[-1, 2] == pytest.approx(v.surface_z + 0.003, abs=2e-3)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Literal
@@ -74,7 +75,16 @@ class VerifyConfig:
             clears the wall on the way (ending 1 cm above the rim, parts were knocked off
             onto the wall's top).
         clear_height: straight TCP rise after opening, before the joint move home, and the
-            pre-grasp height of a re-pick from the staging spot [m].
+            shortest straight descent of a pick from the staging spot [m].
+        spot_approach: TCP height above the surface [m] where a pick from the staging spot
+            ends its joint-space approach, to descend straight from there. The approach starts
+            at the observe pose, over the output tray, and a lower end made the fingers sweep
+            diagonally down past the tray's wall, through delivered parts standing above its
+            rim: in one soak approach four parts were pulled out, three onto the floor.
+            0.11 m clears the tray's 5 cm walls and an S-hook standing in it (up to ~10 cm).
+        load_release_along_tray: a delivery by load opens over the output tray with the
+            closing direction along the tray's longer side (``planner.verify.tray_fit``);
+            False: along world x, as a re-pick does.
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].
         tray_rise: a part re-picked from the staging spot rises straight to this height above
@@ -117,6 +127,8 @@ class VerifyConfig:
     drop_height: float = 0.05
     lower: float = 0.18
     clear_height: float = 0.04
+    spot_approach: float = 0.11
+    load_release_along_tray: bool = True
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
     max_height: float = 0.12
@@ -149,6 +161,8 @@ class VerifyConfig:
                              "required")
         if self.rule not in ("volume", "voxels") or self.voxel <= 0:
             raise ValueError("rule must be 'volume' or 'voxels' and voxel > 0")
+        if not (math.isfinite(self.spot_approach) and self.spot_approach > 0):
+            raise ValueError(f"spot_approach must be > 0 m, got {self.spot_approach}")
         if not {"c", "s"} <= set(self.kinds):
             raise ValueError("kinds must describe both 'c' and 's'")
 

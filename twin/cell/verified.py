@@ -46,6 +46,7 @@ from planner.motion.place import plan_place, with_place, world_tcp
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
+from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
 from twin.cell.joints import arm_q7
 from twin.cell.ops import CellOps, Grasped, RobotTime
@@ -180,8 +181,10 @@ class VerifiedCycle:
         q_home = arm_q7(ops.driver.read_joints(), c.arm)
         if from_staging:  # one straight lift to ``rise_to``: no rim to clear first
             lift = max(self.verify.clear_height, (rise_to or 0.0) - world_T_grasp[2, 3])
+            above = max(self.verify.clear_height,
+                        self.verify.surface_z + self.verify.spot_approach - world_T_grasp[2, 3])
             pick = plan_pick(c.arm, q_home, world_T_grasp, drop, ops.limits,
-                             self.verify.clear_height, lift, speed_scale=c.speed_scale,
+                             above, lift, speed_scale=c.speed_scale,
                              transfer_height=None, lines=c.lines)
         else:
             pick = ops.plan_bin_pick(q_home, world_T_grasp, drop)
@@ -264,8 +267,12 @@ class VerifiedCycle:
         try:
             # to the plain pick's drop, 0.25 m over the tray floor: from the bin the transfer
             # crosses the bin's wall, and a ring hanging 8 cm below the fingers must clear it
+            # the closing direction along the tray's longer side: a C-ring's body lies on it
+            yaw = (long_side_yaw(c.layout.trays[c.arm].inner_half)
+                   if self.verify.load_release_along_tray else 0.0)
+            drop = top_down_grasp_pose(self.ops.drop[:3, 3].copy(), yaw)
             plan = plan_transfer(c.arm, arm_q7(self.ops.driver.read_joints(), c.arm),
-                                 self.ops.drop, self.ops.home, self.ops.limits,
+                                 drop, self.ops.home, self.ops.limits,
                                  speed_scale=c.speed_scale)
             # lowered into the tray before it opens, then a straight rise: the part is set
             # down, not dropped, and a ring caught on a finger is not swung away

@@ -218,7 +218,7 @@ def test_verify_package_is_pure():
         assert len(text.splitlines()) < 300, path.name
         imports = [ln.split()[1] for ln in text.splitlines()
                    if ln.startswith(("import ", "from "))]
-        allowed = ("__future__", "dataclasses", "typing", "types", "numpy", "cv2",
+        allowed = ("__future__", "dataclasses", "math", "typing", "types", "numpy", "cv2",
                    "planner.types", "planner.motion.kinematics", "planner.nextage",
                    "planner.layout", "planner.gripper", "planner.verify")
         assert all(i.startswith(allowed) for i in imports), (path.name, imports)

@@ -1,7 +1,7 @@
 """Soak test of the twin: N consecutive pick cycles, the pile repoured whenever the bin empties.
 
 Run: python benchmarks/soak.py --cycles 1000 [--parts mixed --count 10 --method topology]
-                               [--no-verify]
+                               [--no-verify] [--trails]
 
 The cycle is the product's default one (as `twin pick`: the camera check at the staging spot
 unless --no-verify).
@@ -133,6 +133,49 @@ def fell_off_table(world: TwinWorld, parts: set[int]) -> int:
 AIRBORNE_ABOVE_RIM = 0.03  # m; a part this far above the bin rim is in the hand or falling
 
 
+class Trail(CycleObserverBase):
+    """One cycle's steps, for the cycles where a part escaped or the cycle faulted
+    (``--trails``): every event, check, recovery step and gripper stroke, and after each
+    executed phase the TCP, the parts held and the parts out of place, with their places."""
+
+    def __init__(self, world: TwinWorld, arm: ArmName) -> None:
+        self.world = world
+        self.arm = arm
+        self.lines: list[str] = []
+
+    def on_cycle_start(self, cycle: int) -> None:
+        """A new cycle: a new trail."""
+        self.lines = []
+
+    def on_event(self, text: str) -> None:
+        """An event line of the cycle."""
+        self.lines.append(f"event {text}")
+
+    def on_recovery(self, step: Recovery) -> None:
+        """A recovery step."""
+        self.lines.append(f"recovery {step.action}: {step.reason}")
+
+    def on_gripper(self, arm: str, command: str, state: GripperState) -> None:
+        """A stroke and the gap it reached."""
+        self.lines.append(f"gripper {command} {state.width * 1e3:.1f} mm, held "
+                          f"{list(held_parts(self.world, self.arm))}")
+
+    def on_executed(self, phase: str, planned: Mapping[JointGroup, JointTrajectory],
+                    report: ExecutionReport) -> None:
+        """A phase, where the TCP ended and what is out of place."""
+        w = self.world
+        tcp = np.round(w.data.site_xpos[w.tcp_site[self.arm]], 3).tolist()
+        pos = w.part_positions()
+        out = {i: np.round(pos[i], 3).tolist() for i in sorted(escaped_parts(w, self.arm))}
+        self.lines.append(f"{phase} {report.duration:.2f} s, tcp {tcp}, held "
+                          f"{list(held_parts(w, self.arm))}, out of place {out}")
+
+    def text(self, cycle: int, outcome: str, new: set[int]) -> str:
+        """The trail as one block of text."""
+        head = f"cycle {cycle}: {outcome}, escaped {sorted(new)}"
+        return "\n".join([head, *("  " + line for line in self.lines)]) + "\n"
+
+
 class EscapeWatch(CycleObserverBase):
     """Where each part that left the cell was first seen out.
 
@@ -244,14 +287,21 @@ def summarize(fig: SoakFigures, cycle_s: list[float], repour_s: list[float],
 
 def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, seed: int = 0,
              method: str = "topology", arm: ArmName = "larm", verify_every: int = 10,
-             keep: bool = False, progress: bool = True, verify: bool = True) -> SoakFigures:
-    """Run the soak; returns (and writes ``out/soak.json``) the figures."""
+             keep: bool = False, progress: bool = True, verify: bool = True,
+             trails: bool = False) -> SoakFigures:
+    """Run the soak; returns (and writes ``out/soak.json``) the figures. ``trails``: also
+    write the trail of every cycle where a part escaped or the cycle faulted to
+    ``out/trails.txt`` (``Trail``)."""
     out.mkdir(parents=True, exist_ok=True)
     kind = pile_kind(parts)
     t_start = time.perf_counter()
     world, _ = new_pile(PileConfig(kind=kind, count=count, seed=seed))
     recorder = RunRecorder(out, out.name, world, arm)
     watch = EscapeWatch(world, arm)
+    trail = Trail(world, arm)
+    trail_file = out / "trails.txt"
+    if trails:
+        trail_file.write_text("")
     driver = SimDriver(world, on_step=recorder.sample_bodies)
     fig = SoakFigures(cycles_requested=cycles)
     warnings: Counter[str] = Counter()
@@ -284,7 +334,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
 
     with driver:
         move_to(driver, observe_pose_full())
-        cycle = twin_cycle(world, driver, method, arm, observers=(recorder, watch),
+        cycle = twin_cycle(world, driver, method, arm,
+                           observers=(recorder, watch, *((trail,) if trails else ())),
                            verify=verify)
         failures = 0
         for i in range(cycles):
@@ -300,6 +351,9 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
             if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
                 fig.nan_cycles.append(i)
             new = escaped_parts(world, arm) - escaped
+            if trails and (new or r.outcome == "fault"):
+                with trail_file.open("a") as f:
+                    f.write(trail.text(i, f"{r.outcome} ({r.reason})", new))
             fig.staging_leftovers += int(at_staging(world, arm).sum())
             if new:
                 escaped |= new
@@ -350,6 +404,8 @@ def main() -> None:
     ap.add_argument("--verify-every", type=int, default=10,
                     help="check every Nth recording with `rerun rrd verify` (default 10)")
     ap.add_argument("--keep", action="store_true", help="keep every recording")
+    ap.add_argument("--trails", action="store_true",
+                    help="write each escape's or fault's cycle, step by step, to trails.txt")
     ap.add_argument("--no-verify", dest="verify", action="store_false",
                     help="skip the camera check at the staging spot (default: on, as twin pick)")
     ap.add_argument("--out", type=Path, default=None,
@@ -360,7 +416,7 @@ def main() -> None:
     out = args.out or Path("logs") / time.strftime("soak-%Y%m%d-%H%M%S")
     fig = run_soak(args.cycles, out, parts=args.parts, count=args.count, seed=args.seed,
                    method=args.method, verify_every=args.verify_every, keep=args.keep,
-                   verify=args.verify)
+                   verify=args.verify, trails=args.trails)
     print(json.dumps({**asdict(fig), "clean": fig.clean}, indent=2))
     print(f"figures: {out / 'soak.json'}")
     sys.exit(0 if fig.clean else 1)

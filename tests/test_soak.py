@@ -24,3 +24,32 @@ def test_soak_few_cycles_are_clean_and_recordings_verify(tmp_path):
     assert fig.piles >= 2, fig.outcomes  # the bin emptied and was repoured
     assert fig.clean and saved["clean"]
     assert sorted(p.name for p in (tmp_path / "soak").glob("*.rrd")) == []  # checked, removed
+
+
+def test_a_trail_tells_each_step_and_where_the_parts_out_of_place_lie(tmp_path):
+    """The soak's ``--trails``: a cycle's steps, with the parts out of place after each phase
+    (here a C-ring put on the floor), as one block of text."""
+    import numpy as np
+
+    from drivers.base import ExecutionReport, GripperState
+    from twin.cell.recovery import Recovery
+    from twin.sim.world import TwinWorld
+
+    soak = load_benchmark("soak")
+    world = TwinWorld(["c"])
+    world.set_part_pose(0, [0.10, 0.30, 0.01], [1.0, 0.0, 0.0, 0.0])
+    trail = soak.Trail(world, "larm")
+    trail.on_cycle_start(7)
+    trail.on_event("wrist load 25.0 g: one, surely")
+    trail.on_recovery(Recovery("deliver", "the wrist weighed surely one part: to the tray"))
+    trail.on_gripper("larm", "close", GripperState("larm", "close", 0.0031, True, 0.3))
+    zero = np.zeros((1, 15))
+    trail.on_executed("lift", {}, ExecutionReport(("larm",), np.zeros(1), zero, zero, 1.5, 1.5,
+                                                  0.0, False))
+    text = trail.text(7, "success", {0})
+    lines = text.splitlines()
+    assert lines[0] == "cycle 7: success, escaped [0]"
+    assert "gripper close 3.1 mm" in lines[3] and "recovery deliver" in lines[2]
+    assert lines[4].startswith("  lift 1.50 s") and "out of place {0: [0.1, 0.3," in lines[4]
+    trail.on_cycle_start(8)
+    assert trail.text(8, "fault (x)", set()).splitlines() == ["cycle 8: fault (x), escaped []"]

@@ -3,16 +3,16 @@
 A part hangs off the fingers on one side: a C-ring's centre lies on the closing direction,
 4 cm from the strip the fingers hold, so the ring reaches 8 cm from the TCP along that
 direction and 4 cm across it. Opened over the centre of a 13 x 16 cm tray with the closing
-direction across the short side, 38 of 43 C-rings delivered by load reached over a wall at
-the moment the hand opened (by a median 1.3 cm; ``benchmarks/tray_overhang.py``), and some
-came to rest on the wall, half outside, or bounced over it onto the floor. Along the long
-side, 2 of 39 did.
+direction across the short side, 35 of 41 C-rings delivered by load reached more than 5 mm
+over a wall at the moment the hand opened (by a median 1.2 cm;
+``benchmarks/tray_overhang.py --fixed-yaw``), and in the soaks such rings came to rest on the
+front wall, half outside, or bounced over it onto the floor. Along the long side, 2 of 40 did.
 
 A re-pick from the staging spot keeps the fixed yaw. Fitting its release to the footprint
 the camera had just counted (the best yaw along the tray's axes, the TCP moved to centre the
 footprint's box) was tried and dropped: an S-hook grasped across a hook swings and turns in
 the fingers as it is lifted, the rigid-footprint model was wrong, and the shifted release put
-more parts over a wall (9 of 16 against 4 of 32).
+more parts over a wall (9 of 16 against 4 of 32 on the same seeds).
 """
 
 from __future__ import annotations

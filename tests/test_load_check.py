@@ -169,8 +169,13 @@ def test_an_isolated_part_is_weighed_as_one(kind):
 
 
 @pytest.mark.slow
-def test_a_lifted_interlocked_pair_is_dropped_back_at_the_lift():
-    world = TwinWorld(["c", "c"])
+@pytest.mark.parametrize("kinds", [["c", "c"], ["c", "c", "s"]], ids=["c-bin", "mixed-bin"])
+def test_a_lifted_interlocked_pair_is_dropped_back_at_the_lift(kinds):
+    """Two interlocked C-rings (about 49 g) go back into the bin at the lift. In a mixed bin
+    they weigh like one S-hook, which the load alone would lay down for the camera; but the
+    fingers closed on a 2 mm strip, which no S-hook's 7 mm wire leaves, so the wrist says
+    "several" there too (the S-hook is parked: it only makes the bin a mixed one)."""
+    world = TwinWorld(kinds)
     interlocked_c_pair(world)
     settle(world, 1.5)
     events: list = []
@@ -181,31 +186,11 @@ def test_a_lifted_interlocked_pair_is_dropped_back_at_the_lift():
     first = next(t for t in _texts(events) if t.startswith("wrist load"))
     assert r.delivered <= 1 and world.parts_in_tray("larm").sum() <= 1, r
     assert world.parts_in_bin().sum() + world.parts_in_tray("larm").sum() == 2  # none lost
-    # both came up (about 49 g): back at once, nothing laid on the staging spot for it
-    assert ": several" in first and _steps(events)[:2] == ["return_to_bin", "fresh_frame"]
-    laid = [a[0] for name, a in events if name == "on_check" and a[0].stage == "laid"]
-    assert len(laid) < r.tries
-
-
-@pytest.mark.slow
-def test_in_a_mixed_bin_two_c_rings_are_told_from_one_s_hook_by_the_finger_gap():
-    """Two interlocked C-rings weigh like one S-hook (about 49 g), so in a mixed bin the load
-    alone would lay them down for the camera. The fingers closed on a 2 mm strip, though,
-    which no S-hook's 7 mm wire leaves: the wrist says "several" and they go back at once."""
-    world = TwinWorld(["c", "c", "s"])
-    interlocked_c_pair(world)
-    settle(world, 1.5)
-    events: list = []
-    drv, cycle = _cycle(world, events)
-    a = world.part_positions()[0] + world.cell.part_shapes[0].data_origin
-    r = run_forced(cycle, forced_grasp([a[0] - 0.040, a[1], BIN_FLOOR_Z + 0.003]))
-    drv.disconnect()
-    first = next(t for t in _texts(events) if t.startswith("wrist load"))
+    # back at once, nothing laid on the staging spot for it
     assert ": several" in first and "1 part kind(s) fit" in first, first
     assert _steps(events)[:2] == ["return_to_bin", "fresh_frame"]
-    assert r.delivered <= 1 and world.parts_in_tray("larm").sum() <= 1, r
-    # none lost (the S-hook is parked: it only makes the bin a mixed one)
-    assert world.parts_in_bin().sum() + world.parts_in_tray("larm").sum() == 2
+    laid = [a[0] for name, a in events if name == "on_check" and a[0].stage == "laid"]
+    assert len(laid) < r.tries
 
 
 @pytest.mark.slow

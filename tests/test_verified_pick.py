@@ -352,14 +352,16 @@ def test_a_part_that_came_to_rest_beyond_the_main_rectangle_is_seen_and_delivere
 
 @pytest.mark.parametrize("xy", [(0.41, 0.40), (0.47, 0.39), (0.52, 0.40)])
 def test_a_staging_pick_approaches_high_and_descends_straight_beside_the_tray(xy):
-    """The approach to the staging spot starts over the output tray (the observe pose). It
-    ends ``spot_approach`` over the table, and a straight line goes down from there, so the
-    fingers never pass low over the tray, where delivered parts can stand above its rim (a
-    soak approach that ended 4 cm over the grasp pulled four parts out of the tray)."""
+    """The approach to the staging spot starts over the output tray (the observe pose). With
+    ``spot_approach`` set it ends that high over the table, and a straight line goes down
+    from there, so the fingers never pass low over the tray, where delivered parts can stand
+    above its rim (a soak approach that ended 4 cm over the grasp pulled four parts out of
+    the tray). It is off by default (``VerifyConfig.spot_approach``)."""
     from planner.motion.place import world_tcp
 
     world = TwinWorld(["s"])
-    drv, cycle = _cell(world, Log())
+    staging = dataclasses.replace(staging_config("larm"), spot_approach=0.11)
+    drv, cycle = _cell(world, Log(), cfg=CycleConfig(method="graspability", staging=staging))
     verified = VerifiedCycle(cycle.ops)
     v, tray = verified.verify, world.layout.trays["larm"]
     grasp = forced_grasp([*xy, v.surface_z + 0.003], 0.0)

@@ -77,11 +77,15 @@ class VerifyConfig:
         clear_height: straight TCP rise after opening, before the joint move home, and the
             shortest straight descent of a pick from the staging spot [m].
         spot_approach: TCP height above the surface [m] where a pick from the staging spot
-            ends its joint-space approach, to descend straight from there. The approach starts
-            at the observe pose, over the output tray, and a lower end made the fingers sweep
+            ends its joint-space approach, to descend straight from there; 0 (default): the
+            approach ends ``clear_height`` over the grasp, as before. The approach starts at
+            the observe pose, over the output tray, and ending low it can sweep the fingers
             diagonally down past the tray's wall, through delivered parts standing above its
-            rim: in one soak approach four parts were pulled out, three onto the floor.
-            0.11 m clears the tray's 5 cm walls and an S-hook standing in it (up to ~10 cm).
+            rim (one soak approach pulled four parts out, three onto the floor). 0.11 m (over
+            the walls and an S-hook standing in the tray) was measured and is off: the longer
+            straight descent left joint limits on some grasps and closed on the wire on
+            others, so an isolated S-hook laid on the spot was no longer re-picked, and two
+            soaks had more operator stops (README, "The unattended cell, this release").
         load_release_along_tray: a delivery by load opens over the output tray with the
             closing direction along the tray's longer side (``planner.verify.tray_fit``);
             False: along world x, as a re-pick does.
@@ -127,7 +131,7 @@ class VerifyConfig:
     drop_height: float = 0.05
     lower: float = 0.18
     clear_height: float = 0.04
-    spot_approach: float = 0.11
+    spot_approach: float = 0.0
     load_release_along_tray: bool = True
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
@@ -161,8 +165,8 @@ class VerifyConfig:
                              "required")
         if self.rule not in ("volume", "voxels") or self.voxel <= 0:
             raise ValueError("rule must be 'volume' or 'voxels' and voxel > 0")
-        if not (math.isfinite(self.spot_approach) and self.spot_approach > 0):
-            raise ValueError(f"spot_approach must be > 0 m, got {self.spot_approach}")
+        if not (math.isfinite(self.spot_approach) and self.spot_approach >= 0):
+            raise ValueError(f"spot_approach must be >= 0 m, got {self.spot_approach}")
         if not {"c", "s"} <= set(self.kinds):
             raise ValueError("kinds must describe both 'c' and 's'")
 

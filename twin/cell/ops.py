@@ -77,6 +77,11 @@ class RobotTime:
         self.s += seconds
 
 
+def measured_gap(state: GripperState) -> float | None:
+    """The finger gap [m] a stroke reached, if the hand measured it (None: nominal only)."""
+    return state.width if state.measured else None
+
+
 @dataclass(frozen=True, slots=True)
 class Grasped:
     """What a grasp came to, at the top of its lift.
@@ -323,8 +328,7 @@ class CellOps:
         self.run_phases(pick, ("descend",), clock)
         closed = self.gripper("close", clock)
         self.run_phases(pick, ("lift",), clock)
-        load = (self.weigh(tare, clock, closed.width if closed.measured else None)
-                if tare is not None else None)
+        load = self.weigh(tare, clock, measured_gap(closed)) if tare is not None else None
         if not judged:
             return Grasped(closed, None, load, tare)
         verdict = self.judge.after_lift(self.cfg.arm, closed.width)

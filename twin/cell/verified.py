@@ -49,7 +49,7 @@ from planner.verify.staging import staging_view
 from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
 from twin.cell.joints import arm_q7
-from twin.cell.ops import CellOps, Grasped, RobotTime
+from twin.cell.ops import CellOps, Grasped, RobotTime, measured_gap
 from twin.cell.outcome import EMPTY_WIDTH, CycleResult, Outcome, cycle_result
 from twin.cell.recovery import (
     Action,
@@ -71,8 +71,8 @@ def fingers_blocked_open(grasped: Grasped) -> bool:
     """True when the hand measured its gap and the fingers stopped (nearly) fully open:
     nothing is between them, so whatever the wrist weighs hangs on the outside of a
     finger and would swing off in a fast transfer."""
-    return (grasped.closed.measured
-            and grasped.closed.width >= GRIPPER.max_opening - BLOCKED_OPEN_MARGIN)
+    gap = measured_gap(grasped.closed)
+    return gap is not None and gap >= GRIPPER.max_opening - BLOCKED_OPEN_MARGIN
 
 
 def early_verdict(grasped: Grasped) -> Verdict | None:
@@ -260,13 +260,12 @@ class VerifiedCycle:
         if (load_cfg is None or not load_cfg.deliver_sure or grasped.load is None
                 or grasped.tare is None or not grasped.load.sure):
             return False
-        gap = grasped.closed.width if grasped.closed.measured else None
-        if not self.ops.weigh(grasped.tare, self.clock, gap).sure:
+        if not self.ops.weigh(grasped.tare, self.clock, measured_gap(grasped.closed)).sure:
             return False
         c = self.ops.cfg
         try:
             # to the plain pick's drop, 0.25 m over the tray floor: from the bin the transfer
-            # crosses the bin's wall, and a ring hanging 8 cm below the fingers must clear it
+            # crosses the bin's wall, and a ring hanging 8 cm below the fingers must clear it;
             # the closing direction along the tray's longer side: a C-ring's body lies on it
             yaw = (long_side_yaw(c.layout.trays[c.arm].inner_half)
                    if self.verify.load_release_along_tray else 0.0)

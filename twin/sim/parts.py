@@ -78,6 +78,12 @@ class PartShape:
         return float(np.ptp(self.centreline[:, 2])) + section
 
     @property
+    def min_section(self) -> float:
+        """The thinnest extent [m] of the cross-section: a wire's diameter, a strip's
+        thickness (the narrowest finger gap a part of this shape leaves)."""
+        return self.diameter if self.section == "circle" else min(self.diameter, self.height)
+
+    @property
     def bounding_radius(self) -> float:
         """Radius [m] of a sphere around the origin that contains the whole part."""
         r = np.linalg.norm(self.centreline, axis=1).max()

@@ -176,9 +176,7 @@ class TwinWorld:
         of that kind leaves (``planner.verify.load.LoadConfig.part_widths``)."""
         widths: dict[str, float] = {}
         for p in self.parts:
-            shape = self.cell.part_shapes[p.index]
-            widths.setdefault(p.kind, shape.diameter if shape.section == "circle"
-                              else min(shape.diameter, shape.height))
+            widths.setdefault(p.kind, self.cell.part_shapes[p.index].min_section)
         return tuple(widths.values())
 
     def wrist_wrench(self, arm: str) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:

@@ -324,7 +324,18 @@ def test_stop_hold_is_the_setpoint_and_within_the_limits(server, speed_scale):
         trajs = move(drv, delta=0.6 * speed_scale, speed=speed_scale)
         n_goals = len(server.goals)
         t_start = time.monotonic()  # the goals are sent after it
-        threading.Timer(0.4, drv.stop).start()  # the stop's setpoint time is >= t_start + 0.4
+        t_stop: list[float] = []  # the stop's setpoint time is >= t_stop[0]
+
+        def stop_mid_motion() -> None:
+            # Stop once the robot has the goals, never on a clock started before execute():
+            # on a busy machine execute() may send them late, and a stop before the send
+            # cancels nothing (the cause of a CI failure: the motion then ran to its end).
+            wait_for(lambda: len(server.goals) >= n_goals + len(trajs))
+            time.sleep(0.3)
+            t_stop.append(time.monotonic())
+            drv.stop()
+
+        threading.Thread(target=stop_mid_motion, daemon=True).start()
         with pytest.raises(ExecutionFault, match="PREEMPTED"):
             drv.execute(trajs)
         assert wait_for(lambda: len([g for g in server.goals if "-hold-" in g["id"]]) == 2)
@@ -338,7 +349,7 @@ def test_stop_hold_is_the_setpoint_and_within_the_limits(server, speed_scale):
             # two latencies (send -> arrival, stop -> cancel), never by more.
             arrival = next(g["t"] for g in server.goals[n_goals:] if g["group"] == hold["group"])
             t_cancel = min(t for t, group, _ in server.cancels if group == hold["group"])
-            latency = (arrival - t_start) + (t_cancel - (t_start + 0.4))
+            latency = (arrival - t_start) + (t_cancel - t_stop[0])
             assert np.all(step <= limit * latency + 1e-3), (step, latency)
 
 

@@ -265,7 +265,7 @@ def _repick_with(width, grams, measured=True):
                       np.zeros(3))
     steps: list[str] = []
     ops.grasp = lambda *a, **k: grasped  # type: ignore[method-assign]
-    ops.release = lambda pick, clock, before, after: steps.append("transfer")  # type: ignore
+    ops.release = lambda pick, clock, before, after, **k: steps.append("transfer")  # type: ignore
     ops.go_home = lambda: steps.append("home") or 0.0  # type: ignore[method-assign]
     ops.event = steps.append  # type: ignore[method-assign]
     verified = VerifiedCycle(ops)

@@ -28,6 +28,13 @@ from planner.motion.trajectory import Segment, arm_limits, plan_segment, rebase,
 from planner.types import DepthFrame, Transform
 from planner.verify.load import LoadReading, judge_load, payload_kg
 from twin.cell.cycle_config import CycleConfig
+from twin.cell.hanging import (
+    PartHangsError,
+    describe_hanging,
+    shake_plan,
+    shake_segment,
+    still_hanging,
+)
 from twin.cell.joints import arm_q7
 from twin.cell.judges import LiftJudge, LiftVerdict
 from twin.cell.observer import CycleObserver
@@ -346,11 +353,57 @@ class CellOps:
         return load
 
     def release(self, pick: PickPlan, clock: RobotTime, before: Sequence[str],
-                after: Sequence[str]) -> None:
-        """Run the ``before`` phases, open the gripper, run the ``after`` phases."""
+                after: Sequence[str], *, tare: npt.NDArray[np.float64] | None = None) -> None:
+        """Run the ``before`` phases, open the gripper, run the ``after`` phases. ``tare``
+        (3,) [N], the stroke's empty-hand reading: the open hand is weighed before ``after``,
+        and a part left hanging on it is shaken off where it opened (``shake_off``).
+
+        Raises:
+            PartHangsError: a part still hangs on the open hand (the arm holds still).
+        """
         self.run_phases(pick, before, clock)
         self.gripper("open", clock)
+        if tare is not None:
+            self.shake_off(tare, clock)
         self.run_phases(pick, after, clock)
+
+    def shake_off(self, tare: npt.NDArray[np.float64], clock: RobotTime) -> None:
+        """Weigh the open hand against ``tare`` (3,) [N]; while a part hangs on it, roll the
+        wrist one way and the other in place (``twin.cell.hanging``). Without a wrist sensor
+        or a load check: nothing.
+
+        Raises:
+            PartHangsError: it still hangs after ``recovery.hang_shakes`` shakes, or a shake
+                cannot be planned or fails the motion check.
+        """
+        if not self.can_weigh():
+            return
+        assert self.cfg.load is not None
+        rec, load = self.cfg.recovery, 0.0
+        for shakes in range(rec.hang_shakes + 1):
+            hanging = still_hanging(tare, self._wrench_force(clock), self.cfg.load.empty_kg)
+            if hanging is None:
+                if shakes:
+                    self.event(f"the open hand is empty after {shakes} shake(s)")
+                return
+            load = hanging
+            self.event(describe_hanging(load, shakes))
+            if shakes == rec.hang_shakes:
+                break
+            q = arm_q7(self.driver.read_joints(), self.cfg.arm)
+            try:
+                segment = shake_segment(q, self.limits, rec.hang_roll, self.cfg.speed_scale)
+                self.check_motion(shake_plan(self.cfg.arm, segment))
+            except (UnreachableError, PlanningError) as e:
+                raise PartHangsError(f"{load * 1e3:.0f} g hang on the open hand and the wrist "
+                                     f"cannot shake them off ({e}): take the part off") from e
+            planned = split_groups(segment, self.cfg.arm)
+            report = self.driver.execute(list(planned.values()))
+            clock.add(report.duration)
+            for o in self.observers:
+                o.on_executed("shake", planned, report)
+        raise PartHangsError(f"{load * 1e3:.0f} g still hang on the open hand after "
+                             f"{rec.hang_shakes} shake(s): take the part off the hand")
 
     def go_home(self) -> float:
         """Open the hand and move straight back to the observe pose; robot time [s] (the

@@ -65,6 +65,10 @@ class RecoveryConfig:
             is 0 (top-down), so a lean is taken only when no candidate plans top-down
             (``planner.motion.ik.leaned_grasp_pose``): the top-down hand reaches only so far
             from the shoulder, and beside a wall its body strikes the wall.
+        hang_shakes: wrist shakes over the tray for a part that still hangs on the open hand
+            after the release (``twin.cell.hanging``; needs a wrist force sensor); 0 = end
+            the cycle as a fault at once.
+        hang_roll: the wrist roll of a shake, each way [rad].
     """
 
     max_tries: int = 3
@@ -76,6 +80,8 @@ class RecoveryConfig:
     spot_candidates: int = 10
     spot_leans: tuple[float, ...] = (0.0, math.radians(15), -math.radians(15),
                                      math.radians(30), -math.radians(30))
+    hang_shakes: int = 2
+    hang_roll: float = 0.5
 
     def __post_init__(self) -> None:
         if self.max_tries < 1 or self.fresh_frame_after < 1 or self.repick_attempts < 1:
@@ -87,6 +93,10 @@ class RecoveryConfig:
                 not abs(a) < math.pi / 2 for a in self.spot_leans):
             raise ValueError("spot_candidates >= 1 and at least one lean, each within "
                              "(-90, 90) deg, required")
+        if self.hang_shakes < 0 or not (math.isfinite(self.hang_roll)
+                                        and 0 < self.hang_roll <= math.pi / 2):
+            raise ValueError(f"hang_shakes >= 0 and 0 < hang_roll <= pi/2 rad required, got "
+                             f"{self.hang_shakes} and {self.hang_roll}")
 
 
 @dataclass(frozen=True, slots=True)

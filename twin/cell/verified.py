@@ -13,7 +13,9 @@ The sequence of one cycle (the ``VerifiedPicking`` strategy):
 3. Capture and count with ``planner.verify`` (the frame before the lay-down is the reference;
    the robot is masked by projecting its own geometry).
    - one part: re-pick it from the staging spot (graspability on the staging area) and drop
-     it in the output tray. Only parts counted as one ever reach the tray.
+     it in the output tray. Only parts counted as one ever reach the tray. After the release
+     the open hand is weighed, and a part hooked on a finger is shaken off (``CellOps.
+     shake_off``) or the cycle ends as a fault.
    - nothing: an empty grasp; mark the neighbourhood and try the next candidate.
    - more than one: put everything back into the bin, low over its emptiest area, mark the
      neighbourhood, capture a fresh frame and try again.
@@ -48,6 +50,7 @@ from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
 from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
+from twin.cell.hanging import PartHangsError
 from twin.cell.joints import arm_q7
 from twin.cell.ops import CellOps, Grasped, RobotTime, measured_gap
 from twin.cell.outcome import EMPTY_WIDTH, CycleResult, Outcome, cycle_result
@@ -281,7 +284,7 @@ class VerifiedCycle:
             self.ops.event(f"load says one part, but the tray is out of reach ({e}): lay down")
             return False
         self._recover(Recovery("deliver", "the wrist weighed surely one part: to the tray"))
-        self.ops.release(plan, self.clock, ("transfer",), ("rise", "retreat"))
+        self.ops.release(plan, self.clock, ("transfer",), ("rise", "retreat"), tare=grasped.tare)
         return True
 
     def _drop_back(self, pick: PickPlan, verdict: Verdict) -> None:
@@ -317,7 +320,9 @@ class VerifiedCycle:
                            f" mm open, nothing between them{hangs}; set back on the spot")
             self._set_back()
             return
-        self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"))
+        # into the tray, the open hand is weighed: a part hooked round a finger is shaken off
+        self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"),
+                         tare=grasped.tare if into_tray else None)
 
     def _set_back(self) -> None:
         """Lower the hand straight down from where it is to the lay-down's release height
@@ -486,3 +491,6 @@ class VerifiedCycle:
         except DriverError as e:
             ops.stop_safely()
             return done("fault", f"{type(e).__name__}: {e}")
+        except PartHangsError as e:  # an operator takes it off; the arm stays over the tray
+            ops.stop_safely()
+            return done("fault", f"part hangs on the hand: {e}")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner.motion.trajectory import arm_limits
-from planner.verify.load import G
+from planner.verify.load import G, payload_kg
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.hanging import PartHangsError, shake_goals, shake_segment, still_hanging
 from twin.cell.observer import CycleObserverBase
@@ -37,11 +37,17 @@ def test_a_shake_rolls_the_wrist_both_ways_and_back_within_its_limits():
     assert np.allclose(seg.q[0], q) and np.allclose(seg.q[-1], q)
 
 
-def test_the_open_hand_hangs_only_from_the_empty_threshold_on():
-    tare = np.array([0.2, -0.1, -9.0])
-    assert still_hanging(tare, tare + [0, 0, -0.002 * G], 0.012) is None  # 2 g: sensor noise
-    load = still_hanging(tare, tare + [0, 0, -0.060 * G], 0.012)
-    assert load == pytest.approx(0.060)
+def test_what_did_not_leave_the_opening_hand_still_hangs_on_it():
+    """The readings just before and after the opening are taken at one pose: their difference
+    left the hand, the rest of what the lift weighed hangs on it (from the empty threshold)."""
+    closed = np.array([0.2, -0.1, -9.0])
+    fell = closed + [0.0, 0.0, 0.058 * G]  # 58 g of the 60 g left the hand: noise
+    assert still_hanging(closed, fell, 0.060, 0.012) is None
+    stayed = closed + [0.0, 0.0, 0.002 * G]  # 2 g left: the hook is still on a finger
+    assert still_hanging(closed, stayed, 0.060, 0.012) == pytest.approx(0.058)
+    tilted = closed @ np.array([[1, 0, 0], [0, np.cos(0.26), -np.sin(0.26)],
+                                [0, np.sin(0.26), np.cos(0.26)]])
+    assert still_hanging(tilted, tilted + [0, 0, 0.06 * G], 0.060, 0.012) is None
 
 
 @pytest.mark.parametrize(("shakes", "roll"), [(-1, 0.5), (2, 0.0), (2, 2.0), (2, float("nan"))])
@@ -65,7 +71,8 @@ class Heard(CycleObserverBase):
 def _hooked(shakes: int = 2):
     """The twin as a soak left it (``benchmarks/capture_hooked_part.py``): the left hand just
     opened over the tray, part 0 (an S-hook) hooked round a finger, 8 parts in the tray. The
-    cycle's ops, the empty hand's tare at this pose, and what the observers heard."""
+    cycle's ops, the wrist reading with the part on the hand and its mass, and what the
+    observers heard."""
     kinds = [str(k) for k in HOOKED["kinds"]]
     world = TwinWorld(kinds)
     sizes = (world.model.nq, world.model.nv, world.model.nu)
@@ -79,17 +86,20 @@ def _hooked(shakes: int = 2):
     ops = twin_cycle(world, drv, "graspability", "larm", verify=True, observers=[heard]).ops
     ops.cfg = dataclasses.replace(ops.cfg, recovery=dataclasses.replace(ops.cfg.recovery,
                                                                         hang_shakes=shakes))
-    snap = world.snapshot()
+    # the readings a release takes: the hand with the part (it hangs on it: its whole weight
+    # is on the wrist, as before the opening) and the carried mass from the empty hand
+    snap = world.snapshot()  # the readings hold the arm still: taken, then undone
+    closed = drv.measure_wrench("larm", 0.25).force
     world.park_part(0)
-    tare = drv.measure_wrench("larm", 0.25).force  # the open, empty hand at this pose
+    carried = payload_kg(closed, drv.measure_wrench("larm", 0.25).force)
     world.restore(snap)
-    return world, ops, tare, heard
+    return world, ops, closed, carried, heard
 
 
 def test_the_fixture_is_the_hazard_a_hooked_part_rides_home_on_the_open_hand():
     """Without the check, the move home carries the hook up to the observe pose (the soak
     then dropped it on the table on the next motion)."""
-    world, ops, _, _ = _hooked()
+    world, ops, _, _, _ = _hooked()
     ops.go_home()
     tcp_z = world.data.site_xpos[world.tcp_site["larm"]][2]
     assert world.part_positions()[0][2] > tcp_z - 0.05 > 1.0, world.part_positions()[0]
@@ -98,10 +108,10 @@ def test_the_fixture_is_the_hazard_a_hooked_part_rides_home_on_the_open_hand():
 def test_a_part_hooked_round_a_finger_is_shaken_off_into_the_tray():
     """Weighed after the release, it hangs; one shake drops it into the tray, the hand weighs
     empty, and the cycle goes on."""
-    world, ops, tare, heard = _hooked(shakes=2)
+    world, ops, closed, carried, heard = _hooked(shakes=2)
     in_tray = world.parts_in_tray("larm").sum() - 1  # part 0 hangs over the tray: not counted
     clock = RobotTime()
-    ops.shake_off(tare, clock)
+    ops.shake_off(closed, carried, clock)
     assert heard.phases == ["shake"]
     assert any("a part hangs on a finger" in e for e in heard.events)
     assert heard.events[-1] == "the open hand is empty after 1 shake(s)"
@@ -115,17 +125,17 @@ def test_a_part_hooked_round_a_finger_is_shaken_off_into_the_tray():
 def test_a_part_that_stays_on_the_hand_is_a_typed_operator_stop():
     """No shake allowed (or none that helps): a typed fault, never the move home with the
     part on the hand."""
-    _, ops, tare, heard = _hooked(shakes=0)
+    _, ops, closed, carried, heard = _hooked(shakes=0)
     with pytest.raises(PartHangsError, match="still hang on the open hand after 0 shake"):
-        ops.shake_off(tare, RobotTime())
+        ops.shake_off(closed, carried, RobotTime())
     assert heard.phases == []
 
 
 def test_an_empty_hand_after_the_release_is_weighed_once_and_left_alone():
-    world, ops, tare, heard = _hooked()
+    world, ops, closed, carried, heard = _hooked()
     world.park_part(0)
     clock = RobotTime()
-    ops.shake_off(tare, clock)
+    ops.shake_off(closed, carried, clock)
     assert heard.phases == [] and heard.events == []
     assert clock.s == pytest.approx(0.25, abs=0.01)  # one reading
 

@@ -3,11 +3,13 @@
 An S-hook can hook round a finger: the fingers open over the tray and it stays on the hand.
 The move home then carries it away, and the next motion drops it wherever the hand is (seen
 in a soak: a cycle counted as delivered while the hook hung on the hand at the observe pose,
-and the part ended on the table). So after opening over the tray, where the picking arm has a
-wrist force sensor, the hand holds still once more and is weighed against the stroke's own
-tare (taken with the open, empty hand at the pre-grasp; both readings are top-down, so
-gravity acts alike on the sensor). A payload of ``LoadConfig.empty_kg`` or more still hangs
-on the hand.
+and the part ended on the table). So at each release into the tray, where the picking arm has
+a wrist force sensor, the hand is weighed just before it opens and again once open, at the
+same pose: what left the hand is the difference, and the rest of what the wrist weighed at
+the lift still hangs on it if it is ``LoadConfig.empty_kg`` or more. Both readings are taken
+at one pose, so gravity loads the sensor alike whatever the hand's tilt (a tare from the
+pre-grasp would not do: after a grasp leaned 15 deg, the hand's own weight alone read as
+173 g against a top-down release).
 
 The shake: the wrist rolls by ``RecoveryConfig.hang_roll`` one way, then the other, then
 back, in place over the tray (a joint move of the last joint only, planned by ruckig within
@@ -60,11 +62,16 @@ def shake_segment(q7: npt.ArrayLike, limits: JointLimits, roll: float,
                   for a, b in zip(points[:-1], points[1:], strict=True)])
 
 
-def still_hanging(tare: npt.ArrayLike, force: npt.ArrayLike, empty_kg: float) -> float | None:
-    """The payload [kg] on the open hand, from the stroke's ``tare`` and the reading ``force``
-    (3,) [N], if it is ``empty_kg`` or more (something hangs on it); else None."""
-    load = payload_kg(tare, force)
-    return load if load >= empty_kg else None
+def still_hanging(closed: npt.ArrayLike, force: npt.ArrayLike, carried_kg: float,
+                  empty_kg: float) -> float | None:
+    """What still hangs on the open hand [kg], if it is ``empty_kg`` or more; else None.
+
+    ``closed`` and ``force`` (3,) [N] are the wrist readings just before the hand opened and
+    now, at the same pose; ``carried_kg`` what the wrist weighed at the lift. What left the
+    hand is their difference; the rest of ``carried_kg`` still hangs on it.
+    """
+    hanging = carried_kg - payload_kg(closed, force)
+    return hanging if hanging >= empty_kg else None
 
 
 def shake_plan(arm: ArmName, segment: Segment) -> PickPlan:

@@ -353,24 +353,30 @@ class CellOps:
         return load
 
     def release(self, pick: PickPlan, clock: RobotTime, before: Sequence[str],
-                after: Sequence[str], *, tare: npt.NDArray[np.float64] | None = None) -> None:
-        """Run the ``before`` phases, open the gripper, run the ``after`` phases. ``tare``
-        (3,) [N], the stroke's empty-hand reading: the open hand is weighed before ``after``,
-        and a part left hanging on it is shaken off where it opened (``shake_off``).
+                after: Sequence[str], *, carried_kg: float | None = None) -> None:
+        """Run the ``before`` phases, open the gripper, run the ``after`` phases.
+
+        ``carried_kg``: what the wrist weighed at the lift [kg]. Then (with a wrist sensor)
+        the hand is weighed just before it opens and again once open, at the same pose, and
+        a part left hanging on it is shaken off there (``shake_off``).
 
         Raises:
             PartHangsError: a part still hangs on the open hand (the arm holds still).
         """
         self.run_phases(pick, before, clock)
+        weigh = carried_kg is not None and self.can_weigh()
+        closed = self._wrench_force(clock) if weigh else None
         self.gripper("open", clock)
-        if tare is not None:
-            self.shake_off(tare, clock)
+        if closed is not None and carried_kg is not None:
+            self.shake_off(closed, carried_kg, clock)
         self.run_phases(pick, after, clock)
 
-    def shake_off(self, tare: npt.NDArray[np.float64], clock: RobotTime) -> None:
-        """Weigh the open hand against ``tare`` (3,) [N]; while a part hangs on it, roll the
-        wrist one way and the other in place (``twin.cell.hanging``). Without a wrist sensor
-        or a load check: nothing.
+    def shake_off(self, closed: npt.NDArray[np.float64], carried_kg: float,
+                  clock: RobotTime) -> None:
+        """Weigh the open hand against ``closed`` (3,) [N], the reading just before it opened
+        at this pose with ``carried_kg`` [kg] in it; while part of that still hangs on it,
+        roll the wrist one way and the other in place (``twin.cell.hanging``). Without a
+        wrist sensor or a load check: nothing.
 
         Raises:
             PartHangsError: it still hangs after ``recovery.hang_shakes`` shakes, or a shake
@@ -381,7 +387,8 @@ class CellOps:
         assert self.cfg.load is not None
         rec, load = self.cfg.recovery, 0.0
         for shakes in range(rec.hang_shakes + 1):
-            hanging = still_hanging(tare, self._wrench_force(clock), self.cfg.load.empty_kg)
+            hanging = still_hanging(closed, self._wrench_force(clock), carried_kg,
+                                    self.cfg.load.empty_kg)
             if hanging is None:
                 if shakes:
                     self.event(f"the open hand is empty after {shakes} shake(s)")

@@ -8,9 +8,16 @@ import numpy as np
 import pytest
 
 from planner.motion.trajectory import arm_limits
-from planner.verify.load import G, payload_kg
+from planner.verify.load import G
 from twin.cell.cycle_config import CycleConfig
-from twin.cell.hanging import PartHangsError, shake_goals, shake_segment, still_hanging
+from twin.cell.hanging import (
+    TILT_MATCH,
+    EmptyHand,
+    PartHangsError,
+    shake_goals,
+    shake_segment,
+    still_hanging,
+)
 from twin.cell.observer import CycleObserverBase
 from twin.cell.ops import RobotTime
 from twin.cell.recovery import RecoveryConfig
@@ -37,17 +44,23 @@ def test_a_shake_rolls_the_wrist_both_ways_and_back_within_its_limits():
     assert np.allclose(seg.q[0], q) and np.allclose(seg.q[-1], q)
 
 
-def test_what_did_not_leave_the_opening_hand_still_hangs_on_it():
-    """The readings just before and after the opening are taken at one pose: their difference
-    left the hand, the rest of what the lift weighed hangs on it (from the empty threshold)."""
-    closed = np.array([0.2, -0.1, -9.0])
-    fell = closed + [0.0, 0.0, 0.058 * G]  # 58 g of the 60 g left the hand: noise
-    assert still_hanging(closed, fell, 0.060, 0.012) is None
-    stayed = closed + [0.0, 0.0, 0.002 * G]  # 2 g left: the hook is still on a finger
-    assert still_hanging(closed, stayed, 0.060, 0.012) == pytest.approx(0.058)
-    tilted = closed @ np.array([[1, 0, 0], [0, np.cos(0.26), -np.sin(0.26)],
-                                [0, np.sin(0.26), np.cos(0.26)]])
-    assert still_hanging(tilted, tilted + [0, 0, 0.06 * G], 0.060, 0.012) is None
+def test_the_open_hand_hangs_only_from_the_empty_threshold_on():
+    tare = np.array([0.2, -0.1, -6.5])
+    assert still_hanging(tare, tare + [0, 0, -0.002 * G], 0.012) is None  # 2 g: sensor noise
+    assert still_hanging(tare, tare + [0, 0, -0.060 * G], 0.012) == pytest.approx(0.060)
+
+
+def test_a_reading_compares_with_the_tare_only_at_the_same_tilt():
+    """The hand's own weight turns with the sensor: 1 deg of tilt alone reads as ~11 g of a
+    0.66 kg hand, so only readings within TILT_MATCH of the tare's axis are compared."""
+    down = np.array([0.0, 0.0, -1.0])
+    empty = EmptyHand(np.array([0.0, 0.0, -0.66 * G]), down)
+    assert empty.tilt_to(down) == pytest.approx(0.0, abs=1e-7)
+    lean = np.array([0.0, np.sin(np.radians(15)), -np.cos(np.radians(15))])
+    assert np.degrees(empty.tilt_to(lean)) == pytest.approx(15.0)
+    assert empty.tilt_to(lean) > TILT_MATCH > empty.tilt_to([0.0, 1e-3, -1.0])
+    turned = 0.66 * G * np.array([0.0, np.sin(np.radians(1)), -np.cos(np.radians(1))])
+    assert 0.010 < still_hanging(empty.force, turned, 0.0) < 0.013  # 1 deg: ~11.5 g
 
 
 @pytest.mark.parametrize(("shakes", "roll"), [(-1, 0.5), (2, 0.0), (2, 2.0), (2, float("nan"))])
@@ -71,8 +84,8 @@ class Heard(CycleObserverBase):
 def _hooked(shakes: int = 2):
     """The twin as a soak left it (``benchmarks/capture_hooked_part.py``): the left hand just
     opened over the tray, part 0 (an S-hook) hooked round a finger, 8 parts in the tray. The
-    cycle's ops, the wrist reading with the part on the hand and its mass, and what the
-    observers heard."""
+    cycle's ops, the open empty hand's reading at this pose, and what the observers
+    heard."""
     kinds = [str(k) for k in HOOKED["kinds"]]
     world = TwinWorld(kinds)
     sizes = (world.model.nq, world.model.nv, world.model.nu)
@@ -88,18 +101,17 @@ def _hooked(shakes: int = 2):
                                                                         hang_shakes=shakes))
     # the readings a release takes: the hand with the part (it hangs on it: its whole weight
     # is on the wrist, as before the opening) and the carried mass from the empty hand
-    snap = world.snapshot()  # the readings hold the arm still: taken, then undone
-    closed = drv.measure_wrench("larm", 0.25).force
+    snap = world.snapshot()  # the reading holds the arm still: taken, then undone
     world.park_part(0)
-    carried = payload_kg(closed, drv.measure_wrench("larm", 0.25).force)
+    empty = EmptyHand(drv.measure_wrench("larm", 0.25).force, ops.hand_axis())
     world.restore(snap)
-    return world, ops, closed, carried, heard
+    return world, ops, empty, heard
 
 
 def test_the_fixture_is_the_hazard_a_hooked_part_rides_home_on_the_open_hand():
     """Without the check, the move home carries the hook up to the observe pose (the soak
     then dropped it on the table on the next motion)."""
-    world, ops, _, _, _ = _hooked()
+    world, ops, _, _ = _hooked()
     ops.go_home()
     tcp_z = world.data.site_xpos[world.tcp_site["larm"]][2]
     assert world.part_positions()[0][2] > tcp_z - 0.05 > 1.0, world.part_positions()[0]
@@ -108,10 +120,10 @@ def test_the_fixture_is_the_hazard_a_hooked_part_rides_home_on_the_open_hand():
 def test_a_part_hooked_round_a_finger_is_shaken_off_into_the_tray():
     """Weighed after the release, it hangs; one shake drops it into the tray, the hand weighs
     empty, and the cycle goes on."""
-    world, ops, closed, carried, heard = _hooked(shakes=2)
+    world, ops, empty, heard = _hooked(shakes=2)
     in_tray = world.parts_in_tray("larm").sum() - 1  # part 0 hangs over the tray: not counted
     clock = RobotTime()
-    ops.shake_off(closed, carried, clock)
+    ops.shake_off(empty, clock)
     assert heard.phases == ["shake"]
     assert any("a part hangs on a finger" in e for e in heard.events)
     assert heard.events[-1] == "the open hand is empty after 1 shake(s)"
@@ -122,20 +134,31 @@ def test_a_part_hooked_round_a_finger_is_shaken_off_into_the_tray():
     assert clock.s > 1.0  # the two readings and the shake are robot time
 
 
+def test_after_a_leaned_grasp_the_open_hand_is_not_weighed():
+    """A tare read at another tilt would weigh the hand's own weight: no check, an event."""
+    _, ops, empty, heard = _hooked()
+    lean = np.array([0.0, np.sin(np.radians(15)), -np.cos(np.radians(15))])
+    clock = RobotTime()
+    ops.shake_off(EmptyHand(empty.force, lean), clock)
+    assert heard.phases == [] and clock.s == 0.0
+    assert heard.events == ["the open hand is not weighed: it is tilted 15.0 deg from where "
+                            "its tare was read"]
+
+
 def test_a_part_that_stays_on_the_hand_is_a_typed_operator_stop():
     """No shake allowed (or none that helps): a typed fault, never the move home with the
     part on the hand."""
-    _, ops, closed, carried, heard = _hooked(shakes=0)
+    _, ops, empty, heard = _hooked(shakes=0)
     with pytest.raises(PartHangsError, match="still hang on the open hand after 0 shake"):
-        ops.shake_off(closed, carried, RobotTime())
+        ops.shake_off(empty, RobotTime())
     assert heard.phases == []
 
 
 def test_an_empty_hand_after_the_release_is_weighed_once_and_left_alone():
-    world, ops, closed, carried, heard = _hooked()
+    world, ops, empty, heard = _hooked()
     world.park_part(0)
     clock = RobotTime()
-    ops.shake_off(closed, carried, clock)
+    ops.shake_off(empty, clock)
     assert heard.phases == [] and heard.events == []
     assert clock.s == pytest.approx(0.25, abs=0.01)  # one reading
 

@@ -4,12 +4,20 @@ An S-hook can hook round a finger: the fingers open over the tray and it stays o
 The move home then carries it away, and the next motion drops it wherever the hand is (seen
 in a soak: a cycle counted as delivered while the hook hung on the hand at the observe pose,
 and the part ended on the table). So at each release into the tray, where the picking arm has
-a wrist force sensor, the hand is weighed just before it opens and again once open, at the
-same pose: what left the hand is the difference, and the rest of what the wrist weighed at
-the lift still hangs on it if it is ``LoadConfig.empty_kg`` or more. Both readings are taken
-at one pose, so gravity loads the sensor alike whatever the hand's tilt (a tare from the
-pre-grasp would not do: after a grasp leaned 15 deg, the hand's own weight alone read as
-173 g against a top-down release).
+a wrist force sensor, the open hand holds still once more (``LoadConfig.window``) and is weighed
+against the stroke's own tare, read with the open, empty hand at the pre-grasp. The two
+readings compare only at one tilt: the hand's own weight (about 0.66 kg in the twin) turns
+with the sensor, and 1 deg of tilt alone reads as about 11 g. So the check runs when the hand
+axis at the release is within ``TILT_MATCH`` of the tare's (every top-down stroke: 0.03 deg
+measured), and is skipped, with an event, after a leaned grasp (a 15 deg lean read as 173 g).
+What the hand weighs from ``LoadConfig.empty_kg`` on hangs on it.
+
+Two other designs were measured and dropped. Weighing the closed hand just before it opens
+and again once open (the difference left the hand) needs no tare, but when the part already
+rests on the tray's floor or heap before the fingers open, nothing leaves the hand and the
+part reads as hanging: 5 false faults in 120 noisy bench cycles. And a wrist roll tried on a
+one-part copy of the captured state showed the hook sliding off by itself within 1.4 s of
+holding still, so the fixture keeps the soak's whole tray.
 
 The shake: the wrist rolls by ``RecoveryConfig.hang_roll`` one way, then the other, then
 back, in place over the tray (a joint move of the last joint only, planned by ruckig within
@@ -21,6 +29,9 @@ shakes: a typed fault (``PartHangsError``), the arm stopped over the tray, for t
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 import numpy.typing as npt
 
@@ -30,6 +41,7 @@ from planner.nextage import ArmName
 from planner.verify.load import payload_kg
 
 WRIST_ROLL = 6  # index of the wrist roll (J5) in a (7,) [torso, J0..J5] configuration
+TILT_MATCH = math.radians(0.5)  # rad; the hand's weight turned by this reads as ~6 g
 ROLL_MARGIN = 0.05  # rad kept from the roll's position limits
 
 
@@ -62,16 +74,30 @@ def shake_segment(q7: npt.ArrayLike, limits: JointLimits, roll: float,
                   for a, b in zip(points[:-1], points[1:], strict=True)])
 
 
-def still_hanging(closed: npt.ArrayLike, force: npt.ArrayLike, carried_kg: float,
-                  empty_kg: float) -> float | None:
-    """What still hangs on the open hand [kg], if it is ``empty_kg`` or more; else None.
+@dataclass(frozen=True, slots=True)
+class EmptyHand:
+    """The wrist's reading of the open, empty hand, and where it was read.
 
-    ``closed`` and ``force`` (3,) [N] are the wrist readings just before the hand opened and
-    now, at the same pose; ``carried_kg`` what the wrist weighed at the lift. What left the
-    hand is their difference; the rest of ``carried_kg`` still hangs on it.
+    Attributes:
+        force: (3,) the wrist force [N] (the stroke's tare at the pre-grasp).
+        axis: (3,) the hand's axis (the TCP's z) in the world at that reading.
     """
-    hanging = carried_kg - payload_kg(closed, force)
-    return hanging if hanging >= empty_kg else None
+
+    force: npt.NDArray[np.float64]
+    axis: npt.NDArray[np.float64]
+
+    def tilt_to(self, axis: npt.ArrayLike) -> float:
+        """The angle [rad] between this reading's hand axis and ``axis`` (3,)."""
+        a, b = np.asarray(self.axis, dtype=np.float64), np.asarray(axis, dtype=np.float64)
+        cos = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+        return math.acos(min(1.0, max(-1.0, cos)))
+
+
+def still_hanging(empty: npt.ArrayLike, force: npt.ArrayLike, empty_kg: float) -> float | None:
+    """What hangs on the open hand [kg], from the empty hand's reading ``empty`` and the
+    reading ``force`` (3,) [N] at the same tilt, if it is ``empty_kg`` or more; else None."""
+    load = payload_kg(empty, force)
+    return load if load >= empty_kg else None
 
 
 def shake_plan(arm: ArmName, segment: Segment) -> PickPlan:

@@ -9,6 +9,7 @@ it the same way whatever the strategy.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -23,12 +24,14 @@ from planner.errors import PlanningError, UnreachableError
 from planner.grasp.grasps import PlanResult
 from planner.grasp.methods import GraspMethod, grasp_method
 from planner.motion.pick import PickPlan, plan_pick
-from planner.motion.place import with_place
+from planner.motion.place import with_place, world_tcp
 from planner.motion.trajectory import Segment, arm_limits, plan_segment, rebase, split_groups
 from planner.types import DepthFrame, Transform
 from planner.verify.load import LoadReading, judge_load, payload_kg
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.hanging import (
+    TILT_MATCH,
+    EmptyHand,
     PartHangsError,
     describe_hanging,
     shake_plan,
@@ -99,12 +102,21 @@ class Grasped:
         load: the wrist load check at the top of the lift (None when not weighed).
         tare: (3,) the wrist force [N] with the open hand at the pre-grasp (None when not
             weighed): a later ``CellOps.weigh`` compares against it.
+        tare_axis: (3,) the hand's axis (the TCP's z) in the world where ``tare`` was read:
+            a reading compares with the tare only at the same tilt (``twin.cell.hanging``).
     """
 
     closed: GripperState
     verdict: LiftVerdict | None
     load: LoadReading | None
     tare: npt.NDArray[np.float64] | None
+    tare_axis: npt.NDArray[np.float64] | None = None
+
+    def empty_hand(self) -> EmptyHand | None:
+        """The open, empty hand's reading of this stroke (None when it was not weighed)."""
+        if self.tare is None or self.tare_axis is None:
+            return None
+        return EmptyHand(self.tare, self.tare_axis)
 
 
 class CellOps:
@@ -330,6 +342,7 @@ class CellOps:
         self.gripper("open", clock)
         self.run_phases(pick, ("approach",), clock)
         tare = self._wrench_force(clock) if weigh else None
+        axis = self.hand_axis() if weigh else None
         if judged:
             self.judge.before_pick()
         self.run_phases(pick, ("descend",), clock)
@@ -337,11 +350,11 @@ class CellOps:
         self.run_phases(pick, ("lift",), clock)
         load = self.weigh(tare, clock, measured_gap(closed)) if tare is not None else None
         if not judged:
-            return Grasped(closed, None, load, tare)
+            return Grasped(closed, None, load, tare, axis)
         verdict = self.judge.after_lift(self.cfg.arm, closed.width)
         for o in self.observers:
             o.on_verdict(verdict, closed.width)
-        return Grasped(closed, verdict, load, tare)
+        return Grasped(closed, verdict, load, tare, axis)
 
     def weigh(self, tare: npt.NDArray[np.float64], clock: RobotTime,
               gap: float | None = None) -> LoadReading:
@@ -353,30 +366,29 @@ class CellOps:
         return load
 
     def release(self, pick: PickPlan, clock: RobotTime, before: Sequence[str],
-                after: Sequence[str], *, carried_kg: float | None = None) -> None:
-        """Run the ``before`` phases, open the gripper, run the ``after`` phases.
-
-        ``carried_kg``: what the wrist weighed at the lift [kg]. Then (with a wrist sensor)
-        the hand is weighed just before it opens and again once open, at the same pose, and
-        a part left hanging on it is shaken off there (``shake_off``).
+                after: Sequence[str], *, empty: EmptyHand | None = None) -> None:
+        """Run the ``before`` phases, open the gripper, run the ``after`` phases. ``empty``
+        (the stroke's open, empty hand): the open hand is weighed against it before
+        ``after``, and a part left hanging on it is shaken off there (``shake_off``).
 
         Raises:
             PartHangsError: a part still hangs on the open hand (the arm holds still).
         """
         self.run_phases(pick, before, clock)
-        weigh = carried_kg is not None and self.can_weigh()
-        closed = self._wrench_force(clock) if weigh else None
         self.gripper("open", clock)
-        if closed is not None and carried_kg is not None:
-            self.shake_off(closed, carried_kg, clock)
+        if empty is not None:
+            self.shake_off(empty, clock)
         self.run_phases(pick, after, clock)
 
-    def shake_off(self, closed: npt.NDArray[np.float64], carried_kg: float,
-                  clock: RobotTime) -> None:
-        """Weigh the open hand against ``closed`` (3,) [N], the reading just before it opened
-        at this pose with ``carried_kg`` [kg] in it; while part of that still hangs on it,
-        roll the wrist one way and the other in place (``twin.cell.hanging``). Without a
-        wrist sensor or a load check: nothing.
+    def hand_axis(self) -> npt.NDArray[np.float64]:
+        """(3,) the picking hand's axis (the TCP's z) in the world, from the measured joints."""
+        q = arm_q7(self.driver.read_joints(), self.cfg.arm)
+        return world_tcp(self.cfg.arm, q)[:3, 2].copy()
+
+    def shake_off(self, empty: EmptyHand, clock: RobotTime) -> None:
+        """Weigh the open hand against ``empty``; while a part hangs on it, roll the wrist one
+        way and the other in place (``twin.cell.hanging``). Without a wrist sensor or a load
+        check, or at another tilt than ``empty``'s: nothing (the event says why).
 
         Raises:
             PartHangsError: it still hangs after ``recovery.hang_shakes`` shakes, or a shake
@@ -385,9 +397,14 @@ class CellOps:
         if not self.can_weigh():
             return
         assert self.cfg.load is not None
+        tilt = empty.tilt_to(self.hand_axis())
+        if tilt > TILT_MATCH:
+            self.event(f"the open hand is not weighed: it is tilted {math.degrees(tilt):.1f} "
+                       f"deg from where its tare was read")
+            return
         rec, load = self.cfg.recovery, 0.0
         for shakes in range(rec.hang_shakes + 1):
-            hanging = still_hanging(closed, self._wrench_force(clock), carried_kg,
+            hanging = still_hanging(empty.force, self._wrench_force(clock),
                                     self.cfg.load.empty_kg)
             if hanging is None:
                 if shakes:

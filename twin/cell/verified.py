@@ -285,7 +285,7 @@ class VerifiedCycle:
             return False
         self._recover(Recovery("deliver", "the wrist weighed surely one part: to the tray"))
         self.ops.release(plan, self.clock, ("transfer",), ("rise", "retreat"),
-                         carried_kg=grasped.load.payload)
+                         empty=grasped.empty_hand())
         return True
 
     def _drop_back(self, pick: PickPlan, verdict: Verdict) -> None:
@@ -322,9 +322,8 @@ class VerifiedCycle:
             self._set_back()
             return
         # into the tray, the open hand is weighed: a part hooked round a finger is shaken off
-        carried = grasped.load.payload if into_tray and grasped.load is not None else None
         self.ops.release(pick, self.clock, ("raise", "transfer"), ("rise", "retreat"),
-                         carried_kg=carried)
+                         empty=grasped.empty_hand() if into_tray else None)
 
     def _set_back(self) -> None:
         """Lower the hand straight down from where it is to the lay-down's release height

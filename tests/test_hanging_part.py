@@ -99,8 +99,7 @@ def _hooked(shakes: int = 2):
     ops = twin_cycle(world, drv, "graspability", "larm", verify=True, observers=[heard]).ops
     ops.cfg = dataclasses.replace(ops.cfg, recovery=dataclasses.replace(ops.cfg.recovery,
                                                                         hang_shakes=shakes))
-    # the readings a release takes: the hand with the part (it hangs on it: its whole weight
-    # is on the wrist, as before the opening) and the carried mass from the empty hand
+    # the stroke's tare stands in as the open, empty hand read at this very pose
     snap = world.snapshot()  # the reading holds the arm still: taken, then undone
     world.park_part(0)
     empty = EmptyHand(drv.measure_wrench("larm", 0.25).force, ops.hand_axis())
@@ -131,7 +130,7 @@ def test_a_part_hooked_round_a_finger_is_shaken_off_into_the_tray():
     tcp_z = world.data.site_xpos[world.tcp_site["larm"]][2]
     assert world.part_positions()[0][2] < min(tcp_z - 0.1, world.layout.trays["larm"].rim_z + 0.02)
     assert world.parts_in_tray("larm")[0] and world.parts_in_tray("larm").sum() >= in_tray + 1
-    assert clock.s > 1.0  # the two readings and the shake are robot time
+    assert clock.s > 1.0  # the readings before and after the shake, and the shake itself
 
 
 def test_after_a_leaned_grasp_the_open_hand_is_not_weighed():

@@ -15,9 +15,9 @@ What the hand weighs from ``LoadConfig.empty_kg`` on hangs on it.
 Two other designs were measured and dropped. Weighing the closed hand just before it opens
 and again once open (the difference left the hand) needs no tare, but when the part already
 rests on the tray's floor or heap before the fingers open, nothing leaves the hand and the
-part reads as hanging: 5 false faults in 120 noisy bench cycles. And a wrist roll tried on a
-one-part copy of the captured state showed the hook sliding off by itself within 1.4 s of
-holding still, so the fixture keeps the soak's whole tray.
+part reads as hanging: 5 faults in 120 noisy bench cycles, the two traced false. And on a
+one-part copy of the captured state the hook slid off by itself within 1.4 s of holding
+still, so the fixture keeps the soak's whole tray.
 
 The shake: the wrist rolls by ``RecoveryConfig.hang_roll`` one way, then the other, then
 back, in place over the tray (a joint move of the last joint only, planned by ruckig within

@@ -266,11 +266,16 @@ class CellOps:
                 continue
             segment = self._replanned(pick, phase, segment, q_now, gap, settles)
             break
+        return duration + self._run(segment, phase)
+
+    def _run(self, segment: Segment, name: str) -> float:
+        """Execute the 7-DoF ``segment`` as the picking arm's group trajectories and tell the
+        observers it ran as ``name``; robot time [s]."""
         planned = split_groups(segment, self.cfg.arm)
         report = self.driver.execute(list(planned.values()))
         for o in self.observers:
-            o.on_executed(phase, planned, report)
-        return duration + report.duration
+            o.on_executed(name, planned, report)
+        return report.duration
 
     def _replanned(self, pick: PickPlan, phase: str, segment: Segment,
                    q_now: npt.NDArray[np.float64], gap: float, settles: int) -> Segment:
@@ -303,11 +308,7 @@ class CellOps:
         14.7 mrad of torso before a lay-down), which the driver refuses.
         """
         segment = plan_segment(q_now, q_start, self.limits, speed_scale=self.cfg.speed_scale)
-        planned = split_groups(segment, self.cfg.arm)
-        report = self.driver.execute(list(planned.values()))
-        for o in self.observers:
-            o.on_executed("settle", planned, report)
-        return report.duration
+        return self._run(segment, "settle")
 
     def gripper(self, command: GripperCommand, clock: RobotTime) -> GripperState:
         """Open or close the picking arm's gripper, counting the stroke's duration on
@@ -421,11 +422,7 @@ class CellOps:
             except (UnreachableError, PlanningError) as e:
                 raise PartHangsError(f"{load * 1e3:.0f} g hang on the open hand and the wrist "
                                      f"cannot shake them off ({e}): take the part off") from e
-            planned = split_groups(segment, self.cfg.arm)
-            report = self.driver.execute(list(planned.values()))
-            clock.add(report.duration)
-            for o in self.observers:
-                o.on_executed("shake", planned, report)
+            clock.add(self._run(segment, "shake"))
         raise PartHangsError(f"{load * 1e3:.0f} g still hang on the open hand after "
                              f"{rec.hang_shakes} shake(s): take the part off the hand")
 
@@ -436,11 +433,7 @@ class CellOps:
                                self.limits, speed_scale=self.cfg.speed_scale)
         clock = RobotTime()
         self.gripper("open", clock)
-        planned = split_groups(segment, self.cfg.arm)
-        report = self.driver.execute(list(planned.values()))
-        for o in self.observers:
-            o.on_executed("home", planned, report)
-        return clock.s + report.duration
+        return clock.s + self._run(segment, "home")
 
     def stop_safely(self) -> None:
         """Stop the robot after a fault; a failing stop is logged, not raised."""

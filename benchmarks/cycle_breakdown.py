@@ -2,7 +2,8 @@
 split by the cycle's outcome, for verified (camera-checked) and unverified cycles.
 
 Run: python benchmarks/cycle_breakdown.py [--seeds 80000:80003] [--cycles 8]
-                                          [--methods graspability topology] [--modes verify plain]
+                                          [--methods graspability topology-rerank ...]
+                                          [--modes verify plain]
                                           [--noise] [--physics-jitter] [--out DIR]
 
 Every (seed, method, mode) starts from the same fresh held-out pile and repours a fresh one
@@ -43,6 +44,7 @@ import numpy as np  # noqa: E402
 
 from drivers.base import ExecutionReport, GripperState  # noqa: E402
 from planner.grasp.grasps import PlanResult  # noqa: E402
+from planner.grasp.methods import METHODS  # noqa: E402
 from planner.motion.pick import PickPlan  # noqa: E402
 from planner.nextage import GROUPS, JOINT_NAMES, ArmName  # noqa: E402
 from planner.types import DepthFrame, JointGroup, JointTrajectory  # noqa: E402
@@ -226,8 +228,10 @@ class PhaseClock(CycleObserverBase):
             self._close("observe", "plan")
 
     def on_event(self, text: str) -> None:
-        """Only the reasons that explain a failed clearing or re-pick go to the trail."""
-        if "no reachable grasp" in text or text.startswith("re-pick"):
+        """Only the reasons that explain a failed clearing or re-pick, and what a shake over
+        the bin made of a clump, go to the trail."""
+        if ("no reachable grasp" in text or text.startswith("re-pick")
+                or text.startswith("load check after shake")):
             assert self.record is not None
             self.record.trail.append(text)
 
@@ -408,7 +412,7 @@ def main() -> None:
                     help="pile seeds A:B (default 80000:80003, held out)")
     ap.add_argument("--cycles", type=int, default=8, help="cycles per pile (default 8)")
     ap.add_argument("--methods", nargs="+", default=["graspability"],
-                    choices=["graspability", "topology"])
+                    choices=sorted(METHODS))
     ap.add_argument("--modes", nargs="+", default=["verify", "plain"],
                     choices=["verify", "plain"])
     ap.add_argument("--noise", action="store_true", help="sensor noise on the depth frames")

@@ -14,6 +14,13 @@ def test_max_failures_must_be_positive(value, capsys):
     assert e.value.code == 2 and "max-failures" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("value", ["-1", "two", "1.5"])
+def test_clump_shakes_must_be_a_count(value, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["pick", "--clump-shakes", value])
+    assert e.value.code == 2 and "clump-shakes" in capsys.readouterr().err
+
+
 def test_a_model_for_a_method_that_does_not_use_one_is_refused(tmp_path, caplog):
     model = tmp_path / "model.pt"
     model.write_bytes(b"\0")

@@ -67,21 +67,31 @@ def test_a_multi_pick_is_counted_put_back_and_only_one_part_delivered(scripted, 
         assert np.all(np.array(goal["max_velocity"]) <= vmax * (1 + 1e-6) + 1e-9), goal["id"]
 
 
-@pytest.mark.parametrize(("grams", "outcome", "closes"), [
-    (50.0, "success_after_retry", 4),  # "one" but not surely (two C weigh as much): camera
-    (110.0, "returned_to_bin", 3)])  # "several" at every lift: dropped back, nothing laid
+@pytest.mark.parametrize(("grams", "outcome", "closes", "clump_shakes", "shakes"), [
+    (50.0, "success_after_retry", 4, 1, 0),  # "one" but not surely (two C weigh as much): camera
+    (110.0, "returned_to_bin", 3, 0, 0),  # "several" at every lift: dropped back, nothing laid
+    # with --clump-shakes 1: shaken over the bin once, still several, dropped back
+    (110.0, "returned_to_bin", 3, 1, 3)])
 def test_the_wrist_load_check_runs_on_the_real_driver(scripted, tmp_path, grams, outcome,
-                                                      closes):
+                                                      closes, clump_shakes, shakes):
     with LoopbackRosbridge(time_scale=20.0, wrench_topics={"larm": "/lhsensor"}) as server:
         server.payload["larm"] = grams / 1e3
         rc = main(["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port",
                    str(server.port), "--camera-dir", str(scripted), "--logs", str(tmp_path),
                    "--gripper-settle", "0.02", "--state-max-age", "2.0",
-                   "--wrench-topic", "larm=/lhsensor",
+                   "--wrench-topic", "larm=/lhsensor", "--clump-shakes", str(clump_shakes),
                    "--i-understand-this-moves-a-real-robot", "--cycles", "1"])
         dio = list(server.dio)
+        goals = list(server.goals)
     assert rc == 0
     (run,) = tmp_path.iterdir()
     (cycle,) = json.loads((run / "summary.json").read_text())["cycles"]
     assert cycle["outcome"] == outcome, cycle
     assert sum(1 for cmd in dio if cmd == ([0, 0, 0x40, 0], [0, 0, 0xC0, 0])) == closes, dio
+    # a shake is the one arm goal that ends where it began, turning the wrist roll only
+    shaken = [g for g in goals if g["group"] == "larm"
+              and np.allclose(g["final"], g["q_start"], atol=1e-4)]
+    assert len(shaken) == shakes, [g["id"] for g in goals]
+    for g in shaken:
+        assert g["names"][-1] == "LARM_JOINT5" and g["duration"] > 0.5
+        assert max(g["max_velocity"][:-1]) < 1e-9 < g["max_velocity"][-1], g

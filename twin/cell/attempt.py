@@ -20,7 +20,8 @@ class Attempt:
         result: the plan it came from.
         verdict: the cell's verdict ("none", "one", "several"): the camera check's of the
             staging spot, or the wrist load check's (or the finger gap's "none") when the lift
-            already decided.
+            already decided; "several" when the lift weighed several, even if a shake over
+            the bin then left one part in the hand (the grasp itself dragged a neighbour).
         judge_n_lifted: the lift judge's count (twin: the oracle), None if unknown.
     """
 

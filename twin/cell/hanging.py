@@ -41,6 +41,7 @@ from planner.nextage import ArmName
 from planner.verify.load import payload_kg
 
 WRIST_ROLL = 6  # index of the wrist roll (J5) in a (7,) [torso, J0..J5] configuration
+WRIST_PITCH = 5  # index of the wrist pitch (J4): turning it swings the hand and what hangs
 TILT_MATCH = math.radians(0.5)  # rad; the hand's weight turned by this reads as ~6 g
 ROLL_MARGIN = 0.05  # rad kept from the roll's position limits
 
@@ -49,27 +50,28 @@ class PartHangsError(RuntimeError):
     """A part still hangs on the open hand after the allowed shakes: an operator stop."""
 
 
-def shake_goals(q7: npt.ArrayLike, limits: JointLimits, roll: float
+def shake_goals(q7: npt.ArrayLike, limits: JointLimits, roll: float, joint: int = WRIST_ROLL
                 ) -> list[npt.NDArray[np.float64]]:
-    """The (7,) [rad] goals of one shake from ``q7``: the wrist rolled ``+roll``, ``-roll``,
-    then back to ``q7``; each roll is clipped to ``ROLL_MARGIN`` inside the joint's limits
-    (a roll near a limit turns less that way, never past it)."""
+    """The (7,) [rad] goals of one shake from ``q7``: the wrist joint ``joint`` (an index of
+    ``q7``; the roll by default, ``WRIST_PITCH`` swings what hangs) turned ``+roll``,
+    ``-roll``, then back to ``q7``; each turn is clipped to ``ROLL_MARGIN`` inside the
+    joint's limits (a turn near a limit goes less far that way, never past it)."""
     q = np.asarray(q7, dtype=np.float64)
-    lo = float(limits.lower[WRIST_ROLL]) + ROLL_MARGIN
-    hi = float(limits.upper[WRIST_ROLL]) - ROLL_MARGIN
+    lo = float(limits.lower[joint]) + ROLL_MARGIN
+    hi = float(limits.upper[joint]) - ROLL_MARGIN
     goals = []
     for step in (roll, -roll):
         g = q.copy()
-        g[WRIST_ROLL] = min(max(q[WRIST_ROLL] + step, lo), hi)
+        g[joint] = min(max(q[joint] + step, lo), hi)
         goals.append(g)
     goals.append(q.copy())
     return goals
 
 
 def shake_segment(q7: npt.ArrayLike, limits: JointLimits, roll: float,
-                  speed_scale: float = 1.0) -> Segment:
+                  speed_scale: float = 1.0, joint: int = WRIST_ROLL) -> Segment:
     """One shake from ``q7`` (7,) [rad] as a single rest-to-rest-to-rest segment (ruckig)."""
-    points = [np.asarray(q7, dtype=np.float64), *shake_goals(q7, limits, roll)]
+    points = [np.asarray(q7, dtype=np.float64), *shake_goals(q7, limits, roll, joint)]
     return chain([plan_segment(a, b, limits, speed_scale=speed_scale)
                   for a, b in zip(points[:-1], points[1:], strict=True)])
 

@@ -31,6 +31,7 @@ from planner.verify.load import LoadReading, judge_load, payload_kg
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.hanging import (
     TILT_MATCH,
+    WRIST_ROLL,
     EmptyHand,
     PartHangsError,
     describe_hanging,
@@ -415,16 +416,27 @@ class CellOps:
             self.event(describe_hanging(load, shakes))
             if shakes == rec.hang_shakes:
                 break
-            q = arm_q7(self.driver.read_joints(), self.cfg.arm)
             try:
-                segment = shake_segment(q, self.limits, rec.hang_roll, self.cfg.speed_scale)
-                self.check_motion(shake_plan(self.cfg.arm, segment))
+                self.shake(rec.hang_roll, clock)
             except (UnreachableError, PlanningError) as e:
                 raise PartHangsError(f"{load * 1e3:.0f} g hang on the open hand and the wrist "
                                      f"cannot shake them off ({e}): take the part off") from e
-            clock.add(self._run(segment, "shake"))
         raise PartHangsError(f"{load * 1e3:.0f} g still hang on the open hand after "
                              f"{rec.hang_shakes} shake(s): take the part off the hand")
+
+    def shake(self, roll: float, clock: RobotTime, joint: int = WRIST_ROLL) -> None:
+        """Turn the wrist joint ``joint`` (an index of the arm's (7,) configuration; the roll
+        by default) ``roll`` [rad] one way, the other and back, from the measured joints
+        (``twin.cell.hanging.shake_segment``; planned, checked, executed).
+
+        Raises:
+            UnreachableError, PlanningError: the shake cannot be planned, or the motion check
+                vetoes it (nothing moved).
+        """
+        q = arm_q7(self.driver.read_joints(), self.cfg.arm)
+        segment = shake_segment(q, self.limits, roll, self.cfg.speed_scale, joint)
+        self.check_motion(shake_plan(self.cfg.arm, segment))
+        clock.add(self._run(segment, "shake"))
 
     def go_home(self) -> float:
         """Open the hand and move straight back to the observe pose; robot time [s] (the

@@ -38,6 +38,7 @@ from twin.cell.observer import CycleObserver, CycleObserverBase
 from twin.cell.ops import Ranker
 from twin.cell.outcome import CycleResult
 from twin.cell.poses import drop_pose, observe_pose, observe_pose_full, staging_config
+from twin.cell.recovery import RecoveryConfig
 from twin.cell.run import RunReport, RunSummary, move_to, new_run_dir, run_picks, write_summary
 from twin.cell.run_config import REAL_SPEED_SCALE, PickRunConfig, RealCellConfig
 from twin.cell.start_check import StartChecked, cell_geometry, checked_areas
@@ -182,7 +183,8 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
             driver, WidthJudge(),
             CycleConfig(method=cfg.method, arm=cfg.arm, speed_scale=real.speed_scale,
                         planner=preset(cfg.preset), staging=staging_config(cfg.arm, cfg.layout),
-                        layout=cfg.layout, load=load_config(cfg)),
+                        layout=cfg.layout, load=load_config(cfg),
+                        recovery=RecoveryConfig(clump_shakes=cfg.clump_shakes)),
             observe_pose(cfg.arm, cfg.layout), drop_pose(cfg.arm, cfg.layout),
             strategy=strategy_for(cfg.verify), ranker=ranker, motion_check=check,
             observers=(recorder, OutcomeLog(), *attempts, *observers))

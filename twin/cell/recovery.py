@@ -69,6 +69,14 @@ class RecoveryConfig:
             after the release (``twin.cell.hanging``; needs a wrist force sensor); 0 = end
             the cycle as a fault at once.
         hang_roll: the wrist roll of a shake, each way [rad].
+        clump_shakes: wrist shakes at the top of a bin lift that weighs more than one part
+            (a neighbour hooked on the grasped part), over the bin, before the load is let
+            go back into it: what falls off falls back where it came from, and a hand that
+            then weighs one part goes on as a single; 0 (default; measured, it did not pay
+            in the twin) = open over the bin at once.
+        clump_roll: the wrist turn of such a shake, each way [rad].
+        clump_joint: the wrist joint such a shake turns: "roll" (J5, about the hand's
+            axis) or "pitch" (J4, which swings the hand and what hangs from it).
     """
 
     max_tries: int = 3
@@ -82,6 +90,9 @@ class RecoveryConfig:
                                      math.radians(30), -math.radians(30))
     hang_shakes: int = 2
     hang_roll: float = 0.5
+    clump_shakes: int = 0  # off: in the twin it did not pay (docs/verify.md 3b)
+    clump_roll: float = 0.5
+    clump_joint: Literal["roll", "pitch"] = "roll"
 
     def __post_init__(self) -> None:
         if self.max_tries < 1 or self.fresh_frame_after < 1 or self.repick_attempts < 1:
@@ -93,10 +104,13 @@ class RecoveryConfig:
                 not abs(a) < math.pi / 2 for a in self.spot_leans):
             raise ValueError("spot_candidates >= 1 and at least one lean, each within "
                              "(-90, 90) deg, required")
-        if self.hang_shakes < 0 or not (math.isfinite(self.hang_roll)
-                                        and 0 < self.hang_roll <= math.pi / 2):
-            raise ValueError(f"hang_shakes >= 0 and 0 < hang_roll <= pi/2 rad required, got "
-                             f"{self.hang_shakes} and {self.hang_roll}")
+        for name in ("hang", "clump"):
+            shakes, roll = getattr(self, f"{name}_shakes"), getattr(self, f"{name}_roll")
+            if shakes < 0 or not (math.isfinite(roll) and 0 < roll <= math.pi / 2):
+                raise ValueError(f"{name}_shakes >= 0 and 0 < {name}_roll <= pi/2 rad "
+                                 f"required, got {shakes} and {roll}")
+        if self.clump_joint not in ("roll", "pitch"):
+            raise ValueError(f"clump_joint must be roll or pitch, got {self.clump_joint!r}")
 
 
 @dataclass(frozen=True, slots=True)

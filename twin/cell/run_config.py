@@ -64,6 +64,8 @@ class PickRunConfig:
         physics_jitter: perturb the twin's physics, drawn from the pile seed (sim only).
         load_check: verified picks weigh each lift with the wrist force sensor and drop a
             load of nothing or of more than one part back at once (needs a sensor on the arm).
+        clump_shakes: with the load check, wrist shakes over the bin for a lift that weighs
+            more than one part before it is dropped back (``RecoveryConfig.clump_shakes``).
         real: real-cell settings (``driver == "nextage"`` only).
         layout: the cell (``--cell FILE``; default: the shipped ``config/cell.toml``).
     """
@@ -83,6 +85,7 @@ class PickRunConfig:
     verify: bool = DEFAULT_VERIFY
     physics_jitter: bool = False
     load_check: bool = True
+    clump_shakes: int = 0
     real: RealCellConfig = field(default_factory=RealCellConfig)
     layout: CellLayout = field(default_factory=default_cell_layout)
 
@@ -93,5 +96,7 @@ class PickRunConfig:
             raise ValueError(f"preset must be one of {PRESET_NAMES}, got {self.preset!r}")
         if self.arm not in ("larm", "rarm"):
             raise ValueError(f"arm must be larm or rarm, got {self.arm!r}")
+        if self.clump_shakes < 0:
+            raise ValueError(f"--clump-shakes must be >= 0, got {self.clump_shakes}")
         if self.physics_jitter and self.driver != "sim":
             raise ValueError("--physics-jitter perturbs the twin's physics: --driver sim only")

@@ -12,6 +12,7 @@ from twin.cell.driver_factories import sim_driver
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
 from twin.cell.poses import observe_pose_full
+from twin.cell.recovery import RecoveryConfig
 from twin.cell.run import (
     RunReport,
     RunSummary,
@@ -64,7 +65,8 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
                     else ())  # what `twin learn` learns from
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
                            rerank=ranker, observers=(recorder, *attempts, *observers),
-                           verify=cfg.verify, load_check=cfg.load_check)
+                           verify=cfg.verify, load_check=cfg.load_check,
+                           recovery=RecoveryConfig(clump_shakes=cfg.clump_shakes))
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
     write_summary(run_dir, summary, driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict(),

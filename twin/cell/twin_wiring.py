@@ -24,6 +24,7 @@ from twin.cell.judges import LiftVerdict
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
 from twin.cell.poses import drop_pose, observe_pose, staging_config
+from twin.cell.recovery import RecoveryConfig
 from twin.cell.strategy import strategy_for
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.oracle import lift_report
@@ -76,7 +77,8 @@ def staging_for_parts(cfg: VerifyConfig, shapes: Sequence[PartShape]) -> VerifyC
 def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "larm", *,
                verify: bool, planner: PlannerConfig | None = None,
                rerank: Ranker | None = None, observers: Sequence[CycleObserver] = (),
-               layout: CellLayout | None = None, load_check: bool = True) -> PickCycle:
+               layout: CellLayout | None = None, load_check: bool = True,
+               recovery: RecoveryConfig | None = None) -> PickCycle:
     """The twin's pick cycle for grasp method ``method`` (``planner.grasp.methods``).
 
     The oracle judges every lift, the twin collision-checks every planned motion, and
@@ -87,6 +89,7 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
     cell's geometry is the twin's own layout (``layout``, if given, must be that one).
     ``load_check``: verified picks weigh each lift with the wrist force sensor, against the
     nominal masses of the twin's part kinds (their definitions, not the perturbed physics).
+    ``recovery``: what a verified cycle does when a check fails (default ``RecoveryConfig()``).
     """
     if layout is not None and layout != world.layout:
         raise ValueError("twin_cycle: the layout differs from the one the twin was built from")
@@ -99,7 +102,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
                                                 world.cell.part_shapes), layout=layout,
                       load=LoadConfig(part_masses=world.nominal_part_masses(),
                                       part_widths=world.nominal_part_widths())
-                      if verify and load_check else None)
+                      if verify and load_check else None,
+                      recovery=recovery or RecoveryConfig())
     return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),
                      drop_pose(side, layout), strategy=strategy_for(verify), ranker=rerank,
                      motion_check=CellCollisionChecker(world).check, observers=observers)

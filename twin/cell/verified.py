@@ -6,8 +6,11 @@ The sequence of one cycle (the ``VerifiedPicking`` strategy):
 1. Plan on the bin frame; take the first reachable candidate outside the neighbourhoods that
    already failed on this frame.
 2. Pick it. At the top of the lift the wrist load check (if the arm has a force sensor) and
-   the finger gap may already tell "nothing" or "more than one": the hand then opens over the
-   bin at once and the policy goes on from there (no transfer, nothing to clear). Else
+   the finger gap may already tell "nothing" or "more than one". More than one, with
+   ``RecoveryConfig.clump_shakes`` (off by default): the wrist shakes over the bin and the
+   hand is weighed again, and one part left in the hand goes on as a single. "Nothing", or
+   still more than one: the hand opens over the bin at once and the policy goes on from
+   there (no transfer, nothing to clear). Else
    lay what came up on the staging spot (a free, flat table area in the bin
    camera's view), then go home, out of the view.
 3. Capture and count with ``planner.verify`` (the frame before the lay-down is the reference;
@@ -50,7 +53,7 @@ from planner.verify.free_spot import free_spot
 from planner.verify.staging import staging_view
 from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
-from twin.cell.hanging import PartHangsError
+from twin.cell.hanging import WRIST_PITCH, WRIST_ROLL, PartHangsError
 from twin.cell.joints import arm_q7
 from twin.cell.ops import CellOps, Grasped, RobotTime, measured_gap
 from twin.cell.outcome import EMPTY_WIDTH, CycleResult, Outcome, cycle_result
@@ -89,6 +92,13 @@ def early_verdict(grasped: Grasped) -> Verdict | None:
     return None
 
 
+def attempt_verdict(lifted_several: bool, verdict: Verdict | None) -> Verdict:
+    """The verdict an attempt record gives its grasp: "several" when its lift weighed
+    several (it dragged a neighbour), whatever a shake over the bin then left in the hand;
+    else the camera's or the load's ``verdict``, "one" when the load delivered it."""
+    return "several" if lifted_several else verdict or "one"
+
+
 class VerifiedPicking:
     """``PickStrategy``: every pick is counted at the staging spot, then recovered."""
 
@@ -117,6 +127,7 @@ class VerifiedCycle:
         self.ops = ops
         self.verify = ops.cfg.staging
         self.recovery = ops.cfg.recovery
+        self.lifted_several = False  # the last bin lift weighed several (before any shake)
         self.clock = RobotTime()
         self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
         self.n_lifted: int | None = None  # the lift judge's count of the last lift
@@ -244,6 +255,9 @@ class VerifiedCycle:
         grasped = self.ops.grasp(pick, self.clock, weighed=True)
         assert grasped.verdict is not None
         self.n_lifted = grasped.verdict.n_lifted
+        self.lifted_several = early_verdict(grasped) == "several"
+        if self.lifted_several:
+            grasped = self._shake_clump(grasped)
         early = early_verdict(grasped)
         if early is not None:
             self._drop_back(pick, early)
@@ -254,6 +268,30 @@ class VerifiedCycle:
         # the transfer ends with the straight lowering
         self.ops.release(pick, self.clock, ("transfer",), ("rise", "retreat"))
         return None
+
+    def _shake_clump(self, grasped: Grasped) -> Grasped:
+        """A bin lift that weighs more than one part: shake the wrist in place over the bin
+        (``RecoveryConfig.clump_shakes``) and weigh again after each shake. What falls off
+        falls back into the bin, where it came from; ``grasped`` with the last reading is
+        returned, and the caller goes on by it (one part: as a single; none or still
+        several: the hand opens over the bin, as without the shake). Not tried when the
+        fingers stopped fully open (nothing between them) or a shake cannot be planned."""
+        rec = self.recovery
+        if not rec.clump_shakes or grasped.tare is None or fingers_blocked_open(grasped):
+            return grasped
+        for shake in range(1, rec.clump_shakes + 1):
+            try:
+                self.ops.shake(rec.clump_roll, self.clock,
+                               WRIST_PITCH if rec.clump_joint == "pitch" else WRIST_ROLL)
+            except (UnreachableError, PlanningError) as e:
+                self.ops.event(f"load check: several, and the wrist cannot shake ({e})")
+                return grasped
+            load = self.ops.weigh(grasped.tare, self.clock, measured_gap(grasped.closed))
+            grasped = dataclasses.replace(grasped, load=load)
+            self.ops.event(f"load check after shake {shake} over the bin: {load.verdict}")
+            if load.verdict != "several":
+                break
+        return grasped
 
     def _deliver_by_load(self, grasped: Grasped) -> bool:
         """Take a load that weighs surely one part, at the top of the lift and again high over
@@ -475,7 +513,8 @@ class VerifiedCycle:
                     # the cell's own verdict of this grasp (camera or load, never the oracle)
                     attempt = Attempt(cycle=cycle, attempt=state.tries, rank=chosen[0],
                                       grasp=chosen[1], result=result,
-                                      verdict=obs.verdict or "one",
+                                      verdict=attempt_verdict(self.lifted_several,
+                                                              obs.verdict),
                                       judge_n_lifted=self.n_lifted)
                     for o in ops.observers:
                         o.on_attempt(attempt)

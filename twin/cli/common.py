@@ -66,6 +66,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def count_int(text: str) -> int:
+    """An argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from e
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
 def cap_workers(workers: int) -> int:
     """``--workers`` capped at the CPUs this process may use, with a warning."""
     try:

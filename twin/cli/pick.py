@@ -26,6 +26,7 @@ from twin.cli.common import (
     ARMS,
     add_pile_args,
     add_preset_arg,
+    count_int,
     positive_int,
     print_summary,
     usage,
@@ -86,6 +87,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="with --verify: weigh each lift with the wrist force sensor and drop "
                         "nothing-or-several back into the bin at once (default on; needs a "
                         "sensor on the picking arm, see docs/real-robot.md)")
+    p.add_argument("--clump-shakes", type=count_int, default=0, metavar="N",
+                   help="with --load-check: shake the wrist over the bin up to N times when a "
+                        "lift weighs more than one part, before dropping it back (default 0: "
+                        "in the twin it did not pay, see docs/verify.md)")
     p.add_argument("--cell", type=Path, default=None, metavar="FILE",
                    help="cell layout TOML: bin, table, trays, staging spots (default "
                         f"{default_cell_file().name}, the twin's cell; format: "
@@ -220,7 +225,7 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
                          stream=_stream(args), parts=parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real,
                          physics_jitter=args.physics_jitter, load_check=args.load_check,
-                         **layout)
+                         clump_shakes=args.clump_shakes, **layout)
 
 
 class ProgressBar(CycleObserverBase):

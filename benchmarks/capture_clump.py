@@ -2,10 +2,11 @@
 wrist shake over the bin then leaves one part in the hand: the fixture of
 ``tests/test_clump_shake.py`` (``tests/data/clump_at_lift_state.npz``).
 
-It runs the product's verified soak (``benchmarks/soak.py``, the default cell, which shakes a
-clump once, ``RecoveryConfig.clump_shakes``) and keeps MuJoCo's integration state at each
-"several" reading of a bin lift, with the closed gripper's measured width; the first one that
-the shake turns into "one" is written, with the part kinds and the model sizes:
+It runs the product's verified soak (``benchmarks/soak.py``, the default cell with one shake
+of a clump, ``RecoveryConfig.clump_shakes=1``, as ``twin pick --clump-shakes 1``) and keeps
+MuJoCo's integration state at each "several" reading of a bin lift, with the closed gripper's
+measured width; the first one that the shake turns into "one" is written, with the part kinds
+and the model sizes:
 
     MUJOCO_GL=egl python benchmarks/capture_clump.py --out tests/data/clump_at_lift_state.npz
 """
@@ -13,6 +14,7 @@ the shake turns into "one" is written, with the part kinds and the model sizes:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -79,7 +81,11 @@ def main() -> None:
     def with_capture(world, driver, method, arm, observers=(), **kw):  # type: ignore[no-untyped-def]
         if not captures or captures[-1].world is not world:
             captures.append(Capture(world, args.out))
-        return original(world, driver, method, arm, observers=(*observers, captures[-1]), **kw)
+        cycle = original(world, driver, method, arm, observers=(*observers, captures[-1]), **kw)
+        cfg = cycle.ops.cfg
+        cycle.ops.cfg = dataclasses.replace(cfg, recovery=dataclasses.replace(
+            cfg.recovery, clump_shakes=1))
+        return cycle
 
     soak.twin_cycle = with_capture  # type: ignore[assignment]
     soak.run_soak(args.cycles, Path("/tmp/capture_clump"), seed=args.seed,

@@ -12,6 +12,7 @@ from drivers.base import GripperState
 from twin.cell.observer import CycleObserverBase
 from twin.cell.ops import Grasped
 from twin.cell.recovery import RecoveryConfig
+from twin.cell.run_config import PickRunConfig
 from twin.cell.twin_wiring import twin_cycle
 from twin.cell.verified import VerifiedCycle, attempt_verdict, early_verdict
 from twin.sim.driver import SimDriver
@@ -107,3 +108,18 @@ def test_a_lift_that_weighed_several_is_a_bad_grasp_in_the_attempt_record():
     assert attempt_verdict(True, None) == "several"
     assert attempt_verdict(False, "none") == "none"
     assert attempt_verdict(False, None) == "one"  # delivered by load, no camera verdict
+
+
+def test_the_option_reaches_the_cycle_and_a_negative_count_is_refused():
+    world = TwinWorld(["c_shape", "s_shape"])
+    drv = SimDriver(world)
+    cycle = twin_cycle(world, drv, "graspability", "larm", verify=True,
+                       recovery=RecoveryConfig(clump_shakes=2, clump_joint="pitch"))
+    rec = cycle.ops.cfg.recovery
+    assert (rec.clump_shakes, rec.clump_joint) == (2, "pitch")
+    assert twin_cycle(world, drv, "graspability", "larm",
+                      verify=True).ops.cfg.recovery.clump_shakes == 0  # shipped off
+    with pytest.raises(ValueError, match="clump-shakes"):
+        PickRunConfig(clump_shakes=-1)
+    with pytest.raises(ValueError, match="clump_joint"):
+        RecoveryConfig(clump_joint="elbow")  # type: ignore[arg-type]

@@ -13,7 +13,7 @@ from twin import versions
 from twin.bench import sweep
 from twin.bench.bench import Trial
 from twin.cli.main import main
-from twin.scale.jobs import Fingerprint, execute, node_fingerprint
+from twin.scale.jobs import Fingerprint, code_fingerprint, execute, node_fingerprint
 from twin.scale.journal import Journal
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,3 +121,19 @@ def test_bench_journal_keys_carry_versions_and_other_versions_rerun(tmp_path, ca
         "mujoco": (versions.installed_version("mujoco"), "4.0.1")}
     Journal(journal).append(key, [])
     assert sweep._other_versions({json.dumps(key, sort_keys=True): []}) == {}
+
+
+def test_bench_journal_keys_carry_the_code_and_trials_of_other_code_rerun():
+    """A trial journalled by other code (another commit, an edited file) is not resumed: its
+    key differs, the drift names the code, and it does not count as other settings."""
+    trial = Trial(pile="c", method="graspability", trial=0, seed=1, picks=1, verify=False,
+                  count=3)
+    key = sweep.trial_key(trial)
+    assert key["code"] == code_fingerprint() and len(key["code"]) == 16
+    old = json.dumps({**key, "code": "0" * 16}, sort_keys=True)
+    assert sweep._other_versions({old: []}) == {"code": (code_fingerprint(), "0" * 16)}
+    before = {k: v for k, v in key.items() if k != "code"}  # journals of earlier releases
+    assert sweep._other_versions({json.dumps(before, sort_keys=True): []})["code"][1] == (
+        "not recorded")
+    assert sweep._without_versions(old) == sweep._without_versions(
+        json.dumps(key, sort_keys=True))

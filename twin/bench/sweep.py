@@ -18,7 +18,7 @@ from typing import Any
 from twin.bench.bench import PickRow, Trial, row_from_dict, run_trial, variant_label
 from twin.errors import TwinError, UsageError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
-from twin.scale.jobs import Job, JobDone
+from twin.scale.jobs import Job, JobDone, code_fingerprint
 from twin.scale.journal import Journal, JournalBusyError, key_text
 from twin.sim.part_set import pile_label
 from twin.versions import describe_drift, software_versions, version_differences
@@ -30,7 +30,8 @@ __all__ = ["JOURNAL", "JournalBusyError", "OtherSettingsError", "SweepResult", "
 
 
 def trial_key(trial: Trial) -> dict[str, Any]:
-    """Everything that fixes a trial's rows (the journal key): its settings and the versions.
+    """Everything that fixes a trial's rows (the journal key): its settings, the versions and
+    this install's code (``code_fingerprint``: a trial journalled by other code runs again).
 
     The camera check stays in the key as the method's label suffix, as journals written
     before ``verify`` was a field have it; ``physics_jitter`` enters only when on, and
@@ -44,22 +45,27 @@ def trial_key(trial: Trial) -> dict[str, Any]:
         del fields["parts_sha256"]
     if trial.load_check:
         del fields["load_check"]
-    return {"job": "bench", **fields, "versions": software_versions()}
+    return {"job": "bench", **fields, "versions": software_versions(), "code": code_fingerprint()}
 
 
 def _without_versions(key: str) -> str:
-    """A journal key's text without its versions: the settings alone."""
+    """A journal key's text without its versions and code: the settings alone."""
     fields = json.loads(key)
     fields.pop("versions", None)
+    fields.pop("code", None)
     return key_text(fields)
 
 
 def _other_versions(found: dict[str, Any]) -> dict[str, tuple[str, str]]:
-    """How the versions of journalled trials differ from this install's (empty: they don't)."""
+    """How the versions (or the code) of journalled trials differ from this install's (empty:
+    they don't)."""
     for k in found:
-        theirs = json.loads(k).get("versions")
+        key = json.loads(k)
+        theirs = key.get("versions")
         if theirs != software_versions():
             return version_differences(software_versions(), theirs or {})
+        if key.get("code") != code_fingerprint():
+            return {"code": (code_fingerprint(), str(key.get("code") or "not recorded"))}
     return {}
 
 
@@ -128,7 +134,7 @@ def _sweep(trials: Sequence[Trial], engine: EngineConfig, book: Journal | None,
     if book is not None:
         found = book.load()
         drift = _other_versions(found)
-        if drift:  # trials measured on another install: their keys differ, so they rerun
+        if drift:  # trials measured on another install or code: their keys differ: they rerun
             log.warning("%s holds trials run on other versions (%s): they run again", journal,
                         describe_drift(drift, "journal"))
         other = len({_without_versions(k) for k in set(found) - set(keys)}

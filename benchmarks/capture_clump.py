@@ -14,7 +14,6 @@ and the model sizes:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -22,50 +21,35 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).parent))
 
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-import soak  # noqa: E402
+from clump_shake_study import Clump, Collect, collect  # noqa: E402
 
-from drivers.base import GripperState  # noqa: E402
-from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402
 
 
-class Capture(CycleObserverBase):
-    """Keeps the state at each "several" bin-lift reading; writes the one a shake fixed."""
+class Capture(Collect):
+    """``Collect``'s "several" bin-lift states; writes the first one a shake turned into one
+    part (a shake that did not drops the states kept before it)."""
 
-    def __init__(self, world: TwinWorld, out: Path) -> None:
-        self.world, self.out, self.cycle = world, out, -1
-        self.width = 0.0
-        self.candidate: dict[str, object] | None = None
-        self.done = False
-
-    def on_cycle_start(self, cycle: int) -> None:
-        self.cycle = cycle
-
-    def on_gripper(self, arm: str, command: str, state: GripperState) -> None:
-        if command == "close":
-            self.width = state.width
+    def __init__(self, world: TwinWorld, clumps: list[Clump], out: Path) -> None:
+        super().__init__(world, clumps)
+        self.out, self.reading = out, ""
 
     def on_event(self, text: str) -> None:
-        if self.done or self.out.exists():
+        if self.out.exists():
             return
-        w = self.world
-        tcp = w.data.site_xpos[w.tcp_site["larm"]]
-        if (text.startswith("wrist load") and ": several" in text
-                and w.layout.bin.interior.contains_point((float(tcp[0]), float(tcp[1])))):
-            spec = mujoco.mjtState.mjSTATE_INTEGRATION
-            state = np.empty(mujoco.mj_stateSize(w.model, spec))
-            mujoco.mj_getState(w.model, w.data, state, spec)
-            self.candidate = {"state": state, "kinds": np.array(w.cell.part_kinds),
-                              "width": self.width, "nq": w.model.nq, "nv": w.model.nv,
-                              "nu": w.model.nu, "cycle": self.cycle, "reading": text}
+        kept = len(self.clumps)
+        super().on_event(text)
+        if len(self.clumps) > kept:
+            self.reading = text
         elif text.startswith("load check after shake 1 over the bin: "):
-            if text.endswith(": one") and self.candidate is not None:
-                np.savez_compressed(self.out, **self.candidate)  # type: ignore[arg-type]
-                print(f"saved {self.out}: cycle {self.cycle}, {self.candidate['reading']}")
-                self.done = True
-            self.candidate = None
+            if text.endswith(": one") and self.clumps:
+                c, m = self.clumps[-1], self.world.model
+                np.savez_compressed(self.out, state=c.state, kinds=np.array(c.kinds),
+                                    width=c.width, nq=m.nq, nv=m.nv, nu=m.nu, cycle=c.cycle,
+                                    reading=self.reading)
+                print(f"saved {self.out}: cycle {c.cycle}, {self.reading}")
+            self.clumps.clear()
 
 
 def main() -> None:
@@ -75,21 +59,8 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=60, help="cycles to look through (60)")
     args = ap.parse_args()
     args.out.unlink(missing_ok=True)
-    original = soak.twin_cycle
-    captures: list[Capture] = []
-
-    def with_capture(world, driver, method, arm, observers=(), **kw):  # type: ignore[no-untyped-def]
-        if not captures or captures[-1].world is not world:
-            captures.append(Capture(world, args.out))
-        cycle = original(world, driver, method, arm, observers=(*observers, captures[-1]), **kw)
-        cfg = cycle.ops.cfg
-        cycle.ops.cfg = dataclasses.replace(cfg, recovery=dataclasses.replace(
-            cfg.recovery, clump_shakes=1))
-        return cycle
-
-    soak.twin_cycle = with_capture  # type: ignore[assignment]
-    soak.run_soak(args.cycles, Path("/tmp/capture_clump"), seed=args.seed,
-                  method="topology-rerank", progress=False)
+    collect(args.seed, args.cycles, shakes=1,
+            observer=lambda world, clumps: Capture(world, clumps, args.out))
     if not args.out.exists():
         sys.exit(f"no shaken clump in {args.cycles} cycles of seed {args.seed}")
 

@@ -28,6 +28,7 @@ import dataclasses
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Literal
 
@@ -84,20 +85,22 @@ class Collect(CycleObserverBase):
             self.clumps.append(Clump(state, list(w.cell.part_kinds), self.width, self.cycle))
 
 
-def collect(seed: int, cycles: int) -> list[Clump]:
-    """Run the soak with the shake off; the "several" lifts it met."""
+def collect(seed: int, cycles: int, shakes: int = 0,
+            observer: Callable[[TwinWorld, list[Clump]], Collect] = Collect) -> list[Clump]:
+    """Run the soak with ``shakes`` clump shakes (default off) and ``observer`` (a
+    ``Collect``) on every pile; the "several" lifts it kept."""
     clumps: list[Clump] = []
     original = soak.twin_cycle
 
-    def shake_off(world, driver, method, arm, observers=(), **kw):  # type: ignore[no-untyped-def]
+    def with_shakes(world, driver, method, arm, observers=(), **kw):  # type: ignore[no-untyped-def]
         cycle = original(world, driver, method, arm,
-                         observers=(*observers, Collect(world, clumps)), **kw)
+                         observers=(*observers, observer(world, clumps)), **kw)
         cfg = cycle.ops.cfg
         cycle.ops.cfg = dataclasses.replace(cfg, recovery=dataclasses.replace(
-            cfg.recovery, clump_shakes=0))
+            cfg.recovery, clump_shakes=shakes))
         return cycle
 
-    soak.twin_cycle = shake_off  # type: ignore[assignment]
+    soak.twin_cycle = with_shakes  # type: ignore[assignment]
     try:
         soak.run_soak(cycles, Path("/tmp/clump_shake_study"), seed=seed,
                       method="topology-rerank", progress=False)

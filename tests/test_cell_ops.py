@@ -4,6 +4,7 @@ joints."""
 
 import numpy as np
 import pytest
+from heard import Heard
 
 from drivers.errors import TrajectoryRejectedError
 from drivers.loopback.server import LoopbackFaults, LoopbackRosbridge
@@ -14,7 +15,6 @@ from planner.motion.trajectory import arm_limits, plan_segment, rebase
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.joints import arm_q7
 from twin.cell.judges import WidthJudge
-from twin.cell.observer import CycleObserverBase
 from twin.cell.ops import (
     MAX_SETTLE_GAP,
     MAX_SETTLES,
@@ -35,19 +35,6 @@ def server():
         yield srv
 
 
-class Steps(CycleObserverBase):
-    """The executed phases' names and the events, in order."""
-
-    def __init__(self):
-        self.phases, self.events = [], []
-
-    def on_executed(self, phase, planned, report):
-        self.phases.append(phase)
-
-    def on_event(self, text):
-        self.events.append(text)
-
-
 @pytest.fixture
 def ops(server):
     with server._lock:
@@ -59,7 +46,7 @@ def ops(server):
                         hand=HandIOConfig(settle=SETTLE))
     with NextageDriver(cfg) as driver:
         yield CellOps(driver, WidthJudge(), CycleConfig(speed_scale=0.25), observe_pose("larm"),
-                      drop_pose("larm"), observers=(Steps(),))
+                      drop_pose("larm"), observers=(Heard(),))
 
 
 def test_gripper_strokes_count_as_robot_time(ops):
@@ -150,7 +137,7 @@ def test_the_twin_runs_a_lift_started_off_the_measured_joints_with_the_motion_ch
     world = TwinWorld([])
     world.set_robot_pose(observe_pose_full())
     world.step(10)
-    steps = Steps()
+    steps = Heard()
     with SimDriver(world) as driver:
         ops = CellOps(driver, OracleJudge(world), CycleConfig(), observe_pose("larm"),
                       drop_pose("larm"), motion_check=CellCollisionChecker(world).check,

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from heard import Heard
 
 from drivers.base import GripperState
-from twin.cell.observer import CycleObserverBase
 from twin.cell.ops import Grasped
 from twin.cell.recovery import RecoveryConfig
 from twin.cell.run_config import PickRunConfig
@@ -25,18 +25,6 @@ CLUMP = np.load(Path(__file__).parent / "data" / "clump_at_lift_state.npz")
 def test_bad_clump_shake_settings_are_refused(shakes, roll):
     with pytest.raises(ValueError, match="clump_shakes"):
         RecoveryConfig(clump_shakes=shakes, clump_roll=roll)
-
-
-class Heard(CycleObserverBase):
-    def __init__(self) -> None:
-        self.phases: list[str] = []
-        self.events: list[str] = []
-
-    def on_executed(self, phase, planned, report) -> None:
-        self.phases.append(phase)
-
-    def on_event(self, text: str) -> None:
-        self.events.append(text)
 
 
 def lifted(world: TwinWorld) -> np.ndarray:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from heard import Heard
 
 from planner.motion.trajectory import arm_limits
 from planner.verify.load import G
@@ -18,7 +19,6 @@ from twin.cell.hanging import (
     shake_segment,
     still_hanging,
 )
-from twin.cell.observer import CycleObserverBase
 from twin.cell.ops import RobotTime
 from twin.cell.recovery import RecoveryConfig
 from twin.cell.twin_wiring import twin_cycle
@@ -67,18 +67,6 @@ def test_a_reading_compares_with_the_tare_only_at_the_same_tilt():
 def test_bad_shake_settings_are_refused(shakes, roll):
     with pytest.raises(ValueError, match="hang_shakes"):
         RecoveryConfig(hang_shakes=shakes, hang_roll=roll)
-
-
-class Heard(CycleObserverBase):
-    def __init__(self) -> None:
-        self.phases: list[str] = []
-        self.events: list[str] = []
-
-    def on_executed(self, phase, planned, report) -> None:
-        self.phases.append(phase)
-
-    def on_event(self, text: str) -> None:
-        self.events.append(text)
 
 
 def _hooked(shakes: int = 2):

@@ -95,3 +95,30 @@ def test_the_wrist_load_check_runs_on_the_real_driver(scripted, tmp_path, grams,
     for g in shaken:
         assert g["names"][-1] == "LARM_JOINT5" and g["duration"] > 0.5
         assert max(g["max_velocity"][:-1]) < 1e-9 < g["max_velocity"][-1], g
+
+
+@pytest.mark.parametrize(("lever_x", "yaw"), [(0.03, 90), (-0.03, -90), (0.0, None)])
+def test_the_lay_down_is_turned_by_the_wrist_torque_on_the_real_driver(
+        scripted, tmp_path, caplog, lever_x, yaw):
+    """The load's torque says on which side of the fingers the part hangs: each lay-down is
+    re-planned with the closing direction across the bin's wall and the body away from it;
+    with no torque (a load centred under the sensor) it goes as planned."""
+    caplog.set_level("DEBUG", logger="twin.cell.ops")
+    with LoopbackRosbridge(time_scale=20.0, wrench_topics={"larm": "/lhsensor"}) as server:
+        server.payload["larm"] = 0.050
+        server.payload_lever["larm"] = (lever_x, 0.0, 0.15)
+        rc = main(["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port",
+                   str(server.port), "--camera-dir", str(scripted), "--logs", str(tmp_path),
+                   "--gripper-settle", "0.02", "--state-max-age", "2.0",
+                   "--wrench-topic", "larm=/lhsensor",
+                   "--i-understand-this-moves-a-real-robot", "--cycles", "1"])
+    assert rc == 0
+    (run,) = tmp_path.iterdir()
+    (cycle,) = json.loads((run / "summary.json").read_text())["cycles"]
+    assert cycle["outcome"] == "success_after_retry", cycle
+    turned = [r.getMessage() for r in caplog.records
+              if r.getMessage().startswith("lay-down along the bin's wall:")]
+    if yaw is None:
+        assert turned == []
+    else:  # both lay-downs of the cycle
+        assert len(turned) == 2 and all(m.endswith(f"yaw {yaw} deg") for m in turned), turned

@@ -76,9 +76,11 @@ class LoopbackRosbridge:
         self.camera_period = 1.0 / camera_rate
         # wrist force sensors: arm -> WrenchStamped topic, published with every joint state;
         # the hand weighs HAND_WEIGHT_N, plus ``payload[arm]`` [kg] while its outputs say
-        # closed (the default hand pins), as if it held that load
+        # closed (the default hand pins), as if it held that load, its centre of mass at
+        # ``payload_lever[arm]`` (3,) [m] from the sensor in its frame (the torque it makes)
         self.wrench_topics = dict(wrench_topics or {})
         self.payload = {arm: 0.0 for arm in self.wrench_topics}
+        self.payload_lever = {arm: (0.0, 0.0, 0.0) for arm in self.wrench_topics}
         self._hand = HandIOConfig()
         self._conns: list[_Conn] = []
         self._lock = threading.RLock()
@@ -313,8 +315,11 @@ class LoopbackRosbridge:
                     "velocity": ((q - q_prev)[order] / period).tolist(), "effort": []})
             for arm, topic in self.wrench_topics.items():
                 held = self._hand.decode(arm, self.outputs) == "close"
-                load = HAND_WEIGHT_N + 9.81 * self.payload[arm] * held
-                self.publish(topic, rm.wrench_message([0.0, 0.0, -load], [0.0, 0.0, 0.0]))
+                carried = 9.81 * self.payload[arm] * held
+                force = [0.0, 0.0, -(HAND_WEIGHT_N + carried)]
+                lx, ly, _ = self.payload_lever[arm]
+                # torque = lever x (0, 0, -carried)
+                self.publish(topic, rm.wrench_message(force, [-ly * carried, lx * carried, 0.0]))
             with self._lock:
                 self._results(finished)
             if k % max(1, round(self.rate / 10)) == 0:

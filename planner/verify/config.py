@@ -86,6 +86,12 @@ class VerifyConfig:
             straight descent left joint limits on some grasps and closed on the wire on
             others, so an isolated S-hook laid on the spot was no longer re-picked, and two
             soaks had more operator stops (README, "The unattended cell, this release").
+        lay_along_wall: a part laid down on the staging spot is first turned and moved by
+            what the wrist felt at the top of the lift, so that it lies along the bin's wall
+            with its centre of mass over ``place_xy`` (``planner.verify.laydown``); False, or
+            no torque to tell by: the lay-down planned before the grasp (yaw 0 at
+            ``place_xy``), where a lifted S-hook pointed at the wall and came to rest on the
+            table the wall hides from the camera.
         load_release_along_tray: a delivery by load opens over the output tray with the
             closing direction along the tray's longer side (``planner.verify.tray_fit``);
             False: along world x, as a re-pick does.
@@ -132,6 +138,7 @@ class VerifyConfig:
     lower: float = 0.18
     clear_height: float = 0.04
     spot_approach: float = 0.0
+    lay_along_wall: bool = True
     load_release_along_tray: bool = True
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15

@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from drivers.base import CellDriver, ForceSensing, GripperCommand, GripperState
+from drivers.base import CellDriver, ForceSensing, GripperCommand, GripperState, Wrench
 from drivers.errors import DriverError, TrajectoryRejectedError
 from planner.errors import PlanningError, UnreachableError
 from planner.grasp.grasps import PlanResult
@@ -27,6 +27,7 @@ from planner.motion.pick import PickPlan, plan_pick
 from planner.motion.place import with_place, world_tcp
 from planner.motion.trajectory import Segment, arm_limits, plan_segment, rebase, split_groups
 from planner.types import DepthFrame, Transform
+from planner.verify.laydown import load_lever_arm
 from planner.verify.load import LoadReading, judge_load, payload_kg
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.hanging import (
@@ -105,6 +106,9 @@ class Grasped:
             weighed): a later ``CellOps.weigh`` compares against it.
         tare_axis: (3,) the hand's axis (the TCP's z) in the world where ``tare`` was read:
             a reading compares with the tare only at the same tilt (``twin.cell.hanging``).
+        lever: (3,) the load's centre-of-mass offset across its weight in the sensor (TCP)
+            frame at the top of the lift [m] (``planner.verify.laydown.load_lever_arm``);
+            None when not weighed or too light to tell.
     """
 
     closed: GripperState
@@ -112,6 +116,7 @@ class Grasped:
     load: LoadReading | None
     tare: npt.NDArray[np.float64] | None
     tare_axis: npt.NDArray[np.float64] | None = None
+    lever: npt.NDArray[np.float64] | None = None
 
     def empty_hand(self) -> EmptyHand | None:
         """The open, empty hand's reading of this stroke (None when it was not weighed)."""
@@ -326,11 +331,14 @@ class CellOps:
         return (self.cfg.load is not None and isinstance(d, ForceSensing)
                 and d.has_wrist_sensor(self.cfg.arm))
 
-    def _wrench_force(self, clock: RobotTime) -> npt.NDArray[np.float64]:
+    def _wrench(self, clock: RobotTime) -> Wrench:
         assert self.cfg.load is not None and isinstance(self.driver, ForceSensing)
         wrench = self.driver.measure_wrench(self.cfg.arm, self.cfg.load.window)
         clock.add(wrench.window)
-        return wrench.force
+        return wrench
+
+    def _wrench_force(self, clock: RobotTime) -> npt.NDArray[np.float64]:
+        return self._wrench(clock).force
 
     def grasp(self, pick: PickPlan, clock: RobotTime, *, judged: bool = True,
               weighed: bool = False) -> Grasped:
@@ -343,27 +351,36 @@ class CellOps:
         weigh = weighed and self.can_weigh()
         self.gripper("open", clock)
         self.run_phases(pick, ("approach",), clock)
-        tare = self._wrench_force(clock) if weigh else None
+        tared = self._wrench(clock) if weigh else None
+        tare = None if tared is None else tared.force
         axis = self.hand_axis() if weigh else None
         if judged:
             self.judge.before_pick()
         self.run_phases(pick, ("descend",), clock)
         closed = self.gripper("close", clock)
         self.run_phases(pick, ("lift",), clock)
-        load = self.weigh(tare, clock, measured_gap(closed)) if tare is not None else None
+        load, lever = None, None
+        if tared is not None:
+            lifted = self._wrench(clock)
+            load = self._judge(tared.force, lifted.force, measured_gap(closed))
+            lever = load_lever_arm(tared.force, tared.torque, lifted.force, lifted.torque)
         if not judged:
-            return Grasped(closed, None, load, tare, axis)
+            return Grasped(closed, None, load, tare, axis, lever)
         verdict = self.judge.after_lift(self.cfg.arm, closed.width)
         for o in self.observers:
             o.on_verdict(verdict, closed.width)
-        return Grasped(closed, verdict, load, tare, axis)
+        return Grasped(closed, verdict, load, tare, axis, lever)
 
     def weigh(self, tare: npt.NDArray[np.float64], clock: RobotTime,
               gap: float | None = None) -> LoadReading:
         """Hold still, read the wrist and judge the load against ``tare`` (3,) [N], knowing
         the finger gap ``gap`` [m] the hand closed to (None: not measured)."""
+        return self._judge(tare, self._wrench_force(clock), gap)
+
+    def _judge(self, tare: npt.NDArray[np.float64], force: npt.NDArray[np.float64],
+               gap: float | None) -> LoadReading:
         assert self.cfg.load is not None
-        load = judge_load(payload_kg(tare, self._wrench_force(clock)), self.cfg.load, gap)
+        load = judge_load(payload_kg(tare, force), self.cfg.load, gap)
         self.event(load.describe())
         return load
 

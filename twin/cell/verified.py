@@ -45,11 +45,12 @@ from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
 from planner.gripper import GRIPPER
-from planner.motion.ik import leaned_grasp_pose, top_down_grasp_pose
+from planner.motion.ik import IKConfig, leaned_grasp_pose, top_down_grasp_pose
 from planner.motion.pick import PickPlan, plan_pick, plan_transfer
 from planner.motion.place import plan_place, with_place, world_tcp
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
+from planner.verify.laydown import laydown_yaw
 from planner.verify.staging import staging_view
 from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
@@ -115,6 +116,9 @@ class VerifiedPicking:
             result = dataclasses.replace(result, outcome="multi_delivered",
                                          reason=f"{delivered} parts reached the tray")
         return result
+
+
+NO_FLIP = IKConfig(allow_flip=False)
 
 
 class VerifiedCycle:
@@ -266,8 +270,39 @@ class VerifiedCycle:
         if self._deliver_by_load(grasped):
             return Observation("delivered")
         # the transfer ends with the straight lowering
-        self.ops.release(pick, self.clock, ("transfer",), ("rise", "retreat"))
+        self.ops.release(self._along_wall(pick, grasped), self.clock, ("transfer",),
+                         ("rise", "retreat"))
         return None
+
+    def _along_wall(self, pick: PickPlan, grasped: Grasped) -> PickPlan:
+        """``pick``'s lay-down re-planned from where the arm is (over the bin, after the
+        raise) with the hand turned so that the held part lies along the bin's wall, its
+        body away from it (``planner.verify.laydown``), when the wrist felt which side of the
+        fingers the part is on (``VerifyConfig.lay_along_wall``); ``pick`` as planned when it
+        did not, or when that cannot be planned."""
+        yaw = (laydown_yaw(self.verify, grasped.lever)
+               if self.verify.lay_along_wall and grasped.lever is not None else None)
+        if yaw is None:
+            return pick
+        ops, c = self.ops, self.ops.cfg
+        q = arm_q7(ops.driver.read_joints(), c.arm)
+        above = self.staging_above()
+        try:
+            # not flipped: turned half round, the part would point at the wall
+            tail = plan_transfer(c.arm, q, top_down_grasp_pose(above[:3, 3], yaw), ops.home,
+                                 ops.limits, speed_scale=c.speed_scale, ik_config=NO_FLIP)
+            aimed = with_place(tail, ops.home, self.verify.clear_height, ops.limits,
+                               lower=self.verify.lower, speed_scale=c.speed_scale,
+                               lines=c.lines)
+            ops.check_motion(aimed)
+        except (UnreachableError, PlanningError) as e:
+            ops.event(f"lay-down along the bin's wall cannot be planned ({e}): as planned")
+            return pick
+        assert grasped.lever is not None
+        ops.event(f"lay-down along the bin's wall: the load's centre "
+                  f"{abs(grasped.lever[0]) * 1e3:.0f} mm across the fingers; "
+                  f"yaw {math.degrees(yaw):.0f} deg")
+        return aimed
 
     def _shake_clump(self, grasped: Grasped) -> Grasped:
         """A bin lift that weighs more than one part: shake the wrist in place over the bin

@@ -54,7 +54,7 @@ def test_the_wall_a_spot_lies_beside_gives_the_direction():
     assert away_from_wall(beyond_x) == (1.0, 0.0)
 
 
-@pytest.mark.parametrize("place", [(0.47, 0.385), (0.47, -0.325)])
+@pytest.mark.parametrize("place", [(0.47, 0.373), (0.47, -0.325)])
 @pytest.mark.parametrize("lever", [(0.027, 0.021, 0.0), (-0.03, 0.0, 0.0), (0.008, -0.04, 0.01)])
 def test_the_yaw_lays_the_part_along_the_wall_with_its_body_away_from_it(lever, place):
     cfg = dataclasses.replace(VerifyConfig(), place_xy=place)

@@ -129,3 +129,28 @@ def test_the_wrist_turns_a_laid_s_hook_along_the_wall_clear_of_the_hidden_strip(
     gap, events = _lay_down_alone(along=False)
     assert not any("along the bin's wall" in e for e in events)
     assert gap < 0.038, gap
+
+
+def test_a_whole_part_weighs_at_least_the_lightest_part_at_the_bottom_of_its_spread():
+    from planner.verify.load import LoadConfig
+
+    cfg = LoadConfig(part_masses=(0.0244, 0.0596), mass_tolerance=0.25)
+    assert cfg.whole_kg == pytest.approx(0.75 * 0.0244)
+    assert cfg.empty_kg < cfg.whole_kg < min(cfg.part_masses)
+
+
+def test_the_default_run_does_not_take_a_part_hooked_on_a_finger_to_the_tray(tmp_path, caplog):
+    """The default `twin pick`'s first cycle: the re-pick of the laid S-hook closes 44.8 mm
+    open and weighs 16 g, less than any whole part (the hook hangs on a finger, its other
+    end on the table). Taken to the tray, it stayed hooked on the opened hand and the cycle
+    ended as a fault; set back on the spot, the next re-pick delivers it."""
+    import json
+
+    from twin.cli.main import main
+
+    caplog.set_level("DEBUG", logger="twin.cell.ops")
+    assert main(["pick", "--cycles", "1", "--logs", str(tmp_path)]) == 0
+    (cycle,) = json.loads(next(tmp_path.rglob("summary.json")).read_text())["cycles"]
+    assert cycle["outcome"] in ("success", "success_after_retry"), cycle
+    events = [r.getMessage() for r in caplog.records]
+    assert any("less than any whole part" in e for e in events), events

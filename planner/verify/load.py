@@ -95,6 +95,13 @@ class LoadConfig:
         return 0.5 * min(self.part_masses)
 
     @property
+    def whole_kg(self) -> float:
+        """Payload [kg] below which no whole part hangs from the hand: the lightest part at the
+        bottom of its spread. A lift off the open table that weighs less holds a part only in
+        part (hooked on a finger, its other end still on the table)."""
+        return (1 - self.mass_tolerance) * min(self.part_masses)
+
+    @property
     def several_kg(self) -> float:
         """Payload [kg] above which more than one part was lifted: the heaviest part at the
         top of its spread."""

@@ -274,6 +274,14 @@ class VerifiedCycle:
                          ("rise", "retreat"))
         return None
 
+    def _held_in_part(self, grasped: Grasped) -> bool:
+        """A lift off the open staging table that weighs less than any whole part
+        (``LoadConfig.whole_kg``): the part hangs from the hand only in part. Taken to the
+        tray, it stayed hooked on the opened hand (the default run's first cycle)."""
+        load_cfg = self.ops.cfg.load
+        return (load_cfg is not None and grasped.load is not None
+                and grasped.load.verdict == "one" and grasped.load.payload < load_cfg.whole_kg)
+
     def _along_wall(self, pick: PickPlan, grasped: Grasped) -> PickPlan:
         """``pick``'s lay-down re-planned from where the arm is (over the bin, after the
         raise) with the hand turned so that the held part lies along the bin's wall, its
@@ -392,6 +400,13 @@ class VerifiedCycle:
             hangs = ", but the wrist weighs a part (it hangs on a finger)" if grasped.load else ""
             self.ops.event(f"staging re-pick: the fingers stopped {grasped.closed.width * 1e3:.1f}"
                            f" mm open, nothing between them{hangs}; set back on the spot")
+            self._set_back()
+            return
+        if into_tray and self._held_in_part(grasped):
+            assert grasped.load is not None
+            self.ops.event(f"staging re-pick: the wrist weighs {grasped.load.payload * 1e3:.1f} g,"
+                           " less than any whole part (one hooked on a finger, its other end on"
+                           " the table); set back on the spot")
             self._set_back()
             return
         # into the tray, the open hand is weighed: a part hooked round a finger is shaken off

@@ -65,7 +65,7 @@ def test_default_is_the_twin_cell():
     assert cell.trays["rarm"].center_xy == (0.31, -0.36)
     assert cell.trays["larm"].inner_half == (0.065, 0.08)
     assert cell.trays["larm"].floor_z == 0.919
-    assert cell.staging["larm"].place_xy == (0.47, 0.373)
+    assert cell.staging["larm"].place_xy == (0.47, 0.385)
     assert cell.staging["rarm"].watched_center_xy == (0.51, -0.325)
     assert cell.staging["larm"].watched_half == (0.11, 0.055)
     assert cell.observe_tcp == {"larm": (0.30, 0.42, 1.12), "rarm": (0.30, -0.30, 1.12)}
@@ -236,7 +236,7 @@ def test_camera_check_defaults_come_from_the_layout():
     cell = default_cell_layout()
     v = VerifyConfig()
     assert (v.surface_z, v.staging_xy, v.staging_half, v.place_xy) == (
-        0.911, (0.51, 0.385), (0.11, 0.055), (0.47, 0.373))
+        0.911, (0.51, 0.385), (0.11, 0.055), (0.47, 0.385))
     assert (v.bin_xy, v.bin_outer_half) == ((0.53, 0.06), (0.2175, 0.259))
     for arm in ("larm", "rarm"):
         assert verify_config_for(cell, arm) == staging_config(arm)

@@ -54,7 +54,7 @@ def test_the_wall_a_spot_lies_beside_gives_the_direction():
     assert away_from_wall(beyond_x) == (1.0, 0.0)
 
 
-@pytest.mark.parametrize("place", [(0.47, 0.373), (0.47, -0.325)])
+@pytest.mark.parametrize("place", [(0.47, 0.385), (0.47, -0.325)])
 @pytest.mark.parametrize("lever", [(0.027, 0.021, 0.0), (-0.03, 0.0, 0.0), (0.008, -0.04, 0.01)])
 def test_the_yaw_lays_the_part_along_the_wall_with_its_body_away_from_it(lever, place):
     cfg = dataclasses.replace(VerifyConfig(), place_xy=place)
@@ -154,3 +154,15 @@ def test_the_default_run_does_not_take_a_part_hooked_on_a_finger_to_the_tray(tmp
     assert cycle["outcome"] in ("success", "success_after_retry"), cycle
     events = [r.getMessage() for r in caplog.records]
     assert any("less than any whole part" in e for e in events), events
+
+
+def test_a_turned_part_is_laid_nearer_the_wall_than_the_place_point():
+    from planner.verify.laydown import turned_laydown_xy
+
+    cfg = VerifyConfig()
+    assert turned_laydown_xy(cfg) == pytest.approx((0.47, 0.385 - 0.012))
+    right = dataclasses.replace(cfg, place_xy=(0.47, -0.325))
+    assert turned_laydown_xy(right) == pytest.approx((0.47, -0.325 + 0.012))
+    for bad in (-0.001, 0.05, float("nan")):
+        with pytest.raises(ValueError, match="along_wall_shift"):
+            dataclasses.replace(cfg, along_wall_shift=bad)

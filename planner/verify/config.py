@@ -92,6 +92,11 @@ class VerifyConfig:
             no torque to tell by: the lay-down planned before the grasp (yaw 0 at
             ``place_xy``), where a lifted S-hook pointed at the wall and came to rest on the
             table the wall hides from the camera.
+        along_wall_shift: how much nearer the bin's wall than ``place_xy`` a part turned
+            along the wall is laid down [m]: it spans from about 1 cm on the wall's side of the
+            TCP to 6 cm on the other, and so lies between the strip the wall hides and the
+            watched area's far edge (at 0 shift, 48 of 60 laid S-hooks reached past that
+            edge; at 0.012, none: ``benchmarks/laydown_study.py``).
         load_release_along_tray: a delivery by load opens over the output tray with the
             closing direction along the tray's longer side (``planner.verify.tray_fit``);
             False: along world x, as a re-pick does.
@@ -139,6 +144,7 @@ class VerifyConfig:
     clear_height: float = 0.04
     spot_approach: float = 0.0
     lay_along_wall: bool = True
+    along_wall_shift: float = 0.012
     load_release_along_tray: bool = True
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
@@ -163,6 +169,9 @@ class VerifyConfig:
     kinds: MappingProxyType[str, PartModel] = field(default_factory=_default_kinds)
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.along_wall_shift) and 0 <= self.along_wall_shift < 0.05):
+            raise ValueError(f"along_wall_shift must be in [0, 0.05) m, got "
+                             f"{self.along_wall_shift}")
         if self.min_height <= 0 or self.multi_ratio <= 1 or self.close_px < 0:
             raise ValueError("min_height > 0, multi_ratio > 1 and close_px >= 0 required")
         if (any(h <= 0 for h in self.staging_half)

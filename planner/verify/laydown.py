@@ -97,3 +97,12 @@ def laydown_yaw(cfg: VerifyConfig, lever_tcp: npt.ArrayLike) -> float | None:
     if not abs(float(r[0])) >= MIN_OFFSET:
         return None
     return yaw if r[0] > 0 else math.remainder(yaw + math.pi, 2 * math.pi)
+
+
+def turned_laydown_xy(cfg: VerifyConfig) -> tuple[float, float]:
+    """(2,) world x, y [m] of the TCP for a lay-down turned along the wall (``laydown_yaw``):
+    ``place_xy`` moved ``along_wall_shift`` towards the wall."""
+    ax, ay = away_from_wall(cfg)
+    return (cfg.place_xy[0] - cfg.along_wall_shift * ax,
+            cfg.place_xy[1] - cfg.along_wall_shift * ay)
+

@@ -50,7 +50,7 @@ from planner.motion.pick import PickPlan, plan_pick, plan_transfer
 from planner.motion.place import plan_place, with_place, world_tcp
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
-from planner.verify.laydown import laydown_yaw
+from planner.verify.laydown import laydown_yaw, turned_laydown_xy
 from planner.verify.staging import staging_view
 from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
@@ -294,10 +294,10 @@ class VerifiedCycle:
             return pick
         ops, c = self.ops, self.ops.cfg
         q = arm_q7(ops.driver.read_joints(), c.arm)
-        above = self.staging_above()
+        at = np.array([*turned_laydown_xy(self.verify), self.staging_above()[2, 3]])
         try:
             # not flipped: turned half round, the part would point at the wall
-            tail = plan_transfer(c.arm, q, top_down_grasp_pose(above[:3, 3], yaw), ops.home,
+            tail = plan_transfer(c.arm, q, top_down_grasp_pose(at, yaw), ops.home,
                                  ops.limits, speed_scale=c.speed_scale, ik_config=NO_FLIP)
             aimed = with_place(tail, ops.home, self.verify.clear_height, ops.limits,
                                lower=self.verify.lower, speed_scale=c.speed_scale,

@@ -38,10 +38,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
-from scipy.stats import binomtest  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from soak import at_staging  # noqa: E402
+
+from twin.bench.bench import sign_test  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
-from twin.cell.poses import observe_pose_full  # noqa: E402
+from twin.cell.poses import observe_pose_full, staging_config  # noqa: E402
 from twin.cell.recovery import CANNOT_CLEAR  # noqa: E402
 from twin.cell.twin_wiring import twin_cycle  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
@@ -82,13 +86,12 @@ def measure(world: TwinWorld) -> dict[str, object]:
     lay = world.layout
     xyz = corners(world)
     wall_y = lay.bin.center_xy[1] + lay.bin.outer_half[1]
-    watched = lay.staging["larm"].watched_rects
-    inside = [any(r.contains_point((float(p[0]), float(p[1]))) for r in watched) for p in xyz]
+    inside = staging_config("larm").over_watched(xyz[:, 0], xyz[:, 1])
     com = world.part_positions()[PART]
     return {"top_mm": round((float(xyz[:, 2].max()) - lay.table.top_z) * 1e3, 1),
             "wall_gap_mm": round((float(xyz[:, 1].min()) - wall_y) * 1e3, 1),
             "hidden": bool(xyz[:, 1].min() < wall_y + HIDDEN_STRIP),
-            "all_watched": all(inside), "com": [round(float(v), 3) for v in com[:2]],
+            "all_watched": bool(inside.all()), "com": [round(float(v), 3) for v in com[:2]],
             "x": [round(float(xyz[:, 0].min()), 3), round(float(xyz[:, 0].max()), 3)],
             "y": [round(float(xyz[:, 1].min()), 3), round(float(xyz[:, 1].max()), 3)]}
 
@@ -102,9 +105,7 @@ def where(world: TwinWorld) -> str:
         return "tray"
     if p[2] < world.layout.table.top_z - 0.01:
         return "floor"
-    watched = world.layout.staging["larm"].watched_rects
-    on_spot = any(r.contains_point((float(p[0]), float(p[1]))) for r in watched)
-    return "staging" if on_spot else "table"
+    return "staging" if at_staging(world, "larm")[PART] else "table"
 
 
 def scene(seed: int, along_wall: bool = True) -> dict[str, object]:
@@ -164,7 +165,7 @@ def pair(a_path: Path, b_path: Path) -> None:
     for key in ("stop", "hidden"):
         better = sum(bad(a[s], key) and not bad(b[s], key) for s in common)
         worse = sum(bad(b[s], key) and not bad(a[s], key) for s in common)
-        p = binomtest(better, better + worse).pvalue if better + worse else 1.0
+        p = sign_test(better, worse)
         print(f"{key}: {len(common)} paired scenes; {a_path.name} "
               f"{sum(bad(a[s], key) for s in common)}, {b_path.name} "
               f"{sum(bad(b[s], key) for s in common)}; B better in {better}, worse in {worse}; "

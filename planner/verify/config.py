@@ -86,12 +86,12 @@ class VerifyConfig:
             straight descent left joint limits on some grasps and closed on the wire on
             others, so an isolated S-hook laid on the spot was no longer re-picked, and two
             soaks had more operator stops (README, "The unattended cell, this release").
-        lay_along_wall: a part laid down on the staging spot is first turned and moved by
-            what the wrist felt at the top of the lift, so that it lies along the bin's wall
-            with its centre of mass over ``place_xy`` (``planner.verify.laydown``); False, or
-            no torque to tell by: the lay-down planned before the grasp (yaw 0 at
-            ``place_xy``), where a lifted S-hook pointed at the wall and came to rest on the
-            table the wall hides from the camera.
+        lay_along_wall: a part laid down on the staging spot is first turned by what the
+            wrist felt at the top of the lift, so that it lies along the bin's wall with its
+            body away from it, ``along_wall_shift`` nearer the wall than ``place_xy``
+            (``planner.verify.laydown``); False, or no torque to tell by: the lay-down planned
+            before the grasp (yaw 0 at ``place_xy``), where a lifted S-hook pointed at the
+            wall and came to rest on the table the wall hides from the camera.
         along_wall_shift: how much nearer the bin's wall than ``place_xy`` a part turned
             along the wall is laid down [m]: it spans from about 1 cm on the wall's side of the
             TCP to 6 cm on the other, and so lies between the strip the wall hides and the

@@ -23,6 +23,10 @@ class Attempt:
             already decided; "several" when the lift weighed several, even if a shake over
             the bin then left one part in the hand (the grasp itself dragged a neighbour).
         judge_n_lifted: the lift judge's count (twin: the oracle), None if unknown.
+        payload: the wrist load check's payload at the top of the lift [kg] (None: not
+            weighed).
+        finger_gap: the closed fingers' measured gap [m] (None: the hand has no stroke
+            sensor).
     """
 
     cycle: int
@@ -32,3 +36,5 @@ class Attempt:
     result: PlanResult
     verdict: str
     judge_n_lifted: int | None
+    payload: float | None = None
+    finger_gap: float | None = None

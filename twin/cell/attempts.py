@@ -8,7 +8,8 @@ alike. ``AttemptLog`` appends one JSON line per attempt to ``<run>/attempts.json
 A line holds the grasp (pixel position, angle, heights, G), its rank in the plan, the features
 of the learned ranker (``planner.grasp.candidate_features``, computed in graspability's order
 of the plan's best candidates, as the ranker sees them) with their fingerprint, the depth
-frame's size, the verdict, and ``judge_n_lifted``: the lift judge's count (the twin's oracle in
+frame's size, the verdict, what the hand felt at the top of the lift (``lift``: the wrist's payload [g] and
+the closed fingers' gap [mm], each null when not measured), and ``judge_n_lifted``: the lift judge's count (the twin's oracle in
 simulation, a finger-gap reading on a real cell), kept for studies only; ``twin learn`` never
 reads it.
 """
@@ -56,6 +57,8 @@ def attempt_record(a: Attempt, cfg: PlannerConfig, method: str) -> dict[str, obj
                       "width": g.width, "graspability": g.graspability, "score": g.score},
             "camera": ([work.intrinsics.width, work.intrinsics.height]
                        if work is not None else None),
+            "lift": {"payload_g": None if a.payload is None else round(a.payload * 1e3, 2),
+                     "gap_mm": None if a.finger_gap is None else round(a.finger_gap * 1e3, 2)},
             "feature_fingerprint": feature_fingerprint(cfg),
             "features": attempt_features(a.result, g)}
 

@@ -100,6 +100,11 @@ def attempt_verdict(lifted_several: bool, verdict: Verdict | None) -> Verdict:
     return "several" if lifted_several else verdict or "one"
 
 
+def lifted_payload(lifted: Grasped | None) -> float | None:
+    """The payload [kg] a bin lift first weighed (None: not weighed)."""
+    return None if lifted is None or lifted.load is None else lifted.load.payload
+
+
 class VerifiedPicking:
     """``PickStrategy``: every pick is counted at the staging spot, then recovered."""
 
@@ -135,6 +140,7 @@ class VerifiedCycle:
         self.clock = RobotTime()
         self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
         self.n_lifted: int | None = None  # the lift judge's count of the last lift
+        self.lifted: Grasped | None = None  # the last bin lift, as first weighed
         self.last_skip = ""  # why the last candidate was skipped (named when none is left)
         # grasps already tried on the staging spot since it was last seen empty: a re-pick or
         # clearing pick that failed is not repeated on the same spot of a part that hardly moved
@@ -259,6 +265,7 @@ class VerifiedCycle:
         grasped = self.ops.grasp(pick, self.clock, weighed=True)
         assert grasped.verdict is not None
         self.n_lifted = grasped.verdict.n_lifted
+        self.lifted = grasped
         self.lifted_several = early_verdict(grasped) == "several"
         if self.lifted_several:
             grasped = self._shake_clump(grasped)
@@ -565,7 +572,10 @@ class VerifiedCycle:
                                       grasp=chosen[1], result=result,
                                       verdict=attempt_verdict(self.lifted_several,
                                                               obs.verdict),
-                                      judge_n_lifted=self.n_lifted)
+                                      judge_n_lifted=self.n_lifted,
+                                      payload=lifted_payload(self.lifted),
+                                      finger_gap=(None if self.lifted is None
+                                                  else measured_gap(self.lifted.closed)))
                     for o in ops.observers:
                         o.on_attempt(attempt)
                 elif action.kind == "clear":

@@ -56,6 +56,8 @@ class LoadConfig:
             can leave. None: the gap is not used.
         width_tolerance: how much narrower than its section a part may leave the gap [m]
             (the pads give under the grip force; a measured gap's error).
+        learn_masses: the cell learns each kind's mass from its own single lifts and judges
+            the band the nominal masses leave open by them (``planner.verify.mass_book``).
     """
 
     part_masses: tuple[float, ...]
@@ -64,6 +66,7 @@ class LoadConfig:
     deliver_sure: bool = True
     part_widths: tuple[float, ...] | None = None
     width_tolerance: float = 0.0015
+    learn_masses: bool = True
 
     def __post_init__(self) -> None:
         if not self.part_masses or not all(np.isfinite(m) and m > 0 for m in self.part_masses):
@@ -139,6 +142,9 @@ class LoadReading:
         empty_kg, sure_kg, several_kg: the thresholds it was judged by [kg].
         gap: the finger gap it was judged with [m] (None: not used).
         kinds: how many of the cell's part kinds fit that gap (all when it was not used).
+        learned: the verdict (surely one, or several) came from the part masses the cell
+            learned from its own single lifts (``planner.verify.mass_book``), not the nominal
+            thresholds.
     """
 
     payload: float
@@ -149,6 +155,7 @@ class LoadReading:
     several_kg: float
     gap: float | None = None
     kinds: int = 0
+    learned: bool = False
 
     def describe(self) -> str:
         """One line for the event log."""
@@ -157,7 +164,8 @@ class LoadReading:
                f"; finger gap {self.gap * 1e3:.1f} mm: {self.kinds} part kind(s) fit")
         return (f"wrist load {self.payload * 1e3:.1f} g: {what} (none < "
                 f"{self.empty_kg * 1e3:.1f} g, surely one < {self.sure_kg * 1e3:.1f} g, "
-                f"several > {self.several_kg * 1e3:.1f} g{fit})")
+                f"several > {self.several_kg * 1e3:.1f} g{fit})"
+                + ("; by the learned part masses" if self.learned else ""))
 
 
 def payload_kg(tare: npt.ArrayLike, loaded: npt.ArrayLike) -> float:

@@ -197,6 +197,8 @@ def run_trial(trial: Trial) -> list[PickRow]:
         for k in range(trial.picks):
             if trial.protocol == "repour" and k > 0:
                 report = repour(world, trial, k)
+                if trial.physics_jitter:  # each pile its own material: another batch
+                    cycle.ops.new_batch()
             draw = report.physics
             scales = ({"part_friction": round(draw.part_friction, 6),
                        "part_mass": round(draw.part_mass, 6),

@@ -8,10 +8,10 @@ alike. ``AttemptLog`` appends one JSON line per attempt to ``<run>/attempts.json
 A line holds the grasp (pixel position, angle, heights, G), its rank in the plan, the features
 of the learned ranker (``planner.grasp.candidate_features``, computed in graspability's order
 of the plan's best candidates, as the ranker sees them) with their fingerprint, the depth
-frame's size, the verdict, what the hand felt at the top of the lift (``lift``: the wrist's payload [g] and
-the closed fingers' gap [mm], each null when not measured), and ``judge_n_lifted``: the lift judge's count (the twin's oracle in
-simulation, a finger-gap reading on a real cell), kept for studies only; ``twin learn`` never
-reads it.
+frame's size, the verdict, what the hand felt at the top of the lift (``lift``: the wrist's
+payload [g] and the closed fingers' gap [mm], each null when not measured), and
+``judge_n_lifted``: the lift judge's count (the twin's oracle in simulation, a finger-gap
+reading on a real cell), kept for studies only; ``twin learn`` never reads it.
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ from planner.motion.trajectory import Segment, arm_limits, plan_segment, rebase,
 from planner.types import DepthFrame, Transform
 from planner.verify.laydown import load_lever_arm
 from planner.verify.load import LoadReading, judge_load, payload_kg
+from planner.verify.mass_book import PartMassBook
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.hanging import (
     TILT_MATCH,
@@ -156,6 +157,9 @@ class CellOps:
         # the last depth frame that showed the staging spot empty (verified picks compare
         # against it; None until a check has seen the spot empty)
         self.staging_reference: DepthFrame | None = None
+        # the part masses learned from this run's single lifts (None: not learned)
+        self.masses = (PartMassBook(cfg.load) if cfg.load is not None and cfg.load.learn_masses
+                       else None)
 
     # ---- telling the observers ----------------------------------------------------------
     def event(self, text: str) -> None:
@@ -381,8 +385,22 @@ class CellOps:
                gap: float | None) -> LoadReading:
         assert self.cfg.load is not None
         load = judge_load(payload_kg(tare, force), self.cfg.load, gap)
+        if self.masses is not None:
+            load = self.masses.judge(load)
         self.event(load.describe())
         return load
+
+    def learn_single(self, payload: float) -> None:
+        """A bin lift of ``payload`` [kg] that the cell found to be one part (the camera
+        counted one, or the load was surely one by the nominal masses): a sample of its
+        kind's mass (``planner.verify.mass_book``)."""
+        if self.masses is not None and self.masses.add(payload) is not None:
+            self.event(self.masses.describe())
+
+    def new_batch(self) -> None:
+        """Parts of another batch were poured: the learned masses no longer hold."""
+        if self.masses is not None:
+            self.masses.clear()
 
     def release(self, pick: PickPlan, clock: RobotTime, before: Sequence[str],
                 after: Sequence[str], *, empty: EmptyHand | None = None) -> None:

@@ -212,7 +212,7 @@ def load_config(cfg: PickRunConfig) -> LoadConfig | None:
     kinds = sorted(set(pile_parts(pile_kind(cfg.parts))))
     parts = TwinWorld(kinds)
     return LoadConfig(part_masses=parts.nominal_part_masses(),
-                      part_widths=parts.nominal_part_widths())
+                      part_widths=parts.nominal_part_widths(), learn_masses=cfg.learned_masses)
 
 
 START_POSE_HINT = (

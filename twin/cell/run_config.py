@@ -64,6 +64,9 @@ class PickRunConfig:
         physics_jitter: perturb the twin's physics, drawn from the pile seed (sim only).
         load_check: verified picks weigh each lift with the wrist force sensor and drop a
             load of nothing or of more than one part back at once (needs a sensor on the arm).
+        learned_masses: with the load check, learn each part kind's mass from the run's own
+            single lifts and judge by it where the nominal masses cannot tell one part from
+            two (``planner.verify.mass_book``).
         clump_shakes: with the load check, wrist shakes over the bin for a lift that weighs
             more than one part before it is dropped back (``RecoveryConfig.clump_shakes``).
         real: real-cell settings (``driver == "nextage"`` only).
@@ -85,6 +88,7 @@ class PickRunConfig:
     verify: bool = DEFAULT_VERIFY
     physics_jitter: bool = False
     load_check: bool = True
+    learned_masses: bool = True
     clump_shakes: int = 0
     real: RealCellConfig = field(default_factory=RealCellConfig)
     layout: CellLayout = field(default_factory=default_cell_layout)

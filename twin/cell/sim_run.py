@@ -66,6 +66,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
         cycle = twin_cycle(world, driver, cfg.method, cfg.arm, planner=preset(cfg.preset),
                            rerank=ranker, observers=(recorder, *attempts, *observers),
                            verify=cfg.verify, load_check=cfg.load_check,
+                           learned_masses=cfg.learned_masses,
                            recovery=RecoveryConfig(clump_shakes=cfg.clump_shakes))
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}

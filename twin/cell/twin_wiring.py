@@ -78,7 +78,7 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
                verify: bool, planner: PlannerConfig | None = None,
                rerank: Ranker | None = None, observers: Sequence[CycleObserver] = (),
                layout: CellLayout | None = None, load_check: bool = True,
-               recovery: RecoveryConfig | None = None) -> PickCycle:
+               learned_masses: bool = True, recovery: RecoveryConfig | None = None) -> PickCycle:
     """The twin's pick cycle for grasp method ``method`` (``planner.grasp.methods``).
 
     The oracle judges every lift, the twin collision-checks every planned motion, and
@@ -88,7 +88,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
     the tray); the caller says which: its default lives in ``twin.cell.run_config``. The
     cell's geometry is the twin's own layout (``layout``, if given, must be that one).
     ``load_check``: verified picks weigh each lift with the wrist force sensor, against the
-    nominal masses of the twin's part kinds (their definitions, not the perturbed physics).
+    nominal masses of the twin's part kinds (their definitions, not the perturbed physics);
+    ``learned_masses``: and by the masses the cell learns from its own single lifts.
     ``recovery``: what a verified cycle does when a check fails (default ``RecoveryConfig()``).
     """
     if layout is not None and layout != world.layout:
@@ -101,7 +102,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
                       staging=staging_for_parts(staging_config(side, layout),
                                                 world.cell.part_shapes), layout=layout,
                       load=LoadConfig(part_masses=world.nominal_part_masses(),
-                                      part_widths=world.nominal_part_widths())
+                                      part_widths=world.nominal_part_widths(),
+                                      learn_masses=learned_masses)
                       if verify and load_check else None,
                       recovery=recovery or RecoveryConfig())
     return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),

@@ -275,6 +275,9 @@ class VerifiedCycle:
             return Observation("weighed", verdict=early)
         self.ops.run_phases(pick, ("raise",), self.clock)
         if self._deliver_by_load(grasped):
+            assert grasped.load is not None
+            if not grasped.load.learned:  # never learn from the learned masses' own word
+                self.ops.learn_single(grasped.load.payload)
             return Observation("delivered")
         # the transfer ends with the straight lowering
         self.ops.release(self._along_wall(pick, grasped), self.clock, ("transfer",),
@@ -565,6 +568,9 @@ class VerifiedCycle:
                     if early is None:
                         obs = self._checked("laid", before)
                         last = self.last_check.verdict
+                        payload = lifted_payload(self.lifted)
+                        if last == "one" and payload is not None:
+                            ops.learn_single(payload)  # the camera counted one part
                     else:  # decided at the lift by the wrist load or the finger gap
                         obs = early
                     # the cell's own verdict of this grasp (camera or load, never the oracle)

@@ -87,6 +87,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="with --verify: weigh each lift with the wrist force sensor and drop "
                         "nothing-or-several back into the bin at once (default on; needs a "
                         "sensor on the picking arm, see docs/real-robot.md)")
+    p.add_argument("--learned-masses", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --load-check: learn each part kind's mass from the run's own "
+                        "single lifts and send a lift that weighs one part by it to the tray "
+                        "without the camera (default on; start a new run when parts of "
+                        "another batch are poured; docs/verify.md)")
     p.add_argument("--clump-shakes", type=count_int, default=0, metavar="N",
                    help="with --load-check: shake the wrist over the bin up to N times when a "
                         "lift weighs more than one part, before dropping it back (default 0: "
@@ -225,7 +230,8 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
                          stream=_stream(args), parts=parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real,
                          physics_jitter=args.physics_jitter, load_check=args.load_check,
-                         clump_shakes=args.clump_shakes, **layout)
+                         learned_masses=args.learned_masses, clump_shakes=args.clump_shakes,
+                         **layout)
 
 
 class ProgressBar(CycleObserverBase):

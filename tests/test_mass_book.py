@@ -85,3 +85,71 @@ def test_bad_settings_are_refused():
         PartMassBook(MIXED, needed=1)
     with pytest.raises(ValueError, match="spread"):
         PartMassBook(MIXED, spread=0.3, max_spread=0.3)
+
+
+def _s_hook_alone(learned: bool):
+    """One verified cycle on an S-hook alone in the bin of a mixed cell (nominally "one,
+    maybe": two C-rings weigh as much); with ``learned`` the book already holds three
+    C-rings and three S-hooks of this batch. Returns the cycle's result and its events."""
+    import math
+
+    from heard import Heard
+
+    from twin.cell.poses import observe_pose_full
+    from twin.cell.twin_wiring import twin_cycle
+    from twin.sim.driver import SimDriver
+    from twin.sim.world import TwinWorld
+
+    world = TwinWorld(["c", "s"] * 5)
+    world.reset(observe_pose_full())
+    for i in range(10):
+        if i != 1:
+            world.park_part(i)
+    z = world.layout.bin.floor_z + world.cell.part_shapes[1].thickness / 2 + 0.01
+    yaw = math.radians(4.9)
+    world.set_part_pose(1, [0.5635, 0.0643, z], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+    world.step(1500)
+    driver = SimDriver(world)
+    driver.connect()
+    heard = Heard()
+    cycle = twin_cycle(world, driver, "topology-rerank", "larm", verify=True, observers=[heard])
+    book = cycle.ops.masses
+    assert book is not None
+    if learned:
+        for payload in (0.0244, 0.0251, 0.0247, 0.0601, 0.0598, 0.0603):
+            book.add(payload)
+    result = cycle.run_once(0)
+    return result, heard.events, book
+
+
+@pytest.mark.parametrize("learned", [True, False])
+def test_a_learned_s_hook_goes_to_the_tray_without_the_camera(learned):
+    result, events, book = _s_hook_alone(learned)
+    assert result.outcome == "success" and result.delivered == 1, result
+    laid = any(e.startswith("staging check (laid)") for e in events)
+    by_mass = any("by the learned part masses" in e and "one, surely" in e for e in events)
+    assert laid is not learned and by_mass is learned, events
+    if not learned:  # the camera counted one: the lift's payload is the book's first sample
+        assert sum(len(s) for s in book.samples.values()) == 1
+
+
+def test_the_switch_reaches_the_load_check():
+    from twin.cell.twin_wiring import twin_cycle
+    from twin.sim.driver import SimDriver
+    from twin.sim.world import TwinWorld
+
+    world = TwinWorld(["c_shape", "s_shape"])
+    drv = SimDriver(world)
+    on = twin_cycle(world, drv, "graspability", "larm", verify=True)
+    off = twin_cycle(world, drv, "graspability", "larm", verify=True, learned_masses=False)
+    assert on.ops.masses is not None and off.ops.masses is None
+    assert off.ops.cfg.load is not None and not off.ops.cfg.load.learn_masses
+
+
+def test_twin_pick_takes_the_switch():
+    from twin.cli.main import build_parser
+    from twin.cli.pick import run_config
+
+    parse = build_parser().parse_args
+    assert run_config(parse(["pick"])).learned_masses
+    assert not run_config(parse(["pick", "--no-learned-masses"])).learned_masses

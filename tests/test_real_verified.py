@@ -122,3 +122,53 @@ def test_the_lay_down_is_turned_by_the_wrist_torque_on_the_real_driver(
         assert turned == []
     else:  # both lay-downs of the cycle
         assert len(turned) == 2 and all(m.endswith(f"yaw {yaw} deg") for m in turned), turned
+
+
+@pytest.fixture(scope="module")
+def learning_frames(tmp_path_factory):
+    """What the camera sees in a run that learns the part masses: three C-rings delivered by
+    load (the bin only), three S-hooks laid down, counted and re-picked (the bin, one part
+    on the spot, the spot cleared), then one S-hook more (the bin only)."""
+    folder = tmp_path_factory.mktemp("learning")
+    world, _ = new_pile(PileConfig(kind="mixed", count=6, seed=3))
+    world.set_robot_pose(observe_pose_full())
+    x, y = default_cell_layout().staging["larm"].place_xy
+    with SimDepthCamera(world, CameraConfig()) as cam:
+        pile = cam.capture()
+        world.set_part_pose(0, [x - 0.03, y, 0.925], [1, 0, 0, 0])
+        settle(world, 0.5)
+        one = cam.capture()
+    frames = [pile] * 3 + [pile, one, pile] * 3 + [pile]
+    for i, f in enumerate(frames):
+        save_depth_frame(f, folder / f"frame_{i:04d}")
+    return folder
+
+
+def test_the_cell_learns_the_part_masses_on_the_real_driver(learning_frames, tmp_path, caplog):
+    """Three C-rings (surely one by their nominal mass) and three S-hooks counted by the
+    camera teach the cell this batch's masses; the next S-hook, nominally "one, maybe" (two
+    C-rings weigh as much), goes to the tray by its learned mass, without a lay-down."""
+    caplog.set_level("DEBUG", logger="twin.cell.ops")
+    c_rings, s_hook = [0.0245, 0.0247, 0.0243], 0.0600
+    with LoopbackRosbridge(time_scale=20.0, wrench_topics={"larm": "/lhsensor"}) as server:
+        # each close in turn: 3 C-ring lifts; 3 S-hook lifts, each with its re-pick; one more
+        server.payload_by_close["larm"] = [*c_rings, *[s_hook] * 6, s_hook]
+        rc = main(["pick", "--driver", "nextage", "--host", "127.0.0.1", "--port",
+                   str(server.port), "--camera-dir", str(learning_frames), "--logs",
+                   str(tmp_path), "--gripper-settle", "0.02", "--state-max-age", "2.0",
+                   "--wrench-topic", "larm=/lhsensor",
+                   "--i-understand-this-moves-a-real-robot", "--cycles", "7"])
+        left = list(server.payload_by_close["larm"])
+    assert rc == 0 and left == []
+    (run,) = tmp_path.iterdir()
+    cycles = json.loads((run / "summary.json").read_text())["cycles"]
+    assert [c["outcome"] for c in cycles] == ["success"] * 7, cycles
+    events = [r.getMessage() for r in caplog.records]
+    laid = [e for e in events if e.startswith("staging check (laid)")]
+    assert len(laid) == 3, laid  # the first three S-hooks only
+    assert "no lay-down" in cycles[-1]["reason"], cycles[-1]
+    learned = [e for e in events if "one, surely" in e and "by the learned part masses" in e]
+    # the third S-hook's re-pick, then the last S-hook's two readings (lift, high over the bin)
+    assert len(learned) == 3, learned
+    assert any(e.startswith("learned part masses: kind 0: 24.5") and "kind 1: 60.0" in e
+               for e in events), events

@@ -81,6 +81,10 @@ class LoopbackRosbridge:
         self.wrench_topics = dict(wrench_topics or {})
         self.payload = {arm: 0.0 for arm in self.wrench_topics}
         self.payload_lever = {arm: (0.0, 0.0, 0.0) for arm in self.wrench_topics}
+        # optional: the payload [kg] of each closing of the hand in turn (a run that lifts
+        # different parts); each close takes the next one into ``payload[arm]``
+        self.payload_by_close: dict[str, list[float]] = {arm: [] for arm in self.wrench_topics}
+        self._closed = {arm: False for arm in self.wrench_topics}
         self._hand = HandIOConfig()
         self._conns: list[_Conn] = []
         self._lock = threading.RLock()
@@ -315,6 +319,9 @@ class LoopbackRosbridge:
                     "velocity": ((q - q_prev)[order] / period).tolist(), "effort": []})
             for arm, topic in self.wrench_topics.items():
                 held = self._hand.decode(arm, self.outputs) == "close"
+                if held and not self._closed[arm] and self.payload_by_close[arm]:
+                    self.payload[arm] = self.payload_by_close[arm].pop(0)
+                self._closed[arm] = held
                 carried = 9.81 * self.payload[arm] * held
                 force = [0.0, 0.0, -(HAND_WEIGHT_N + carried)]
                 lx, ly, _ = self.payload_lever[arm]

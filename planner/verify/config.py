@@ -85,7 +85,8 @@ class VerifyConfig:
             the walls and an S-hook standing in the tray) was measured and is off: the longer
             straight descent left joint limits on some grasps and closed on the wire on
             others, so an isolated S-hook laid on the spot was no longer re-picked, and two
-            soaks had more operator stops (README, "The unattended cell, this release").
+            soaks had more operator stops (README, "The unattended cell, an earlier
+            release: what the hand knows").
         lay_along_wall: a part laid down on the staging spot is first turned by what the
             wrist felt at the top of the lift, so that it lies along the bin's wall with its
             body away from it, ``along_wall_shift`` nearer the wall than ``place_xy``

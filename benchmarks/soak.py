@@ -290,8 +290,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
              keep: bool = False, progress: bool = True, verify: bool = True,
              trails: bool = False) -> SoakFigures:
     """Run the soak; returns (and writes ``out/soak.json``) the figures. ``trails``: also
-    write the trail of every cycle where a part escaped or the cycle faulted to
-    ``out/trails.txt`` (``Trail``)."""
+    write the trail of every cycle where a part escaped, the cycle faulted or it delivered
+    more than one part to ``out/trails.txt`` (``Trail``)."""
     out.mkdir(parents=True, exist_ok=True)
     kind = pile_kind(parts)
     t_start = time.perf_counter()
@@ -351,7 +351,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
             if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
                 fig.nan_cycles.append(i)
             new = escaped_parts(world, arm) - escaped
-            if trails and (new or r.outcome == "fault"):
+            if trails and (new or r.outcome in ("fault", "multi_delivered")):
                 with trail_file.open("a") as f:
                     f.write(trail.text(i, f"{r.outcome} ({r.reason})", new))
             fig.staging_leftovers += int(at_staging(world, arm).sum())
@@ -405,7 +405,8 @@ def main() -> None:
                     help="check every Nth recording with `rerun rrd verify` (default 10)")
     ap.add_argument("--keep", action="store_true", help="keep every recording")
     ap.add_argument("--trails", action="store_true",
-                    help="write each escape's or fault's cycle, step by step, to trails.txt")
+                    help="write each escape's, fault's or two-part delivery's cycle, step by "
+                         "step, to trails.txt")
     ap.add_argument("--no-verify", dest="verify", action="store_false",
                     help="skip the camera check at the staging spot (default: on, as twin pick)")
     ap.add_argument("--out", type=Path, default=None,

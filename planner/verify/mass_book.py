@@ -27,7 +27,6 @@ operator pours parts of another batch (``clear``).
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -119,13 +118,10 @@ class PartMassBook:
         """Every combination of two or three parts with its mass window [kg] (the sum of its
         parts' windows, learned where learned)."""
         kinds = range(len(self.cfg.part_masses))
-        out = []
-        for n in (2, 3):
-            for combo in itertools.combinations_with_replacement(kinds, n):
-                lo = sum(self.window(k)[0] for k in combo)
-                hi = sum(self.window(k)[1] for k in combo)
-                out.append((combo, (lo, hi)))
-        return out
+        combos: list[tuple[int, ...]] = [(a, b) for a in kinds for b in kinds if a <= b]
+        combos += [(a, b, c) for a in kinds for b in kinds for c in kinds if a <= b <= c]
+        return [(combo, (sum(self.window(k)[0] for k in combo),
+                         sum(self.window(k)[1] for k in combo))) for combo in combos]
 
     def judge(self, reading: LoadReading) -> LoadReading:
         """``reading`` decided further where the nominal rule left it open ("one", not

@@ -78,22 +78,13 @@ def _lay_down_alone(along: bool):
     two C-rings weigh as much), one verified cycle up to the camera check after the
     lay-down; the part's geoms' lowest y and the events."""
     from heard import Heard
+    from lone_s_hook import lone_s_hook_world
 
     from twin.cell.observer import CycleObserverBase
-    from twin.cell.poses import observe_pose_full
     from twin.cell.twin_wiring import twin_cycle
     from twin.sim.driver import SimDriver
-    from twin.sim.world import TwinWorld
 
-    world = TwinWorld(["c", "s"] * 5)
-    world.reset(observe_pose_full())
-    for i in range(10):
-        if i != 1:
-            world.park_part(i)
-    z = world.layout.bin.floor_z + world.cell.part_shapes[1].thickness / 2 + 0.01
-    yaw = math.radians(4.9)
-    world.set_part_pose(1, [0.5635, 0.0643, z], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-    world.step(1500)
+    world = lone_s_hook_world()
 
     class Laid(Exception):
         pass

@@ -91,24 +91,13 @@ def _s_hook_alone(learned: bool):
     """One verified cycle on an S-hook alone in the bin of a mixed cell (nominally "one,
     maybe": two C-rings weigh as much); with ``learned`` the book already holds three
     C-rings and three S-hooks of this batch. Returns the cycle's result and its events."""
-    import math
-
     from heard import Heard
+    from lone_s_hook import lone_s_hook_world
 
-    from twin.cell.poses import observe_pose_full
     from twin.cell.twin_wiring import twin_cycle
     from twin.sim.driver import SimDriver
-    from twin.sim.world import TwinWorld
 
-    world = TwinWorld(["c", "s"] * 5)
-    world.reset(observe_pose_full())
-    for i in range(10):
-        if i != 1:
-            world.park_part(i)
-    z = world.layout.bin.floor_z + world.cell.part_shapes[1].thickness / 2 + 0.01
-    yaw = math.radians(4.9)
-    world.set_part_pose(1, [0.5635, 0.0643, z], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-    world.step(1500)
+    world = lone_s_hook_world()
     driver = SimDriver(world)
     driver.connect()
     heard = Heard()

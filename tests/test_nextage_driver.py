@@ -346,10 +346,11 @@ def test_stop_hold_is_the_setpoint_and_within_the_limits(server, speed_scale):
             assert np.all(step / hold["duration"] <= limit), (step, hold["duration"])
             # The arm started when its goal arrived and stopped where the cancel found it; the
             # setpoint runs on the send time base. They differ by what the arm ran in the
-            # two latencies (send -> arrival, stop -> cancel), never by more.
+            # two latencies (send -> arrival, stop -> cancel), and by the age of the measured
+            # state the hold starts from (at most one joint-state period), never by more.
             arrival = next(g["t"] for g in server.goals[n_goals:] if g["group"] == hold["group"])
             t_cancel = min(t for t, group, _ in server.cancels if group == hold["group"])
-            latency = (arrival - t_start) + (t_cancel - t_stop[0])
+            latency = (arrival - t_start) + (t_cancel - t_stop[0]) + 1.0 / server.rate
             assert np.all(step <= limit * latency + 1e-3), (step, latency)
 
 

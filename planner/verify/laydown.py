@@ -105,4 +105,3 @@ def turned_laydown_xy(cfg: VerifyConfig) -> tuple[float, float]:
     ax, ay = away_from_wall(cfg)
     return (cfg.place_xy[0] - cfg.along_wall_shift * ax,
             cfg.place_xy[1] - cfg.along_wall_shift * ay)
-

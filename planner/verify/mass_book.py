@@ -117,11 +117,17 @@ class PartMassBook:
     def combinations(self) -> list[tuple[tuple[int, ...], tuple[float, float]]]:
         """Every combination of two or three parts with its mass window [kg] (the sum of its
         parts' windows, learned where learned)."""
-        kinds = range(len(self.cfg.part_masses))
+        return self._combinations([self.window(k) for k in range(len(self.cfg.part_masses))])
+
+    @staticmethod
+    def _combinations(windows: list[tuple[float, float]]
+                      ) -> list[tuple[tuple[int, ...], tuple[float, float]]]:
+        """The combinations of two or three parts of kinds with mass ``windows`` [kg]."""
+        kinds = range(len(windows))
         combos: list[tuple[int, ...]] = [(a, b) for a in kinds for b in kinds if a <= b]
         combos += [(a, b, c) for a in kinds for b in kinds for c in kinds if a <= b <= c]
-        return [(combo, (sum(self.window(k)[0] for k in combo),
-                         sum(self.window(k)[1] for k in combo))) for combo in combos]
+        return [(combo, (sum(windows[k][0] for k in combo), sum(windows[k][1] for k in combo)))
+                for combo in combos]
 
     def judge(self, reading: LoadReading) -> LoadReading:
         """``reading`` decided further where the nominal rule left it open ("one", not
@@ -131,10 +137,13 @@ class PartMassBook:
             return reading
         p = reading.payload
         kinds = range(len(self.cfg.part_masses))
-        learned = [k for k in kinds
-                   if (w := self.learned_window(k)) is not None and w[0] <= p <= w[1]]
-        single = [k for k in kinds if self.window(k)[0] <= p <= self.window(k)[1]]
-        combo = any(lo <= p <= hi for _, (lo, hi) in self.combinations())
+        learned_windows = [self.learned_window(k) for k in kinds]
+        windows = [w or self.nominal_window(k) for k, w in zip(kinds, learned_windows,
+                                                               strict=True)]
+        learned = [k for k, w in zip(kinds, learned_windows, strict=True)
+                   if w is not None and w[0] <= p <= w[1]]
+        single = [k for k, (lo, hi) in zip(kinds, windows, strict=True) if lo <= p <= hi]
+        combo = any(lo <= p <= hi for _, (lo, hi) in self._combinations(windows))
         if len(learned) == 1 and single == learned and not combo:
             return replace(reading, sure=True, learned=True)
         if not single and combo:

@@ -51,6 +51,7 @@ from planner.motion.place import plan_place, with_place, world_tcp
 from planner.types import DepthFrame, Transform
 from planner.verify.free_spot import free_spot
 from planner.verify.laydown import laydown_yaw, turned_laydown_xy
+from planner.verify.load import LoadReading
 from planner.verify.staging import staging_view
 from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
@@ -141,6 +142,8 @@ class VerifiedCycle:
         self.motion_ms = 0.0  # IK + ruckig + motion checks of every plan of the cycle [ms]
         self.n_lifted: int | None = None  # the lift judge's count of the last lift
         self.lifted: Grasped | None = None  # the last bin lift, as first weighed
+        # the load reading the last bin lift went on by (after any shake over the bin)
+        self.went_on: LoadReading | None = None
         self.last_skip = ""  # why the last candidate was skipped (named when none is left)
         # grasps already tried on the staging spot since it was last seen empty: a re-pick or
         # clearing pick that failed is not repeated on the same spot of a part that hardly moved
@@ -269,20 +272,29 @@ class VerifiedCycle:
         self.lifted_several = early_verdict(grasped) == "several"
         if self.lifted_several:
             grasped = self._shake_clump(grasped)
+        self.went_on = grasped.load
         early = early_verdict(grasped)
         if early is not None:
             self._drop_back(pick, early)
             return Observation("weighed", verdict=early)
         self.ops.run_phases(pick, ("raise",), self.clock)
         if self._deliver_by_load(grasped):
-            assert grasped.load is not None
-            if not grasped.load.learned:  # never learn from the learned masses' own word
-                self.ops.learn_single(grasped.load.payload)
             return Observation("delivered")
         # the transfer ends with the straight lowering
         self.ops.release(self._along_wall(pick, grasped), self.clock, ("transfer",),
                          ("rise", "retreat"))
         return None
+
+    def _learn_mass(self, obs: Observation) -> None:
+        """File the last bin lift's payload as a sample of its kind's mass when the cell found
+        it to be one part: the camera counted one after the lay-down, or it was delivered as
+        surely one by the nominal masses (never on the learned masses' own word)."""
+        load = self.went_on
+        if load is None:
+            return
+        if ((obs.kind == "checked" and obs.verdict == "one")
+                or (obs.kind == "delivered" and not load.learned)):
+            self.ops.learn_single(load.payload)
 
     def _held_in_part(self, grasped: Grasped) -> bool:
         """A lift off the open staging table that weighs less than any whole part
@@ -568,11 +580,9 @@ class VerifiedCycle:
                     if early is None:
                         obs = self._checked("laid", before)
                         last = self.last_check.verdict
-                        payload = lifted_payload(self.lifted)
-                        if last == "one" and payload is not None:
-                            ops.learn_single(payload)  # the camera counted one part
                     else:  # decided at the lift by the wrist load or the finger gap
                         obs = early
+                    self._learn_mass(obs)
                     # the cell's own verdict of this grasp (camera or load, never the oracle)
                     attempt = Attempt(cycle=cycle, attempt=state.tries, rank=chosen[0],
                                       grasp=chosen[1], result=result,

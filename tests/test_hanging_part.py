@@ -150,6 +150,39 @@ def test_an_empty_hand_after_the_release_is_weighed_once_and_left_alone():
     assert clock.s == pytest.approx(0.25, abs=0.01)  # one reading
 
 
+def test_a_disturbed_tare_alone_does_not_make_an_empty_hand_hang():
+    """Against the last empty-hand reading at the same tilt, the hand hangs only if it weighs
+    the threshold against both: a stroke's tare off by a finger's contact with a part is not an
+    operator stop, while a part that hangs weighs the same against both."""
+    up = np.array([0.0, 0.0, 1.0])
+    empty, tare_off = np.array([0.0, 0.0, -6.5]), np.array([0.0, 0.0, -6.5 + 0.0127 * G])
+    assert still_hanging(tare_off, empty, 0.012) == pytest.approx(0.0127, rel=1e-6)
+    assert still_hanging(tare_off, empty, 0.012, last_empty=empty) is None
+    hooked = empty + 0.0598 * G * -up
+    assert still_hanging(tare_off, hooked, 0.012, last_empty=empty) == pytest.approx(
+        0.0598 + 0.0127, rel=1e-6)
+    assert still_hanging(empty, hooked, 0.012, last_empty=empty) == pytest.approx(0.0598)
+
+
+def test_the_cell_keeps_going_on_a_disturbed_tare_and_still_shakes_off_a_hooked_part():
+    """Twin: the open, empty hand found empty once is the second tare. A later stroke's tare
+    off by 13 g (a finger pressing on a part while it was read) then leaves the empty hand
+    alone, with an event; the hooked S-hook still weighs as hanging and is shaken off."""
+    world, ops, empty, heard = _hooked(shakes=2)
+    snap = world.snapshot()
+    world.park_part(0)
+    ops.shake_off(empty, RobotTime())  # an empty hand: its reading becomes the second tare
+    assert ops.last_empty is not None and heard.events == []
+    disturbed = EmptyHand(empty.force + np.array([0.0, 0.0, 0.013 * G]), empty.axis)
+    ops.shake_off(disturbed, RobotTime())
+    assert heard.phases == []
+    assert len(heard.events) == 1 and "the tare was disturbed" in heard.events[0]
+    world.restore(snap)  # the hook on the finger again
+    ops.shake_off(disturbed, RobotTime())
+    assert heard.phases == ["shake"]
+    assert heard.events[-1] == "the open hand is empty after 1 shake(s)"
+
+
 def test_the_verified_cycle_ends_a_part_left_on_the_hand_as_a_fault_with_the_arm_stopped():
     """The policy: ``PartHangsError`` from any step ends the cycle as a typed fault (counted as
     an operator stop), after the robot's stop."""

@@ -95,11 +95,23 @@ class EmptyHand:
         return math.acos(min(1.0, max(-1.0, cos)))
 
 
-def still_hanging(empty: npt.ArrayLike, force: npt.ArrayLike, empty_kg: float) -> float | None:
+def still_hanging(empty: npt.ArrayLike, force: npt.ArrayLike, empty_kg: float,
+                  last_empty: npt.ArrayLike | None = None) -> float | None:
     """What hangs on the open hand [kg], from the empty hand's reading ``empty`` and the
-    reading ``force`` (3,) [N] at the same tilt, if it is ``empty_kg`` or more; else None."""
+    reading ``force`` (3,) [N] at the same tilt, if it is ``empty_kg`` or more; else None.
+
+    ``last_empty`` (3,) [N]: the last reading, at the same tilt, of an open hand found empty.
+    Then the hand hangs only if it weighs ``empty_kg`` or more against both. A stroke's tare
+    read while a finger rested on a part is off by that contact, and an empty hand then
+    weighed 12.7 g against it (a soak's false operator stop); a part that really hangs weighs
+    the same against both readings.
+    """
     load = payload_kg(empty, force)
-    return load if load >= empty_kg else None
+    if load < empty_kg:
+        return None
+    if last_empty is not None and payload_kg(last_empty, force) < empty_kg:
+        return None
+    return load
 
 
 def shake_plan(arm: ArmName, segment: Segment) -> PickPlan:

@@ -160,6 +160,9 @@ class CellOps:
         # the part masses learned from this run's single lifts (None: not learned)
         self.masses = (PartMassBook(cfg.load) if cfg.load is not None and cfg.load.learn_masses
                        else None)
+        # the open hand's reading where shake_off last found it empty (None until then): a
+        # second tare, so that one stroke's disturbed tare cannot stop the cell
+        self.last_empty: EmptyHand | None = None
 
     # ---- telling the observers ----------------------------------------------------------
     def event(self, text: str) -> None:
@@ -425,7 +428,9 @@ class CellOps:
     def shake_off(self, empty: EmptyHand, clock: RobotTime) -> None:
         """Weigh the open hand against ``empty``; while a part hangs on it, roll the wrist one
         way and the other in place (``twin.cell.hanging``). Without a wrist sensor or a load
-        check, or at another tilt than ``empty``'s: nothing (the event says why).
+        check, or at another tilt than ``empty``'s: nothing (the event says why). Where an
+        earlier release found the open hand empty at this tilt, that reading is a second tare
+        (``last_empty``): the hand hangs only by both (``still_hanging``).
 
         Raises:
             PartHangsError: it still hangs after ``recovery.hang_shakes`` shakes, or a shake
@@ -434,18 +439,26 @@ class CellOps:
         if not self.can_weigh():
             return
         assert self.cfg.load is not None
-        tilt = empty.tilt_to(self.hand_axis())
+        axis = self.hand_axis()
+        tilt = empty.tilt_to(axis)
         if tilt > TILT_MATCH:
             self.event(f"the open hand is not weighed: it is tilted {math.degrees(tilt):.1f} "
                        f"deg from where its tare was read")
             return
         rec, load = self.cfg.recovery, 0.0
+        last = (self.last_empty.force if self.last_empty is not None
+                and self.last_empty.tilt_to(axis) <= TILT_MATCH else None)
         for shakes in range(rec.hang_shakes + 1):
-            hanging = still_hanging(empty.force, self._wrench_force(clock),
-                                    self.cfg.load.empty_kg)
+            force = self._wrench_force(clock)
+            hanging = still_hanging(empty.force, force, self.cfg.load.empty_kg, last)
             if hanging is None:
                 if shakes:
                     self.event(f"the open hand is empty after {shakes} shake(s)")
+                elif payload_kg(empty.force, force) >= self.cfg.load.empty_kg:
+                    self.event(f"the open hand weighs {payload_kg(empty.force, force) * 1e3:.1f}"
+                               " g against this stroke's tare but is empty against the last "
+                               "empty-hand reading: the tare was disturbed")
+                self.last_empty = EmptyHand(force, axis)
                 return
             load = hanging
             self.event(describe_hanging(load, shakes))

@@ -1,5 +1,7 @@
 """The part masses a cell learns from its own single lifts (planner.verify.mass_book)."""
 
+import dataclasses
+
 import pytest
 
 from planner.verify.load import LoadConfig, judge_load
@@ -87,7 +89,7 @@ def test_bad_settings_are_refused():
         PartMassBook(MIXED, spread=0.3, max_spread=0.3)
 
 
-def _s_hook_alone(learned: bool):
+def _s_hook_alone(learned: bool, max_gap: float | None = None):
     """One verified cycle on an S-hook alone in the bin of a mixed cell (nominally "one,
     maybe": two C-rings weigh as much); with ``learned`` the book already holds three
     C-rings and three S-hooks of this batch. Returns the cycle's result and its events."""
@@ -102,6 +104,10 @@ def _s_hook_alone(learned: bool):
     driver.connect()
     heard = Heard()
     cycle = twin_cycle(world, driver, "topology-rerank", "larm", verify=True, observers=[heard])
+    if max_gap is not None:
+        cfg = cycle.ops.cfg
+        cycle.ops.cfg = dataclasses.replace(
+            cfg, staging=dataclasses.replace(cfg.staging, load_max_gap=max_gap))
     book = cycle.ops.masses
     assert book is not None
     if learned:
@@ -120,6 +126,15 @@ def test_a_learned_s_hook_goes_to_the_tray_without_the_camera(learned):
     assert laid is not learned and by_mass is learned, events
     if not learned:  # the camera counted one: the lift's payload is the book's first sample
         assert sum(len(s) for s in book.samples.values()) == 1
+
+
+def test_a_load_held_wider_than_the_gap_limit_is_laid_down_though_surely_one():
+    """The learned S-hook weighs surely one, but closed wider than ``load_max_gap`` it is
+    held across its curls: it is laid down and counted instead, and still delivered."""
+    result, events, _ = _s_hook_alone(True, max_gap=0.002)
+    assert result.outcome == "success" and result.delivered == 1, result
+    assert any("held across the part, not on a wire; lay down" in e for e in events), events
+    assert any(e.startswith("staging check (laid)") for e in events), events
 
 
 def test_the_switch_reaches_the_load_check():

@@ -201,6 +201,10 @@ def test_config_rejects_bad_values():
         VerifyConfig(multi_ratio=0.5)
     with pytest.raises(ValueError):
         VerifyConfig(rule="guess")
+    for bad in ({"load_max_gap": 0.0}, {"load_transfer_speed": 0.0},
+                {"load_transfer_speed": 1.5}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            VerifyConfig(**bad)
 
 
 def test_verify_package_is_pure():

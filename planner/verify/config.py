@@ -101,6 +101,14 @@ class VerifyConfig:
         load_release_along_tray: a delivery by load opens over the output tray with the
             closing direction along the tray's longer side (``planner.verify.tray_fit``);
             False: along world x, as a re-pick does.
+        load_transfer_speed: speed scale (0, 1] of the joint move that carries a load
+            delivered by its weight alone from the bin to the tray: the part is carried as it
+            was grasped in the pile, often by one wire or across a hook (times the cycle's
+            ``speed_scale``).
+        load_max_gap: a load weighed as surely one part whose fingers closed wider than
+            this [m] is laid down and counted by the camera instead of going straight to the
+            tray: the hand holds the part across its curls (S-hooks: 26-35 mm), not on a wire
+            (7-17 mm), and the part swings and slides in the hand (see docs/verify.md).
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].
         tray_rise: a part re-picked from the staging spot rises straight to this height above
@@ -147,6 +155,8 @@ class VerifyConfig:
     lay_along_wall: bool = True
     along_wall_shift: float = 0.012
     load_release_along_tray: bool = True
+    load_transfer_speed: float = 1.0
+    load_max_gap: float = 0.025
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
     max_height: float = 0.12
@@ -184,6 +194,11 @@ class VerifyConfig:
             raise ValueError("rule must be 'volume' or 'voxels' and voxel > 0")
         if not (math.isfinite(self.spot_approach) and self.spot_approach >= 0):
             raise ValueError(f"spot_approach must be >= 0 m, got {self.spot_approach}")
+        if not (math.isfinite(self.load_transfer_speed) and 0 < self.load_transfer_speed <= 1):
+            raise ValueError(f"load_transfer_speed must be in (0, 1], got "
+                             f"{self.load_transfer_speed}")
+        if not (math.isfinite(self.load_max_gap) and self.load_max_gap > 0):
+            raise ValueError(f"load_max_gap must be > 0 m, got {self.load_max_gap}")
         if not {"c", "s"} <= set(self.kinds):
             raise ValueError("kinds must describe both 'c' and 's'")
 

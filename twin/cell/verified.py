@@ -361,10 +361,16 @@ class VerifiedCycle:
     def _deliver_by_load(self, grasped: Grasped) -> bool:
         """Take a load that weighs surely one part, at the top of the lift and again high over
         the bin (where a part hooked to it would hang too), straight to the tray. False: it is
-        not sure, or the tray is out of reach; the lay-down and the camera decide."""
+        not sure, the fingers hold it across (wider than ``load_max_gap``), or the tray is out
+        of reach; the lay-down and the camera decide."""
         load_cfg = self.ops.cfg.load
         if (load_cfg is None or not load_cfg.deliver_sure or grasped.load is None
                 or grasped.tare is None or not grasped.load.sure):
+            return False
+        gap = measured_gap(grasped.closed)
+        if gap is not None and gap > self.verify.load_max_gap:
+            self.ops.event(f"load says one part, but the fingers closed {gap * 1e3:.1f} mm "
+                           "apart: held across the part, not on a wire; lay down")
             return False
         if not self.ops.weigh(grasped.tare, self.clock, measured_gap(grasped.closed)).sure:
             return False
@@ -378,7 +384,7 @@ class VerifiedCycle:
             drop = top_down_grasp_pose(self.ops.drop[:3, 3].copy(), yaw)
             plan = plan_transfer(c.arm, arm_q7(self.ops.driver.read_joints(), c.arm),
                                  drop, self.ops.home, self.ops.limits,
-                                 speed_scale=c.speed_scale)
+                                 speed_scale=c.speed_scale * self.verify.load_transfer_speed)
             # lowered into the tray before it opens, then a straight rise: the part is set
             # down, not dropped, and a ring caught on a finger is not swung away
             plan = self.ops.into_tray(plan, self.ops.home)

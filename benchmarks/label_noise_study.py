@@ -11,6 +11,7 @@ exactly one part.
 
     python benchmarks/label_noise_study.py --piles 12 --seed 17000 --out DIR [--noise]
     python benchmarks/label_noise_study.py --report DIR     # the tables again, from DIR
+    python benchmarks/label_noise_study.py --report docs/results/label-noise-rows/clean-17000.jsonl
 
 Per state it reports the first-try single rate of:
 - the best candidate by its one planned try (``any labelled 1``: the "best of 5" headroom
@@ -214,8 +215,9 @@ def report(rows: list[dict[str, Any]], title: str) -> str:
 
 
 def load_rows(out: Path) -> list[dict[str, Any]]:
+    """The rows of a study folder's ``pile_*.jsonl``, or of one ``.jsonl`` file."""
     rows: list[dict[str, Any]] = []
-    for f in sorted(out.glob("pile_*.jsonl")):
+    for f in [out] if out.is_file() else sorted(out.glob("pile_*.jsonl")):
         rows += [json.loads(line) for line in f.read_text().splitlines() if line]
     return rows
 
@@ -231,7 +233,8 @@ def main() -> int:
     ap.add_argument("--noise", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path)
-    ap.add_argument("--report", type=Path, help="only print the tables of a finished DIR")
+    ap.add_argument("--report", type=Path,
+                    help="only print the tables of a finished DIR (or one rows .jsonl file)")
     a = ap.parse_args()
     if a.report:
         rows = load_rows(a.report)

@@ -372,7 +372,7 @@ class VerifiedCycle:
             self.ops.event(f"load says one part, but the fingers closed {gap * 1e3:.1f} mm "
                            "apart: held across the part, not on a wire; lay down")
             return False
-        if not self.ops.weigh(grasped.tare, self.clock, measured_gap(grasped.closed)).sure:
+        if not self.ops.weigh(grasped.tare, self.clock, gap).sure:
             return False
         c = self.ops.cfg
         try:

@@ -35,6 +35,7 @@ from scipy.stats import binomtest  # noqa: E402
 
 from drivers.base import ExecutionReport  # noqa: E402
 from planner.types import JointGroup, JointTrajectory  # noqa: E402
+from twin.cell.hanging import PartHangsError  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.cell.ops import Grasped, RobotTime  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
@@ -78,29 +79,35 @@ def replaying(world: Any, speeds: list[float], rows: list[dict[str, Any]],
         shipped = self.verify
         if not held or grasped.load is None or not grasped.load.sure:
             return original(self, grasped)
-        state, clock = world.snapshot(), self.clock
+        state, clock, last_empty = world.snapshot(), self.clock, self.ops.last_empty
         row: dict[str, Any] = {"cycle": cycle_no(), "held": list(held),
                                "kinds": [world.parts[p].kind for p in held],
                                "payload_g": round(grasped.load.payload * 1e3, 1),
                                "gap_mm": (round(grasped.closed.width * 1e3, 1)
                                           if grasped.closed.measured else None),
                                "speeds": {}}
-        for s in speeds:
+        try:
+            for s in speeds:
+                world.restore(state)
+                self.clock, self.ops.last_empty = RobotTime(), last_empty
+                self.verify = dataclasses.replace(shipped, load_transfer_speed=s)
+                end.parts, end.at_end = held, np.full((len(held), 3), np.nan)
+                start = in_hand(world, held)
+                try:
+                    went, hangs = original(self, grasped), False
+                except PartHangsError:  # a part left on the open hand: not in the tray
+                    went, hangs = True, True
+                end.parts = ()
+                in_tray = world.parts_in_tray(ARM)
+                shift = np.linalg.norm(end.at_end - start, axis=1)
+                row["speeds"][str(s)] = {
+                    "delivered": went, "hangs": hangs,
+                    "all_in_tray": bool(all(in_tray[p] for p in held)),
+                    "robot_s": round(self.clock.s, 2),
+                    "shift_mm": round(float(np.max(shift)) * 1e3, 2)}
+        finally:  # the shipped run goes on from the state before the replays
             world.restore(state)
-            self.clock = RobotTime()
-            self.verify = dataclasses.replace(shipped, load_transfer_speed=s)
-            end.parts, end.at_end = held, np.full((len(held), 3), np.nan)
-            start = in_hand(world, held)
-            went = original(self, grasped)
-            end.parts = ()
-            in_tray = world.parts_in_tray(ARM)
-            shift = np.linalg.norm(end.at_end - start, axis=1)
-            row["speeds"][str(s)] = {"delivered": went,
-                                     "all_in_tray": bool(all(in_tray[p] for p in held)),
-                                     "robot_s": round(self.clock.s, 2),
-                                     "shift_mm": round(float(np.max(shift)) * 1e3, 2)}
-        world.restore(state)
-        self.verify, self.clock = shipped, clock
+            self.verify, self.clock, self.ops.last_empty = shipped, clock, last_empty
         rows.append(row)
         return original(self, grasped)
 
@@ -114,8 +121,18 @@ def run(cycles: int, seed: int, speeds: list[float], out: Path, parts: str) -> N
     rows: list[dict[str, Any]] = []
     now = {"cycle": 0}
     end = TransferEnd(world)
+    original = VerifiedCycle._deliver_by_load
     VerifiedCycle._deliver_by_load = replaying(  # type: ignore[method-assign]
         world, speeds, rows, lambda: now["cycle"], end)
+    try:
+        _cycles(world, driver, kind, cycles, seed, rows, now, end, out)
+    finally:
+        VerifiedCycle._deliver_by_load = original  # type: ignore[method-assign]
+
+
+def _cycles(world: Any, driver: SimDriver, kind: Any, cycles: int, seed: int,
+            rows: list[dict[str, Any]], now: dict[str, int], end: TransferEnd,
+            out: Path) -> None:
     written = 0
     with driver, out.open("w") as f:
         move_to(driver, observe_pose_full())

@@ -151,17 +151,21 @@ def test_an_empty_hand_after_the_release_is_weighed_once_and_left_alone():
 
 
 def test_a_disturbed_tare_alone_does_not_make_an_empty_hand_hang():
-    """Against the last empty-hand reading at the same tilt, the hand hangs only if it weighs
-    the threshold against both: a stroke's tare off by a finger's contact with a part is not an
-    operator stop, while a part that hangs weighs the same against both."""
-    up = np.array([0.0, 0.0, 1.0])
+    """A load lighter than a whole part hangs only if it weighs the threshold against the last
+    empty-hand reading too: a stroke's tare off by a finger's contact with a part is not an
+    operator stop. A whole part always hangs, even when the last reading itself held a missed
+    hook (so one miss cannot hide the next)."""
+    up, whole = np.array([0.0, 0.0, 1.0]), 0.0184
     empty, tare_off = np.array([0.0, 0.0, -6.5]), np.array([0.0, 0.0, -6.5 + 0.0127 * G])
     assert still_hanging(tare_off, empty, 0.012) == pytest.approx(0.0127, rel=1e-6)
-    assert still_hanging(tare_off, empty, 0.012, last_empty=empty) is None
+    assert still_hanging(tare_off, empty, 0.012, empty, whole_kg=whole) is None
+    assert still_hanging(tare_off, empty, 0.012, empty) == pytest.approx(0.0127, rel=1e-6)
     hooked = empty + 0.0598 * G * -up
-    assert still_hanging(tare_off, hooked, 0.012, last_empty=empty) == pytest.approx(
+    assert still_hanging(tare_off, hooked, 0.012, empty, whole_kg=whole) == pytest.approx(
         0.0598 + 0.0127, rel=1e-6)
-    assert still_hanging(empty, hooked, 0.012, last_empty=empty) == pytest.approx(0.0598)
+    poisoned = hooked  # a "last empty" reading taken while a missed hook hung on the hand
+    assert still_hanging(empty, hooked, 0.012, poisoned, whole_kg=whole) == pytest.approx(
+        0.0598)
 
 
 def test_the_cell_keeps_going_on_a_disturbed_tare_and_still_shakes_off_a_hooked_part():
@@ -177,8 +181,21 @@ def test_the_cell_keeps_going_on_a_disturbed_tare_and_still_shakes_off_a_hooked_
     ops.shake_off(disturbed, RobotTime())
     assert heard.phases == []
     assert len(heard.events) == 1 and "the tare was disturbed" in heard.events[0]
+    assert ops.last_empty is not None and np.allclose(ops.last_empty.force, empty.force,
+                                                      atol=0.05)  # not the disturbed reading
     world.restore(snap)  # the hook on the finger again
     ops.shake_off(disturbed, RobotTime())
+    assert heard.phases == ["shake"]
+    assert heard.events[-1] == "the open hand is empty after 1 shake(s)"
+
+
+def test_a_second_tare_that_held_a_missed_hook_does_not_hide_the_next_one():
+    """The last empty-hand reading was taken while a hook hung on the hand unseen; the hook on
+    the finger now still weighs a whole part against the clean tare, and is shaken off."""
+    world, ops, empty, heard = _hooked(shakes=2)
+    force = ops.driver.measure_wrench("larm", 0.25).force  # the hand with the hook on it
+    ops.last_empty = EmptyHand(force, empty.axis)
+    ops.shake_off(empty, RobotTime())
     assert heard.phases == ["shake"]
     assert heard.events[-1] == "the open hand is empty after 1 shake(s)"
 

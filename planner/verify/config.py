@@ -104,11 +104,12 @@ class VerifyConfig:
         load_transfer_speed: speed scale (0, 1] of the joint move that carries a load
             delivered by its weight alone from the bin to the tray: the part is carried as it
             was grasped in the pile, often by one wire or across a hook (times the cycle's
-            ``speed_scale``).
+            ``speed_scale``; the straight lowering into the tray keeps its line speeds).
         load_max_gap: a load weighed as surely one part whose fingers closed wider than
             this [m] is laid down and counted by the camera instead of going straight to the
             tray: the hand holds the part across its curls (S-hooks: 26-35 mm), not on a wire
-            (7-17 mm), and the part swings and slides in the hand (see docs/verify.md).
+            (7-17 mm), and the part swings and slides in the hand (see docs/verify.md). Not
+            checked on a hand that does not measure its gap.
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].
         tray_rise: a part re-picked from the staging spot rises straight to this height above

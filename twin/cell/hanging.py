@@ -5,7 +5,9 @@ The move home then carries it away, and the next motion drops it wherever the ha
 in a soak: a cycle counted as delivered while the hook hung on the hand at the observe pose,
 and the part ended on the table). So at each release into the tray, where the picking arm has
 a wrist force sensor, the open hand holds still once more (``LoadConfig.window``) and is weighed
-against the stroke's own tare, read with the open, empty hand at the pre-grasp. The two
+against the stroke's own tare, read with the open, empty hand at the pre-grasp (a load
+lighter than a whole part also against the last open hand found empty: a second tare, for a
+stroke's tare disturbed by a finger touching a part; ``still_hanging``). The two
 readings compare only at one tilt: the hand's own weight (about 0.66 kg in the twin) turns
 with the sensor, and 1 deg of tilt alone reads as about 11 g. So the check runs when the hand
 axis at the release is within ``TILT_MATCH`` of the tare's (every top-down stroke: 0.03 deg
@@ -96,20 +98,24 @@ class EmptyHand:
 
 
 def still_hanging(empty: npt.ArrayLike, force: npt.ArrayLike, empty_kg: float,
-                  last_empty: npt.ArrayLike | None = None) -> float | None:
+                  last_empty: npt.ArrayLike | None = None, *,
+                  whole_kg: float = 0.0) -> float | None:
     """What hangs on the open hand [kg], from the empty hand's reading ``empty`` and the
     reading ``force`` (3,) [N] at the same tilt, if it is ``empty_kg`` or more; else None.
 
-    ``last_empty`` (3,) [N]: the last reading, at the same tilt, of an open hand found empty.
-    Then the hand hangs only if it weighs ``empty_kg`` or more against both. A stroke's tare
-    read while a finger rested on a part is off by that contact, and an empty hand then
-    weighed 12.7 g against it (a soak's false operator stop); a part that really hangs weighs
-    the same against both readings.
+    ``last_empty`` (3,) [N]: the last reading, at the same tilt, of an open hand found empty
+    against its own stroke's tare. A load lighter than ``whole_kg`` (no whole part; 0: no
+    load) hangs only if it weighs ``empty_kg`` or more against that reading too. A stroke's
+    tare read while a finger rested on a part is off by the contact, and an empty hand then
+    weighed 12.7 g against it (a soak's false operator stop). A load of a whole part or more
+    always hangs, whatever ``last_empty`` says, so a reading that itself held a missed part
+    cannot hide the next one.
     """
     load = payload_kg(empty, force)
     if load < empty_kg:
         return None
-    if last_empty is not None and payload_kg(last_empty, force) < empty_kg:
+    if (last_empty is not None and load < whole_kg
+            and payload_kg(last_empty, force) < empty_kg):
         return None
     return load
 

@@ -429,8 +429,10 @@ class CellOps:
         """Weigh the open hand against ``empty``; while a part hangs on it, roll the wrist one
         way and the other in place (``twin.cell.hanging``). Without a wrist sensor or a load
         check, or at another tilt than ``empty``'s: nothing (the event says why). Where an
-        earlier release found the open hand empty at this tilt, that reading is a second tare
-        (``last_empty``): the hand hangs only by both (``still_hanging``).
+        earlier release found the open hand empty against its own tare at this tilt, that
+        reading is a second tare for a load lighter than a whole part (``last_empty``,
+        ``still_hanging``). It is kept for the run: a real cell that re-biases its wrist sensor
+        starts a new run.
 
         Raises:
             PartHangsError: it still hangs after ``recovery.hang_shakes`` shakes, or a shake
@@ -448,17 +450,22 @@ class CellOps:
         rec, load = self.cfg.recovery, 0.0
         last = (self.last_empty.force if self.last_empty is not None
                 and self.last_empty.tilt_to(axis) <= TILT_MATCH else None)
+        load_cfg = self.cfg.load
         for shakes in range(rec.hang_shakes + 1):
             force = self._wrench_force(clock)
-            hanging = still_hanging(empty.force, force, self.cfg.load.empty_kg, last)
+            hanging = still_hanging(empty.force, force, load_cfg.empty_kg, last,
+                                    whole_kg=load_cfg.whole_kg)
             if hanging is None:
+                against_tare = payload_kg(empty.force, force)
                 if shakes:
                     self.event(f"the open hand is empty after {shakes} shake(s)")
-                elif payload_kg(empty.force, force) >= self.cfg.load.empty_kg:
-                    self.event(f"the open hand weighs {payload_kg(empty.force, force) * 1e3:.1f}"
-                               " g against this stroke's tare but is empty against the last "
-                               "empty-hand reading: the tare was disturbed")
-                self.last_empty = EmptyHand(force, axis)
+                if against_tare >= load_cfg.empty_kg:
+                    if not shakes:
+                        self.event(f"the open hand weighs {against_tare * 1e3:.1f} g against this "
+                                   "stroke's tare but is empty against the last empty-hand "
+                                   "reading: the tare was disturbed")
+                else:  # empty by its own tare: the next second tare
+                    self.last_empty = EmptyHand(force, axis)
                 return
             load = hanging
             self.event(describe_hanging(load, shakes))

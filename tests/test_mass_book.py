@@ -129,8 +129,9 @@ def test_a_learned_s_hook_goes_to_the_tray_without_the_camera(learned):
 
 
 def test_a_load_held_wider_than_the_gap_limit_is_laid_down_though_surely_one():
-    """The learned S-hook weighs surely one, but closed wider than ``load_max_gap`` it is
-    held across its curls: it is laid down and counted instead, and still delivered."""
+    """With ``load_max_gap`` set (off by default), the learned S-hook weighs surely one, but
+    closed wider than the limit it is held across its curls: it is laid down and counted
+    instead, and still delivered."""
     result, events, _ = _s_hook_alone(True, max_gap=0.002)
     assert result.outcome == "success" and result.delivered == 1, result
     assert any("held across the part, not on a wire; lay down" in e for e in events), events

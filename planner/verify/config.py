@@ -108,8 +108,10 @@ class VerifyConfig:
         load_max_gap: a load weighed as surely one part whose fingers closed wider than
             this [m] is laid down and counted by the camera instead of going straight to the
             tray: the hand holds the part across its curls (S-hooks: 26-35 mm), not on a wire
-            (7-17 mm), and the part swings and slides in the hand (see docs/verify.md). Not
-            checked on a hand that does not measure its gap.
+            (7-17 mm), and the part swings and slides in the hand. None (default): not
+            checked; 0.025 was measured and is off, since in paired soaks it lost more parts
+            than it saved (docs/verify.md). Never checked on a hand that does not measure its
+            gap.
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].
         tray_rise: a part re-picked from the staging spot rises straight to this height above
@@ -157,7 +159,7 @@ class VerifyConfig:
     along_wall_shift: float = 0.012
     load_release_along_tray: bool = True
     load_transfer_speed: float = 1.0
-    load_max_gap: float = 0.025
+    load_max_gap: float | None = None
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
     max_height: float = 0.12
@@ -198,8 +200,9 @@ class VerifyConfig:
         if not (math.isfinite(self.load_transfer_speed) and 0 < self.load_transfer_speed <= 1):
             raise ValueError(f"load_transfer_speed must be in (0, 1], got "
                              f"{self.load_transfer_speed}")
-        if not (math.isfinite(self.load_max_gap) and self.load_max_gap > 0):
-            raise ValueError(f"load_max_gap must be > 0 m, got {self.load_max_gap}")
+        if self.load_max_gap is not None and not (math.isfinite(self.load_max_gap)
+                                                  and self.load_max_gap > 0):
+            raise ValueError(f"load_max_gap must be > 0 m or None, got {self.load_max_gap}")
         if not {"c", "s"} <= set(self.kinds):
             raise ValueError("kinds must describe both 'c' and 's'")
 

@@ -361,14 +361,14 @@ class VerifiedCycle:
     def _deliver_by_load(self, grasped: Grasped) -> bool:
         """Take a load that weighs surely one part, at the top of the lift and again high over
         the bin (where a part hooked to it would hang too), straight to the tray. False: it is
-        not sure, the fingers hold it across (wider than ``load_max_gap``), or the tray is out
-        of reach; the lay-down and the camera decide."""
+        not sure, the fingers hold it across (wider than ``load_max_gap``, when set), or the
+        tray is out of reach; the lay-down and the camera decide."""
         load_cfg = self.ops.cfg.load
         if (load_cfg is None or not load_cfg.deliver_sure or grasped.load is None
                 or grasped.tare is None or not grasped.load.sure):
             return False
-        gap = measured_gap(grasped.closed)
-        if gap is not None and gap > self.verify.load_max_gap:
+        gap, max_gap = measured_gap(grasped.closed), self.verify.load_max_gap
+        if gap is not None and max_gap is not None and gap > max_gap:
             self.ops.event(f"load says one part, but the fingers closed {gap * 1e3:.1f} mm "
                            "apart: held across the part, not on a wire; lay down")
             return False

@@ -45,7 +45,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scipy.stats import binomtest  # noqa: E402
+from twin.bench.bench import sign_test, wilson  # noqa: E402
 
 KINDS = ("mixed", "s", "mixed", "c")  # as twin dataset's default piles (half mixed)
 
@@ -154,14 +154,12 @@ def _states(rows: list[dict[str, Any]]) -> list[list[dict[str, Any]]]:
     return [s for s in by.values() if len(s) >= 2]
 
 
-def _wilson(k: float, n: int) -> str:
+def _rate(k: int, n: int) -> str:
+    """k of n states as a percentage with its Wilson 95 % interval."""
     if n == 0:
         return "-"
-    z, p = 1.96, k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return f"{100 * p:.1f} % ({100 * (c - h):.0f}-{100 * (c + h):.0f} %)"
+    lo, hi = wilson(k, n)
+    return f"{100 * k / n:.1f} % ({100 * lo:.0f}-{100 * hi:.0f} %)"
 
 
 def report(rows: list[dict[str, Any]], title: str) -> str:
@@ -193,24 +191,25 @@ def report(rows: list[dict[str, Any]], title: str) -> str:
              "| choice | first try single, planned try (Wilson 95 %) | mean p of the choice |",
              "|---|---|---|"]
     best = sum(max(c["single"] for c in s) for s in states)
-    lines.append(f"| best candidate by its planned try (the old headroom) | {_wilson(best, n)} "
+    lines.append(f"| best candidate by its planned try (the old headroom) | {_rate(best, n)} "
                  f"| {100 * np.mean([max(c['p'] for c in s) for s in states]):.1f} % (max p, "
                  "biased up) |")
     scores: dict[str, list[int]] = {}
     for rule in ("knows p", "learned", "G (1 - E)", "graspability"):
         chosen = [pick(rule, s) for s in states]
         scores[rule] = [c["single"] for c in chosen]
-        lines.append(f"| {rule} | {_wilson(sum(scores[rule]), n)} | "
+        lines.append(f"| {rule} | {_rate(sum(scores[rule]), n)} | "
                      f"{100 * np.mean([c['p'] for c in chosen]):.1f} % |")
     uni = np.mean([np.mean([c["single"] for c in s]) for s in states])
-    lines.append(f"| uniform among the candidates | {_wilson(uni * n, n)} | "
+    # an expected rate over a uniform draw, not a count of states: no interval
+    lines.append(f"| uniform among the candidates | {100 * uni:.1f} % (expected) | "
                  f"{100 * np.mean([np.mean([c['p'] for c in s]) for s in states]):.1f} % |")
     lines += ["", "Paired against `knows p` on the planned try (+ / -, sign test):", ""]
     for rule in ("learned", "G (1 - E)", "graspability"):
         a, b = np.array(scores["knows p"]), np.array(scores[rule])
         plus, minus = int(np.sum(a > b)), int(np.sum(a < b))
-        p = binomtest(plus, plus + minus).pvalue if plus + minus else 1.0
-        lines.append(f"- knows p vs {rule}: +{plus} / -{minus}, p = {p:.3g}")
+        lines.append(f"- knows p vs {rule}: +{plus} / -{minus}, "
+                     f"p = {sign_test(plus, minus):.3g}")
     return "\n".join(lines) + "\n"
 
 

@@ -31,10 +31,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-from scipy.stats import binomtest  # noqa: E402
 
 from drivers.base import ExecutionReport  # noqa: E402
 from planner.types import JointGroup, JointTrajectory  # noqa: E402
+from twin.bench.bench import sign_test  # noqa: E402
 from twin.cell.hanging import PartHangsError  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.cell.ops import Grasped, RobotTime  # noqa: E402
@@ -185,14 +185,13 @@ def report(path: Path) -> str:
                     for r in rows)
             b = sum(r["speeds"][base]["all_in_tray"] and not r["speeds"][s]["all_in_tray"]
                     for r in rows)
-            p = binomtest(a, a + b).pvalue if a + b else 1.0
-            lines.append(f"- {s} against {base}: saved {a}, lost {b} (sign test p = {p:.3g})")
+            lines.append(f"- {s} against {base}: saved {a}, lost {b} "
+                         f"(sign test p = {sign_test(a, b):.3g})")
             d = [(r["speeds"][base]["shift_mm"], r["speeds"][s]["shift_mm"]) for r in rows]
             d = [(x, y) for x, y in d if np.isfinite(x) and np.isfinite(y) and x != y]
             up = sum(y > x for x, y in d)
-            p = binomtest(up, len(d)).pvalue if d else 1.0
             lines.append(f"  grip shift at {s} larger / smaller than at {base}: {up} / "
-                         f"{len(d) - up} (sign test p = {p:.3g})")
+                         f"{len(d) - up} (sign test p = {sign_test(up, len(d) - up):.3g})")
     lines.append("")
     lines.append("Lost at some speed (cycle, kinds, payload g, gap mm, per speed in tray):")
     for r in rows:

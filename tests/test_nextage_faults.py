@@ -320,8 +320,8 @@ def test_d9_stale_joint_states_cancel_within_half_a_second_and_command_nothing(
         def cut() -> None:  # 0.2 s into the motion, counted from the goals' arrival
             assert wait_for(lambda: len(server.goals) >= n_goals + len(trajs))
             time.sleep(0.2)
-            server.faults.joint_states = False
-            lost["t"] = time.monotonic()
+            lost["t"] = time.monotonic()  # before the cut: the driver may fault before this
+            server.faults.joint_states = False  # thread runs again
 
         threading.Thread(target=cut, daemon=True).start()
         t0 = time.monotonic()

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.grasp import candidate_features as cf
+from planner.grasp.patches import PatchSpec
 from twin.learn.dataset import MANIFEST, load_dataset, read_shard
 from twin.learn.mlp import FitConfig, fit
 from twin.learn.ranker import Samples, candidate_samples, selection_rates
@@ -65,10 +66,9 @@ def samples(folders: list[Path], pool: int, crop: int | None = None) -> Samples:
     with pooled(pool):
         for folder in folders:
             a = folder_arrays(folder)
-            if crop is not None:
-                m = (a["patch"].shape[1] - crop) // 2
-                a = {**a, "patch": a["patch"][:, m:m + crop, m:m + crop]}
-            parts.append(candidate_samples(a))
+            stored = PatchSpec(size_px=a["patch"].shape[1])
+            view = PatchSpec(size_px=crop) if crop is not None else stored
+            parts.append(candidate_samples(a, stored, view))
     return Samples.concat(parts)
 
 

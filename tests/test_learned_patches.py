@@ -86,3 +86,18 @@ def test_validation_split_holds_out_whole_piles_of_every_kind():
     assert {(s - 10000) % 3 for s in val} == {0, 1, 2}
     assert split_piles([5, 5, 5], 0.25) == ([5], [])
     assert split_piles([1, 2], 0.25) == ([1], [2])
+
+
+def test_the_central_crop_of_a_wider_stored_patch_is_the_rankers_own_view():
+    from twin.learn.dataset import DatasetError
+    from twin.learn.ranker import model_view
+    result = plan(frame_of(lone_wire()), "graspability")
+    wide = grasp_patches(result.working, result.grasps, PatchSpec(size_px=128))
+    own = grasp_patches(result.working, result.grasps, PatchSpec())
+    view = model_view(wide, PatchSpec(size_px=128))
+    assert view.shape == own.shape and np.abs(view - own).max() < 1e-6
+    assert model_view(own, PatchSpec()) is not None
+    with pytest.raises(DatasetError, match="at least 64 px"):
+        model_view(own[:, :32, :32], PatchSpec(size_px=32))
+    with pytest.raises(DatasetError, match="mm/px"):
+        model_view(wide, PatchSpec(size_px=128, pitch=0.003))

@@ -15,6 +15,7 @@ piles with the same settings and seed.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -24,7 +25,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from planner.grasp.candidate_features import feature_fingerprint, features_from_patches
+from planner.grasp.candidate_features import (
+    DEFAULT_PATCH,
+    feature_fingerprint,
+    features_from_patches,
+)
+from planner.grasp.patches import PatchSpec
 from planner.grasp.ranker_model import MlpWeights, model_bytes
 from planner.presets import DEFAULT_PRESET, preset
 from twin.learn.context import all_parts
@@ -58,10 +64,34 @@ class Samples:
                                                           strict=True)))
 
 
-def candidate_samples(a: Mapping[str, npt.NDArray[Any]]) -> Samples:
-    """The graspability candidates (rank >= 0) of one dataset's arrays (``load_dataset``)."""
+def model_view(patches: npt.NDArray[Any], stored: PatchSpec,
+               view: PatchSpec = DEFAULT_PATCH) -> npt.NDArray[Any]:
+    """(n, s, s) central ``view.size_px`` crops of (n, S, S) patches stored at ``stored``.
+
+    A data set stored with wider patches (``twin dataset --patch-px 128``) then trains the
+    model on the very view it computes at planning time (same centre, same pitch).
+
+    Raises:
+        DatasetError: another pitch, or patches narrower than the view.
+    """
+    if not math.isclose(stored.pitch, view.pitch, rel_tol=1e-9):
+        raise DatasetError(f"the data's patches are {stored.pitch * 1e3:g} mm/px; the ranker's "
+                           f"view is {view.pitch * 1e3:g} mm/px")
+    if stored.size_px < view.size_px or patches.shape[1:] != (stored.size_px, stored.size_px):
+        raise DatasetError(f"the data's patches are {patches.shape[1]} px; the ranker needs at "
+                           f"least {view.size_px} px")
+    m = (stored.size_px - view.size_px) // 2
+    return patches[:, m:m + view.size_px, m:m + view.size_px]
+
+
+def candidate_samples(a: Mapping[str, npt.NDArray[Any]], stored: PatchSpec = DEFAULT_PATCH,
+                      view: PatchSpec = DEFAULT_PATCH) -> Samples:
+    """The graspability candidates (rank >= 0) of one dataset's arrays (``load_dataset``),
+    whose patches were stored at ``stored``, seen through their central ``view`` (the
+    shipped ranker's by default; studies of other views pass theirs)."""
     keep = a["rank"] >= 0
-    x = features_from_patches(a["patch"][keep], a["graspability"][keep],
+    x = features_from_patches(model_view(a["patch"][keep], stored, view),
+                              a["graspability"][keep],
                               a["height"][keep], a["width"][keep], a["rank"][keep])
     pile = a["pile_seed"][keep].astype(np.int64)
     return Samples(x=x, y=a["label"][keep].astype(np.float64),
@@ -75,7 +105,11 @@ def dataset_samples(folders: Sequence[Path]) -> tuple[Samples, list[dict[str, An
     for folder in folders:
         manifest, a = load_dataset(folder)
         manifests.append(manifest)
-        parts.append(candidate_samples(a))
+        try:
+            stored = PatchSpec.from_dict(manifest["patch"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise DatasetError(f"{folder}: unreadable patch record in its manifest ({e})") from e
+        parts.append(candidate_samples(a, stored))
     if not parts or sum(len(p.y) for p in parts) == 0:
         raise DatasetError(f"{[str(f) for f in folders]} hold no labelled candidates")
     return Samples.concat(parts), manifests

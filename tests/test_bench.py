@@ -136,6 +136,22 @@ def test_old_journal_and_csv_records_with_a_verify_suffix_read_as_the_verify_col
     assert trial_key(trial)["method"] == "topology+verify" and "verify" not in trial_key(trial)
 
 
+def test_a_learned_trials_journal_key_follows_the_model_files_bytes_not_its_path(tmp_path):
+    """A model retrained into the same path must not resume the old model's rows."""
+    from planner.grasp.ranker_model import SHIPPED_MODEL
+    plain = Trial(pile="c", method="topology", trial=0, seed=5, picks=1, verify=False)
+    assert "model_sha256" not in trial_key(plain)  # keys of model-free methods are unchanged
+    shipped = trial_key(Trial(pile="c", method="learned", trial=0, seed=5, picks=1, verify=False))
+    model = tmp_path / "m.npz"
+    model.write_bytes(SHIPPED_MODEL.read_bytes())
+    trial = Trial(pile="c", method="learned", trial=0, seed=5, picks=1, verify=False,
+                  model=str(model))
+    first = trial_key(trial)
+    assert first["model_sha256"] == shipped["model_sha256"]
+    model.write_bytes(SHIPPED_MODEL.read_bytes() + b"retrained")
+    assert trial_key(trial)["model_sha256"] != first["model_sha256"]
+
+
 def test_repour_gives_every_method_the_same_pile_whatever_came_before():
     trial = Trial(pile="mixed", method="graspability", trial=0, seed=70, picks=2, count=5,
                   protocol="repour", verify=False)

@@ -8,6 +8,7 @@ in trial order whatever the engine, the worker count or the completion order.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
 from collections.abc import Callable, Iterable, Sequence
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from planner.grasp.methods import grasp_method
 from twin.bench.bench import PickRow, Trial, row_from_dict, run_trial, variant_label
 from twin.errors import TwinError, UsageError
 from twin.scale.engine import EngineConfig, RunStats, run_jobs
@@ -45,7 +47,28 @@ def trial_key(trial: Trial) -> dict[str, Any]:
         del fields["parts_sha256"]
     if trial.load_check:
         del fields["load_check"]
+    model = model_file(trial)
+    if model is not None:  # the file's bytes, not its path: a retrained model runs again
+        fields["model_sha256"] = file_sha256(model)
     return {"job": "bench", **fields, "versions": software_versions(), "code": code_fingerprint()}
+
+
+def model_file(trial: Trial) -> Path | None:
+    """The ranker file a trial's method reads (its ``--model`` or the shipped default), None
+    for methods without one."""
+    method = grasp_method(trial.method)
+    if not method.needs_model:
+        return None
+    return Path(trial.model) if trial.model else method.default_model
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes ("missing" when there is none: the trial then fails with the
+    ranker's own error)."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return "missing"
 
 
 def _without_versions(key: str) -> str:

@@ -7,7 +7,7 @@ first candidate and the best of the 5, and the ROC-AUC. Folds hold out whole pil
 states share parts), every k-th pile seed in turn. Only training data is read: the held-out
 benchmark piles are never seen here.
 
-    python benchmarks/ranker_selection.py DATA_DIR... [--folds 5] [--quick]
+    python benchmarks/ranker_selection.py DATA_DIR... [--folds 5] [--quick] [--score-model FILE]
 
 Prints one Markdown row per setting, best selection rate first.
 """
@@ -26,6 +26,7 @@ import numpy as np
 
 from planner.grasp import candidate_features as cf
 from planner.grasp.patches import PatchSpec
+from planner.grasp.ranker_model import read_model
 from twin.learn.dataset import MANIFEST, load_dataset, read_shard
 from twin.learn.mlp import FitConfig, fit
 from twin.learn.ranker import Samples, candidate_samples, selection_rates
@@ -110,6 +111,9 @@ def main() -> None:
     ap.add_argument("--crop", type=int, default=None,
                     help="use only the central CROP px of the stored patches")
     ap.add_argument("--plain", action="store_true", help="no per-state features")
+    ap.add_argument("--score-model", type=Path, default=None, metavar="FILE",
+                    help="also score this ranker model (e.g. the shipped one), as it is, on the "
+                         "same states (its own 96 mm view, pooled 8 x 8)")
     args = ap.parse_args()
     pools = tuple(args.pools)
     variants = ("plain",) if args.plain else ("plain", "relative")
@@ -123,6 +127,13 @@ def main() -> None:
     first = feats[(pools[0], "plain")]
     print(f"{len(first.y)} candidates, {len(np.unique(first.state))} states, "
           f"{len(np.unique(first.pile))} piles, {first.y.mean():.1%} single")
+    if args.score_model is not None:
+        own = samples(args.data, cf.POOL, cf.DEFAULT_PATCH.size_px)
+        prob = read_model(args.score_model)[0].probability(own.x)
+        rates = selection_rates(own, prob)
+        print(f"{args.score_model.name} as it is: selection {rates['model']:.3f} (graspability "
+              f"{rates['graspability']:.3f}, best of 5 {rates['oracle']:.3f}) auc "
+              f"{roc_auc(own.y, prob) or float('nan'):.3f}")
     rows = []
     for pool, var, (hidden, wd, epochs) in itertools.product(pools, variants, grid):
         t0 = time.perf_counter()

@@ -224,6 +224,11 @@ class HandConfig:
         finger_height: finger extent along the approach axis, fingertips to the hand body [m].
         body_width: hand body extent along the closing direction [m].
         body_depth: hand body extent across it [m] (covers the 60 mm mount cylinder too).
+        contact_length: extent across the closing direction, centred on the fingers, of the
+            part of the closing region where material counts as a contact [m]; None = the
+            whole finger length. Material that only crosses a corner of the closing region is
+            pushed out as the fingers close: in noisy frames such grasps were mostly empty
+            (preset ``metric-central`` uses 12.5 mm, half the finger).
 
     hand_depth 4 mm, with the fingertips 2 mm above the floor (floor and tip clearance), puts
     them below the centreline of a 7 mm wire lying on the floor, so the closing fingers squeeze
@@ -241,8 +246,12 @@ class HandConfig:
     finger_height: float = GRIPPER.finger_height
     body_width: float = GRIPPER.body_width
     body_depth: float = GRIPPER.body_depth
+    contact_length: float | None = None
 
     def __post_init__(self) -> None:
+        if self.contact_length is not None and not 0 < self.contact_length <= self.finger_length:
+            raise ValueError(f"contact_length must be in (0, finger_length = "
+                             f"{self.finger_length}] m or None, got {self.contact_length}")
         _positive(self, finger_length=self.finger_length, finger_width=self.finger_width,
                   max_opening=self.max_opening, hand_depth=self.hand_depth,
                   finger_height=self.finger_height, body_width=self.body_width,

@@ -1,4 +1,5 @@
-"""Named planner configurations: ``metric`` (this project's) and ``paper`` (the authors' pipeline).
+"""Named planner configurations: ``metric`` (this project's), ``paper`` (the authors' pipeline)
+and ``metric-central`` (``metric`` with contact only under the fingers' central half).
 
 Both share the depth handling, the hand, graspability and the selection; they differ in how the
 entanglement map is built (docs/algorithm.md §2, §5 and §12):
@@ -24,7 +25,7 @@ from typing import Literal, get_args
 
 from planner.config import PlannerConfig, SegmentConfig, TopologyConfig
 
-PresetName = Literal["metric", "paper"]
+PresetName = Literal["metric", "paper", "metric-central"]
 PRESET_NAMES: tuple[PresetName, ...] = get_args(PresetName)
 
 DEFAULT_PRESET: PresetName = "metric"
@@ -58,7 +59,15 @@ _PAPER = dataclasses.replace(
     ),
 )
 
-PRESETS: dict[PresetName, PlannerConfig] = {"metric": _METRIC, "paper": _PAPER}
+# metric, with contact counted only under the central half of the fingers' length: grasps
+# whose material only crosses a corner of the closing region are dropped. Measured on noisy
+# fresh pours (README "Planner presets"); not the default until the learned ranker and the
+# unattended cell are measured on it (a model trained for "metric" is refused here).
+_METRIC_CENTRAL = dataclasses.replace(
+    _METRIC, hand=dataclasses.replace(_METRIC.hand, contact_length=_METRIC.hand.finger_length / 2))
+
+PRESETS: dict[PresetName, PlannerConfig] = {"metric": _METRIC, "paper": _PAPER,
+                                            "metric-central": _METRIC_CENTRAL}
 
 
 def preset(name: str = DEFAULT_PRESET) -> PlannerConfig:

@@ -98,10 +98,13 @@ def candidate_features(work: WorkingImage, grasps: Sequence[Grasp],
 def feature_fingerprint(cfg: PlannerConfig, spec: PatchSpec = DEFAULT_PATCH) -> str:
     """Short SHA-256 of the feature definition and the settings that shape the candidates
     (depth handling, hand, graspability, candidate count): equal fingerprints, equal inputs."""
+    hand = asdict(cfg.hand)
+    if hand["contact_length"] is None:  # a later setting enters only when set: old models hold
+        del hand["contact_length"]
     d = {"feature_schema": FEATURE_SCHEMA, "patch_schema": PATCH_SCHEMA, "pool": POOL,
          "clip": [CLIP_LOW, CLIP_HIGH], "scales": [HEIGHT_SCALE, WIDTH_SCALE, MAX_RANK],
          "scalars": list(SCALARS), "patch": spec.as_dict(), "depth": asdict(cfg.depth),
-         "hand": asdict(cfg.hand), "grasp": asdict(cfg.grasp),
+         "hand": hand, "grasp": asdict(cfg.grasp),
          "n_grasps": cfg.select.n_grasps}
     text = json.dumps(d, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

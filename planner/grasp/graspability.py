@@ -133,6 +133,8 @@ def hand_model(cfg: HandConfig, pitch: float) -> HandModel:
     """
     half_open, m = cfg.max_opening / 2 / pitch, cfg.collision_margin / pitch
     fw, half_len = cfg.finger_width / pitch, cfg.finger_length / 2 / pitch
+    half_contact = (half_len if cfg.contact_length is None
+                    else cfg.contact_length / 2 / pitch)  # where material is held
     outer = half_open + fw + m
     body_a, body_b = cfg.body_width / 2 / pitch + m, cfg.body_depth / 2 / pitch + m
     half = math.ceil(max(math.hypot(outer, half_len + m), math.hypot(body_a, body_b))) + 1
@@ -143,7 +145,7 @@ def hand_model(cfg: HandConfig, pitch: float) -> HandModel:
                              & (np.abs(b) <= half_len + m + eps))
 
     def closing(a: F64, b: F64) -> Mask:
-        return (np.abs(a) <= half_open - m + eps) & (np.abs(b) <= half_len + eps)
+        return (np.abs(a) <= half_open - m + eps) & (np.abs(b) <= half_contact + eps)
 
     angles = np.arange(cfg.n_orientations, dtype=np.float64) * (math.pi / cfg.n_orientations)
     fingers = tuple((_footprint(t, half, finger(1.0)), _footprint(t, half, finger(-1.0)))

@@ -69,3 +69,36 @@ def test_no_segments_along_the_bin_walls():
     near_wall = ((mids[:, 0] < u0 + band) | (mids[:, 0] > u1 - band)
                  | (mids[:, 1] < v0 + band) | (mids[:, 1] > v1 - band))
     assert len(segs) > 0 and not near_wall.any()
+
+
+def _valid_at_point(heights, cfg, u_px, v_px, angle):
+    res = plan(_frame(heights), "graspability", cfg)
+    col, row = res.working.to_working(u_px, v_px)
+    k = int(np.argmin(np.abs(res.graspability.angles - angle)))
+    return bool(res.graspability.valid[k, int(round(float(row))), int(round(float(col)))])
+
+
+def test_contact_only_under_the_central_fingers_drops_a_wire_that_crosses_a_corner():
+    """A hand 14 mm past the wire's end: the full 25 mm closing region still reaches the wire,
+    its central 12.5 mm does not (a corner contact is pushed out as the fingers close)."""
+    import dataclasses
+
+    import pytest
+
+    from planner.grasp.candidate_features import feature_fingerprint
+    from planner.presets import preset
+
+    heights = _lone_wire()
+    best = plan(_frame(heights), "graspability").grasps[0]  # closing across the wire (along v)
+    central = preset("metric-central")
+    assert central.hand.contact_length == pytest.approx(CFG.hand.finger_length / 2)
+    u, v = 214.0 * PX_PER_MM, 132.0 * PX_PER_MM  # on the wire's axis, past its end at 200 mm
+    assert _valid_at_point(heights, CFG, u, v, best.angle)
+    assert not _valid_at_point(heights, central, u, v, best.angle)
+    # over the wire's middle both hold it
+    mid = plan(_frame(heights), "graspability", central).grasps[0]
+    assert abs(mid.angle - best.angle) < 1e-9 and 60 * PX_PER_MM < mid.u < 200 * PX_PER_MM
+    # the default's fingerprint is the one shipped models were trained with; the preset's differs
+    assert feature_fingerprint(CFG) != feature_fingerprint(central)
+    with pytest.raises(ValueError, match="contact_length"):
+        dataclasses.replace(CFG.hand, contact_length=0.03)

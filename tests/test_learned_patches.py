@@ -10,6 +10,8 @@ from planner.grasp import synthetic as syn
 from planner.grasp.patches import PatchSpec, grasp_features, grasp_patch, grasp_patches
 from planner.grasp.plan import plan
 from planner.types import DepthFrame, Intrinsics
+from twin.learn.dataset import DatasetError
+from twin.learn.ranker import model_view
 from twin.learn.train import roc_auc, split_piles
 
 PX_PER_MM = 1.134  # twin camera at 1.0 m
@@ -89,14 +91,12 @@ def test_validation_split_holds_out_whole_piles_of_every_kind():
 
 
 def test_the_central_crop_of_a_wider_stored_patch_is_the_rankers_own_view():
-    from twin.learn.dataset import DatasetError
-    from twin.learn.ranker import model_view
     result = plan(frame_of(lone_wire()), "graspability")
     wide = grasp_patches(result.working, result.grasps, PatchSpec(size_px=128))
     own = grasp_patches(result.working, result.grasps, PatchSpec())
     view = model_view(wide, PatchSpec(size_px=128))
     assert view.shape == own.shape and np.abs(view - own).max() < 1e-6
-    assert model_view(own, PatchSpec()) is not None
+    assert np.array_equal(model_view(own, PatchSpec()), own)  # its own size: as it is
     with pytest.raises(DatasetError, match="at least 64 px"):
         model_view(own[:, :32, :32], PatchSpec(size_px=32))
     with pytest.raises(DatasetError, match="mm/px"):

@@ -1,10 +1,15 @@
 """The hand body above the fingers, the fingertip clearance and the wall band of the detector."""
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from planner.config import PlannerConfig
 from planner.grasp import synthetic as syn
+from planner.grasp.candidate_features import feature_fingerprint
 from planner.grasp.plan import plan
+from planner.presets import preset
 from planner.types import DepthFrame, Intrinsics
 
 PX_PER_MM = 1.134
@@ -49,10 +54,7 @@ def test_a_post_under_the_hand_body_but_outside_the_fingers_blocks_the_grasp():
 
 
 def _valid_at(heights, grasp):
-    res = plan(_frame(heights), "graspability")
-    col, row = res.working.to_working(grasp.u, grasp.v)
-    k = int(np.argmin(np.abs(res.graspability.angles - grasp.angle)))
-    return bool(res.graspability.valid[k, int(round(float(row))), int(round(float(col)))])
+    return _valid_at_point(heights, CFG, grasp.u, grasp.v, grasp.angle)
 
 
 def test_no_segments_along_the_bin_walls():
@@ -81,13 +83,6 @@ def _valid_at_point(heights, cfg, u_px, v_px, angle):
 def test_contact_only_under_the_central_fingers_drops_a_wire_that_crosses_a_corner():
     """A hand 14 mm past the wire's end: the full 25 mm closing region still reaches the wire,
     its central 12.5 mm does not (a corner contact is pushed out as the fingers close)."""
-    import dataclasses
-
-    import pytest
-
-    from planner.grasp.candidate_features import feature_fingerprint
-    from planner.presets import preset
-
     heights = _lone_wire()
     best = plan(_frame(heights), "graspability").grasps[0]  # closing across the wire (along v)
     central = preset("metric-central")

@@ -39,7 +39,7 @@ def world_tcp(arm: ArmName, q7: npt.NDArray[np.float64]) -> Transform:
 def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise: float,
                limits: JointLimits, *, lower: float = 0.0, speed_scale: float = 1.0,
                lines: LineSpeeds = LineSpeeds(),  # noqa: B008 (frozen, immutable)
-               dt: float = CONTROL_PERIOD) -> PickPlan:
+               dt: float = CONTROL_PERIOD, use_torso: bool = True) -> PickPlan:
     """From ``q_place``: [lower by ``lower``], (open), rise by ``rise`` [m], and go home.
 
     Args:
@@ -54,6 +54,8 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
         speed_scale: time scaling of every phase (lines and the retreat), in (0, 1].
         lines: TCP limits of the lowering (parts in the hand) and the rise (empty hand).
         dt: controller period [s].
+        use_torso: let the straight lines turn CHEST_JOINT0; if False it stays at
+            ``q_place[0]`` (``q_home`` must then have the same torso angle).
 
     Returns:
         A plan with phases ``PLACE_PHASES`` ("lower" only when ``lower`` > 0, "rise" only
@@ -73,14 +75,14 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
         bottom[2, 3] -= lower
         phases["lower"] = plan_cartesian_line(arm, q, bottom, limits, dt=dt,
                                                line_limits=lines.limits("lower"),
-                                               speed_scale=speed_scale)
+                                               speed_scale=speed_scale, use_torso=use_torso)
         q = phases["lower"].q[-1]
     if rise > 0:
         top = world_tcp(arm, q)
         top[2, 3] += rise
         phases["rise"] = plan_cartesian_line(arm, q, top, limits, dt=dt,
                                              line_limits=lines.limits("rise"),
-                                             speed_scale=speed_scale)
+                                             speed_scale=speed_scale, use_torso=use_torso)
         q = phases["rise"].q[-1]
     phases["retreat"] = plan_segment(q, q_home, limits, dt,
                                      speed_scale=speed_scale)
@@ -90,7 +92,7 @@ def plan_place(arm: ArmName, q_place: npt.ArrayLike, q_home: npt.ArrayLike, rise
 def with_place(pick: PickPlan, q_home: npt.ArrayLike, rise: float, limits: JointLimits, *,
                lower: float = 0.0, speed_scale: float = 1.0,
                lines: LineSpeeds = LineSpeeds(),  # noqa: B008 (frozen, immutable)
-               dt: float = CONTROL_PERIOD) -> PickPlan:
+               dt: float = CONTROL_PERIOD, use_torso: bool = True) -> PickPlan:
     """``pick`` with its retreat replaced by a place (``plan_place``) where its transfer ends.
 
     The straight lowering is chained onto the transfer: one trajectory, so there is no start
@@ -102,7 +104,8 @@ def with_place(pick: PickPlan, q_home: npt.ArrayLike, rise: float, limits: Joint
         UnreachableError, ValueError: from ``plan_place``.
     """
     place = plan_place(pick.arm, pick.phases["transfer"].q[-1], q_home, rise, limits,
-                       lower=lower, speed_scale=speed_scale, lines=lines, dt=dt)
+                       lower=lower, speed_scale=speed_scale, lines=lines, dt=dt,
+                       use_torso=use_torso)
     phases = {k: v for k, v in pick.phases.items() if k != "retreat"}
     if "lower" in place.phases:
         phases["transfer"] = chain([phases["transfer"], place.phases.pop("lower")])

@@ -53,6 +53,9 @@ class CycleConfig:
             ``config/cell.toml``).
         load: the wrist load check of verified picks (None: not checked; it also needs a
             driver with a wrist force sensor on the picking arm).
+        use_torso: let the arm's plans turn the shared torso (CHEST_JOINT0). False when
+            both arms work at once: the chest carries both shoulders, so it stays where it
+            is (the observe poses keep it straight).
     """
 
     method: str = "topology"
@@ -71,6 +74,7 @@ class CycleConfig:
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     layout: CellLayout = field(default_factory=default_cell_layout)
     load: LoadConfig | None = None
+    use_torso: bool = True
 
     def __post_init__(self) -> None:
         if self.arm not in ("larm", "rarm"):

@@ -220,7 +220,7 @@ class CellOps:
         return plan_pick(c.arm, q_home, world_T_grasp, drop, self.limits,
                          c.pregrasp_for(world_T_grasp[2, 3]), c.lift_height,
                          speed_scale=c.speed_scale, transfer_height=c.transfer_height,
-                         lines=c.lines)
+                         lines=c.lines, use_torso=c.use_torso)
 
     def tray_lowering(self, drop: Transform) -> float:
         """The straight lowering [m] from ``drop`` (a TCP pose over the output tray) to
@@ -238,7 +238,7 @@ class CellOps:
         c = self.cfg
         lower = self.tray_lowering(pick.ik["drop"].world_T_tcp)
         return with_place(pick, q_home, c.release_rise, self.limits, lower=lower,
-                          speed_scale=c.speed_scale, lines=c.lines)
+                          speed_scale=c.speed_scale, lines=c.lines, use_torso=c.use_torso)
 
     def check_motion(self, pick: PickPlan) -> None:
         """Raise ``UnreachableError`` when the motion check vetoes ``pick``."""

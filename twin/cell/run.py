@@ -13,7 +13,7 @@ from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import cast
+from typing import Protocol, cast
 
 import numpy as np
 
@@ -21,7 +21,6 @@ from drivers.base import CellDriver
 from planner.motion.pick import PickPlan
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.nextage import ArmName
-from twin.cell.cycle import PickCycle
 from twin.cell.joints import arm_q7
 from twin.cell.ops import MotionCheck
 from twin.cell.outcome import OUTCOMES, CycleResult
@@ -46,10 +45,13 @@ class RunSummary:
     Attributes:
         results: every cycle, in order.
         stop_reason: why the run ended.
+        makespan_s: robot time [s] from the first cycle's start to the last one's end, when
+            arms worked at once (their cycles overlap); None: one arm, the cycles' sum.
     """
 
     results: tuple[CycleResult, ...]
     stop_reason: str
+    makespan_s: float | None = None
 
     @property
     def counts(self) -> dict[str, int]:
@@ -79,9 +81,12 @@ class RunSummary:
 
     @property
     def robot_s_per_single(self) -> float | None:
-        """Robot time [s] of the whole run per cycle that delivered one part (None: none)."""
+        """Robot time [s] of the whole run per cycle that delivered one part (None: none);
+        with both arms at once, the makespan (overlapping cycles count once)."""
         singles = sum(r.outcome in SINGLE_OUTCOMES for r in self.results)
-        return sum(r.sim_s for r in self.results) / singles if singles else None
+        total = (self.makespan_s if self.makespan_s is not None
+                 else sum(r.sim_s for r in self.results))
+        return total / singles if singles else None
 
     def median(self, attr: str) -> float:
         """Median of a CycleResult timing field over cycles that planned (NaN if none)."""
@@ -118,7 +123,7 @@ def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
             "success_rate": summary.success_rate, "operator_stops": summary.operator_stops,
             "cycles_between_operator_stops": (None if math.isinf(summary.cycles_between_stops)
                                               else summary.cycles_between_stops),
-            "robot_s_per_single": summary.robot_s_per_single,
+            "robot_s_per_single": summary.robot_s_per_single, "makespan_s": summary.makespan_s,
             "stop_reason": summary.stop_reason,
             "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},
             indent=1, default=float))
@@ -185,7 +190,18 @@ class CtrlC:
             signal.signal(signal.SIGINT, self._previous)
 
 
-def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSummary:
+class Cycles(Protocol):
+    """What ``run_picks`` runs: a ``PickCycle``, or one arm's share of a two-arm run."""
+
+    def run_once(self, cycle: int) -> CycleResult:
+        """One full cycle, ending in a typed outcome."""
+
+    def interrupted(self, cycle: int) -> CycleResult:
+        """Hold the robot and close the cycle as a fault."""
+
+
+def run_picks(cycle: Cycles, max_cycles: int, max_failures: int = 3,
+              stop_when: Callable[[], str | None] | None = None) -> RunSummary:
     """Run cycles until the bin is empty, ``max_cycles`` ran, ``max_failures`` failed in a row,
     a fault (no automatic resume after a fault), or no grasp is found (nothing moved, so the
     next cycle would see the same scene).
@@ -193,17 +209,24 @@ def run_picks(cycle: PickCycle, max_cycles: int, max_failures: int = 3) -> RunSu
     Ctrl-C (KeyboardInterrupt) stops the robot, ends the current cycle as a ``fault``
     "interrupted by the operator" (its recording is closed like any other) and returns with
     ``stop_reason == INTERRUPTED``, so the caller still writes the summary.
+
+    ``stop_when``, if given, is asked before each cycle; a reason it returns ends the run
+    (the other arm of a two-arm run stopped, or the run's cycles are used up).
     """
     with CtrlC() as ctrl_c:
-        return _run_picks(cycle, max_cycles, max_failures, ctrl_c)
+        return _run_picks(cycle, max_cycles, max_failures, ctrl_c, stop_when)
 
 
-def _run_picks(cycle: PickCycle, max_cycles: int, max_failures: int, ctrl_c: CtrlC
-               ) -> RunSummary:
+def _run_picks(cycle: Cycles, max_cycles: int, max_failures: int, ctrl_c: CtrlC,
+               stop_when: Callable[[], str | None] | None = None) -> RunSummary:
     results: list[CycleResult] = []
     failures = 0
     stop = f"{max_cycles} cycles done"
     for i in range(max_cycles):
+        reason = stop_when() if stop_when is not None else None
+        if reason is not None:
+            stop = reason
+            break
         try:
             r = cycle.run_once(i)
         except KeyboardInterrupt:

@@ -52,7 +52,9 @@ class PickRunConfig:
         driver: registered driver name ("sim" or "nextage").
         method: grasp method (a name of ``planner.grasp.methods.METHODS``).
         preset: planner preset (``planner.presets.PRESET_NAMES``).
-        arm: picking arm.
+        arm: picking arm (with ``both_arms``, unused).
+        both_arms: both arms pick at once, each to its own tray (twin only;
+            ``twin.cell.both_arms``).
         cycles: maximum cycles; max_failures: stop after this many failed cycles in a row.
         logs: recordings folder (a run folder is made inside).
         stream: also stream every cycle to this rerun gRPC URL (a viewer or server); the
@@ -77,6 +79,7 @@ class PickRunConfig:
     method: str = "topology"
     preset: str = DEFAULT_PRESET
     arm: Literal["larm", "rarm"] = "larm"
+    both_arms: bool = False
     cycles: int = 20
     max_failures: int = 3
     logs: Path = Path("logs")
@@ -102,5 +105,8 @@ class PickRunConfig:
             raise ValueError(f"arm must be larm or rarm, got {self.arm!r}")
         if self.clump_shakes < 0:
             raise ValueError(f"--clump-shakes must be >= 0, got {self.clump_shakes}")
+        if self.both_arms and self.driver != "sim":
+            raise ValueError("--arm both runs on the twin only in this release: the real "
+                             "driver executes one arm's motion at a time (docs/real-robot.md)")
         if self.physics_jitter and self.driver != "sim":
             raise ValueError("--physics-jitter perturbs the twin's physics: --driver sim only")

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 
 from planner.presets import preset
 from twin.cell.attempts import AttemptLog
+from twin.cell.both_arms import run_sim_both
 from twin.cell.driver_factories import sim_driver
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
@@ -37,6 +38,8 @@ log = logging.getLogger(__name__)
 def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
             observers: Sequence[CycleObserver] = ()) -> RunReport:
     """Pick cycles on a fresh twin pile; every cycle recorded under ``cfg.logs``."""
+    if cfg.both_arms:
+        return run_sim_both(cfg, ranker, observers)
     t0 = time.perf_counter()
     world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed,
                                       jitter=jitter_or_none(cfg.physics_jitter)),

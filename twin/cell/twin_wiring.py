@@ -14,7 +14,8 @@ import numpy.typing as npt
 from drivers.base import CellDriver
 from planner.config import PlannerConfig
 from planner.layout import ARMS, CellLayout
-from planner.nextage import ArmName
+from planner.motion.place import world_tcp
+from planner.nextage import GROUPS, JOINT_NAMES, ArmName
 from planner.presets import DEFAULT_PRESET, preset
 from planner.verify.config import VerifyConfig
 from planner.verify.load import LoadConfig
@@ -31,13 +32,21 @@ from twin.sim.oracle import lift_report
 from twin.sim.parts import PartShape
 from twin.sim.world import TwinWorld
 
+TORSO = JOINT_NAMES.index("CHEST_JOINT0")
+
 
 class OracleJudge:
-    """The pick cycle's ``LiftJudge`` on the twin: counts lifted parts with ground truth."""
+    """The pick cycle's ``LiftJudge`` on the twin: counts lifted parts with ground truth.
 
-    def __init__(self, world: TwinWorld) -> None:
+    ``own_arm``: both arms work at once, and a lift counts only the parts that lay nearer this
+    arm's hand than the other's when it went in (the other arm may lift its own part meanwhile).
+    """
+
+    def __init__(self, world: TwinWorld, own_arm: ArmName | None = None) -> None:
         self.world = world
+        self.own_arm = own_arm
         self._z_before: npt.NDArray[np.float64] | None = None
+        self._mine: npt.NDArray[np.bool_] | None = None
         self._in_tray: dict[str, npt.NDArray[np.bool_]] = {}
 
     def start_cycle(self) -> None:
@@ -52,14 +61,25 @@ class OracleJudge:
 
     def before_pick(self) -> None:
         """Remember every part's height before the hand enters the pile."""
-        self._z_before = self.world.part_positions()[:, 2].copy()
+        parts = self.world.part_positions()
+        self._z_before = parts[:, 2].copy()
+        if self.own_arm is not None:
+            q = self.world.robot_q()
+            hands = {arm: world_tcp(arm, q[[TORSO, *(JOINT_NAMES.index(n) for n in GROUPS[arm])]])
+                     [:2, 3] for arm in ARMS}
+            other = next(a for a in ARMS if a != self.own_arm)
+            self._mine = (np.linalg.norm(parts[:, :2] - hands[self.own_arm], axis=1)
+                          < np.linalg.norm(parts[:, :2] - hands[other], axis=1))
 
     def after_lift(self, arm: str, width: float) -> LiftVerdict:
         """Count the parts that rose with the hand and those held between the fingers."""
         if self._z_before is None:
             raise RuntimeError("after_lift() before before_pick()")
         report = lift_report(self.world, self._z_before, arm)
-        return LiftVerdict(n_lifted=report.n_lifted, held=len(report.held), lifted=report.lifted)
+        lifted = report.lifted
+        if self._mine is not None:
+            lifted = tuple(i for i in lifted if self._mine[i])
+        return LiftVerdict(n_lifted=len(lifted), held=len(report.held), lifted=lifted)
 
 
 def staging_for_parts(cfg: VerifyConfig, shapes: Sequence[PartShape]) -> VerifyConfig:
@@ -78,7 +98,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
                verify: bool, planner: PlannerConfig | None = None,
                rerank: Ranker | None = None, observers: Sequence[CycleObserver] = (),
                layout: CellLayout | None = None, load_check: bool = True,
-               learned_masses: bool = True, recovery: RecoveryConfig | None = None) -> PickCycle:
+               learned_masses: bool = True, recovery: RecoveryConfig | None = None,
+               both_arms: bool = False) -> PickCycle:
     """The twin's pick cycle for grasp method ``method`` (``planner.grasp.methods``).
 
     The oracle judges every lift, the twin collision-checks every planned motion, and
@@ -91,6 +112,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
     nominal masses of the twin's part kinds (their definitions, not the perturbed physics);
     ``learned_masses``: and by the masses the cell learns from its own single lifts.
     ``recovery``: what a verified cycle does when a check fails (default ``RecoveryConfig()``).
+    ``both_arms``: the other arm works at the same time (``twin.cell.both_arms``): the shared
+    torso stays straight, and the oracle counts only this arm's lifts.
     """
     if layout is not None and layout != world.layout:
         raise ValueError("twin_cycle: the layout differs from the one the twin was built from")
@@ -105,7 +128,8 @@ def twin_cycle(world: TwinWorld, driver: CellDriver, method: str, arm: str = "la
                                       part_widths=world.nominal_part_widths(),
                                       learn_masses=learned_masses)
                       if verify and load_check else None,
-                      recovery=recovery or RecoveryConfig())
-    return PickCycle(driver, OracleJudge(world), cfg, observe_pose(side, layout),
-                     drop_pose(side, layout), strategy=strategy_for(verify), ranker=rerank,
+                      recovery=recovery or RecoveryConfig(), use_torso=not both_arms)
+    judge = OracleJudge(world, side if both_arms else None)
+    return PickCycle(driver, judge, cfg, observe_pose(side, layout), drop_pose(side, layout),
+                     strategy=strategy_for(verify), ranker=rerank,
                      motion_check=CellCollisionChecker(world).check, observers=observers)

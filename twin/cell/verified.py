@@ -212,12 +212,12 @@ class VerifiedCycle:
                         self.verify.surface_z + self.verify.spot_approach - world_T_grasp[2, 3])
             pick = plan_pick(c.arm, q_home, world_T_grasp, drop, ops.limits,
                              above, lift, speed_scale=c.speed_scale,
-                             transfer_height=None, lines=c.lines)
+                             transfer_height=None, lines=c.lines, use_torso=c.use_torso)
         else:
             pick = ops.plan_bin_pick(q_home, world_T_grasp, drop)
         if lower is not None:  # the lowering is chained onto the transfer (with_place)
             pick = with_place(pick, q_home, self.verify.clear_height, ops.limits, lower=lower,
-                              speed_scale=c.speed_scale, lines=c.lines)
+                              speed_scale=c.speed_scale, lines=c.lines, use_torso=c.use_torso)
         elif into_tray:
             pick = ops.into_tray(pick, q_home)
         ops.check_motion(pick)
@@ -320,10 +320,11 @@ class VerifiedCycle:
         try:
             # not flipped: turned half round, the part would point at the wall
             tail = plan_transfer(c.arm, q, top_down_grasp_pose(at, yaw), ops.home,
-                                 ops.limits, speed_scale=c.speed_scale, ik_config=NO_FLIP)
+                                 ops.limits, speed_scale=c.speed_scale, ik_config=NO_FLIP,
+                                 use_torso=c.use_torso)
             aimed = with_place(tail, ops.home, self.verify.clear_height, ops.limits,
                                lower=self.verify.lower, speed_scale=c.speed_scale,
-                               lines=c.lines)
+                               lines=c.lines, use_torso=c.use_torso)
             ops.check_motion(aimed)
         except (UnreachableError, PlanningError) as e:
             ops.event(f"lay-down along the bin's wall cannot be planned ({e}): as planned")
@@ -384,7 +385,8 @@ class VerifiedCycle:
             drop = top_down_grasp_pose(self.ops.drop[:3, 3].copy(), yaw)
             plan = plan_transfer(c.arm, arm_q7(self.ops.driver.read_joints(), c.arm),
                                  drop, self.ops.home, self.ops.limits,
-                                 speed_scale=c.speed_scale * self.verify.load_transfer_speed)
+                                 speed_scale=c.speed_scale * self.verify.load_transfer_speed,
+                                 use_torso=c.use_torso)
             # lowered into the tray before it opens, then a straight rise: the part is set
             # down, not dropped, and a ring caught on a finger is not swung away
             plan = self.ops.into_tray(plan, self.ops.home)
@@ -452,7 +454,8 @@ class VerifiedCycle:
         lower = max(0.0, z - (self.verify.surface_z + self.verify.drop_height))
         try:
             back = plan_place(c.arm, q, ops.home, self.verify.clear_height, ops.limits,
-                              lower=lower, speed_scale=c.speed_scale, lines=c.lines)
+                              lower=lower, speed_scale=c.speed_scale, lines=c.lines,
+                              use_torso=c.use_torso)
             ops.check_motion(back)
         except (UnreachableError, PlanningError) as e:
             ops.event(f"cannot lower the hand back ({e}): it opens where it is")

@@ -177,8 +177,10 @@ def print_summary(summary: RunSummary, header: str) -> None:
           f"{'none in ' + str(len(summary.results)) if math.isinf(between) else f'{between:.1f}'})")
     per_part = summary.robot_s_per_single
     if per_part is not None:
+        whose = ("the makespan (both arms at once, overlap counted once)"
+                 if summary.makespan_s is not None else "all cycles' robot time")
         print(f"{'robot time per part':20} {per_part:6.1f} s  ({3600 / per_part:.0f} parts/h; "
-              "all cycles' robot time over the single-part cycles)")
+              f"{whose} over the single-part cycles)")
     tries = [r.tries for r in summary.results if r.tries]
     if tries:  # every cycle that tried a grasp, faulted ones included (issue 23.15)
         print(f"{'tries per cycle':20} {sum(tries) / len(tries):6.2f}  (grasp attempts per cycle "

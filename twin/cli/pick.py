@@ -101,7 +101,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         f"{default_cell_file().name}, the twin's cell; format: "
                         "config/cell.toml)")
     p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
-    p.add_argument("--arm", default="left", choices=sorted(ARMS), help="picking arm")
+    p.add_argument("--arm", default="left", choices=[*sorted(ARMS), "both"],
+                   help="picking arm; both: the two arms pick at once, each to its own tray "
+                        "(twin only)")
     p.add_argument("--max-failures", type=positive_int, default=3,
                    help="stop after K failed cycles in a row (K >= 1, default 3)")
     live = p.add_mutually_exclusive_group()
@@ -225,7 +227,7 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
     # the twin's parts, checked against the run's bin and hand (unused on a real cell)
     parts = part_set_kind(args.parts, layout.get("layout")) if args.driver == "sim" else "mixed"
     return PickRunConfig(driver=args.driver, method=args.method, preset=args.preset,
-                         arm=ARMS[args.arm],
+                         arm=ARMS.get(args.arm, "larm"), both_arms=args.arm == "both",
                          cycles=args.cycles, max_failures=args.max_failures, logs=args.logs,
                          stream=_stream(args), parts=parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real,
@@ -303,7 +305,8 @@ def run(args: argparse.Namespace) -> int:
                       f"{cfg.real.speed_scale}")
         print_summary(report.summary, header)
     if report.run_dir is not None:
-        print(f"recordings: {report.run_dir}/cycle_*.rrd  (open: rerun {report.run_dir}/*.rrd)")
+        rrd = f"{report.run_dir}/{'*/' if cfg.both_arms else ''}"
+        print(f"recordings: {rrd}cycle_*.rrd  (open: rerun {rrd}*.rrd)")
     if report.summary is not None and report.summary.stop_reason == INTERRUPTED:
         return 130  # the shell's code for a run ended by Ctrl-C
     return report.exit_code

@@ -73,6 +73,8 @@ class SimDriver:
         self._tau = np.zeros(m.nv)
         self.intrinsics: Intrinsics | None = None
         self.on_step = on_step
+        # the joints this driver commands (all 15 here; one arm's in a two-arm cell)
+        self._commands = np.ones(len(JOINT_NAMES), bool)
 
     # ---- lifecycle ----------------------------------------------------------------------
     def connect(self) -> None:
@@ -143,9 +145,11 @@ class SimDriver:
         qdd_cmd = np.zeros_like(q_cmd)
         qdd_cmd[1:-1] = np.diff(qd_cmd[:-1], axis=0) / CONTROL_PERIOD
         measured = np.empty_like(q_cmd)
-        m, d = w.model, w.data
+        d = w.data
+        act = w.robot_act[self._commands]
+        own = self._commands
+        self._before_motion(grid, q_cmd)  # may hold still first (a two-arm twin's bin claim)
         t0 = d.time
-        act = w.robot_act
         k_last = -1
         total = grid[-1]
         while True:
@@ -160,21 +164,38 @@ class SimDriver:
                         f"tracking error {err.max():.3f} rad at t={tau:.3f} s: the arm is "
                         f"blocked (collision?); stopped and holding")
                 k_last = k
+                self._at_sample(k)
             if tau >= total - 1e-9:
                 break
             setpoint = q_cmd[k] + qd_cmd[k] * (tau - grid[k])
             ff = (self._kv * qd_cmd[k] + self._inverse_dynamics(qdd_cmd[k])) / self._kp
-            d.ctrl[act] = np.clip(setpoint + ff, self._lo, self._hi)
-            mujoco.mj_step(m, d)
-            if self.on_step is not None:
-                self.on_step(d.time)
-        d.ctrl[act] = np.clip(q_cmd[-1], self._lo, self._hi)
+            d.ctrl[act] = np.clip(setpoint + ff, self._lo, self._hi)[own]
+            self._step()
+        d.ctrl[act] = np.clip(q_cmd[-1], self._lo, self._hi)[own]
+        self._after_motion()
         w.check_health()
         err = np.abs(measured - q_cmd)[:, moving]
         return ExecutionReport(
             groups=tuple(t.group for t in trajectories), t=grid, q_commanded=q_cmd,
             q_measured=measured, planned_duration=planned, duration=float(d.time - t0),
             max_tracking_error=float(err.max()) if err.size else 0.0, velocity_limited=limited)
+
+    def _step(self) -> None:
+        """One physics step (``on_step`` after it)."""
+        mujoco.mj_step(self.world.model, self.world.data)
+        if self.on_step is not None:
+            self.on_step(self.world.data.time)
+
+    def _before_motion(self, grid: npt.NDArray[np.float64], q_cmd: npt.NDArray[np.float64]
+                       ) -> None:
+        """Called with a validated motion's (N,) time grid [s] and (N, 15) commands [rad]
+        before its first step (a two-arm cell claims the bin here)."""
+
+    def _at_sample(self, k: int) -> None:
+        """Called when a motion reaches its sample ``k``."""
+
+    def _after_motion(self) -> None:
+        """Called after a motion's last step."""
 
     def _inverse_dynamics(self, qdd: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """(15,) joint torques [Nm] for accelerations ``qdd`` at the current state, no contacts."""
@@ -187,7 +208,8 @@ class SimDriver:
     def stop(self) -> None:
         """Hold the current position."""
         w = self.world
-        w.data.ctrl[w.robot_act] = np.clip(w.robot_q(), self._lo, self._hi)
+        w.data.ctrl[w.robot_act[self._commands]] = np.clip(
+            w.robot_q(), self._lo, self._hi)[self._commands]
 
     # ---- gripper ------------------------------------------------------------------------
     def gripper(self, arm: Arm, command: GripperCommand) -> GripperState:
@@ -202,9 +224,7 @@ class SimDriver:
         t0 = float(w.data.time)
         steps = int(GRIPPER_TIMEOUT / w.model.opt.timestep)
         for i in range(steps):
-            mujoco.mj_step(w.model, w.data)
-            if self.on_step is not None:
-                self.on_step(w.data.time)
+            self._step()
             if i > 25 and abs(w.data.qvel[dof]) < 1e-4:
                 break
         return GripperState(arm=arm, command=command, width=w.finger_opening(arm), measured=True,
@@ -227,9 +247,7 @@ class SimDriver:
         steps = max(3, int(round(window / w.model.opt.timestep)))
         forces, torques = [], []
         for i in range(steps):
-            mujoco.mj_step(w.model, w.data)
-            if self.on_step is not None:
-                self.on_step(w.data.time)
+            self._step()
             if i >= steps * FT_SETTLE:
                 f, t = w.wrist_wrench(arm)
                 forces.append(f)

@@ -1,0 +1,284 @@
+"""A pick run of the twin with both arms at once (``twin pick --arm both``).
+
+Each arm runs its own pick cycle, unchanged, in its own thread (``twin.sim.lockstep``): one arm
+looks at the bin and picks while the other carries its part to its own tray, lays it down at
+its own staging spot or goes home. The shared torso stays straight. The run's robot time is
+its makespan: from the first cycle's start to the last one's end, overlap counted once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from planner.layout import ARMS
+from planner.motion.view_zone import BinViewZone
+from planner.nextage import ArmName
+from planner.presets import preset
+from twin.cell.attempts import AttemptLog
+from twin.cell.cycle import PickCycle
+from twin.cell.driver_factories import sim_driver
+from twin.cell.observer import CycleObserver
+from twin.cell.ops import Ranker
+from twin.cell.outcome import CycleResult
+from twin.cell.poses import observe_pose_full
+from twin.cell.recovery import RecoveryConfig
+from twin.cell.run import (
+    INTERRUPTED,
+    RunReport,
+    RunSummary,
+    move_to,
+    new_run_dir,
+    run_picks,
+    write_summary,
+)
+from twin.cell.run_config import PickRunConfig
+from twin.cell.start_check import checked_areas, view_refusal
+from twin.cell.telemetry import RunRecorder
+from twin.cell.twin_wiring import twin_cycle
+from twin.sim.camera import CameraConfig
+from twin.sim.jitter import jitter_or_none
+from twin.sim.lockstep import ArmSimDriver, BinClaim, Lockstep
+from twin.sim.noise import DepthNoiseConfig
+from twin.sim.part_set import part_set_identity, pile_label
+from twin.sim.pile import PileConfig, new_pile, pile_kind
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(slots=True)
+class SharedRun:
+    """What the two arms' loops share: the cycle numbers, and why the run stops.
+
+    Attributes:
+        max_cycles: cycles of the whole run (both arms).
+        started: cycles started so far (the next cycle's number).
+        stop: the reason every arm stops before its next cycle (None: go on).
+        interrupt: the operator pressed Ctrl-C: each arm stops where it is.
+        arm_of: cycle number -> the arm that ran it.
+        alone: the arm that works alone now, or waits to (the other holds still at home).
+        idle: arms holding still at home between two cycles, for the arm working alone.
+        active: arms whose loop still runs.
+        alone_cycles: cycles run alone, with the torso.
+        stuck: arms that found nothing in reach with the torso straight, since the last cycle
+            that moved.
+        moves: cycles that moved the robot so far (the pile may have changed).
+    """
+
+    max_cycles: int
+    started: int = 0
+    stop: str | None = None
+    interrupt: bool = False
+    arm_of: dict[int, str] = field(default_factory=dict)
+    alone: str | None = None
+    idle: set[str] = field(default_factory=set)
+    active: set[str] = field(default_factory=lambda: set(ARMS))
+    alone_cycles: int = 0
+    stuck: set[str] = field(default_factory=set)
+    moves: int = 0
+
+    def stop_when(self) -> str | None:
+        """The reason to stop before the next cycle, if any."""
+        if self.stop is None and self.started >= self.max_cycles:
+            return f"{self.max_cycles} cycles done"
+        return self.stop
+
+
+class ArmCycles:
+    """One arm's share of a two-arm run, as ``run_picks`` runs it: each cycle takes the
+    run's next number, and gives the bin back when it ends.
+
+    A cycle that found no grasp the arm reaches with the torso straight, and moved nothing,
+    first waits, at home, for the other arm's next cycle (it may reach that part, or change the
+    pile), and runs again. When both arms find nothing in reach, it runs again alone: the
+    other arm holds still at home, and this arm may turn the torso (its hand reaches about
+    12 cm further). The other arm's hand turns with the chest meanwhile, up at its observe
+    pose, away from the bin; every cycle ends at the observe pose with the torso straight.
+    """
+
+    def __init__(self, cycle: PickCycle, driver: ArmSimDriver, shared: SharedRun) -> None:
+        self.cycle, self.driver, self.shared = cycle, driver, shared
+
+    def run_once(self, cycle: int) -> CycleResult:
+        """The arm's next cycle (numbered in the run)."""
+        n = self.shared.started
+        self.shared.started += 1
+        self.shared.arm_of[n] = self.driver.arm
+        self._wait_while_the_other_works_alone()
+        result = self._run(n)
+        if self._out_of_reach(result) and self._other_cycle_moved():
+            result = self._run(n)
+        if self._out_of_reach(result):
+            self.cycle.ops.event(f"cycle {n}: nothing in reach with the torso straight "
+                                 f"({result.reason}); again, alone, with the torso")
+            result = self._run_alone(n)
+        return result
+
+    @staticmethod
+    def _out_of_reach(result: CycleResult) -> bool:
+        return result.outcome == "unreachable" and result.sim_s == 0.0
+
+    def _run(self, n: int) -> CycleResult:
+        try:
+            result = self.cycle.run_once(n)
+        finally:
+            self.driver.release_bin()
+        if result.sim_s > 0.0:
+            self.shared.moves += 1
+            self.shared.stuck.clear()
+        return result
+
+    def _other_cycle_moved(self) -> bool:
+        """Hold still at home until the other arm ran a cycle that moved (True), or it also
+        found nothing in reach, or its loop ended (False)."""
+        me, shared = self.driver.arm, self.shared
+        moves = shared.moves
+        shared.stuck.add(me)
+        shared.idle.add(me)  # holding still at home: an arm working alone may go on
+        try:
+            self.driver.hold_while(lambda: shared.moves == moves and any(
+                a in shared.active and a not in shared.stuck for a in set(ARMS) - {me}))
+        finally:
+            shared.idle.discard(me)
+        shared.stuck.discard(me)
+        return shared.moves != moves
+
+    def _wait_while_the_other_works_alone(self) -> None:
+        me, shared = self.driver.arm, self.shared
+        if shared.alone in (None, me):
+            return
+        shared.idle.add(me)
+        try:
+            self.driver.hold_while(lambda: shared.alone not in (None, me))
+        finally:
+            shared.idle.discard(me)
+
+    def _run_alone(self, n: int) -> CycleResult:
+        me, shared, ops = self.driver.arm, self.shared, self.cycle.ops
+        self._wait_while_the_other_works_alone()  # it asked first
+        shared.alone = me
+        others = set(ARMS) - {me}
+        self.driver.hold_while(lambda: not all(a in shared.idle or a not in shared.active
+                                               for a in others))
+        cfg = ops.cfg
+        ops.cfg = dataclasses.replace(cfg, use_torso=True)
+        self.driver.alone = True
+        shared.alone_cycles += 1
+        try:
+            return self._run(n)
+        finally:
+            self.driver.alone = False
+            ops.cfg = cfg
+            shared.alone = None
+
+    def interrupted(self, cycle: int) -> CycleResult:
+        """The operator stopped the run: hold this arm, close its cycle as a fault."""
+        self.driver.release_bin()
+        return self.cycle.interrupted(max(self.shared.started - 1, 0))
+
+
+def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
+                 observers: Sequence[CycleObserver] = ()) -> RunReport:
+    """Pick cycles on a fresh twin pile with both arms at once; every cycle recorded under
+    ``<run>/<arm>/``, one summary for the run."""
+    t0 = time.perf_counter()
+    world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed,
+                                      jitter=jitter_or_none(cfg.physics_jitter)), cfg.layout)
+    label = pile_label(cfg.parts)
+    parts = {"kind": cfg.parts, **part_set_identity(cfg.parts).as_dict()}
+    log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", label, cfg.count, cfg.seed,
+             pile.in_bin, time.perf_counter() - t0)
+    noise = DepthNoiseConfig() if cfg.noise else None
+    run_id, run_dir = new_run_dir(cfg, label, cfg.method, f"s{cfg.seed}", "both")
+    extra = {"driver": "sim", "arms": "both", "verify": cfg.verify,
+             "cell": cfg.layout.to_dict(), "parts": parts}
+    with sim_driver(world, CameraConfig(noise=noise, noise_seed=cfg.seed)) as base:
+        move_to(base, observe_pose_full(cfg.layout))
+        frame = base.capture()
+        for arm in ARMS:
+            problem = view_refusal(frame, checked_areas(cfg.layout, arm)) if cfg.verify else None
+            if problem:
+                log.error("refusing to pick: %s", problem)
+                write_summary(run_dir, RunSummary((), f"refused before the first cycle: "
+                                                      f"{problem}"), **extra)
+                return RunReport(summary=None, run_dir=run_dir, exit_code=2)
+    lockstep, claim = Lockstep(world, ARMS), BinClaim()
+    zone = BinViewZone.of(cfg.layout)
+    shared = SharedRun(cfg.cycles)
+    summaries: dict[str, RunSummary] = {}
+    drivers: dict[str, ArmSimDriver] = {}
+    errors: list[BaseException] = []
+    t_start = float(world.data.time)
+
+    def arm_loop(arm: ArmName, seed: int) -> None:
+        lockstep.enter(arm)
+        try:
+            arm_dir = run_dir / arm
+            arm_dir.mkdir()
+            recorder = RunRecorder(arm_dir, f"{run_id}-{arm}", world, arm, stream=cfg.stream)
+            driver = ArmSimDriver(world, arm, lockstep, claim, zone,
+                                  CameraConfig(noise=noise, noise_seed=seed),
+                                  on_step=recorder.sample_bodies,
+                                  interrupted=lambda: shared.interrupt)
+            drivers[arm] = driver
+            attempts = ((AttemptLog(arm_dir, preset(cfg.preset), cfg.method),) if cfg.verify
+                        else ())
+            with driver:  # its renderer is made (and used) in this thread
+                cycle = twin_cycle(world, driver, cfg.method, arm, planner=preset(cfg.preset),
+                                   rerank=ranker, observers=(recorder, *attempts, *observers),
+                                   verify=cfg.verify, load_check=cfg.load_check,
+                                   learned_masses=cfg.learned_masses,
+                                   recovery=RecoveryConfig(clump_shakes=cfg.clump_shakes),
+                                   both_arms=True)
+                summary = run_picks(ArmCycles(cycle, driver, shared), cfg.cycles,
+                                    cfg.max_failures, stop_when=shared.stop_when)
+            summaries[arm] = summary
+            if shared.stop is None and summary.results and summary.results[-1].outcome == "fault":
+                shared.stop = f"{arm} stopped: {summary.stop_reason}"
+        except BaseException as e:  # re-raised in the main thread
+            errors.append(e)
+            shared.stop = f"{arm} failed: {e!r}"
+        finally:
+            claim.release(arm)
+            shared.active.discard(arm)
+            if shared.alone == arm:
+                shared.alone = None
+            lockstep.leave(arm)
+
+    threads = [threading.Thread(target=arm_loop, args=(arm, cfg.seed + i), name=f"twin-{arm}")
+               for i, arm in enumerate(ARMS)]
+    for t in threads:
+        t.start()
+    try:
+        for t in threads:
+            while t.is_alive():
+                t.join(timeout=0.2)
+    except KeyboardInterrupt:
+        shared.interrupt = True
+        for t in threads:
+            t.join()
+    if errors and not isinstance(errors[0], KeyboardInterrupt):
+        raise errors[0]
+    summary = merge_summaries(summaries, float(world.data.time) - t_start, shared)
+    physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
+    write_summary(run_dir, summary, **extra, method=cfg.method, preset=cfg.preset,
+                  arm_of_cycle=shared.arm_of, cycles_alone=shared.alone_cycles,
+                  waited_s={arm: d.waited_s for arm, d in drivers.items()},
+                  waits={arm: d.waits for arm, d in drivers.items()}, **physics)
+    code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
+    return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
+
+
+def merge_summaries(summaries: dict[str, RunSummary], makespan: float, shared: SharedRun
+                    ) -> RunSummary:
+    """One summary of both arms' cycles, in the run's cycle order, with the makespan [s]."""
+    results = sorted((r for s in summaries.values() for r in s.results), key=lambda r: r.cycle)
+    if shared.interrupt:
+        reason = INTERRUPTED
+    else:
+        reason = "; ".join(f"{arm}: {s.stop_reason}" for arm, s in sorted(summaries.items()))
+    return RunSummary(results=tuple(results), stop_reason=reason, makespan_s=makespan)

@@ -41,13 +41,12 @@ import numpy.typing as npt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from soak import at_staging  # noqa: E402
-
 from twin.bench.bench import sign_test  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.cell.poses import observe_pose_full, staging_config  # noqa: E402
 from twin.cell.recovery import CANNOT_CLEAR  # noqa: E402
 from twin.cell.twin_wiring import twin_cycle  # noqa: E402
+from twin.sim.census import at_staging  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402
 

@@ -48,7 +48,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
 
 from drivers.base import ExecutionReport, GripperState  # noqa: E402
 from planner.grasp.methods import METHODS  # noqa: E402
@@ -56,11 +55,12 @@ from planner.motion.pick import PickPlan  # noqa: E402
 from planner.nextage import ArmName  # noqa: E402
 from planner.types import JointGroup, JointTrajectory  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
-from twin.cell.poses import observe_pose_full, staging_config  # noqa: E402
+from twin.cell.poses import observe_pose_full  # noqa: E402
 from twin.cell.recovery import Recovery  # noqa: E402
 from twin.cell.run import SINGLE_OUTCOMES, move_to  # noqa: E402
 from twin.cell.telemetry import RunRecorder  # noqa: E402
 from twin.cell.twin_wiring import twin_cycle  # noqa: E402
+from twin.sim.census import at_staging, escaped_parts, fell_off_table  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.oracle import held_parts  # noqa: E402
 from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E402
@@ -108,28 +108,6 @@ def warning_counts(world: TwinWorld) -> dict[str, int]:
 MAX_FAILURES = 3  # failed cycles in a row before an "operator" repours (twin pick stops there)
 
 
-def at_staging(world: TwinWorld, arm: ArmName) -> npt.NDArray[np.bool_]:
-    """(N,) parts on the table in ``arm``'s watched staging area (the next cycle clears it)."""
-    xy = world.part_positions()[:, :2]
-    return staging_config(arm).over_watched(xy[:, 0], xy[:, 1])
-
-
-def escaped_parts(world: TwinWorld, arm: ArmName = "larm") -> set[int]:
-    """Parts neither in the bin, an output tray, nor the staging area (nor held: cycles end
-    open). A part left at the staging spot (a failed re-pick) is the next cycle's: its start
-    check clears the spot first."""
-    keep = (world.parts_in_bin() | world.parts_in_tray("larm") | world.parts_in_tray("rarm")
-            | at_staging(world, arm))
-    return {int(i) for i in np.flatnonzero(~keep)}
-
-
-def fell_off_table(world: TwinWorld, parts: set[int]) -> int:
-    """How many of ``parts`` lie below the table top (on the floor), not on the table."""
-    z = world.part_positions()[sorted(parts), 2] if parts else np.zeros(0)
-    table_top = staging_config("larm").surface_z  # the staging spot lies on the table top
-    return int(np.sum(z < table_top - 0.02))
-
-
 AIRBORNE_ABOVE_RIM = 0.03  # m; a part this far above the bin rim is in the hand or falling
 
 
@@ -166,7 +144,7 @@ class Trail(CycleObserverBase):
         w = self.world
         tcp = np.round(w.data.site_xpos[w.tcp_site[self.arm]], 3).tolist()
         pos = w.part_positions()
-        out = {i: np.round(pos[i], 3).tolist() for i in sorted(escaped_parts(w, self.arm))}
+        out = {i: np.round(pos[i], 3).tolist() for i in sorted(escaped_parts(w, (self.arm,)))}
         self.lines.append(f"{phase} {report.duration:.2f} s, tcp {tcp}, held "
                           f"{list(held_parts(w, self.arm))}, out of place {out}")
 
@@ -224,7 +202,7 @@ class EscapeWatch(CycleObserverBase):
         z = self.world.part_positions()[:, 2]
         rim = self.world.layout.bin.rim_z
         held = set(held_parts(self.world, self.arm))
-        for i in escaped_parts(self.world, self.arm):
+        for i in escaped_parts(self.world, (self.arm,)):
             if z[i] < rim + AIRBORNE_ABOVE_RIM and i not in held:
                 self.first_out.setdefault(i, f"{self.stage}/{step}")
 
@@ -350,7 +328,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
             d = world.data
             if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
                 fig.nan_cycles.append(i)
-            new = escaped_parts(world, arm) - escaped
+            new = escaped_parts(world, (arm,)) - escaped
             if trails and (new or r.outcome in ("fault", "multi_delivered")):
                 with trail_file.open("a") as f:
                     f.write(trail.text(i, f"{r.outcome} ({r.reason})", new))

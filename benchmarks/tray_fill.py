@@ -44,13 +44,12 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from soak import at_staging  # noqa: E402
-
 from planner.nextage import ArmName  # noqa: E402
 from twin.bench.bench import sign_test  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
 from twin.cell.run import move_to  # noqa: E402
 from twin.cell.twin_wiring import twin_cycle  # noqa: E402
+from twin.sim.census import at_staging  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.pile import settle  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402

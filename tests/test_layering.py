@@ -102,7 +102,8 @@ def arrows() -> set[tuple[str, str, str]]:
 # the twin's run, the real run's twin of the cell, the recordings' geometry); every other module
 # of twin.cell is the shared cycle, which runs the real cell too and imports no twin.sim.
 CELL_SIM_WIRING = {"twin.cell.twin_wiring", "twin.cell.sim_run", "twin.cell.real",
-                   "twin.cell.telemetry", "twin.cell.registry", "twin.cell.driver_factories"}
+                   "twin.cell.telemetry", "twin.cell.registry", "twin.cell.driver_factories",
+                   "twin.cell.both_arms"}  # the twin's two-arm run (twin.sim.lockstep)
 
 
 def import_graph(package: str = "twin") -> dict[str, set[str]]:

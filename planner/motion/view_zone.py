@@ -63,12 +63,12 @@ class BinViewZone:
         p = np.atleast_2d(np.asarray(points, dtype=np.float64))
         cam = np.asarray(self.camera)
         depth = cam[2] - p[:, 2]
-        scale = np.divide(cam[2] - self.rim_z, depth, out=np.full(len(p), np.inf),
-                          where=depth > 1e-6)
+        below = depth > 1e-6
+        scale = np.divide(cam[2] - self.rim_z, depth, out=np.zeros(len(p)), where=below)
         on_rim = cam[:2] + (p[:, :2] - cam[:2]) * scale[:, None]
         off = np.abs(on_rim - np.asarray(self.center_xy))
         half = np.asarray(self.half_xy) + self.margin
-        inside: npt.NDArray[np.bool_] = (depth > 1e-6) & np.all(off <= half, axis=1)
+        inside: npt.NDArray[np.bool_] = below & np.all(off <= half, axis=1)
         return inside
 
 

@@ -41,6 +41,7 @@ from twin.cell.start_check import checked_areas, view_refusal
 from twin.cell.telemetry import RunRecorder
 from twin.cell.twin_wiring import twin_cycle
 from twin.sim.camera import CameraConfig
+from twin.sim.census import part_census
 from twin.sim.jitter import jitter_or_none
 from twin.sim.lockstep import ArmSimDriver, BinClaim, Lockstep
 from twin.sim.noise import DepthNoiseConfig
@@ -268,7 +269,9 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
     write_summary(run_dir, summary, **extra, method=cfg.method, preset=cfg.preset,
                   arm_of_cycle=shared.arm_of, cycles_alone=shared.alone_cycles,
                   waited_s={arm: d.waited_s for arm, d in drivers.items()},
-                  waits={arm: d.waits for arm, d in drivers.items()}, **physics)
+                  waits={arm: d.waits for arm, d in drivers.items()},
+                  parts_at_end=part_census(world).as_dict(),
+                  min_arm_gap_m=lockstep.min_arm_gap, **physics)
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
 

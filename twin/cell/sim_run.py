@@ -27,6 +27,7 @@ from twin.cell.start_check import checked_areas, view_refusal
 from twin.cell.telemetry import RunRecorder
 from twin.cell.twin_wiring import twin_cycle
 from twin.sim.camera import CameraConfig
+from twin.sim.census import part_census
 from twin.sim.jitter import jitter_or_none
 from twin.sim.noise import DepthNoiseConfig
 from twin.sim.part_set import part_set_identity, pile_label
@@ -74,6 +75,7 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
     physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
     write_summary(run_dir, summary, driver="sim", verify=cfg.verify, cell=cfg.layout.to_dict(),
-                  parts=parts, method=cfg.method, preset=cfg.preset, **physics)
+                  parts=parts, method=cfg.method, preset=cfg.preset,
+                  parts_at_end=part_census(world).as_dict(), **physics)
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)

@@ -24,10 +24,11 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from drivers.base import Arm, GripperCommand, GripperState
+from drivers.base import START_TOLERANCE, Arm, GripperCommand, GripperState
 from drivers.errors import TrajectoryRejectedError
+from planner.layout import ARMS
 from planner.motion.kinematics import WAIST_HEIGHT, tcp_poses
-from planner.motion.view_zone import BinViewZone, in_view_zone
+from planner.motion.view_zone import BinViewZone, arm_points, in_view_zone
 from planner.nextage import GROUPS, JOINT_NAMES
 from planner.types import DepthFrame
 from twin.sim.camera import CameraConfig
@@ -35,7 +36,11 @@ from twin.sim.driver import SimDriver
 from twin.sim.world import TwinWorld
 
 TORSO = JOINT_NAMES.index("CHEST_JOINT0")
-TORSO_HOLD = 1e-3  # rad: how far an arm's plan may move the shared torso (it is not sent)
+# rad: how far an arm's plan may stray from the held torso angle. The torso's own servo sags
+# a few mrad under the arms' reaction torques, and plans start from the measured joints; the
+# torso part of a plan is not sent (an arm's driver commands only its arm), so the hand is off
+# by at most about 0.6 m x this.
+TORSO_HOLD = START_TOLERANCE
 ZONE_STRIDE = 4  # test every 4th 5 ms sample of a motion against the view zone (and the last)
 
 
@@ -57,6 +62,9 @@ class Lockstep:
         self._waiting: set[str] = set()
         self._turn: str | None = self.order[0]
         self.steps = 0
+        # the closest the two arms' link centrelines came [m] (the twin's robot links do not
+        # collide with each other: this is what a run reports instead)
+        self.min_arm_gap = float("inf")
 
     def enter(self, me: str) -> None:
         """Block until it is ``me``'s turn (a thread's first call)."""
@@ -233,9 +241,21 @@ class ArmSimDriver(SimDriver):
             self._leave_at = min(last + ZONE_STRIDE, len(q_cmd) - 1)
 
     def _at_sample(self, k: int) -> None:
+        if k % ZONE_STRIDE == 0:
+            self._measure_arm_gap()
         if self._leave_at is not None and k >= self._leave_at:
             self.claim.release(self.arm)
             self._leave_at = None
+
+    def _measure_arm_gap(self) -> None:
+        q = self.world.robot_q()
+        mine = arm_points(self.arm, q[self._q7_index])[0]
+        for other in ARMS:
+            if other != self.arm and other in self.lockstep.order:
+                idx = [TORSO, *(JOINT_NAMES.index(n) for n in GROUPS[other])]
+                theirs = arm_points(other, q[idx])[0]
+                gap = float(np.min(np.linalg.norm(mine[:, None] - theirs[None], axis=2)))
+                self.lockstep.min_arm_gap = min(self.lockstep.min_arm_gap, gap)
 
     def _after_motion(self) -> None:
         if self._leave_at is not None:

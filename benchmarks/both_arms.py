@@ -1,0 +1,165 @@
+"""Both arms at once against one arm, on the same piles (``twin pick --arm both``).
+
+Run: python benchmarks/both_arms.py --seeds 8000:8012 [--cell config/cell-both-arms.toml]
+                                    [--noise] [--physics-jitter] [--method topology]
+                                    [--modes left both] [--out FILE.md]
+
+For each seed one fresh pile of ``--count`` parts is picked, with the camera check, until the
+bin is empty or a stop rule of ``twin pick`` ends the run (``--cycles`` at most): once by the
+left arm alone and once by both arms at once, in the same cell. Per mode the table gives the
+cycles, the delivered single parts, the operator stops (faults), the parts lost (outside the
+bin, the trays and the staging spots when the run ended, and of them on the floor), deliveries
+of more than one part (false accepts, with the Wilson interval), cycles run alone with the
+torso, and the robot time per delivered single: the makespan over the singles (one arm: the sum
+of its cycles). Paired per pile: the robot time per single of ``both`` against ``left``, with a
+sign test. Robot time, counts and outcomes are the same on every run of one install; wall
+time is not reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from planner.layout import default_cell_layout, load_cell_layout  # noqa: E402
+from twin.bench.bench import sign_test, wilson  # noqa: E402
+from twin.cell.registry import run_pick  # noqa: E402
+from twin.cell.run import SINGLE_OUTCOMES  # noqa: E402
+from twin.cell.run_config import PickRunConfig  # noqa: E402
+
+MODES = ("left", "both")
+
+
+@dataclass(frozen=True, slots=True)
+class PileRun:
+    """One pile picked in one mode."""
+
+    seed: int
+    mode: str
+    cycles: int
+    singles: int
+    multi_delivered: int
+    stops: int
+    lost: int
+    on_floor: int
+    robot_s: float
+    alone: int
+    stop_reason: str
+
+    @property
+    def per_single(self) -> float | None:
+        """Robot time [s] per delivered single (None: none)."""
+        return self.robot_s / self.singles if self.singles else None
+
+
+def run_pile(seed: int, mode: str, args: argparse.Namespace, logs: Path) -> PileRun:
+    """Pick one pile in ``mode``; its figures from the run's summary."""
+    cfg = PickRunConfig(method=args.method, preset=args.preset, arm="larm",
+                        both_arms=mode == "both", cycles=args.cycles, logs=logs / mode,
+                        parts=args.parts, count=args.count, seed=seed, noise=args.noise,
+                        physics_jitter=args.physics_jitter,
+                        layout=load_cell_layout(args.cell) if args.cell else default_cell_layout())
+    report = run_pick(cfg)
+    assert report.run_dir is not None and report.summary is not None
+    data = json.loads((report.run_dir / "summary.json").read_text())
+    s = report.summary
+    census = data["parts_at_end"]
+    robot = s.makespan_s if s.makespan_s is not None else sum(r.sim_s for r in s.results)
+    return PileRun(seed=seed, mode=mode, cycles=len(s.results),
+                   singles=sum(r.outcome in SINGLE_OUTCOMES for r in s.results),
+                   multi_delivered=s.counts["multi_delivered"], stops=s.operator_stops,
+                   lost=census["escaped"], on_floor=census["on_floor"], robot_s=robot,
+                   alone=int(data.get("cycles_alone") or 0), stop_reason=s.stop_reason)
+
+
+def table(runs: list[PileRun], args: argparse.Namespace) -> str:
+    """The markdown report."""
+    cell = args.cell or "config/cell.toml"
+    lines = [f"# python benchmarks/both_arms.py --seeds {args.seeds} --cell {cell} --parts "
+             f"{args.parts} --count {args.count} --method {args.method} --preset {args.preset}"
+             f"{' --noise' if args.noise else ''}"
+             f"{' --physics-jitter' if args.physics_jitter else ''}", "",
+             "| mode | piles | cycles | delivered singles | robot s per single | parts/h | "
+             "operator stops (cycles between) | parts lost (on the floor) | "
+             "deliveries of 2+ (Wilson 95 %) | cycles alone |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for mode in args.modes:
+        rs = [r for r in runs if r.mode == mode]
+        cycles, singles = sum(r.cycles for r in rs), sum(r.singles for r in rs)
+        robot = sum(r.robot_s for r in rs)
+        stops, multi = sum(r.stops for r in rs), sum(r.multi_delivered for r in rs)
+        per = robot / singles if singles else float("nan")
+        lo, hi = wilson(multi, singles + multi) if singles + multi else (0.0, 1.0)
+        between = f"{cycles / stops:.0f}" if stops else f"none in {cycles}"
+        lines.append(f"| {mode} | {len(rs)} | {cycles} | {singles} | {per:.1f} | "
+                     f"{3600 / per:.0f} | {stops} ({between}) | {sum(r.lost for r in rs)} "
+                     f"({sum(r.on_floor for r in rs)}) | {multi}/{singles + multi} "
+                     f"({lo:.1%}-{hi:.1%}) | {sum(r.alone for r in rs)} |")
+    if set(MODES) <= set(args.modes):
+        by = {(r.seed, r.mode): r for r in runs}
+        wins = losses = 0
+        for seed in sorted({r.seed for r in runs}):
+            a, b = by[(seed, "left")].per_single, by[(seed, "both")].per_single
+            if a is None or b is None:
+                continue
+            wins += b < a
+            losses += b > a
+        lines += ["", f"Paired by pile, robot time per single, both arms against the left arm: "
+                      f"faster on {wins}, slower on {losses} (sign test p = "
+                      f"{sign_test(wins, losses):.3f})."]
+    lines += ["", "| seed | mode | cycles | singles | robot s | s per single | stops | lost | "
+                  "alone | stopped |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(runs, key=lambda r: (r.seed, r.mode)):
+        each = f"{r.per_single:.1f}" if r.per_single else "-"
+        lines.append(f"| {r.seed} | {r.mode} | {r.cycles} | {r.singles} | {r.robot_s:.1f} | "
+                     f"{each} | {r.stops} | {r.lost} | {r.alone} | {r.stop_reason} |")
+    return "\n".join(lines) + "\n"
+
+
+def seed_range(text: str) -> range:
+    """``A:B`` (B excluded) or one seed."""
+    a, sep, b = text.partition(":")
+    return range(int(a), int(b)) if sep else range(int(a), int(a) + 1)
+
+
+def main() -> None:
+    """Parse the options, pick every pile in every mode, print (and write) the report."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", default="8000:8012", help="pile seeds A:B (B excluded)")
+    p.add_argument("--cell", type=Path, default=None, help="cell layout TOML")
+    p.add_argument("--parts", default="mixed")
+    p.add_argument("--count", type=int, default=10)
+    p.add_argument("--method", default="topology")
+    p.add_argument("--preset", default="metric")
+    p.add_argument("--cycles", type=int, default=30, help="cycles per pile at most")
+    p.add_argument("--noise", action="store_true")
+    p.add_argument("--physics-jitter", action="store_true")
+    p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
+    p.add_argument("--logs", type=Path, default=None, help="recordings (default: a temp dir)")
+    p.add_argument("--out", type=Path, default=None, help="write the report here too")
+    args = p.parse_args()
+    runs: list[PileRun] = []
+    with tempfile.TemporaryDirectory(prefix="both-arms-") as tmp:
+        logs = args.logs or Path(tmp)
+        for seed in seed_range(args.seeds):
+            for mode in args.modes:
+                runs.append(run_pile(seed, mode, args, logs))
+                r = runs[-1]
+                print(f"seed {seed} {mode}: {r.singles} singles in {r.cycles} cycles, "
+                      f"{r.robot_s:.1f} s robot, {r.stops} stops, {r.lost} lost, "
+                      f"{r.alone} alone", file=sys.stderr, flush=True)
+    report = table(runs, args)
+    print(report)
+    if args.out:
+        args.out.write_text(report)
+
+
+if __name__ == "__main__":
+    main()

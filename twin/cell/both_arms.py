@@ -103,10 +103,11 @@ class ArmCycles:
 
     def __init__(self, cycle: PickCycle, driver: ArmSimDriver, shared: SharedRun) -> None:
         self.cycle, self.driver, self.shared = cycle, driver, shared
+        self.current = 0  # the run's number of this arm's cycle
 
     def run_once(self, cycle: int) -> CycleResult:
         """The arm's next cycle (numbered in the run)."""
-        n = self.shared.started
+        n = self.current = self.shared.started
         self.shared.started += 1
         self.shared.arm_of[n] = self.driver.arm
         self._wait_while_the_other_works_alone()
@@ -179,7 +180,7 @@ class ArmCycles:
     def interrupted(self, cycle: int) -> CycleResult:
         """The operator stopped the run: hold this arm, close its cycle as a fault."""
         self.driver.release_bin()
-        return self.cycle.interrupted(max(self.shared.started - 1, 0))
+        return self.cycle.interrupted(self.current)
 
 
 def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
@@ -241,6 +242,7 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
             if shared.stop is None and summary.results and summary.results[-1].outcome == "fault":
                 shared.stop = f"{arm} stopped: {summary.stop_reason}"
         except BaseException as e:  # re-raised in the main thread
+            log.error("%s: %r", arm, e, exc_info=not isinstance(e, KeyboardInterrupt))
             errors.append(e)
             shared.stop = f"{arm} failed: {e!r}"
         finally:
@@ -270,6 +272,7 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
                   arm_of_cycle=shared.arm_of, cycles_alone=shared.alone_cycles,
                   waited_s={arm: d.waited_s for arm, d in drivers.items()},
                   waits={arm: d.waits for arm, d in drivers.items()},
+                  stale_picks={arm: d.stale_picks for arm, d in drivers.items()},
                   parts_at_end=part_census(world).as_dict(),
                   min_arm_gap_m=lockstep.min_arm_gap, **physics)
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0

@@ -11,12 +11,14 @@ moves into the camera's view of it (``planner.motion.view_zone``), first claims 
 holding still, while the other arm has it. The claim passes on the moment the holder's motion
 leaves the view zone for good, when it starts a motion that stays out of view (a lay-down's
 re-pick at its staging spot, the way home), or when its cycle ends. No arm ever hides the bin
-(or the table next to it) from the other's camera, and a motion into the bin planned from a
-frame older than the other arm's last reach into it is refused (``StaleFrameError``).
+(or the table next to it) from the other's camera. An open hand's motion down into the pile
+planned from a frame older than the other arm's last reach into it is counted
+(``ArmSimDriver.stale_picks``).
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Callable, Sequence
 
@@ -34,6 +36,8 @@ from planner.types import DepthFrame
 from twin.sim.camera import CameraConfig
 from twin.sim.driver import SimDriver
 from twin.sim.world import TwinWorld
+
+log = logging.getLogger(__name__)
 
 TORSO = JOINT_NAMES.index("CHEST_JOINT0")
 # rad: how far an arm's plan may stray from the held torso angle. The torso's own servo sags
@@ -103,12 +107,6 @@ class Lockstep:
         self._cv.notify_all()
 
 
-class StaleFrameError(TrajectoryRejectedError):
-    """An open hand's motion down into the pile (the TCP below the bin's rim) planned from a frame
-    taken before the other arm last reached into the pile: refused before it moves (the cycle
-    ends as a fault)."""
-
-
 class BinClaim:
     """Which arm may look at and reach into the bin; the others queue for it, in order.
 
@@ -166,6 +164,7 @@ class ArmSimDriver(SimDriver):
         self._leave_at: int | None = None
         self._frame_seen = 0  # the other arm's bin entries when this arm's last frame was taken
         self.waited_s = 0.0
+        self.stale_picks = 0  # open-hand motions into the pile on a frame the other arm outdated
         self.waits: dict[str, float] = {}  # sim time [s] held for the bin, by what waited
         self._hand: GripperCommand = "open"  # the last gripper command
         self._alone = False
@@ -232,9 +231,12 @@ class ArmSimDriver(SimDriver):
             # an open hand down into the pile (a pick; not a drop over it, parts lowered back
             # into it or the rise after): the frame it was planned from must still be true
             if self.claim.others_entries(self.arm) != self._frame_seen:
-                raise StaleFrameError(
-                    f"{self.arm}: the other arm reached into the bin after this arm's last "
-                    f"frame; a motion into the pile planned from it is refused")
+                # the cycle planned from a frame older than the other arm's last pick (a
+                # lay-down's or a clearing's plan from the frame before it): counted, and it
+                # goes on, as a one-arm cell goes on after its own clearing changed the pile
+                self.stale_picks += 1
+                log.warning("%s: into the pile on a frame older than the other arm's last "
+                            "pick", self.arm)
             self.claim.entries[self.arm] = self.claim.entries.get(self.arm, 0) + 1
         last = int(idx[np.nonzero(inside)[0][-1]])
         if not inside[-1]:  # the motion ends out of view: the bin is free from there

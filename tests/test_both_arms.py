@@ -20,6 +20,7 @@ from twin.cell.joints import arm_q7
 from twin.cell.poses import observe_pose, observe_pose_full
 from twin.cell.registry import run_pick
 from twin.cell.run_config import PickRunConfig
+from twin.sim.census import part_census
 from twin.sim.lockstep import ArmSimDriver, BinClaim, Lockstep
 from twin.sim.world import TwinWorld
 
@@ -169,3 +170,20 @@ def test_a_two_arm_run_delivers_with_both_arms_overlapped_and_repeats(tmp_path: 
         (c["outcome"], c["sim_s"]) for c in again["cycles"]] == [
         (c["outcome"], c["sim_s"]) for c in first["cycles"]]
     assert again["makespan_s"] == first["makespan_s"]
+
+
+def test_the_census_finds_each_part_where_it_was_put() -> None:
+    world = TwinWorld(["c", "c", "c", "c"])
+    layout = world.layout
+    tray = layout.trays["rarm"]
+    spot = layout.staging["larm"].place_xy
+    top = layout.table.top_z
+    places = [(*layout.bin.center_xy, layout.bin.floor_z + 0.02),
+              (*tray.center_xy, tray.floor_z + 0.02),
+              (*spot, top + 0.01),
+              (0.9, 0.0, 0.05)]  # beyond the table, on the floor
+    for i, pos in enumerate(places):
+        world.set_part_pose(i, pos, [1.0, 0.0, 0.0, 0.0])
+    census = part_census(world)
+    assert census.as_dict() == {"in_bin": 1, "in_trays": 1, "at_staging": 1, "escaped": 1,
+                                "on_floor": 1}

@@ -80,12 +80,13 @@ def arm_points(arm: ArmName, q: npt.ArrayLike) -> npt.NDArray[np.float64]:
         q: (7,) or (N, 7) [torso, J0..J5] [rad].
 
     Returns:
-        (N, K, 3) points: the joint origins from the shoulder out, ``LINK_SAMPLES`` between
+        (N, K, 3) points: the joint origins from the shoulder (J0) out, ``LINK_SAMPLES`` between
         each two, the TCP and ``FINGER_REACH`` below it along the approach.
     """
     _, pos = joint_frames(arm, q)
     tcp = tcp_poses(arm, q)
-    chain = np.concatenate([pos, tcp[:, None, :3, 3],
+    # from the shoulder (J0) out: the chest's origin is both arms' own
+    chain = np.concatenate([pos[:, 1:], tcp[:, None, :3, 3],
                             (tcp[:, :3, 3] + FINGER_REACH * tcp[:, :3, 2])[:, None]], axis=1)
     s = np.linspace(0.0, 1.0, LINK_SAMPLES + 1, endpoint=False)
     between = (chain[:, :-1, None] * (1 - s)[None, None, :, None]

@@ -64,7 +64,7 @@ class SharedRun:
         alone: the arm that works alone now, or waits to (the other holds still at home).
         idle: arms holding still at home between two cycles, for the arm working alone.
         active: arms whose loop still runs.
-        alone_cycles: cycles run alone, with the torso.
+        alone_cycles: cycles run alone, with the torso (wholly, or from a staging pick on).
         stuck: arms that found nothing in reach with the torso straight, since the last cycle
             that moved.
         moves: cycles that moved the robot so far (the pile may have changed).
@@ -104,6 +104,8 @@ class ArmCycles:
     def __init__(self, cycle: PickCycle, driver: ArmSimDriver, shared: SharedRun) -> None:
         self.cycle, self.driver, self.shared = cycle, driver, shared
         self.current = 0  # the run's number of this arm's cycle
+        self._straight = cycle.ops.cfg  # the cycle's settings with the torso straight
+        cycle.ops.reach_further = self._reach_further
 
     def run_once(self, cycle: int) -> CycleResult:
         """The arm's next cycle (numbered in the run)."""
@@ -129,6 +131,7 @@ class ArmCycles:
             result = self.cycle.run_once(n)
         finally:
             self.driver.release_bin()
+            self._back_to_straight()
         if result.sim_s > 0.0:
             self.shared.moves += 1
             self.shared.stuck.clear()
@@ -160,22 +163,33 @@ class ArmCycles:
             shared.idle.discard(me)
 
     def _run_alone(self, n: int) -> CycleResult:
-        me, shared, ops = self.driver.arm, self.shared, self.cycle.ops
+        self._go_alone()
+        return self._run(n)
+
+    def _reach_further(self) -> bool:
+        """Mid-cycle, at home (a staging pick out of the straight torso's reach): give the
+        bin back, wait until the other arm holds still, and turn the torso for the rest of
+        this cycle."""
+        self.driver.release_bin()
+        self._go_alone()
+        return True
+
+    def _go_alone(self) -> None:
+        me, shared = self.driver.arm, self.shared
         self._wait_while_the_other_works_alone()  # it asked first
         shared.alone = me
         others = set(ARMS) - {me}
         self.driver.hold_while(lambda: not all(a in shared.idle or a not in shared.active
                                                for a in others))
-        cfg = ops.cfg
-        ops.cfg = dataclasses.replace(cfg, use_torso=True)
+        self.cycle.ops.cfg = dataclasses.replace(self._straight, use_torso=True)
         self.driver.alone = True
         shared.alone_cycles += 1
-        try:
-            return self._run(n)
-        finally:
+
+    def _back_to_straight(self) -> None:
+        if self.driver.alone:
             self.driver.alone = False
-            ops.cfg = cfg
-            shared.alone = None
+            self.cycle.ops.cfg = self._straight
+            self.shared.alone = None
 
     def interrupted(self, cycle: int) -> CycleResult:
         """The operator stopped the run: hold this arm, close its cycle as a fault."""

@@ -154,6 +154,10 @@ class CellOps:
         self.ranker = ranker
         self.motion_check = motion_check
         self.observers = tuple(observers)
+        # asked when nothing at the staging spot is in reach with the torso held straight
+        # (both arms at work): True once the cycle may turn the torso (``cfg`` then says
+        # so); None: the cell has no wider reach to offer
+        self.reach_further: Callable[[], bool] | None = None
         # the last depth frame that showed the staging spot empty (verified picks compare
         # against it; None until a check has seen the spot empty)
         self.staging_reference: DepthFrame | None = None

@@ -231,7 +231,22 @@ class VerifiedCycle:
 
         From the staging spot every candidate is tried top-down first; only when none plans
         are they tried again leaned, one lean at a time (``RecoveryConfig.spot_leans``), so a
-        lean never displaces a top-down grasp that plans."""
+        lean never displaces a top-down grasp that plans. When none plans with the torso held
+        straight (both arms at work), and the cell can widen the reach
+        (``CellOps.reach_further``), they are all tried again with the torso."""
+        chosen = self._first_plan(grasps, drop, lower, exclude, from_staging, rise_to, into_tray)
+        ops = self.ops
+        if (chosen is None and from_staging and not ops.cfg.use_torso
+                and ops.reach_further is not None and ops.reach_further()):
+            ops.event("nothing at the staging spot in reach with the torso straight: "
+                      "again with the torso, the other arm holding still")
+            chosen = self._first_plan(grasps, drop, lower, exclude, from_staging, rise_to,
+                                      into_tray)
+        return chosen
+
+    def _first_plan(self, grasps: list[Grasp], drop: Transform, lower: float | None,
+                    exclude: list[npt.NDArray[np.float64]], from_staging: bool,
+                    rise_to: float | None, into_tray: bool) -> tuple[int, Grasp, PickPlan] | None:
         t0 = time.perf_counter()
         n = self.recovery.spot_candidates if from_staging else self.ops.cfg.max_candidates
         leans = self.recovery.spot_leans if from_staging else (0.0,)

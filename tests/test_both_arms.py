@@ -16,7 +16,10 @@ from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
 from planner.motion.view_zone import BinViewZone, arm_points, in_view_zone
 from planner.nextage import JOINT_NAMES, arm_pose
+from twin.cell.both_arms import ArmCycles, SharedRun
+from twin.cell.cycle_config import CycleConfig
 from twin.cell.joints import arm_q7
+from twin.cell.outcome import CycleResult, cycle_result
 from twin.cell.poses import observe_pose, observe_pose_full
 from twin.cell.registry import run_pick
 from twin.cell.run_config import PickRunConfig
@@ -187,3 +190,79 @@ def test_the_census_finds_each_part_where_it_was_put() -> None:
     census = part_census(world)
     assert census.as_dict() == {"in_bin": 1, "in_trays": 1, "at_staging": 1, "escaped": 1,
                                 "on_floor": 1}
+
+
+class _Ops:
+    def __init__(self) -> None:
+        self.cfg = CycleConfig(use_torso=False)
+        self.events: list[str] = []
+        self.reach_further = None
+
+    def event(self, text: str) -> None:
+        self.events.append(text)
+
+
+class _Cycle:
+    """A pick cycle that answers from a script: (outcome, robot s) per run; it records the
+    torso setting each run saw and may ask for a wider reach mid-run."""
+
+    def __init__(self, script: list[tuple[str, float]], ask: bool = False) -> None:
+        self.ops = _Ops()
+        self.script, self.ask = list(script), ask
+        self.seen: list[bool] = []
+
+    def run_once(self, n: int) -> CycleResult:
+        if self.ask and self.ops.reach_further is not None:
+            assert self.ops.reach_further()
+        self.seen.append(self.ops.cfg.use_torso)
+        outcome, sim_s = self.script.pop(0)
+        return cycle_result(n, 0.0, {}, outcome, "scripted", sim_s=sim_s)  # type: ignore[arg-type]
+
+    def interrupted(self, n: int) -> CycleResult:
+        return cycle_result(n, 0.0, {}, "fault", "interrupted")
+
+
+class _Driver:
+    def __init__(self, arm: str) -> None:
+        self.arm, self.alone, self.released = arm, False, 0
+
+    def hold_while(self, condition) -> None:  # type: ignore[no-untyped-def]
+        assert not condition(), "would hold forever: nobody else steps in this test"
+
+    def release_bin(self) -> None:
+        self.released += 1
+
+
+def _arm_cycles(cycle: _Cycle, shared: SharedRun) -> ArmCycles:
+    return ArmCycles(cycle, _Driver("larm"), shared)  # type: ignore[arg-type]
+
+
+def test_a_cycle_out_of_straight_reach_runs_again_alone_with_the_torso() -> None:
+    shared = SharedRun(max_cycles=10, active={"larm"})  # the other arm's loop has ended
+    cycle = _Cycle([("unreachable", 0.0), ("success", 9.0)])
+    arm = _arm_cycles(cycle, shared)
+    result = arm.run_once(0)
+    assert result.outcome == "success"
+    assert cycle.seen == [False, True]  # straight first, then with the torso
+    assert cycle.ops.cfg.use_torso is False and shared.alone is None  # back to straight
+    assert shared.alone_cycles == 1 and shared.moves == 1
+    assert arm.driver.released == 2  # the bin given back after each try
+
+
+def test_an_unreachable_cycle_that_moved_is_not_run_again() -> None:
+    shared = SharedRun(max_cycles=10, active={"larm"})
+    cycle = _Cycle([("unreachable", 4.2)])  # it laid a part down before
+    assert _arm_cycles(cycle, shared).run_once(0).outcome == "unreachable"
+    assert cycle.seen == [False] and shared.alone_cycles == 0
+
+
+def test_a_staging_pick_out_of_reach_widens_it_for_the_rest_of_the_cycle() -> None:
+    shared = SharedRun(max_cycles=10, active={"larm"})
+    cycle = _Cycle([("success_after_retry", 20.0), ("success", 9.0)], ask=True)
+    arm = _arm_cycles(cycle, shared)
+    arm.run_once(0)
+    assert cycle.seen == [True] and shared.alone_cycles == 1
+    assert cycle.ops.cfg.use_torso is False and shared.alone is None
+    cycle.ask = False
+    arm.run_once(1)
+    assert cycle.seen == [True, False]  # the next cycle starts straight again

@@ -103,7 +103,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--driver", default=DEFAULT_DRIVER, choices=sorted(DRIVERS))
     p.add_argument("--arm", default="left", choices=[*sorted(ARMS), "both"],
                    help="picking arm; both: the two arms pick at once, each to its own tray "
-                        "(twin only)")
+                        "(twin only; with --cell config/cell-both-arms.toml the bin is in the "
+                        "straight torso's reach, docs/cell.md §7)")
     p.add_argument("--max-failures", type=positive_int, default=3,
                    help="stop after K failed cycles in a row (K >= 1, default 3)")
     live = p.add_mutually_exclusive_group()

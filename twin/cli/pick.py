@@ -299,7 +299,8 @@ def run(args: argparse.Namespace) -> int:
             header = (f"twin pick --parts {' '.join(args.parts)} --count {args.count} --method "
                       f"{args.method} --preset {args.preset} --seed {args.seed} --arm {args.arm}"
                       f"{' --noise' if args.noise else ''}"
-                      f"{' --physics-jitter' if args.physics_jitter else ''}")
+                      f"{' --physics-jitter' if args.physics_jitter else ''}"
+                      f"{f' --cell {args.cell}' if args.cell is not None else ''}")
         else:
             header = (f"twin pick --driver {cfg.driver} --host {args.host} --method "
                       f"{args.method} --preset {args.preset} --arm {args.arm} --speed-scale "

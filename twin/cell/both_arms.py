@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import threading
 import time
 from collections.abc import Sequence
@@ -288,7 +289,8 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
                   waits={arm: d.waits for arm, d in drivers.items()},
                   stale_picks={arm: d.stale_picks for arm, d in drivers.items()},
                   parts_at_end=part_census(world).as_dict(),
-                  min_arm_gap_m=lockstep.min_arm_gap, **physics)
+                  min_arm_gap_m=(None if math.isinf(lockstep.min_arm_gap)
+                                 else lockstep.min_arm_gap), **physics)
     code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
     return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
 

@@ -197,6 +197,12 @@ def arm_chain(arm: ArmName) -> tuple[JointSpec, ...]:
     return (JOINT_BY_NAME["CHEST_JOINT0"],) + tuple(JOINT_BY_NAME[n] for n in GROUPS[arm])
 
 
+def arm_chain_index(arm: ArmName) -> tuple[int, ...]:
+    """Where the 7 joints of ``arm_chain(arm)`` sit in ``JOINT_NAMES`` order (the full (15,)
+    joint vectors of drivers and the twin)."""
+    return tuple(JOINT_NAMES.index(j.name) for j in arm_chain(arm))
+
+
 def arm_pose(name: str, arm: ArmName) -> npt.NDArray[np.float64]:
     """A named pose for the 7-DoF chain [torso, arm J0..J5] of ``arm`` [rad], shape (7,)."""
     return np.concatenate([named_pose(name, "torso"), named_pose(name, arm)])

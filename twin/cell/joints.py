@@ -6,10 +6,9 @@ import numpy as np
 import numpy.typing as npt
 
 from drivers.base import JointState
-from planner.nextage import GROUPS, JOINT_NAMES, ArmName
+from planner.nextage import ArmName, arm_chain_index
 
 
 def arm_q7(state: JointState, arm: ArmName) -> npt.NDArray[np.float64]:
     """(7,) [torso, J0..J5] of ``arm`` from a full joint state [rad]."""
-    names = GROUPS["torso"] + GROUPS[arm]
-    return np.array([state.position[JOINT_NAMES.index(n)] for n in names])
+    return np.asarray(state.position, dtype=np.float64)[list(arm_chain_index(arm))]

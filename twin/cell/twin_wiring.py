@@ -15,7 +15,7 @@ from drivers.base import CellDriver
 from planner.config import PlannerConfig
 from planner.layout import ARMS, CellLayout
 from planner.motion.place import world_tcp
-from planner.nextage import GROUPS, JOINT_NAMES, ArmName
+from planner.nextage import ArmName, arm_chain_index
 from planner.presets import DEFAULT_PRESET, preset
 from planner.verify.config import VerifyConfig
 from planner.verify.load import LoadConfig
@@ -31,8 +31,6 @@ from twin.sim.collision import CellCollisionChecker
 from twin.sim.oracle import lift_report
 from twin.sim.parts import PartShape
 from twin.sim.world import TwinWorld
-
-TORSO = JOINT_NAMES.index("CHEST_JOINT0")
 
 
 class OracleJudge:
@@ -65,8 +63,7 @@ class OracleJudge:
         self._z_before = parts[:, 2].copy()
         if self.own_arm is not None:
             q = self.world.robot_q()
-            hands = {arm: world_tcp(arm, q[[TORSO, *(JOINT_NAMES.index(n) for n in GROUPS[arm])]])
-                     [:2, 3] for arm in ARMS}
+            hands = {arm: world_tcp(arm, q[list(arm_chain_index(arm))])[:2, 3] for arm in ARMS}
             other = next(a for a in ARMS if a != self.own_arm)
             self._mine = (np.linalg.norm(parts[:, :2] - hands[self.own_arm], axis=1)
                           < np.linalg.norm(parts[:, :2] - hands[other], axis=1))

@@ -31,7 +31,7 @@ from drivers.errors import TrajectoryRejectedError
 from planner.layout import ARMS
 from planner.motion.kinematics import WAIST_HEIGHT, tcp_poses
 from planner.motion.view_zone import BinViewZone, arm_points, in_view_zone
-from planner.nextage import GROUPS, JOINT_NAMES
+from planner.nextage import GROUPS, JOINT_NAMES, arm_chain_index
 from planner.types import DepthFrame
 from twin.sim.camera import CameraConfig
 from twin.sim.driver import SimDriver
@@ -159,15 +159,14 @@ class ArmSimDriver(SimDriver):
         self.interrupted = interrupted
         self.arm: Arm = arm
         self.lockstep, self.claim, self.zone = lockstep, claim, zone
-        self._commands = np.isin(np.array(JOINT_NAMES), GROUPS[arm])
-        self._q7_index = np.array([TORSO, *(JOINT_NAMES.index(n) for n in GROUPS[arm])])
+        self._q7_index = np.array(arm_chain_index(arm))
         self._leave_at: int | None = None
         self._frame_seen = 0  # the other arm's bin entries when this arm's last frame was taken
         self.waited_s = 0.0
         self.stale_picks = 0  # open-hand motions into the pile on a frame the other arm outdated
         self.waits: dict[str, float] = {}  # sim time [s] held for the bin, by what waited
         self._hand: GripperCommand = "open"  # the last gripper command
-        self._alone = False
+        self.alone = False  # also sets the joints this driver commands
 
     @property
     def alone(self) -> bool:
@@ -218,13 +217,13 @@ class ArmSimDriver(SimDriver):
                 f"{np.abs(torso - held).max():.4f} rad; with both arms at work it stays at "
                 f"{held:.4f} rad (plan with use_torso=False)")
         idx = np.unique(np.r_[np.arange(0, len(q_cmd), ZONE_STRIDE), len(q_cmd) - 1])
-        inside = in_view_zone(self.zone, self.arm, q_cmd[np.ix_(idx, self._q7_index)])
+        q7 = q_cmd[np.ix_(idx, self._q7_index)]
+        inside = in_view_zone(self.zone, self.arm, q7)
         self._leave_at = None
         if not inside.any():  # the whole motion is out of view: the bin is free meanwhile
             self.claim.release(self.arm)
             return
         self.hold_until_bin_is_mine()
-        q7 = q_cmd[np.ix_(idx, self._q7_index)]
         tcp_z = tcp_poses(self.arm, q7)[:, 2, 3] + WAIST_HEIGHT
         down_into_pile = tcp_z.min() < min(self.zone.rim_z, tcp_z[0] - 0.01)
         if down_into_pile and self._hand != "close":
@@ -254,8 +253,7 @@ class ArmSimDriver(SimDriver):
         mine = arm_points(self.arm, q[self._q7_index])[0]
         for other in ARMS:
             if other != self.arm and other in self.lockstep.order:
-                idx = [TORSO, *(JOINT_NAMES.index(n) for n in GROUPS[other])]
-                theirs = arm_points(other, q[idx])[0]
+                theirs = arm_points(other, q[list(arm_chain_index(other))])[0]
                 gap = float(np.min(np.linalg.norm(mine[:, None] - theirs[None], axis=2)))
                 self.lockstep.min_arm_gap = min(self.lockstep.min_arm_gap, gap)
 

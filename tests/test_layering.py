@@ -103,7 +103,8 @@ def arrows() -> set[tuple[str, str, str]]:
 # of twin.cell is the shared cycle, which runs the real cell too and imports no twin.sim.
 CELL_SIM_WIRING = {"twin.cell.twin_wiring", "twin.cell.sim_run", "twin.cell.real",
                    "twin.cell.telemetry", "twin.cell.registry", "twin.cell.driver_factories",
-                   "twin.cell.both_arms"}  # the twin's two-arm run (twin.sim.lockstep)
+                   "twin.cell.both_arms",  # the twin's two-arm run (twin.sim.lockstep)
+                   "twin.cell.sim_setup"}  # what both twin runs do around their cycles
 
 
 def import_graph(package: str = "twin") -> dict[str, set[str]]:

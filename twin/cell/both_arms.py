@@ -12,7 +12,6 @@ import dataclasses
 import logging
 import math
 import threading
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -27,7 +26,6 @@ from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
 from twin.cell.outcome import CycleResult
 from twin.cell.poses import observe_pose_full
-from twin.cell.recovery import RecoveryConfig
 from twin.cell.run import (
     INTERRUPTED,
     RunReport,
@@ -35,19 +33,12 @@ from twin.cell.run import (
     move_to,
     new_run_dir,
     run_picks,
-    write_summary,
 )
 from twin.cell.run_config import PickRunConfig
-from twin.cell.start_check import checked_areas, view_refusal
+from twin.cell.sim_setup import arm_cycle, finish, pour, refusal
 from twin.cell.telemetry import RunRecorder
-from twin.cell.twin_wiring import twin_cycle
 from twin.sim.camera import CameraConfig
-from twin.sim.census import part_census
-from twin.sim.jitter import jitter_or_none
 from twin.sim.lockstep import ArmSimDriver, BinClaim, Lockstep
-from twin.sim.noise import DepthNoiseConfig
-from twin.sim.part_set import part_set_identity, pile_label
-from twin.sim.pile import PileConfig, new_pile, pile_kind
 
 log = logging.getLogger(__name__)
 
@@ -202,27 +193,16 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
                  observers: Sequence[CycleObserver] = ()) -> RunReport:
     """Pick cycles on a fresh twin pile with both arms at once; every cycle recorded under
     ``<run>/<arm>/``, one summary for the run."""
-    t0 = time.perf_counter()
-    world, pile = new_pile(PileConfig(kind=pile_kind(cfg.parts), count=cfg.count, seed=cfg.seed,
-                                      jitter=jitter_or_none(cfg.physics_jitter)), cfg.layout)
-    label = pile_label(cfg.parts)
-    parts = {"kind": cfg.parts, **part_set_identity(cfg.parts).as_dict()}
-    log.info("pile %s x%d seed %d: %d in the bin (%.2f s)", label, cfg.count, cfg.seed,
-             pile.in_bin, time.perf_counter() - t0)
-    noise = DepthNoiseConfig() if cfg.noise else None
-    run_id, run_dir = new_run_dir(cfg, label, cfg.method, f"s{cfg.seed}", "both")
+    pile = pour(cfg)
+    world = pile.world
+    run_id, run_dir = new_run_dir(cfg, pile.label, cfg.method, f"s{cfg.seed}", "both")
     extra = {"driver": "sim", "arms": "both", "verify": cfg.verify,
-             "cell": cfg.layout.to_dict(), "parts": parts}
-    with sim_driver(world, CameraConfig(noise=noise, noise_seed=cfg.seed)) as base:
+             "cell": cfg.layout.to_dict(), "parts": pile.parts}
+    with sim_driver(world, CameraConfig(noise=pile.noise, noise_seed=cfg.seed)) as base:
         move_to(base, observe_pose_full(cfg.layout))
-        frame = base.capture()
-        for arm in ARMS:
-            problem = view_refusal(frame, checked_areas(cfg.layout, arm)) if cfg.verify else None
-            if problem:
-                log.error("refusing to pick: %s", problem)
-                write_summary(run_dir, RunSummary((), f"refused before the first cycle: "
-                                                      f"{problem}"), **extra)
-                return RunReport(summary=None, run_dir=run_dir, exit_code=2)
+        refused = refusal(base.capture(), cfg, ARMS, run_dir, **extra)
+        if refused is not None:
+            return refused
     lockstep, claim = Lockstep(world, ARMS), BinClaim()
     zone = BinViewZone.of(cfg.layout)
     shared = SharedRun(cfg.cycles)
@@ -238,19 +218,15 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
             arm_dir.mkdir()
             recorder = RunRecorder(arm_dir, f"{run_id}-{arm}", world, arm, stream=cfg.stream)
             driver = ArmSimDriver(world, arm, lockstep, claim, zone,
-                                  CameraConfig(noise=noise, noise_seed=seed),
+                                  CameraConfig(noise=pile.noise, noise_seed=seed),
                                   on_step=recorder.sample_bodies,
                                   interrupted=lambda: shared.interrupt)
             drivers[arm] = driver
             attempts = ((AttemptLog(arm_dir, preset(cfg.preset), cfg.method),) if cfg.verify
                         else ())
             with driver:  # its renderer is made (and used) in this thread
-                cycle = twin_cycle(world, driver, cfg.method, arm, planner=preset(cfg.preset),
-                                   rerank=ranker, observers=(recorder, *attempts, *observers),
-                                   verify=cfg.verify, load_check=cfg.load_check,
-                                   learned_masses=cfg.learned_masses,
-                                   recovery=RecoveryConfig(clump_shakes=cfg.clump_shakes),
-                                   both_arms=True)
+                cycle = arm_cycle(pile, driver, cfg, arm, ranker,
+                                  (recorder, *attempts, *observers), both_arms=True)
                 summary = run_picks(ArmCycles(cycle, driver, shared), cfg.cycles,
                                     cfg.max_failures, stop_when=shared.stop_when)
             summaries[arm] = summary
@@ -282,18 +258,13 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
     if errors and not isinstance(errors[0], KeyboardInterrupt):
         raise errors[0]
     summary = merge_summaries(summaries, float(world.data.time) - t_start, shared)
-    physics = {"physics_jitter": pile.physics.as_dict()} if pile.physics else {}
-    write_summary(run_dir, summary, **extra, method=cfg.method, preset=cfg.preset,
+    return finish(run_dir, summary, pile, **extra, method=cfg.method, preset=cfg.preset,
                   arm_of_cycle=shared.arm_of, cycles_alone=shared.alone_cycles,
                   waited_s={arm: d.waited_s for arm, d in drivers.items()},
                   waits={arm: d.waits for arm, d in drivers.items()},
                   stale_picks={arm: d.stale_picks for arm, d in drivers.items()},
-                  parts_at_end=part_census(world).as_dict(),
                   min_arm_gap_m=(None if math.isinf(lockstep.min_arm_gap)
-                                 else lockstep.min_arm_gap), **physics)
-    code = 1 if any(r.outcome == "fault" for r in summary.results) else 0
-    return RunReport(summary=summary, run_dir=run_dir, exit_code=code)
-
+                                 else lockstep.min_arm_gap))
 
 def merge_summaries(summaries: dict[str, RunSummary], makespan: float, shared: SharedRun
                     ) -> RunSummary:

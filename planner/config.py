@@ -50,6 +50,15 @@ class DepthConfig:
             infinitely tall for the fingers. Structured-light sensors drop pixels along every
             depth edge; without filling, the twin's PhoXi-like noise left no collision-free
             finger placement anywhere (0 grasps on 360 noisy frames).
+        valid_if_any_input: a working pixel (1.5 mm) pools about 3 x 3 input pixels. True:
+            it is valid when any of them is, with the highest valid height; False: invalid
+            when any is. A structured-light sensor drops about a fifth of the pixels along
+            every depth edge, so with False nearly every working pixel along a wire's edges
+            was invalid: bands too wide to fill stayed unknown depth, which no finger enters,
+            and the others were filled with the wire's height. The hand kept a fraction of a
+            clean frame's room (a quarter in the test), its best candidates were marginal
+            ones, and 40 % of the noisy tries closed on nothing (5 % with True, as on clean
+            frames). Frames without invalid pixels give the same image either way.
     """
 
     min_depth: float = 0.1
@@ -64,6 +73,7 @@ class DepthConfig:
     min_valid_fraction: float = 0.05
     nominal_px_per_mm: float = 1.134
     fill_max_width: float = 0.006
+    valid_if_any_input: bool = True
 
     def __post_init__(self) -> None:
         if self.fill_max_width < 0:

@@ -5,6 +5,7 @@ Never a crash.
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 from hand_geometry import finger_pixels as _finger_pixels
@@ -92,6 +93,41 @@ def test_random_nan_pixels(share):
             assert under.max(initial=0.0) <= g.height + 1e-3, g  # fingers clear the true pile
         if share <= 0.05:
             assert result.grasps, result.reason  # sparse dropouts do not blind the planner
+
+
+def edge_dropout(depth, share, rng):
+    """Drop ``share`` of the pixels within 1-2 px of every depth step over 5 mm, as a
+    structured-light sensor does along every edge (the twin's noise model)."""
+    gx = np.abs(cv2.Sobel(depth, cv2.CV_32F, 1, 0, ksize=1))
+    gy = np.abs(cv2.Sobel(depth, cv2.CV_32F, 0, 1, ksize=1))
+    edge = cv2.dilate(((gx > 0.005) | (gy > 0.005)).astype(np.uint8), np.ones((3, 3), np.uint8))
+    out = depth.copy()
+    out[edge.astype(bool) & (rng.random(depth.shape) < share)] = np.nan
+    return out
+
+
+def test_edge_dropout_leaves_the_hand_its_room():
+    """A fifth of the pixels along every wire's edges missing: the hand finds about as much
+    room as in the full frame, and still never lands on a wire. Pooled so that one missing
+    input pixel voided a working pixel (``valid_if_any_input=False``), the same frame left a
+    quarter of the room, and the best grasps were the marginal ones."""
+    heights = pile_heights()
+    depth = 1.0 - heights
+    dropped = edge_dropout(depth, 0.2, np.random.default_rng(0))
+    assert np.isnan(dropped).sum() > 1000
+    cfg = PlannerConfig()
+    strict = dataclasses.replace(cfg, depth=dataclasses.replace(cfg.depth,
+                                                                valid_if_any_input=False))
+    room = {name: [plan(frame(d), "graspability", c).graspability.valid.sum()
+                   for d in (depth, dropped)] for name, c in (("any", cfg), ("all", strict))}
+    assert room["any"][0] == room["all"][0]  # a full frame pools the same either way
+    assert room["any"][1] >= 0.9 * room["any"][0], room
+    assert room["all"][1] < 0.5 * room["all"][0], room
+    result = plan(frame(dropped), "graspability", cfg)
+    assert result.grasps
+    for g in result.grasps:
+        under = heights[finger_pixels(g, heights.shape)]
+        assert under.max(initial=0.0) <= g.height + 1e-3, g  # fingers clear the true pile
 
 
 def test_nan_blobs_on_the_top_part():

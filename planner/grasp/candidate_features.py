@@ -101,9 +101,12 @@ def feature_fingerprint(cfg: PlannerConfig, spec: PatchSpec = DEFAULT_PATCH) -> 
     hand = asdict(cfg.hand)
     if hand["contact_length"] is None:  # a later setting enters only when set: old models hold
         del hand["contact_length"]
+    depth = asdict(cfg.depth)
+    if not depth["valid_if_any_input"]:  # likewise: the pooling before it holds old models
+        del depth["valid_if_any_input"]
     d = {"feature_schema": FEATURE_SCHEMA, "patch_schema": PATCH_SCHEMA, "pool": POOL,
          "clip": [CLIP_LOW, CLIP_HIGH], "scales": [HEIGHT_SCALE, WIDTH_SCALE, MAX_RANK],
-         "scalars": list(SCALARS), "patch": spec.as_dict(), "depth": asdict(cfg.depth),
+         "scalars": list(SCALARS), "patch": spec.as_dict(), "depth": depth,
          "hand": hand, "grasp": asdict(cfg.grasp),
          "n_grasps": cfg.select.n_grasps}
     text = json.dumps(d, sort_keys=True, default=str)

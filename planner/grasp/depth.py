@@ -3,8 +3,9 @@
 The working image is the ROI (grown by a margin, so that fingers near the ROI border still see
 the walls) resampled to a fixed metric pitch at the bin floor. Heights are measured along the
 optical axis from the floor: ``height = floor_depth - depth`` (the camera looks roughly straight
-down). Downsampling takes the maximum of the input pixels under each working pixel, so thin
-obstacles are never lost, and a working pixel is invalid when any of its input pixels is.
+down). Downsampling takes the maximum of the valid input pixels under each working pixel, so
+thin obstacles are never lost; a working pixel is invalid only when all of its input pixels are
+(``DepthConfig.valid_if_any_input``; off, when any is).
 """
 
 from __future__ import annotations
@@ -229,7 +230,10 @@ def working_image(frame: DepthFrame, cfg: DepthConfig, margin: float) -> Working
     cols, kx = _sample_index(cu1 - cu0, sx)
     rows, ky = _sample_index(cv1 - cv0, sy)
     height_w = _pool_max(height, (ky, kx), rows, cols)
-    valid_w = _pool_max((~valid).view(np.uint8), (ky, kx), rows, cols) == 0
+    if cfg.valid_if_any_input:  # invalid heights are 0: the max is the valid inputs' max
+        valid_w = _pool_max(valid.view(np.uint8), (ky, kx), rows, cols) > 0
+    else:
+        valid_w = _pool_max((~valid).view(np.uint8), (ky, kx), rows, cols) == 0
     radius = round(cfg.fill_max_width / 2 / cfg.pitch)
     if radius > 0 and not valid_w.all():
         height_w, valid_w = fill_thin_holes(height_w, valid_w, radius)

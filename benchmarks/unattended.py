@@ -5,7 +5,9 @@ Run: python benchmarks/unattended.py "clean=logs/u/clean" "noise=logs/u/noise" \
          "jitter=logs/u/jitter" ... [--pair clean:camera-only] [--out logs/u/goals.md]
 
 Each argument is ``CONDITION=DIR``, the ``picks.csv`` of one ``twin bench --out DIR`` run (or,
-for a run still going or stopped early, the trials finished in its ``jobs.jsonl``). For every
+for a run still going or stopped early, the trials finished in its ``jobs.jsonl``), or
+``CONDITION=DIR:METHOD`` for one method's rows of a run of several (``learned``,
+``topology-rerank``: the method column, without ``+verify``). For every
 condition (its camera-checked rows):
 
 * cycles, operator stops (``fault`` cycles) and the mean cycles between them;
@@ -92,12 +94,14 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     by: dict[str, list[PickRow]] = {}
     for spec in args.runs:
-        name, sep, folder = spec.partition("=")
+        name, sep, where = spec.partition("=")
         if not sep:
-            p.error(f"expected CONDITION=DIR, got {spec!r}")
-        rows = [r for r in run_rows(Path(folder)) if r.verify]
+            p.error(f"expected CONDITION=DIR[:METHOD], got {spec!r}")
+        folder, _, method = where.partition(":")
+        rows = [r for r in run_rows(Path(folder))
+                if r.verify and (not method or r.method == method)]
         if not rows:
-            p.error(f"{folder}: no camera-checked rows")
+            p.error(f"{where}: no camera-checked rows")
         by.setdefault(name, []).extend(rows)
     table = [condition_row(k, v) for k, v in by.items()]
     cols = list(table[0])

@@ -266,3 +266,35 @@ def test_a_staging_pick_out_of_reach_widens_it_for_the_rest_of_the_cycle() -> No
     cycle.ask = False
     arm.run_once(1)
     assert cycle.seen == [True, False]  # the next cycle starts straight again
+
+
+def test_a_fault_stops_the_cell_before_the_other_arm_goes_on() -> None:
+    """An arm's fault stops the run at once (one stop of the cell, not one per arm). The other
+    arm, waiting at home for that arm's cycle, is told to stop instead of planning on a chest
+    the fault may have left turned: its cycle that found nothing in reach is neither run again
+    nor run alone, and a staging pick gets no torso."""
+    shared = SharedRun(max_cycles=10, active={"larm"})
+    arm = _arm_cycles(_Cycle([("fault", 3.0)]), shared)
+    assert arm.run_once(0).outcome == "fault"
+    assert shared.stop == "larm stopped: fault in cycle 0: scripted"
+    assert arm.ready() == shared.stop  # run_picks' stop_when: no next cycle
+
+    class FaultWhileHeld(_Driver):  # the other arm moves and faults while this one waits
+        def hold_while(self, condition) -> None:  # type: ignore[no-untyped-def]
+            shared.moves += 1
+            shared.stop = "larm stopped: fault in cycle 1: scripted"
+            super().hold_while(condition)
+
+    shared = SharedRun(max_cycles=10, active={"larm", "rarm"})
+    waiting = _Cycle([("unreachable", 0.0)])
+    other = ArmCycles(waiting, FaultWhileHeld("rarm"), shared)  # type: ignore[arg-type]
+    assert other.run_once(1).outcome == "unreachable"
+    assert waiting.seen == [False] and shared.alone_cycles == 0 and shared.alone is None
+    assert other._reach_further() is False
+
+
+def test_without_a_fault_the_run_goes_on() -> None:
+    shared = SharedRun(max_cycles=10, active={"larm"})
+    arm = _arm_cycles(_Cycle([("success", 9.0)]), shared)
+    assert arm.run_once(0).outcome == "success"
+    assert shared.stop is None and arm.ready() is None

@@ -106,23 +106,39 @@ class ArmCycles:
         self.shared.arm_of[n] = self.driver.arm
         self._wait_while_the_other_works_alone()
         result = self._run(n)
-        if self._out_of_reach(result) and self._other_cycle_moved():
+        # the stop is read after each wait: the other arm may have stopped the cell meanwhile
+        if self._out_of_reach(result) and self._other_cycle_moved() and not self.shared.stop:
             result = self._run(n)
-        if self._out_of_reach(result):
+        if self._out_of_reach(result) and not self.shared.stop:
             self.cycle.ops.event(f"cycle {n}: nothing in reach with the torso straight "
                                  f"({result.reason}); again, alone, with the torso")
-            result = self._run_alone(n)
+            self._go_alone()
+            if self.shared.stop:  # the other arm stopped the cell while this one waited
+                self._back_to_straight()
+            else:
+                result = self._run(n)
         return result
 
     @staticmethod
     def _out_of_reach(result: CycleResult) -> bool:
         return result.outcome == "unreachable" and result.sim_s == 0.0
 
+    def ready(self) -> str | None:
+        """Before a cycle (``run_picks``' ``stop_when``): wait while the other arm works alone,
+        then the reason to stop, if any. A fault of the arm that worked alone stops the run
+        here, before this arm plans on a chest that fault may have left turned."""
+        self._wait_while_the_other_works_alone()
+        return self.shared.stop_when()
+
     def _run(self, n: int) -> CycleResult:
+        result: CycleResult | None = None
         try:
             result = self.cycle.run_once(n)
         finally:
             self.driver.release_bin()
+            if result is not None and result.outcome == "fault" and self.shared.stop is None:
+                # before the other arm may go on: one stop of the cell, not one per arm
+                self.shared.stop = f"{self.driver.arm} stopped: fault in cycle {n}: {result.reason}"
             self._back_to_straight()
         if result.sim_s > 0.0:
             self.shared.moves += 1
@@ -131,13 +147,13 @@ class ArmCycles:
 
     def _other_cycle_moved(self) -> bool:
         """Hold still at home until the other arm ran a cycle that moved (True), or it also
-        found nothing in reach, or its loop ended (False)."""
+        found nothing in reach, or its loop ended, or the run stops (False)."""
         me, shared = self.driver.arm, self.shared
         moves = shared.moves
         shared.stuck.add(me)
         shared.idle.add(me)  # holding still at home: an arm working alone may go on
         try:
-            self.driver.hold_while(lambda: shared.moves == moves and any(
+            self.driver.hold_while(lambda: shared.moves == moves and not shared.stop and any(
                 a in shared.active and a not in shared.stuck for a in set(ARMS) - {me}))
         finally:
             shared.idle.discard(me)
@@ -154,15 +170,13 @@ class ArmCycles:
         finally:
             shared.idle.discard(me)
 
-    def _run_alone(self, n: int) -> CycleResult:
-        self._go_alone()
-        return self._run(n)
-
     def _reach_further(self) -> bool:
         """Mid-cycle, at home (a staging pick out of the straight torso's reach): give the
         bin back, wait until the other arm holds still, and turn the torso for the rest of
-        this cycle."""
+        this cycle (False, not widened: the run is stopping)."""
         self.driver.release_bin()
+        if self.shared.stop:
+            return False
         self._go_alone()
         return True
 
@@ -227,8 +241,8 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
             with driver:  # its renderer is made (and used) in this thread
                 cycle = arm_cycle(pile, driver, cfg, arm, ranker,
                                   (recorder, *attempts, *observers), both_arms=True)
-                summary = run_picks(ArmCycles(cycle, driver, shared), cfg.cycles,
-                                    cfg.max_failures, stop_when=shared.stop_when)
+                cycles = ArmCycles(cycle, driver, shared)
+                summary = run_picks(cycles, cfg.cycles, cfg.max_failures, stop_when=cycles.ready)
             summaries[arm] = summary
             if shared.stop is None and summary.results and summary.results[-1].outcome == "fault":
                 shared.stop = f"{arm} stopped: {summary.stop_reason}"

@@ -160,9 +160,10 @@ class SimDriver:
                 err = np.abs(measured[k] - q_cmd[k])[moving]
                 if err.size and err.max() > FAULT_TRACKING_ERROR:
                     self.stop()
+                    joint = JOINT_NAMES[int(np.flatnonzero(moving)[err.argmax()])]
                     raise ExecutionFault(
-                        f"tracking error {err.max():.3f} rad at t={tau:.3f} s: the arm is "
-                        f"blocked (collision?); stopped and holding")
+                        f"tracking error {err.max():.3f} rad at t={tau:.3f} s ({joint}): the "
+                        f"arm is blocked (collision?); stopped and holding")
                 k_last = k
                 self._at_sample(k)
             if tau >= total - 1e-9:

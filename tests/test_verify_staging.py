@@ -12,6 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from hand_geometry import finger_pixels
 
 from planner.types import DepthFrame, Intrinsics
 from planner.verify.config import VerifyConfig
@@ -259,3 +260,37 @@ def test_what_lies_in_the_band_next_to_the_bin_wall_stays_in_the_staging_view():
     only_band = np.zeros_like(h)
     only_band[v - 3:v + 4, u - 10:u + 11] = 0.040
     assert _count(only_band, cfg=cfg).count == 0
+
+
+def test_the_output_tray_beside_the_spot_stays_in_the_staging_view():
+    """The arm's tray, 1.6 cm from the watched rectangle, keeps its wall in the re-pick's view,
+    and what the robot hides above it is flattened. A wire at the rectangle's edge is then
+    grasped with no finger on the wall; in the flattened view its grasp put a finger there
+    (the re-pick's fingers struck the tray's wall on held-out twin seeds)."""
+    from planner.config import PlannerConfig
+    from planner.grasp.methods import grasp_method
+    from planner.verify.staging import staging_view
+
+    # the tray's wall along y at x = 0.322 (its outer side at 0.324); the rectangle from 0.34
+    cfg = dataclasses.replace(CFG, tray_xy=(0.274, 0.30), tray_outer_half=(0.05, 0.08))
+    h = np.zeros((INTR.height, INTR.width))
+    _, wall_v = _px((0.322, 0.30))
+    h[wall_v - 2:wall_v + 3, :] = 0.05  # 5 cm high
+    robot_u, robot_v = _px((0.27, 0.25))
+    h[robot_v - 3:robot_v + 4, robot_u - 3:robot_u + 4] = 0.30  # the robot's arm over the tray
+    u, v = _px((0.344, 0.30))
+    h[v - 3:v + 4, u - 35:u + 36] = 0.007  # a wire along y on the spot, at its edge
+    view, flat = staging_view(_frame(h), cfg), staging_view(_frame(h), CFG)  # CFG: no tray
+    assert view.depth[wall_v, u] == pytest.approx(PLANE_DEPTH - 0.05, abs=1e-4)
+    assert view.depth[robot_v, robot_u] == pytest.approx(PLANE_DEPTH, abs=1e-4)
+    assert flat.depth[wall_v, u] == pytest.approx(PLANE_DEPTH, abs=1e-4)
+    px_per_mm = INTR.fx / PLANE_DEPTH / 1000
+
+    def on_wall(frame: DepthFrame) -> list[bool]:
+        grasps = grasp_method("graspability").plan(frame, PlannerConfig()).grasps
+        assert grasps
+        rows = [finger_pixels(g, h.shape, px_per_mm)[0] for g in grasps]
+        return [bool(((r >= wall_v - 2) & (r < wall_v + 3)).any()) for r in rows]
+
+    assert any(on_wall(flat))
+    assert not any(on_wall(view))

@@ -121,6 +121,9 @@ class VerifyConfig:
         bin_xy, bin_outer_half: the bin's centre and outer half extents (x, y) in the world [m].
         bin_margin: points within this distance outside the bin's walls are never counted [m]:
             parts of the pile that lie over the wall and move when a pick disturbs them.
+        tray_xy, tray_outer_half: the arm's output tray beside the staging spot, centre and
+            outer half extents (x, y) in the world [m]; None: not known. The re-pick's view
+            keeps its real depth, so that no finger lands on its wall (``staging_view``).
         tall_height: one part lying flat on the open table is never taller than this [m]; a
             higher 99th percentile means a part stands hooked in another or lies on top of
             one (or leans on the bin wall: a false reject, which is safe).
@@ -167,6 +170,8 @@ class VerifyConfig:
     bin_xy: tuple[float, float] = _CELL.bin.center_xy
     bin_outer_half: tuple[float, float] = _CELL.bin.outer_half
     bin_margin: float = 0.03
+    tray_xy: tuple[float, float] | None = None
+    tray_outer_half: tuple[float, float] = (0.0, 0.0)
     min_height: float = 0.002
     min_change: float = 0.002
     robot_margin_px: int = 6
@@ -223,11 +228,13 @@ class VerifyConfig:
 
 def verify_config_for(layout: CellLayout, arm: ArmName, base: VerifyConfig | None = None
                       ) -> VerifyConfig:
-    """``base`` (default: the defaults) with ``arm``'s staging spot, the table top and the bin
-    of ``layout``: what the camera check of that cell and arm needs."""
+    """``base`` (default: the defaults) with ``arm``'s staging spot and output tray, the table
+    top and the bin of ``layout``: what the camera check of that cell and arm needs."""
     spot = layout.staging[arm]
     return dataclasses.replace(base or VerifyConfig(), surface_z=layout.table.top_z,
                                staging_xy=spot.watched_center_xy, staging_half=spot.watched_half,
                                staging_more=_more_rects(spot),
                                place_xy=spot.place_xy, bin_xy=layout.bin.center_xy,
-                               bin_outer_half=layout.bin.outer_half)
+                               bin_outer_half=layout.bin.outer_half,
+                               tray_xy=layout.trays[arm].center_xy,
+                               tray_outer_half=layout.trays[arm].outer_half)

@@ -233,6 +233,8 @@ def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
     have there, so the planner (which looks a little beyond its ROI for the hand body) sees the
     staged parts on an empty, flat table. The band of the rectangle next to the bin's wall
     keeps its depth: the check does not count what lies there, but the fingers can land on it.
+    So does the arm's output tray beside the spot (``cfg.tray_xy``), walls and all: the fingers
+    must not land on its wall. Invalid pixels there stay invalid (no finger enters them).
 
     Args:
         frame: depth frame with intrinsics and world_T_cam; depth (H, W) [m].
@@ -258,4 +260,21 @@ def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
         & (np.nan_to_num(height, nan=0.0) < cfg.max_height)
     crop = depth[v0:v1, u0:u1]
     crop[keep] = frame.depth[v0:v1, u0:u1][keep]
+    if cfg.tray_xy is not None:
+        # the output tray beside the spot stays as seen: flattened, its wall let a finger land
+        # on it (the re-pick's fingers struck it on held-out seeds; the spot is 2 cm from it)
+        ray = np.stack([(uu - k.cx) / k.fx, (vv - k.cy) / k.fy, np.ones((h, w))]) * table
+        wx = np.tensordot(pose[0, :3], ray, axes=1) + pose[0, 3]
+        wy = np.tensordot(pose[1, :3], ray, axes=1) + pose[1, 3]
+        (tx, ty), (hx, hy) = cfg.tray_xy, cfg.tray_outer_half
+        real = frame.depth
+        robot = (real > 0) & ((table - real) * np.abs(up_dot) >= cfg.max_height)
+        near_tray = ((np.abs(wx - tx) <= hx + TRAY_VIEW_MARGIN)
+                     & (np.abs(wy - ty) <= hy + TRAY_VIEW_MARGIN) & (table > 0) & ~robot)
+        depth[near_tray] = real[near_tray]
     return dataclasses.replace(frame, depth=depth, roi=roi)
+
+
+TRAY_VIEW_MARGIN = 0.01
+"""The tray's footprint kept in the re-pick's view is grown by this [m]: the wall's top is
+seen about 7 mm off its foot at the edge of the view, and the fingers keep their clearance."""

@@ -130,21 +130,29 @@ def test_a_whole_part_weighs_at_least_the_lightest_part_at_the_bottom_of_its_spr
     assert cfg.empty_kg < cfg.whole_kg < min(cfg.part_masses)
 
 
-def test_the_default_run_does_not_take_a_part_hooked_on_a_finger_to_the_tray(tmp_path, caplog):
-    """The default `twin pick`'s first cycle: the re-pick of the laid S-hook closes 44.8 mm
-    open and weighs 16 g, less than any whole part (the hook hangs on a finger, its other
-    end on the table). Taken to the tray, it stayed hooked on the opened hand and the cycle
-    ended as a fault; set back on the spot, the next re-pick delivers it."""
-    import json
+@pytest.mark.parametrize(("payload_g", "verdict", "held_in_part"),
+                         [(16.0, "one", True), (30.0, "one", False), (16.0, "several", False)])
+def test_a_staging_re_pick_lighter_than_any_whole_part_is_held_in_part(payload_g, verdict,
+                                                                       held_in_part):
+    """A re-pick off the staging table that weighs one part, but less than any whole part
+    (16 g: an S-hook hanging on a finger, its other end on the table), is set back on the
+    spot instead of going to the tray, where it stayed hooked on the opened hand. This was
+    the default `twin pick`'s first cycle until the re-pick's view kept the output tray, whose
+    wall the grasp had been planned next to; the run no longer meets it, so the rule is
+    tested alone."""
+    from types import SimpleNamespace
 
-    from twin.cli.main import main
+    from planner.verify.load import LoadConfig, LoadReading
+    from twin.cell.verified import VerifiedCycle
 
-    caplog.set_level("DEBUG", logger="twin.cell.ops")
-    assert main(["pick", "--cycles", "1", "--logs", str(tmp_path)]) == 0
-    (cycle,) = json.loads(next(tmp_path.rglob("summary.json")).read_text())["cycles"]
-    assert cycle["outcome"] in ("success", "success_after_retry"), cycle
-    events = [r.getMessage() for r in caplog.records]
-    assert any("less than any whole part" in e for e in events), events
+    load = LoadConfig(part_masses=(0.0244, 0.0596), mass_tolerance=0.25)
+    reading = LoadReading(payload=payload_g / 1000, verdict=verdict, sure=False, empty_kg=0.01,
+                          sure_kg=0.04, several_kg=0.07)
+    fake = SimpleNamespace(ops=SimpleNamespace(cfg=SimpleNamespace(load=load)))
+    grasped = SimpleNamespace(load=reading)
+    assert VerifiedCycle._held_in_part(fake, grasped) is held_in_part  # type: ignore[arg-type]
+    without = SimpleNamespace(ops=SimpleNamespace(cfg=SimpleNamespace(load=None)))
+    assert VerifiedCycle._held_in_part(without, grasped) is False  # type: ignore[arg-type]
 
 
 def test_a_turned_part_is_laid_nearer_the_wall_than_the_place_point():

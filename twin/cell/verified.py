@@ -314,7 +314,8 @@ class VerifiedCycle:
     def _held_in_part(self, grasped: Grasped) -> bool:
         """A lift off the open staging table that weighs less than any whole part
         (``LoadConfig.whole_kg``): the part hangs from the hand only in part. Taken to the
-        tray, it stayed hooked on the opened hand (the default run's first cycle)."""
+        tray, it stayed hooked on the opened hand (the default run's first cycle, before the
+        re-pick's view kept the output tray)."""
         load_cfg = self.ops.cfg.load
         return (load_cfg is not None and grasped.load is not None
                 and grasped.load.verdict == "one" and grasped.load.payload < load_cfg.whole_kg)

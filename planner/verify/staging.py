@@ -263,14 +263,13 @@ def staging_view(frame: DepthFrame, cfg: VerifyConfig) -> DepthFrame:
     if cfg.tray_xy is not None:
         # the output tray beside the spot stays as seen: flattened, its wall let a finger land
         # on it (the re-pick's fingers struck it on held-out seeds; the spot is 2 cm from it)
-        ray = np.stack([(uu - k.cx) / k.fx, (vv - k.cy) / k.fy, np.ones((h, w))]) * table
-        wx = np.tensordot(pose[0, :3], ray, axes=1) + pose[0, 3]
-        wy = np.tensordot(pose[1, :3], ray, axes=1) + pose[1, 3]
+        on_table = k.backproject(uu, vv, table) @ pose[:3, :3].T + pose[:3, 3]
         (tx, ty), (hx, hy) = cfg.tray_xy, cfg.tray_outer_half
         real = frame.depth
         robot = (real > 0) & ((table - real) * np.abs(up_dot) >= cfg.max_height)
-        near_tray = ((np.abs(wx - tx) <= hx + TRAY_VIEW_MARGIN)
-                     & (np.abs(wy - ty) <= hy + TRAY_VIEW_MARGIN) & (table > 0) & ~robot)
+        near_tray = ((np.abs(on_table[..., 0] - tx) <= hx + TRAY_VIEW_MARGIN)
+                     & (np.abs(on_table[..., 1] - ty) <= hy + TRAY_VIEW_MARGIN) & (table > 0)
+                     & ~robot)
         depth[near_tray] = real[near_tray]
     return dataclasses.replace(frame, depth=depth, roi=roi)
 

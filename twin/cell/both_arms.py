@@ -244,6 +244,7 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
                 cycles = ArmCycles(cycle, driver, shared)
                 summary = run_picks(cycles, cfg.cycles, cfg.max_failures, stop_when=cycles.ready)
             summaries[arm] = summary
+            # a fault's stop is set in ArmCycles._run; this catches the one of an interrupt
             if shared.stop is None and summary.results and summary.results[-1].outcome == "fault":
                 shared.stop = f"{arm} stopped: {summary.stop_reason}"
         except BaseException as e:  # re-raised in the main thread

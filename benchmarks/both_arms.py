@@ -31,7 +31,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from planner.layout import default_cell_layout, load_cell_layout  # noqa: E402
 from twin.bench.bench import sign_test, wilson  # noqa: E402
 from twin.cell.registry import run_pick  # noqa: E402
-from twin.cell.run import SINGLE_OUTCOMES  # noqa: E402
+from twin.cell.run import delivered_single  # noqa: E402
 from twin.cell.run_config import PickRunConfig  # noqa: E402
 
 MODES = ("left", "both")
@@ -73,7 +73,7 @@ def run_pile(seed: int, mode: str, args: argparse.Namespace, logs: Path) -> Pile
     census = data["parts_at_end"]
     robot = s.makespan_s if s.makespan_s is not None else sum(r.sim_s for r in s.results)
     return PileRun(seed=seed, mode=mode, cycles=len(s.results),
-                   singles=sum(r.outcome in SINGLE_OUTCOMES for r in s.results),
+                   singles=sum(delivered_single(r) for r in s.results),
                    multi_delivered=s.counts["multi_delivered"], stops=s.operator_stops,
                    lost=census["escaped"], on_floor=census["on_floor"], robot_s=robot,
                    alone=int(data.get("cycles_alone") or 0), stop_reason=s.stop_reason)

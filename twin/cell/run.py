@@ -34,6 +34,15 @@ log = logging.getLogger(__name__)
 PICK_OUTCOMES = ("success", "success_after_retry", "multi_pick", "multi_delivered",
                  "returned_to_bin", "empty_grasp")
 SINGLE_OUTCOMES = ("success", "success_after_retry")
+
+
+def delivered_single(result: CycleResult) -> bool:
+    """The cycle put exactly one part in the output tray: its outcome says one, and where an
+    oracle counted the tray (the twin), it found one new part there. A part that left the hand
+    or bounced out of the tray after a single's verdict is no delivery (on a real cell, with no
+    oracle, the verdict is all there is)."""
+    return result.outcome in SINGLE_OUTCOMES and result.delivered in (None, 1)
+
 # cycles that count against the success rate: every pick, and every fault (an operator stop)
 ATTEMPT_OUTCOMES = (*PICK_OUTCOMES, "fault")
 
@@ -80,10 +89,21 @@ class RunSummary:
         return mean_cycles_between_stops(len(self.results), self.operator_stops)
 
     @property
+    def singles(self) -> int:
+        """Cycles that delivered exactly one part (``delivered_single``)."""
+        return sum(delivered_single(r) for r in self.results)
+
+    @property
+    def lost_singles(self) -> int:
+        """Cycles whose outcome said one part, which the oracle did not find in the tray."""
+        return sum(r.outcome in SINGLE_OUTCOMES and not delivered_single(r)
+                   for r in self.results)
+
+    @property
     def robot_s_per_single(self) -> float | None:
         """Robot time [s] of the whole run per cycle that delivered one part (None: none);
         with both arms at once, the makespan (overlapping cycles count once)."""
-        singles = sum(r.outcome in SINGLE_OUTCOMES for r in self.results)
+        singles = self.singles
         total = (self.makespan_s if self.makespan_s is not None
                  else sum(r.sim_s for r in self.results))
         return total / singles if singles else None
@@ -95,10 +115,10 @@ class RunSummary:
 
 
 def success_rate(results: Iterable[CycleResult]) -> float:
-    """Exactly-one-part cycles over executed picks and faulted cycles (a fault's cycle is a
-    failed one, not a pick left out); 0 when there is none."""
+    """Exactly-one-part cycles (``delivered_single``) over executed picks and faulted cycles (a
+    fault's cycle is a failed one, not a pick left out); 0 when there is none."""
     picks = [r for r in results if r.outcome in ATTEMPT_OUTCOMES]
-    return sum(r.outcome in SINGLE_OUTCOMES for r in picks) / len(picks) if picks else 0.0
+    return sum(delivered_single(r) for r in picks) / len(picks) if picks else 0.0
 
 
 def mean_cycles_between_stops(cycles: int, stops: int) -> float:
@@ -123,6 +143,7 @@ def write_summary(run_dir: Path, summary: RunSummary, **extra: object) -> Path:
             "success_rate": summary.success_rate, "operator_stops": summary.operator_stops,
             "cycles_between_operator_stops": (None if math.isinf(summary.cycles_between_stops)
                                               else summary.cycles_between_stops),
+            "singles": summary.singles, "singles_not_in_tray": summary.lost_singles,
             "robot_s_per_single": summary.robot_s_per_single, "makespan_s": summary.makespan_s,
             "stop_reason": summary.stop_reason,
             "cycles": [{k: getattr(r, k) for k in SUMMARY_FIELDS} for r in summary.results]},

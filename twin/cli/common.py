@@ -172,6 +172,9 @@ def print_summary(summary: RunSummary, header: str) -> None:
     print(f"{'picks':20} {summary.picks:6d}")
     print(f"{'success rate':20} {summary.success_rate:6.0%}  (one part delivered / picks and "
           "faults)")
+    if summary.lost_singles:
+        print(f"{'singles not in tray':20} {summary.lost_singles:6d}  (counted one, but the twin "
+              "found no new part in the tray: not counted as delivered)")
     between = summary.cycles_between_stops
     print(f"{'operator stops':20} {summary.operator_stops:6d}  (faults; mean cycles between: "
           f"{'none in ' + str(len(summary.results)) if math.isinf(between) else f'{between:.1f}'})")

@@ -19,7 +19,7 @@ from twin.cell.observer import CycleObserverBase
 from twin.cell.outcome import CycleResult
 from twin.cell.real import CONFIRM_FLAG
 from twin.cell.registry import DEFAULT_DRIVER, DRIVERS, run_pick
-from twin.cell.run import INTERRUPTED, SINGLE_OUTCOMES
+from twin.cell.run import INTERRUPTED, delivered_single
 from twin.cell.run_config import DEFAULT_VERIFY, PickRunConfig, RealCellConfig
 from twin.cell.telemetry import APP_ID, DEFAULT_STREAM, check_stream
 from twin.cli.common import (
@@ -248,7 +248,7 @@ class ProgressBar(CycleObserverBase):
         """Advance the bar."""
         self.done.append(result)
         self.bar.update(1)
-        ok = sum(d.outcome in SINGLE_OUTCOMES for d in self.done)
+        ok = sum(delivered_single(d) for d in self.done)
         self.bar.set_postfix(last=result.outcome, ok=f"{ok}/{len(self.done)}")
 
     def close(self) -> None:

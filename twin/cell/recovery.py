@@ -65,6 +65,10 @@ class RecoveryConfig:
             is 0 (top-down), so a lean is taken only when no candidate plans top-down
             (``planner.motion.ik.leaned_grasp_pose``): the top-down hand reaches only so far
             from the shoulder, and beside a wall its body strikes the wall.
+        bin_leans: the same for bin picks, over the bin's ranked candidates: a lean is
+            taken only when none plans top-down. A part alone in the bin's far corner is out
+            of the top-down hand's reach, and without a lean the cell repeated "unreachable"
+            until it stopped for an operator.
         hang_shakes: wrist shakes over the tray for a part that still hangs on the open hand
             after the release (``twin.cell.hanging``; needs a wrist force sensor); 0 = end
             the cycle as a fault at once.
@@ -88,6 +92,8 @@ class RecoveryConfig:
     spot_candidates: int = 10
     spot_leans: tuple[float, ...] = (0.0, math.radians(15), -math.radians(15),
                                      math.radians(30), -math.radians(30))
+    bin_leans: tuple[float, ...] = (0.0, math.radians(15), -math.radians(15),
+                                    math.radians(30), -math.radians(30))
     hang_shakes: int = 2
     hang_roll: float = 0.5
     clump_shakes: int = 0  # off: in the twin it did not pay (docs/verify.md 3b)
@@ -100,10 +106,10 @@ class RecoveryConfig:
         if self.exclusion_radius < 0 or self.max_clear_picks < 1 or self.return_clearance <= 0:
             raise ValueError("exclusion_radius >= 0, max_clear_picks >= 1, "
                              "return_clearance > 0 required")
-        if self.spot_candidates < 1 or not self.spot_leans or any(
-                not abs(a) < math.pi / 2 for a in self.spot_leans):
-            raise ValueError("spot_candidates >= 1 and at least one lean, each within "
-                             "(-90, 90) deg, required")
+        if self.spot_candidates < 1 or not self.spot_leans or not self.bin_leans or any(
+                not abs(a) < math.pi / 2 for a in (*self.spot_leans, *self.bin_leans)):
+            raise ValueError("spot_candidates >= 1 and at least one lean of each kind, each "
+                             "within (-90, 90) deg, required")
         for name in ("hang", "clump"):
             shakes, roll = getattr(self, f"{name}_shakes"), getattr(self, f"{name}_roll")
             if shakes < 0 or not (math.isfinite(roll) and 0 < roll <= math.pi / 2):

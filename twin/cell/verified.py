@@ -197,7 +197,7 @@ class VerifiedCycle:
         From the staging spot (a flat, open table) the pre-grasp and the lift are short and
         the hand then rises straight to ``rise_to`` (world z [m]: over the tray's walls, or
         over the bin's rim); from the bin they clear the rim. ``lean`` [rad]: the grasp turned
-        about its closing direction first (``leaned_grasp_pose``; staging-spot picks only).
+        about its closing direction first (``leaned_grasp_pose``).
         """
         ops, c = self.ops, self.ops.cfg
         assert grasp.world_T_grasp is not None
@@ -229,10 +229,11 @@ class VerifiedCycle:
                    ) -> tuple[int, Grasp, PickPlan] | None:
         """The first candidate outside ``exclude``'s neighbourhoods with a full, checked plan.
 
-        From the staging spot every candidate is tried top-down first; only when none plans
-        are they tried again leaned, one lean at a time (``RecoveryConfig.spot_leans``), so a
-        lean never displaces a top-down grasp that plans. When none plans with the torso held
-        straight (both arms at work), and the cell can widen the reach
+        Every candidate is tried top-down first; only when none plans are they tried again
+        leaned, one lean at a time (``RecoveryConfig.spot_leans`` from the staging spot,
+        ``bin_leans`` from the bin), so a lean never displaces a top-down grasp that plans.
+        When none plans with the torso held straight (both arms at work), and the cell can
+        widen the reach
         (``CellOps.reach_further``), they are all tried again with the torso."""
         chosen = self._first_plan(grasps, drop, lower, exclude, from_staging, rise_to, into_tray)
         ops = self.ops
@@ -249,7 +250,7 @@ class VerifiedCycle:
                     rise_to: float | None, into_tray: bool) -> tuple[int, Grasp, PickPlan] | None:
         t0 = time.perf_counter()
         n = self.recovery.spot_candidates if from_staging else self.ops.cfg.max_candidates
-        leans = self.recovery.spot_leans if from_staging else (0.0,)
+        leans = self.recovery.spot_leans if from_staging else self.recovery.bin_leans
         try:
             for lean in leans:
                 for rank, g in enumerate(grasps[:n]):
@@ -268,7 +269,8 @@ class VerifiedCycle:
                         self.last_skip = str(e)
                         continue
                     if lean:
-                        self.ops.event(f"staging grasp #{rank + 1} leaned "
+                        where = "staging" if from_staging else "bin"
+                        self.ops.event(f"{where} grasp #{rank + 1} leaned "
                                        f"{math.degrees(lean):+.0f} deg about its closing "
                                        "direction (no candidate plans top-down)")
                     return rank, g, plan

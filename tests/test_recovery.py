@@ -8,9 +8,11 @@ the state after it.
 from __future__ import annotations
 
 import ast
+import math
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from twin.cell.recovery import (
@@ -225,7 +227,57 @@ def test_the_policy_module_imports_only_the_standard_library():
 
 
 @pytest.mark.parametrize("bad", [dict(spot_candidates=0), dict(spot_leans=()),
-                                 dict(spot_leans=(0.0, 1.6))])
+                                 dict(spot_leans=(0.0, 1.6)), dict(bin_leans=()),
+                                 dict(bin_leans=(0.0, -1.6))])
 def test_a_recovery_config_without_a_usable_staging_grasp_setting_is_refused(bad):
     with pytest.raises(ValueError, match="spot_candidates"):
         RecoveryConfig(**bad)
+
+
+def _leaning_cycle(reach: float, recovery: RecoveryConfig):
+    """A verified cycle whose planner reaches a grasp only when leaned at least ``reach``
+    [rad]; returns it and the (x, lean) of every plan it tried."""
+    import types
+
+    from planner.errors import UnreachableError
+    from planner.grasp.grasps import Grasp
+    from twin.cell.cycle_config import CycleConfig
+    from twin.cell.verified import VerifiedCycle
+
+    events: list[str] = []
+    ops = types.SimpleNamespace(cfg=CycleConfig(recovery=recovery), event=events.append)
+    cycle = VerifiedCycle(ops)  # type: ignore[arg-type]
+    tried: list[tuple[float, float]] = []
+
+    def plan(grasp, drop, lower, from_staging, rise_to, into_tray, lean):
+        tried.append((float(grasp.world_T_grasp[0, 3]), lean))
+        if abs(lean) < reach:
+            raise UnreachableError("out of the top-down hand's reach")
+        return f"plan {lean}"
+
+    cycle._plan = plan  # type: ignore[method-assign]
+    grasps = []
+    for x in (0.66, 0.68):
+        pose = np.eye(4)
+        pose[0, 3] = x
+        grasps.append(Grasp(u=0.0, v=0.0, angle=0.0, depth=1.0, width=0.05, score=1.0,
+                            graspability=1.0, entanglement=None, height=0.0,
+                            cam_T_grasp=np.eye(4), world_T_grasp=pose))
+    return cycle, grasps, tried, events
+
+
+def test_a_bin_grasp_leans_only_when_no_candidate_plans_top_down():
+    """Every bin candidate is tried top-down before any is tried leaned; the first lean that
+    plans is taken, and the event says so."""
+    cycle, grasps, tried, events = _leaning_cycle(0.4, RecoveryConfig())
+    chosen = cycle.first_plan(grasps, np.eye(4), None, [])
+    assert chosen is not None and chosen[0] == 0 and chosen[2] == f"plan {math.radians(30)}"
+    # both top-down, both at +-15 deg, then the first at +30 deg
+    assert [round(math.degrees(lean)) for _, lean in tried] == [0, 0, 15, 15, -15, -15, 30]
+    assert any("bin grasp #1 leaned +30 deg" in e for e in events)
+
+
+def test_without_bin_leans_the_far_part_stays_unreachable():
+    cycle, grasps, tried, _ = _leaning_cycle(0.2, RecoveryConfig(bin_leans=(0.0,)))
+    assert cycle.first_plan(grasps, np.eye(4), None, []) is None
+    assert {lean for _, lean in tried} == {0.0}

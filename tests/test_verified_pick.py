@@ -376,3 +376,22 @@ def test_a_staging_pick_approaches_high_and_descends_straight_beside_the_tray(xy
     assert np.all(approach[over_tray, 2] >= tray.rim_z + 0.05)
     assert np.ptp(descend[:, :2], axis=0).max() < 2e-3  # straight down
     assert descend[-1, 2] == pytest.approx(v.surface_z + 0.003, abs=2e-3)
+
+
+@pytest.mark.parametrize("leans, delivered", [((0.0,), False), (None, True)])
+def test_a_part_alone_in_the_bins_far_corner_is_picked_with_a_leaned_hand(leans, delivered):
+    """A C-ring alone at the bin's far corner, past the top-down hand's reach (a soak's pile
+    ended with such a part, and the cycle said "unreachable" until the cell stopped): with
+    the top-down hand alone nothing plans; leaned about its closing direction (the default),
+    the hand takes it to the tray."""
+    from twin.cell.recovery import RecoveryConfig
+
+    world = TwinWorld(["c", "c"])
+    recovery = RecoveryConfig() if leans is None else RecoveryConfig(bin_leans=leans)
+    isolated_part(world, 0, xy=(0.69, 0.25))
+    cfg = CycleConfig(method="graspability", staging=staging_config("larm"), recovery=recovery)
+    drv, cycle = _cell(world, Log(), cfg=cfg)
+    r = cycle.run_once(0)
+    drv.disconnect()
+    assert bool(world.parts_in_tray("larm")[0]) is delivered, r
+    assert r.outcome == ("success" if delivered else "unreachable"), r

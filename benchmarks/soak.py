@@ -19,7 +19,9 @@ unchecked ones are deleted unless ``--keep`` (1000 recordings would fill the dis
   lie outside those areas, neither held nor in the air, are charged to that step (stage:
   bin pick, re-pick, clear, deliver by load, drop back; and the phase), ``escaped_during``;
 * repours by the "operator": after 3 failed cycles in a row (where ``twin pick`` stops) the
-  pile is repoured, as after a fault, a ``no_grasp`` or an empty bin;
+  pile is repoured, as after a fault, a ``no_grasp`` or an empty bin; ``operator_stops``
+  counts every time a person had to come (faults, those repours, and a ``no_grasp`` with
+  parts left in the bin);
 * memory: RSS (``/proc/self/status`` VmRSS) sampled after every cycle; growth per 100 cycles
   is the least-squares slope after the first 10 % of cycles (warm-up: caches, the renderer);
 * cycle wall time: median, 95th percentile, maximum (repours not included);
@@ -225,6 +227,7 @@ class SoakFigures:
     faults: list[dict[str, object]] = field(default_factory=list)  # cycle, reason
     staging_leftovers: int = 0  # parts left at the staging spot after a cycle (summed)
     operator_repours: int = 0  # repours after MAX_FAILURES failed cycles in a row
+    no_grasp_stops: int = 0  # repours after a no_grasp with parts still in the bin
     rss_start_mib: float = 0.0
     rss_end_mib: float = 0.0
     rss_growth_mib_per_100: float = 0.0
@@ -236,6 +239,16 @@ class SoakFigures:
     recordings_verified: int = 0
     verify_failures: list[str] = field(default_factory=list)
     wall_s: float = 0.0
+
+    @property
+    def operator_stops(self) -> int:
+        """Times a person had to come: faults, and the repours after failed cycles in a row
+        or a no_grasp with parts left (where ``twin pick`` stops for an operator)."""
+        return len(self.faults) + self.operator_repours + self.no_grasp_stops
+
+    def as_json(self) -> dict[str, object]:
+        """The figures, with ``clean`` and ``operator_stops``."""
+        return {**asdict(self), "clean": self.clean, "operator_stops": self.operator_stops}
 
     @property
     def clean(self) -> bool:
@@ -307,7 +320,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
         fig.escaped_during = dict(Counter(str(e["step"]) for e in fig.escapes).most_common())
         fig.wall_s = round(time.perf_counter() - t_start, 1)
         summarize(fig, cycle_s, repour_s, rss)
-        (out / "soak.json").write_text(json.dumps({**asdict(fig), "clean": fig.clean},
+        (out / "soak.json").write_text(json.dumps(fig.as_json(),
                                                   indent=2) + "\n")
 
     with driver:
@@ -360,6 +373,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
             stuck = failures >= MAX_FAILURES and r.outcome != "no_grasp"
             if (r.outcome in ("no_grasp", "fault") or in_bin == 0 or stuck) and i < cycles - 1:
                 fig.operator_repours += int(stuck and r.outcome != "fault" and in_bin > 0)
+                fig.no_grasp_stops += int(r.outcome == "no_grasp" and in_bin > 0)
                 failures = 0
                 repour(i + 1)
                 move_to(driver, observe_pose_full())
@@ -396,7 +410,7 @@ def main() -> None:
     fig = run_soak(args.cycles, out, parts=args.parts, count=args.count, seed=args.seed,
                    method=args.method, verify_every=args.verify_every, keep=args.keep,
                    verify=args.verify, trails=args.trails)
-    print(json.dumps({**asdict(fig), "clean": fig.clean}, indent=2))
+    print(json.dumps(fig.as_json(), indent=2))
     print(f"figures: {out / 'soak.json'}")
     sys.exit(0 if fig.clean else 1)
 

@@ -31,3 +31,28 @@ def test_a_real_cell_with_no_oracle_goes_by_the_verdict(capsys):
     assert summary.singles == 1 and summary.lost_singles == 0
     print_summary(summary, "pick")
     assert "singles not in tray" not in capsys.readouterr().out
+
+
+class _Scripted:
+    """``run_picks``' cycles: the given outcomes in turn."""
+
+    def __init__(self, outcomes: list[Outcome]) -> None:
+        self.outcomes = outcomes
+
+    def run_once(self, cycle: int) -> CycleResult:
+        return _cycle(cycle, self.outcomes[cycle], None)
+
+    def interrupted(self, cycle: int) -> CycleResult:
+        return _cycle(cycle, "fault", None)
+
+
+def test_a_run_that_stops_with_parts_it_cannot_pick_counts_an_operator_stop():
+    """Three unreachable cycles in a row stop the run with parts in the bin: a person must
+    come, as after a fault, so the stop counts; a run that ends as planned is no stop."""
+    from twin.cell.run import run_picks
+
+    stuck = run_picks(_Scripted(["success", "unreachable", "unreachable", "unreachable"]), 10)
+    assert stuck.stopped_for_operator and stuck.operator_stops == 1
+    assert "needs an operator" in stuck.stop_reason
+    done = run_picks(_Scripted(["success"]), 1)
+    assert not done.stopped_for_operator and done.operator_stops == 0

@@ -289,4 +289,9 @@ def merge_summaries(summaries: dict[str, RunSummary], makespan: float, shared: S
         reason = INTERRUPTED
     else:
         reason = "; ".join(f"{arm}: {s.stop_reason}" for arm, s in sorted(summaries.items()))
-    return RunSummary(results=tuple(results), stop_reason=reason, makespan_s=makespan)
+    # one arm may stop for parts it cannot pick that the other then picks: an operator is
+    # needed only when neither emptied the bin
+    emptied = any(s.stop_reason == "bin empty" for s in summaries.values())
+    waiting = not emptied and any(s.stopped_for_operator for s in summaries.values())
+    return RunSummary(results=tuple(results), stop_reason=reason, makespan_s=makespan,
+                      stopped_for_operator=waiting)

@@ -56,11 +56,15 @@ class RunSummary:
         stop_reason: why the run ended.
         makespan_s: robot time [s] from the first cycle's start to the last one's end, when
             arms worked at once (their cycles overlap); None: one arm, the cycles' sum.
+        stopped_for_operator: the run stopped, with parts left in the bin, where the cell
+            cannot go on by itself (failed cycles in a row, no grasp): an operator stop
+            besides the faults.
     """
 
     results: tuple[CycleResult, ...]
     stop_reason: str
     makespan_s: float | None = None
+    stopped_for_operator: bool = False
 
     @property
     def counts(self) -> dict[str, int]:
@@ -80,8 +84,9 @@ class RunSummary:
 
     @property
     def operator_stops(self) -> int:
-        """Cycles that ended in a fault: a person must come to the cell."""
-        return self.counts["fault"]
+        """Times a person must come to the cell: cycles that ended in a fault, and a stop
+        with parts left that the cell cannot pick (``stopped_for_operator``)."""
+        return self.counts["fault"] + int(self.stopped_for_operator)
 
     @property
     def cycles_between_stops(self) -> float:
@@ -268,11 +273,13 @@ def _run_picks(cycle: Cycles, max_cycles: int, max_failures: int, ctrl_c: CtrlC,
             break
         if r.outcome == "no_grasp":  # nothing moved, so the next frame would say the same
             stop = f"no grasp ({r.reason}): the scene needs an operator (parts may remain)"
-            break
+            return RunSummary(results=tuple(results), stop_reason=stop,
+                              stopped_for_operator=True)
         failures = 0 if r.outcome in SINGLE_OUTCOMES else failures + 1
         if failures >= max_failures:
-            stop = f"{failures} failed cycles in a row"
-            break
+            stop = f"{failures} failed cycles in a row: the cell needs an operator"
+            return RunSummary(results=tuple(results), stop_reason=stop,
+                              stopped_for_operator=True)
     return RunSummary(results=tuple(results), stop_reason=stop)
 
 

@@ -176,7 +176,8 @@ def print_summary(summary: RunSummary, header: str) -> None:
         print(f"{'singles not in tray':20} {summary.lost_singles:6d}  (counted one, but the twin "
               "found no new part in the tray: not counted as delivered)")
     between = summary.cycles_between_stops
-    print(f"{'operator stops':20} {summary.operator_stops:6d}  (faults; mean cycles between: "
+    print(f"{'operator stops':20} {summary.operator_stops:6d}  (faults and stops with parts "
+          "left; mean cycles between: "
           f"{'none in ' + str(len(summary.results)) if math.isinf(between) else f'{between:.1f}'})")
     per_part = summary.robot_s_per_single
     if per_part is not None:

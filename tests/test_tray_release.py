@@ -137,3 +137,26 @@ def test_an_isolated_part_is_released_low_in_the_tray_and_stays_there(verify):
     in_tray = [p for p in log.at if np.abs(p[:2] - tray.center_xy).max() < 0.01]
     assert len(in_tray) == 1, log.at
     assert in_tray[0][2] == pytest.approx(tray.floor_z + cfg.tray_release_height, abs=3e-3)
+
+
+def test_the_collision_check_opens_the_fingers_where_the_hand_is_open(cell):
+    """A grasp on the table 12 mm beside the tray's outer wall, closing across it: the open
+    hand's finger comes down inside the tray (a staging clearing pick that did so blocked the
+    arm, a tracking fault). The checker opens the fingers for the phases the hand is open in
+    (the descent), so it refuses it; the same motion with the fingers closed (as a loaded lift)
+    passes."""
+    from planner.motion.pick import PickPlan, plan_pick
+    from planner.motion.trajectory import arm_limits
+
+    world, ops = cell
+    tray = ops.cfg.layout.trays[ARM]
+    x_wall = tray.center_xy[0] + tray.inner_half[0] + tray.wall_thickness
+    grasp = top_down_grasp_pose(np.array([x_wall + 0.012, tray.center_xy[1],
+                                          ops.cfg.layout.table.top_z + 0.002]), 0.0)
+    pick = plan_pick(ARM, observe_pose(ARM), grasp, ops.drop, arm_limits(ARM))
+    checker = CellCollisionChecker(world)
+    problem = checker.check(PickPlan(arm=ARM, phases={"descend": pick.phases["descend"]},
+                                     ik={}))
+    assert problem is not None and "descend" in problem and "tray_left" in problem, problem
+    closed = PickPlan(arm=ARM, phases={"lift": pick.phases["descend"]}, ik={})
+    assert checker.check(closed) is None

@@ -16,6 +16,12 @@ filled solid to its rim (``TRAY_FILL_ABOVE_RIM``): a motion that would sweep a f
 through the tray's contents (a staging pick's approach passing low over the tray) is refused
 like one that hits a wall. A release into the tray stops higher (``CycleConfig``'s
 ``tray_release_height``).
+
+The fingers are checked as they are in each phase: open (the gripper's full opening) in the
+phases that run with the hand open (``OPEN_HAND_PHASES``), closed in the others (a held part
+keeps them at most that open, so closed is the narrower, hopeful case). The checker's copy once
+had them closed in every phase, and a staging pick's approach that put an open finger on the
+tray's wall passed the check and then blocked the arm: a tracking fault, an operator stop.
 """
 
 from __future__ import annotations
@@ -25,12 +31,17 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from planner.gripper import GRIPPER
 from planner.layout import CellLayout
 from planner.motion.kinematics import joint_frames, tcp_poses
 from planner.motion.pick import PickPlan
 from planner.nextage import GROUPS, ArmName
 from twin.sim.cell_mjcf import cell_bodies
 from twin.sim.world import TwinWorld
+
+# phases a pick runs with the hand open (before its close, after its release): their fingers
+# stand 24 mm either side of the TCP, and a finger that strikes a wall blocks the arm
+OPEN_HAND_PHASES = frozenset({"approach", "descend", "rise", "retreat"})
 
 # m over the rim. 0.02 was tried: the block then also stood in the way of the hand's body
 # over the staging spot next to the tray, and a spot could not be cleared (a soak fault)
@@ -60,6 +71,8 @@ class CellCollisionChecker:
         self.data = self._empty.data
         self.spacing = spacing
         m = self.model
+        self._fingers = {arm: [int(m.joint(j).qposadr[0]) for j in names]
+                         for arm, names in self._empty.cell.names.fingers.items()}
         self._robot_geom = m.body_rootid[m.geom_bodyid] == self._empty.robot_body
         cell = {m.body(n).id for n in ("world", *cell_bodies(world.layout))}
         self._cell_geom = np.isin(m.geom_bodyid, list(cell))
@@ -71,6 +84,8 @@ class CellCollisionChecker:
         names = GROUPS["torso"] + GROUPS[pick.arm]
         adr = np.array([e.joint_qpos[n] for n in names])
         for phase, segment in pick.phases.items():
+            opening = GRIPPER.half_opening if phase in OPEN_HAND_PHASES else 0.0
+            d.qpos[self._fingers[pick.arm]] = opening
             for k in self._sample_rows(pick.arm, segment.q):
                 d.qpos[adr] = segment.q[k]
                 mujoco.mj_kinematics(m, d)

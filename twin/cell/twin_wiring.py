@@ -27,6 +27,7 @@ from twin.cell.ops import Ranker
 from twin.cell.poses import drop_pose, observe_pose, staging_config
 from twin.cell.recovery import RecoveryConfig
 from twin.cell.strategy import strategy_for
+from twin.sim.census import at_staging
 from twin.sim.collision import CellCollisionChecker
 from twin.sim.oracle import lift_report
 from twin.sim.parts import PartShape
@@ -46,16 +47,23 @@ class OracleJudge:
         self._z_before: npt.NDArray[np.float64] | None = None
         self._mine: npt.NDArray[np.bool_] | None = None
         self._in_tray: dict[str, npt.NDArray[np.bool_]] = {}
+        self._pickable: npt.NDArray[np.bool_] | None = None
 
     def start_cycle(self) -> None:
-        """Remember which parts already lie in each output tray."""
-        self._in_tray = {arm: self.world.parts_in_tray(arm) for arm in ("larm", "rarm")}
+        """Remember which parts already lie in each output tray, and which the cycle can pick
+        (in the bin or at a staging spot)."""
+        w = self.world
+        self._in_tray = {arm: w.parts_in_tray(arm) for arm in ("larm", "rarm")}
+        self._pickable = w.parts_in_bin() | at_staging(w, "larm") | at_staging(w, "rarm")
 
     def delivered(self, arm: str) -> int:
-        """Parts newly resting in ``arm``'s output tray since ``start_cycle``."""
+        """Parts newly resting in ``arm``'s output tray since ``start_cycle`` that the cycle
+        could have picked: a part an earlier delivery left on the tray's wall, knocked in by
+        this one, is not this cycle's (a soak counted such a cycle as a false accept)."""
         now = self.world.parts_in_tray(arm)
         before = self._in_tray.get(arm, np.zeros_like(now))
-        return int(np.sum(now & ~before))
+        pickable = self._pickable if self._pickable is not None else np.ones_like(now)
+        return int(np.sum(now & ~before & pickable))
 
     def before_pick(self) -> None:
         """Remember every part's height before the hand enters the pile."""

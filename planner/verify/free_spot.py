@@ -15,7 +15,16 @@ from planner.types import DepthFrame
 
 def free_spot(frame: DepthFrame, bin_xy: tuple[float, float], bin_half: tuple[float, float],
               wall_margin: float = 0.06, cell: float = 0.05) -> npt.NDArray[np.float64]:
-    """World point above the emptiest cell of the bin: (x, y, top z of that cell) [m].
+    """World point above the emptiest cell of the bin: (x, y, top z of that cell) [m]
+    (the first of ``free_spots``; the arguments, the errors and the rest are theirs)."""
+    return np.asarray(free_spots(frame, bin_xy, bin_half, wall_margin, cell)[0], dtype=np.float64)
+
+
+def free_spots(frame: DepthFrame, bin_xy: tuple[float, float], bin_half: tuple[float, float],
+               wall_margin: float = 0.06, cell: float = 0.05) -> npt.NDArray[np.float64]:
+    """World points above the bin's grid cells, the emptiest first: (K, 3) x, y and top z of
+    each cell the camera saw [m], ordered by that top (a hand that cannot reach the first
+    takes the next).
 
     Args:
         frame: depth frame with ``intrinsics`` and ``world_T_cam``; depth (H, W) [m], 0 invalid.
@@ -25,7 +34,8 @@ def free_spot(frame: DepthFrame, bin_xy: tuple[float, float], bin_half: tuple[fl
         cell: grid cell edge [m].
 
     Returns:
-        (3,) world x, y of the chosen cell centre and the highest surface z seen in it [m].
+        (K, 3) world x, y of each seen cell's centre and the highest surface z seen in it
+        [m], the lowest top first (ties: in grid order).
 
     Raises:
         ValueError: the frame has no intrinsics or camera pose, or no valid depth in the bin.
@@ -49,8 +59,9 @@ def free_spot(frame: DepthFrame, bin_xy: tuple[float, float], bin_half: tuple[fl
     iy = np.clip(((pts[:, 1] - (cy - hy)) / (2 * hy) * ny).astype(int), 0, ny - 1)
     top = np.full((nx, ny), -np.inf)
     np.maximum.at(top, (ix, iy), pts[:, 2])
-    top[~np.isfinite(top)] = np.inf  # cells the camera did not see are not chosen
-    i, j = np.unravel_index(int(np.argmin(top)), top.shape)
+    i, j = np.nonzero(np.isfinite(top))  # cells the camera did not see are not chosen
+    order = np.argsort(top[i, j], kind="stable")
+    i, j = i[order], j[order]
     x = cx - hx + (i + 0.5) * 2 * hx / nx
     y = cy - hy + (j + 0.5) * 2 * hy / ny
-    return np.array([x, y, float(top[i, j])])
+    return np.column_stack([x, y, top[i, j]])

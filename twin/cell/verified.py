@@ -45,11 +45,11 @@ from planner.errors import PlannerError, PlanningError, UnreachableError
 from planner.grasp.grasps import Grasp, PlanResult
 from planner.grasp.methods import grasp_method
 from planner.gripper import GRIPPER
-from planner.motion.ik import IKConfig, leaned_grasp_pose, top_down_grasp_pose
+from planner.motion.ik import IKConfig, leaned_grasp_pose, solve_grasp_ik, top_down_grasp_pose
 from planner.motion.pick import PickPlan, plan_pick, plan_transfer
 from planner.motion.place import plan_place, with_place, world_tcp
 from planner.types import DepthFrame, Transform
-from planner.verify.free_spot import free_spot
+from planner.verify.free_spot import free_spots
 from planner.verify.laydown import laydown_yaw, turned_laydown_xy
 from planner.verify.load import LoadReading
 from planner.verify.staging import staging_view
@@ -125,6 +125,7 @@ class VerifiedPicking:
 
 
 NO_FLIP = IKConfig(allow_flip=False)
+RETURN_SPOTS_TRIED = 8  # the emptiest bin cells tried for a reachable release over them
 
 
 class VerifiedCycle:
@@ -506,9 +507,9 @@ class VerifiedCycle:
     def _clear_one(self, check: StagingCheck, spot_frame: DepthFrame) -> Observation:
         """One pick from the staging spot back into the bin, over the emptiest area of
         ``spot_frame``; then the check."""
-        rc, layout = self.recovery, self.ops.cfg.layout
-        spot = free_spot(spot_frame, layout.bin.center_xy, layout.bin.inner_half)
-        drop = top_down_grasp_pose(spot + np.array([0.0, 0.0, rc.return_clearance]), 0.0)
+        layout = self.ops.cfg.layout
+        spot, drop = self._return_spot(free_spots(spot_frame, layout.bin.center_xy,
+                                                  layout.bin.inner_half))
         chosen = self._spot_plan(check, drop, None, rise_to=self.ops.cfg.transfer_height)
         if chosen is None:
             return Observation("unreachable")
@@ -516,6 +517,24 @@ class VerifiedCycle:
                                f"to the bin at ({spot[0]:.3f}, {spot[1]:.3f}) m"))
         self._deliver(chosen[2])
         return self._checked("cleared", self.ops.staging_reference)
+
+    def _return_spot(self, spots: npt.NDArray[np.float64]
+                     ) -> tuple[npt.NDArray[np.float64], Transform]:
+        """The emptiest of ``spots`` ((K, 3) [m], the emptiest first: ``free_spots``) whose
+        release pose, ``return_clearance`` above it, the hand reaches as the cycle plans now
+        (with both arms at work the torso stays straight, and the emptiest area can lie past
+        the hand's reach, on the other arm's side); none: the emptiest, and its pose."""
+        c = self.ops.cfg
+        q = arm_q7(self.ops.driver.read_joints(), c.arm)
+        up = np.array([0.0, 0.0, self.recovery.return_clearance])
+        for spot in spots[:RETURN_SPOTS_TRIED]:
+            drop = top_down_grasp_pose(spot + up, 0.0)
+            try:
+                solve_grasp_ik(c.arm, drop, q, c.use_torso)
+            except UnreachableError:
+                continue
+            return spot, drop
+        return spots[0], top_down_grasp_pose(spots[0] + up, 0.0)
 
     def _repick_one(self, check: StagingCheck, attempt: int) -> Observation:
         """One pick of the single part from the staging spot into the tray; then the check."""

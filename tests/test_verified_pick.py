@@ -356,7 +356,9 @@ def test_a_staging_pick_approaches_high_and_descends_straight_beside_the_tray(xy
     ``spot_approach`` set it ends that high over the table, and a straight line goes down
     from there, so the fingers never pass low over the tray, where delivered parts can stand
     above its rim (a soak approach that ended 4 cm over the grasp pulled four parts out of
-    the tray). It is off by default (``VerifyConfig.spot_approach``)."""
+    the tray). It is off by default (``VerifyConfig.spot_approach``). The fingers close along
+    y: closing along x at x = 0.41 m, the open finger would come down on the tray's wall 3 cm
+    away, which the motion check refuses."""
     from planner.motion.place import world_tcp
 
     world = TwinWorld(["s"])
@@ -364,7 +366,7 @@ def test_a_staging_pick_approaches_high_and_descends_straight_beside_the_tray(xy
     drv, cycle = _cell(world, Log(), cfg=CycleConfig(method="graspability", staging=staging))
     verified = VerifiedCycle(cycle.ops)
     v, tray = verified.verify, world.layout.trays["larm"]
-    grasp = forced_grasp([*xy, v.surface_z + 0.003], 0.0)
+    grasp = forced_grasp([*xy, v.surface_z + 0.003], np.pi / 2)
     pick = verified._plan(grasp, verified._tray_drop(), None, from_staging=True,
                           rise_to=v.surface_z + v.tray_rise, into_tray=True)
     drv.disconnect()

@@ -3,6 +3,7 @@
 Run: python benchmarks/both_arms.py --seeds 8000:8012 [--cell config/cell-both-arms.toml]
                                     [--noise] [--physics-jitter] [--method topology]
                                     [--modes left both] [--out FILE.md]
+       python benchmarks/both_arms.py --compare AFTER.md BEFORE.md
 
 For each seed one fresh pile of ``--count`` parts is picked, with the camera check, until the
 bin is empty or a stop rule of ``twin pick`` ends the run (``--cycles`` at most): once by the
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -123,6 +125,37 @@ def table(runs: list[PileRun], args: argparse.Namespace) -> str:
     return "\n".join(lines) + "\n"
 
 
+ROW = re.compile(r"\| (\d+) \| (left|both) \| \d+ \| \d+ \| [\d.]+ \| ([\d.]+|-) \|")
+
+
+def per_single_by_pile(report: Path) -> dict[tuple[int, str], float | None]:
+    """(seed, mode) -> robot s per single, from the per-pile table of a written report."""
+    out: dict[tuple[int, str], float | None] = {}
+    for line in report.read_text().splitlines():
+        m = ROW.match(line)
+        if m:
+            out[(int(m[1]), m[2])] = None if m[3] == "-" else float(m[3])
+    return out
+
+
+def compare(after: Path, before: Path) -> str:
+    """Pile by pile, robot time per single of report ``after`` against ``before`` (the same
+    seeds and modes, e.g. two releases), with a sign test."""
+    a, b = per_single_by_pile(after), per_single_by_pile(before)
+    lines = []
+    for mode in MODES:
+        keys = [k for k in sorted(a) if k[1] == mode and k in b
+                and a[k] is not None and b[k] is not None]
+        if not keys:
+            continue
+        faster = sum(a[k] < b[k] for k in keys)  # type: ignore[operator]
+        slower = sum(a[k] > b[k] for k in keys)  # type: ignore[operator]
+        lines.append(f"{mode}: {after.name} faster on {faster}, slower on {slower} of "
+                     f"{len(keys)} piles than {before.name} (two-sided sign test p = "
+                     f"{sign_test(faster, slower):.3f})")
+    return "\n".join(lines) or "no pile in common"
+
+
 def seed_range(text: str) -> range:
     """``A:B`` (B excluded) or one seed."""
     a, sep, b = text.partition(":")
@@ -144,7 +177,12 @@ def main() -> None:
     p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
     p.add_argument("--logs", type=Path, default=None, help="recordings (default: a temp dir)")
     p.add_argument("--out", type=Path, default=None, help="write the report here too")
+    p.add_argument("--compare", type=Path, nargs=2, metavar=("AFTER.md", "BEFORE.md"),
+                   help="only pair two written reports pile by pile (sign test); no runs")
     args = p.parse_args()
+    if args.compare:
+        print(compare(*args.compare))
+        return
     runs: list[PileRun] = []
     with tempfile.TemporaryDirectory(prefix="both-arms-") as tmp:
         logs = args.logs or Path(tmp)

@@ -56,3 +56,20 @@ def test_a_run_that_stops_with_parts_it_cannot_pick_counts_an_operator_stop():
     assert "needs an operator" in stuck.stop_reason
     done = run_picks(_Scripted(["success"]), 1)
     assert not done.stopped_for_operator and done.operator_stops == 0
+
+
+def test_two_arms_count_one_operator_visit_per_stop_and_none_for_an_emptied_bin():
+    """Both arms: the left arm stops for parts it cannot pick while the right one faults: one
+    visit, counted by the fault; the left stops so but the right empties the bin: none."""
+    from twin.cell.both_arms import SharedRun, merge_summaries
+
+    stuck = RunSummary(results=(_cycle(0, "unreachable", None),), stop_reason="3 failed",
+                       stopped_for_operator=True)
+    fault = RunSummary(results=(_cycle(1, "fault", None),), stop_reason="fault in cycle 1")
+    emptied = RunSummary(results=(_cycle(1, "success", None),), stop_reason="bin empty")
+    both = merge_summaries({"larm": stuck, "rarm": fault}, 20.0, SharedRun(max_cycles=20))
+    assert both.operator_stops == 1 and not both.stopped_for_operator
+    done = merge_summaries({"larm": stuck, "rarm": emptied}, 20.0, SharedRun(max_cycles=20))
+    assert done.operator_stops == 0
+    alone = merge_summaries({"larm": stuck, "rarm": stuck}, 20.0, SharedRun(max_cycles=20))
+    assert alone.operator_stops == 1

@@ -290,8 +290,10 @@ def merge_summaries(summaries: dict[str, RunSummary], makespan: float, shared: S
     else:
         reason = "; ".join(f"{arm}: {s.stop_reason}" for arm, s in sorted(summaries.items()))
     # one arm may stop for parts it cannot pick that the other then picks: an operator is
-    # needed only when neither emptied the bin
+    # needed only when neither emptied the bin, and a fault already counts the visit
     emptied = any(s.stop_reason == "bin empty" for s in summaries.values())
-    waiting = not emptied and any(s.stopped_for_operator for s in summaries.values())
+    faulted = any(r.outcome == "fault" for r in results)
+    waiting = not (emptied or faulted) and any(s.stopped_for_operator
+                                               for s in summaries.values())
     return RunSummary(results=tuple(results), stop_reason=reason, makespan_s=makespan,
                       stopped_for_operator=waiting)

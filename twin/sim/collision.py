@@ -20,8 +20,8 @@ like one that hits a wall. A release into the tray stops higher (``CycleConfig``
 The fingers are checked as they are in each phase: open (the gripper's full opening) in the
 phases that run with the hand open (``OPEN_HAND_PHASES``), closed in the others (a held part
 keeps them at most that open, so closed is the narrower, hopeful case). The checker's copy once
-had them closed in every phase, and a staging pick's approach that put an open finger on the
-tray's wall passed the check and then blocked the arm: a tracking fault, an operator stop.
+had them closed in every phase: a grasp whose open finger comes down on the tray's wall
+passed the check (a soak's tracking fault next to the tray was most likely one).
 """
 
 from __future__ import annotations

@@ -234,8 +234,7 @@ class VerifiedCycle:
         leaned, one lean at a time (``RecoveryConfig.spot_leans`` from the staging spot,
         ``bin_leans`` from the bin), so a lean never displaces a top-down grasp that plans.
         When none plans with the torso held straight (both arms at work), and the cell can
-        widen the reach
-        (``CellOps.reach_further``), they are all tried again with the torso."""
+        widen the reach (``CellOps.reach_further``), they are all tried again with the torso."""
         chosen = self._first_plan(grasps, drop, lower, exclude, from_staging, rise_to, into_tray)
         ops = self.ops
         if (chosen is None and from_staging and not ops.cfg.use_torso

@@ -141,15 +141,16 @@ def per_single_by_pile(report: Path) -> dict[tuple[int, str], float | None]:
 def compare(after: Path, before: Path) -> str:
     """Pile by pile, robot time per single of report ``after`` against ``before`` (the same
     seeds and modes, e.g. two releases), with a sign test."""
-    a, b = per_single_by_pile(after), per_single_by_pile(before)
+    # piles without a single (no time per single) pair with nothing
+    a = {k: v for k, v in per_single_by_pile(after).items() if v is not None}
+    b = {k: v for k, v in per_single_by_pile(before).items() if v is not None}
     lines = []
     for mode in MODES:
-        keys = [k for k in sorted(a) if k[1] == mode and k in b
-                and a[k] is not None and b[k] is not None]
+        keys = [k for k in sorted(a) if k[1] == mode and k in b]
         if not keys:
             continue
-        faster = sum(a[k] < b[k] for k in keys)  # type: ignore[operator]
-        slower = sum(a[k] > b[k] for k in keys)  # type: ignore[operator]
+        faster = sum(a[k] < b[k] for k in keys)
+        slower = sum(a[k] > b[k] for k in keys)
         lines.append(f"{mode}: {after.name} faster on {faster}, slower on {slower} of "
                      f"{len(keys)} piles than {before.name} (two-sided sign test p = "
                      f"{sign_test(faster, slower):.3f})")

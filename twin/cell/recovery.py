@@ -42,6 +42,8 @@ ActionKind = Literal["plan", "lay_down", "clear", "repick", "finish"]
 ObservationKind = Literal["checked", "weighed", "delivered", "no_grasp", "unreachable",
                           "chosen"]
 CANNOT_CLEAR = "the staging spot cannot be cleared: the cell needs an operator"
+# top-down first, then 15 and 30 deg either way about the closing direction
+LEANS = (0.0, math.radians(15), -math.radians(15), math.radians(30), -math.radians(30))
 DELIVERED_BY_LOAD = "one part weighed and delivered, no lay-down"
 """How the reason of a cycle delivered on the wrist load alone begins (reports count them)."""
 
@@ -90,10 +92,8 @@ class RecoveryConfig:
     return_clearance: float = 0.10
     repick_attempts: int = 3
     spot_candidates: int = 10
-    spot_leans: tuple[float, ...] = (0.0, math.radians(15), -math.radians(15),
-                                     math.radians(30), -math.radians(30))
-    bin_leans: tuple[float, ...] = (0.0, math.radians(15), -math.radians(15),
-                                    math.radians(30), -math.radians(30))
+    spot_leans: tuple[float, ...] = LEANS
+    bin_leans: tuple[float, ...] = LEANS
     hang_shakes: int = 2
     hang_roll: float = 0.5
     clump_shakes: int = 0  # off: in the twin it did not pay (docs/verify.md 3b)

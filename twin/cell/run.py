@@ -34,6 +34,8 @@ log = logging.getLogger(__name__)
 PICK_OUTCOMES = ("success", "success_after_retry", "multi_pick", "multi_delivered",
                  "returned_to_bin", "empty_grasp")
 SINGLE_OUTCOMES = ("success", "success_after_retry")
+# cycles that count against the success rate: every pick, and every fault (an operator stop)
+ATTEMPT_OUTCOMES = (*PICK_OUTCOMES, "fault")
 
 
 def delivered_single(result: CycleResult) -> bool:
@@ -42,9 +44,6 @@ def delivered_single(result: CycleResult) -> bool:
     or bounced out of the tray after a single's verdict is no delivery (on a real cell, with no
     oracle, the verdict is all there is)."""
     return result.outcome in SINGLE_OUTCOMES and result.delivered in (None, 1)
-
-# cycles that count against the success rate: every pick, and every fault (an operator stop)
-ATTEMPT_OUTCOMES = (*PICK_OUTCOMES, "fault")
 
 
 @dataclass(frozen=True, slots=True)

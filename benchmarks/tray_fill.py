@@ -83,7 +83,8 @@ def run_trial(seed: int, parts: int, height: float | None = None) -> list[dict[s
         move_to(driver, observe_pose_full())
         cycle = twin_cycle(world, driver, "graspability", ARM, verify=True)
         if height is not None:
-            cycle.ops.cfg = replace(cycle.ops.cfg, tray_release_height=height)
+            cycle.ops.cfg = replace(cycle.ops.cfg, tray_release_height=height,
+                                    tray_release_lowest=None)
         n = 0
         for i in range(parts):
             fill = int(world.parts_in_tray(ARM)[played].sum()) if played else 0

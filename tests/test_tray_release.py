@@ -84,7 +84,8 @@ def test_the_collision_check_keeps_the_hand_out_of_the_trays_contents(cell):
     assert world.layout.trays[ARM] == tray  # the live cell is untouched
     grasp = top_down_grasp_pose(np.array([0.53, 0.06, tray.floor_z + 0.03]), 0.3)
     q_home = observe_pose(ARM)
-    deep = CellOps(ops.driver, ops.judge, dataclasses.replace(ops.cfg, tray_release_height=0.03),
+    deep = CellOps(ops.driver, ops.judge, dataclasses.replace(ops.cfg, tray_release_height=0.03,
+                                                          tray_release_lowest=None),
                    ops.home, ops.drop)
     pick = deep.into_tray(deep.plan_bin_pick(q_home, grasp, ops.drop), q_home)
     problem = CellCollisionChecker(world).check(pick)
@@ -136,7 +137,8 @@ def test_an_isolated_part_is_released_low_in_the_tray_and_stays_there(verify):
     # (a verified pick first lays the part on the staging spot, away from the tray)
     in_tray = [p for p in log.at if np.abs(p[:2] - tray.center_xy).max() < 0.01]
     assert len(in_tray) == 1, log.at
-    assert in_tray[0][2] == pytest.approx(tray.floor_z + cfg.tray_release_height, abs=3e-3)
+    # the camera saw the tray empty: the hand opens at the lowest release height
+    assert in_tray[0][2] == pytest.approx(tray.floor_z + cfg.tray_release_lowest, abs=3e-3)
 
 
 def test_the_collision_check_opens_the_fingers_where_the_hand_is_open(cell):

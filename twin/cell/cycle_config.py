@@ -32,14 +32,22 @@ class CycleConfig:
         lift_height: straight lift after closing [m] (the lift judge judges at its top).
         rim_clearance: TCP clearance over the bin rim [m].
         transfer_height: world z [m] the hand rises to before moving to the tray.
-        tray_release_height: TCP height above the output tray's floor [m] where the hand
-            opens: the transfer ends over the tray, clear of its walls, and a straight line
-            lowers the hand to here (the TCP is the fingertips). Released from 0.22 m, 21 of
-            60 parts bounced out of the tray (benchmarks/tray_drop.py). Lower, at 0.05 m, a
-            hanging part touches the floor of an empty tray first, but the fingers then push
-            into the parts already delivered: in a 10-part `twin pick` run two parts were
-            pushed out and delivered twice, so the release stays at 0.10 m until the tray's
-            fill is known (about one part per 50 verified soak cycles still bounces out).
+        tray_release_height: the highest TCP height above the output tray's floor [m] where
+            the hand opens: the transfer ends over the tray, clear of its walls, and a
+            straight line lowers the hand to the release height (the TCP is the fingertips).
+            Released from 0.22 m, 21 of 60 parts bounced out of the tray
+            (benchmarks/tray_drop.py). The hand opens here when ``tray_release_lowest`` is
+            None or the camera did not see the tray's contents.
+        tray_release_lowest: the lowest release height [m] over the tray's floor; between it
+            and ``tray_release_height`` the hand opens ``tray_fill_clearance`` over the top of
+            the parts already in the tray, as the last frame showed them
+            (``planner.verify.tray_contents``). From 0.10 m over an empty tray about one
+            ring in 300 verified soak cycles bounced out (3 of 1 000 at seed 83000, one onto
+            the floor); lower, with no fill known, the fingers pushed into the parts already
+            delivered (in a 10-part `twin pick` run at 0.05 m, two were pushed out and
+            delivered twice). None: always ``tray_release_height``.
+        tray_fill_clearance: the fingertips' height over the tray contents' top at the
+            release [m].
         release_rise: straight rise of the open hand after a release into the tray [m]
             before the joint move home; 0 (default) = none: the move home (the observe pose
             is above the tray) starts upwards and clears the walls (the collision check
@@ -67,6 +75,8 @@ class CycleConfig:
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
     tray_release_height: float = 0.10
+    tray_release_lowest: float | None = 0.06
+    tray_fill_clearance: float = 0.03
     release_rise: float = 0.0
     lines: LineSpeeds = field(default_factory=LineSpeeds)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
@@ -85,6 +95,12 @@ class CycleConfig:
         if not (self.tray_release_height > 0 and self.release_rise >= 0):
             raise ValueError("tray_release_height must be > 0 m and release_rise >= 0 m, got "
                              f"{self.tray_release_height} and {self.release_rise}")
+        lowest = self.tray_release_lowest
+        if lowest is not None and not 0 < lowest <= self.tray_release_height:
+            raise ValueError(f"tray_release_lowest must be in (0, tray_release_height = "
+                             f"{self.tray_release_height}] m, got {lowest}")
+        if not self.tray_fill_clearance >= 0:
+            raise ValueError(f"tray_fill_clearance must be >= 0 m, got {self.tray_fill_clearance}")
 
     @property
     def rim_z(self) -> float:

@@ -30,6 +30,7 @@ from planner.types import DepthFrame, Transform
 from planner.verify.laydown import load_lever_arm
 from planner.verify.load import LoadReading, judge_load, payload_kg
 from planner.verify.mass_book import PartMassBook
+from planner.verify.tray_contents import TrayFill, release_height, tray_fill
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.hanging import (
     TILT_MATCH,
@@ -167,6 +168,9 @@ class CellOps:
         # the open hand's reading where shake_off last found it empty (None until then): a
         # second tare, so that one stroke's disturbed tare cannot stop the cell
         self.last_empty: EmptyHand | None = None
+        # the output tray's contents in the last frame captured (None: not seen, or the
+        # release height does not follow them)
+        self.tray_seen: TrayFill | None = None
 
     # ---- telling the observers ----------------------------------------------------------
     def event(self, text: str) -> None:
@@ -190,6 +194,12 @@ class CellOps:
     def capture(self, *, show: bool = False) -> DepthFrame:
         """A depth frame of the bin camera; ``show`` also gives it to the observers."""
         frame = self.driver.capture()
+        if self.cfg.tray_release_lowest is not None:
+            self.tray_seen = tray_fill(frame, self.cfg.layout.trays[self.cfg.arm])
+            seen = self.tray_seen
+            self.event("output tray: not seen, release high" if seen is None else
+                       f"output tray: contents' top {seen.top * 1e3:.0f} mm ({seen.seen:.0%} "
+                       f"seen), release {self.release_height() * 1e3:.0f} mm over its floor")
         if show:
             for o in self.observers:
                 o.on_frame(frame)
@@ -226,11 +236,21 @@ class CellOps:
                          speed_scale=c.speed_scale, transfer_height=c.transfer_height,
                          lines=c.lines, use_torso=c.use_torso)
 
+    def release_height(self) -> float:
+        """TCP height above the output tray's floor [m] where the hand opens: over the tray's
+        contents as last seen (``CycleConfig.tray_release_lowest``), else
+        ``cfg.tray_release_height``."""
+        c = self.cfg
+        if c.tray_release_lowest is None:
+            return c.tray_release_height
+        return release_height(self.tray_seen, clearance=c.tray_fill_clearance,
+                              lowest=c.tray_release_lowest, highest=c.tray_release_height)
+
     def tray_lowering(self, drop: Transform) -> float:
-        """The straight lowering [m] from ``drop`` (a TCP pose over the output tray) to
-        ``cfg.tray_release_height`` above the tray's floor; 0 when ``drop`` is not above it."""
+        """The straight lowering [m] from ``drop`` (a TCP pose over the output tray) to the
+        release height above the tray's floor; 0 when ``drop`` is not above it."""
         floor = self.cfg.layout.trays[self.cfg.arm].floor_z
-        return max(0.0, float(drop[2, 3]) - floor - self.cfg.tray_release_height)
+        return max(0.0, float(drop[2, 3]) - floor - self.release_height())
 
     def into_tray(self, pick: PickPlan, q_home: npt.NDArray[np.float64]) -> PickPlan:
         """``pick`` (its transfer ending over the output tray) lowered into the tray before

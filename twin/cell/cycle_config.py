@@ -41,9 +41,9 @@ class CycleConfig:
         tray_release_lowest: the lowest release height [m] over the tray's floor; between it
             and ``tray_release_height`` the hand opens ``tray_fill_clearance`` over the top of
             the parts already in the tray, as the last frame showed them
-            (``planner.verify.tray_contents``). From 0.10 m over an empty tray about one
-            ring in 300 verified soak cycles bounced out (3 of 1 000 at seed 83000, one onto
-            the floor); lower, with no fill known, the fingers pushed into the parts already
+            (``planner.verify.tray_contents``). From 0.10 m over the floor, rings delivered
+            by load bounced out in 1 and 3 of two 1 000-cycle verified soaks (seeds 79000,
+            83000; one onto the floor); lower, with no fill known, the fingers pushed into the parts already
             delivered (in a 10-part `twin pick` run at 0.05 m, two were pushed out and
             delivered twice). None: always ``tray_release_height``.
         tray_fill_clearance: the fingertips' height over the tray contents' top at the

@@ -90,6 +90,23 @@ def test_an_unseen_tray_releases_high(filled):
     assert tray_fill(dataclasses.replace(frame, world_T_cam=None), tray) is None
 
 
+@pytest.mark.parametrize("bad", ["size", "nan", "pose"])
+def test_a_bad_frame_leaves_the_fill_unknown_and_never_raises(filled, bad):
+    """A frame of the wrong size, NaN depth or a broken pose: the fill is unknown (the hand
+    opens high), and the camera check that follows is what refuses the frame."""
+    world, _, frame = filled
+    tray = world.layout.trays[ARM]
+    if bad == "size":
+        frame = dataclasses.replace(frame, depth=frame.depth[:, :-2])
+    elif bad == "nan":
+        frame = dataclasses.replace(frame, depth=np.full_like(frame.depth, np.nan))
+    else:
+        pose = np.array(frame.world_T_cam, dtype=np.float64)
+        pose[0, 3] = np.nan
+        frame = dataclasses.replace(frame, world_T_cam=pose)
+    assert tray_fill(frame, tray) is None
+
+
 def test_the_cell_releases_over_the_heap_it_saw(filled):
     """``CellOps`` measures the tray in every capture and lowers the hand to
     ``tray_fill_clearance`` over what it saw; a cell configured without it keeps the fixed

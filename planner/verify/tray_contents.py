@@ -48,16 +48,19 @@ class TrayFill:
 
 def tray_fill(frame: DepthFrame, tray: Container) -> TrayFill | None:
     """The contents of ``tray`` in ``frame``; None when less than ``MIN_SEEN`` of its floor
-    is seen (the arm over it, invalid depth) or the frame has no pose.
+    is seen (the arm over it, invalid depth), or the frame has no pose or does not match its
+    intrinsics (a bad frame: the camera check that follows refuses it, not this).
 
     Args:
         frame: depth frame (H, W) [m] (0 = invalid) with intrinsics and world_T_cam.
         tray: the output tray (world frame, [m]).
     """
     k, pose = frame.intrinsics, frame.world_T_cam
-    if k is None or pose is None:
+    if k is None or pose is None or frame.depth.shape != (k.height, k.width):
         return None
     world_T_cam = np.asarray(pose, dtype=np.float64)
+    if not np.all(np.isfinite(world_T_cam)):
+        return None
     (cx, cy), (hx, hy) = tray.center_xy, tray.inner_half
     hx, hy = hx - WALL_MARGIN, hy - WALL_MARGIN
     floor = tray.floor_z
@@ -72,7 +75,8 @@ def tray_fill(frame: DepthFrame, tray: Container) -> TrayFill | None:
     u1, v1 = min(int(np.ceil(u.max())) + 1, k.width), min(int(np.ceil(v.max())) + 1, k.height)
     if u1 <= u0 or v1 <= v0:
         return None
-    z = frame.depth[v0:v1, u0:u1].astype(np.float64)
+    z = np.nan_to_num(frame.depth[v0:v1, u0:u1].astype(np.float64), nan=0.0, posinf=0.0,
+                      neginf=0.0)
     uu, vv = np.meshgrid(np.arange(u0, u1), np.arange(v0, v1))
     pts = np.stack([(uu - k.cx) / k.fx * z, (vv - k.cy) / k.fy * z, z], axis=-1)
     world = pts @ world_T_cam[:3, :3].T + world_T_cam[:3, 3]

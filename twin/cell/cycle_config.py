@@ -43,9 +43,9 @@ class CycleConfig:
             the parts already in the tray, as the last frame showed them
             (``planner.verify.tray_contents``). From 0.10 m over the floor, rings delivered
             by load bounced out in 1 and 3 of two 1 000-cycle verified soaks (seeds 79000,
-            83000; one onto the floor); lower, with no fill known, the fingers pushed into the parts already
-            delivered (in a 10-part `twin pick` run at 0.05 m, two were pushed out and
-            delivered twice). None: always ``tray_release_height``.
+            83000; one onto the floor); lower, with no fill known, the fingers pushed into
+            the parts already delivered (in a 10-part `twin pick` run at 0.05 m, two were
+            pushed out and delivered twice). None: always ``tray_release_height``.
         tray_fill_clearance: the fingertips' height over the tray contents' top at the
             release [m].
         release_rise: straight rise of the open hand after a release into the tray [m]

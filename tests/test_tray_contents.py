@@ -108,11 +108,12 @@ def test_a_bad_frame_leaves_the_fill_unknown_and_never_raises(filled, bad):
 
 
 def test_the_cell_releases_over_the_heap_it_saw(filled):
-    """``CellOps`` measures the tray in every capture and lowers the hand to
-    ``tray_fill_clearance`` over what it saw; a cell configured without it keeps the fixed
-    height; before any capture the release is high."""
+    """With ``tray_release_lowest`` set, ``CellOps`` measures the tray in every capture and
+    lowers the hand to ``tray_fill_clearance`` over what it saw; before any capture the release
+    is high; the shipped default (off) keeps the fixed height and measures nothing."""
     world, driver, _ = filled
-    cfg = CycleConfig(method="graspability", staging=staging_config(ARM))
+    cfg = CycleConfig(method="graspability", staging=staging_config(ARM),
+                      tray_release_lowest=0.06)
     ops = CellOps(driver, OracleJudge(world), cfg, observe_pose(ARM), drop_pose(ARM))
     assert ops.release_height() == cfg.tray_release_height  # nothing seen yet
     ops.capture()
@@ -122,6 +123,7 @@ def test_the_cell_releases_over_the_heap_it_saw(filled):
     assert ops.release_height() == pytest.approx(expected)
     floor = cfg.layout.trays[ARM].floor_z
     assert ops.tray_lowering(ops.drop) == pytest.approx(ops.drop[2, 3] - floor - expected)
+    assert CycleConfig().tray_release_lowest is None  # shipped off
     fixed = CellOps(driver, OracleJudge(world), dataclasses.replace(cfg, tray_release_lowest=None),
                     observe_pose(ARM), drop_pose(ARM))
     fixed.capture()

@@ -137,8 +137,9 @@ def test_an_isolated_part_is_released_low_in_the_tray_and_stays_there(verify):
     # (a verified pick first lays the part on the staging spot, away from the tray)
     in_tray = [p for p in log.at if np.abs(p[:2] - tray.center_xy).max() < 0.01]
     assert len(in_tray) == 1, log.at
-    # the camera saw the tray empty: the hand opens at the lowest release height
-    assert in_tray[0][2] == pytest.approx(tray.floor_z + cfg.tray_release_lowest, abs=3e-3)
+    # the shipped cell opens at the fixed height (the release over the tray's contents is off)
+    assert cfg.tray_release_lowest is None
+    assert in_tray[0][2] == pytest.approx(tray.floor_z + cfg.tray_release_height, abs=3e-3)
 
 
 def test_the_collision_check_opens_the_fingers_where_the_hand_is_open(cell):

@@ -38,14 +38,17 @@ class CycleConfig:
             Released from 0.22 m, 21 of 60 parts bounced out of the tray
             (benchmarks/tray_drop.py). The hand opens here when ``tray_release_lowest`` is
             None or the camera did not see the tray's contents.
-        tray_release_lowest: the lowest release height [m] over the tray's floor; between it
-            and ``tray_release_height`` the hand opens ``tray_fill_clearance`` over the top of
-            the parts already in the tray, as the last frame showed them
-            (``planner.verify.tray_contents``). From 0.10 m over the floor, rings delivered
-            by load bounced out in 1 and 3 of two 1 000-cycle verified soaks (seeds 79000,
-            83000; one onto the floor); lower, with no fill known, the fingers pushed into
-            the parts already delivered (in a 10-part `twin pick` run at 0.05 m, two were
-            pushed out and delivered twice). None: always ``tray_release_height``.
+        tray_release_lowest: the lowest release height [m] over the tray's floor, or None
+            (default): always ``tray_release_height``. Set, the hand opens
+            ``tray_fill_clearance`` over the top of the parts already in the tray as the last
+            frame showed them (``planner.verify.tray_contents``), between this and
+            ``tray_release_height``. Measured at 0.06 and shipped off (README, "The unattended
+            cell, this release"): in two one-arm soaks it kept most rings that bounced out
+            from 0.10 m (3 parts lost in 2 000 cycles against 5), but with both arms 12 parts
+            were lost on 12 noisy piles against 4: a part re-picked across its curls hangs
+            wide, and lowered deep it swings over the tray's wall. Lower with no fill known,
+            the fingers pushed into the parts already delivered (a 10-part `twin pick` run
+            at 0.05 m pushed two out).
         tray_fill_clearance: the fingertips' height over the tray contents' top at the
             release [m].
         release_rise: straight rise of the open hand after a release into the tray [m]
@@ -75,7 +78,7 @@ class CycleConfig:
     rim_clearance: float = 0.08
     transfer_height: float = 1.17
     tray_release_height: float = 0.10
-    tray_release_lowest: float | None = 0.06
+    tray_release_lowest: float | None = None
     tray_fill_clearance: float = 0.03
     release_rise: float = 0.0
     lines: LineSpeeds = field(default_factory=LineSpeeds)

@@ -14,9 +14,9 @@ The output trays are the exception: what they hold was delivered and must stay t
 heap of delivered parts can reach the rim. So the checker's copy of the cell has each tray
 filled solid to its rim (``TRAY_FILL_ABOVE_RIM``): a motion that would sweep a finger
 through the tray's contents (a staging pick's approach passing low over the tray) is refused
-like one that hits a wall. A release into the tray stops higher: at least 1.8 cm over the
-rim, and 3 cm over the contents' top where the camera saw it higher (``CycleConfig``'s
-``tray_release_lowest``).
+like one that hits a wall. A release into the tray stops higher (``CycleConfig``'s
+``tray_release_height``; with ``tray_release_lowest`` set, at least that, 1.8 cm over the rim
+at 0.06 m).
 
 The fingers are checked as they are in each phase: open (the gripper's full opening) in the
 phases that run with the hand open (``OPEN_HAND_PHASES``), closed in the others (a held part

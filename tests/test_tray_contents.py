@@ -36,6 +36,8 @@ def test_bad_release_settings_are_refused():
         CycleConfig(tray_release_lowest=0.0)
     with pytest.raises(ValueError, match="tray_fill_clearance"):
         CycleConfig(tray_fill_clearance=-0.01)
+    with pytest.raises(ValueError, match="tray_release_low_gap"):
+        CycleConfig(tray_release_low_gap=0.0)
     assert CycleConfig(tray_release_lowest=None).tray_release_lowest is None
 
 
@@ -115,14 +117,24 @@ def test_the_cell_releases_over_the_heap_it_saw(filled):
     cfg = CycleConfig(method="graspability", staging=staging_config(ARM),
                       tray_release_lowest=0.06)
     ops = CellOps(driver, OracleJudge(world), cfg, observe_pose(ARM), drop_pose(ARM))
-    assert ops.release_height() == cfg.tray_release_height  # nothing seen yet
+    wire, across = 0.012, 0.035  # m: fingers closed on a wire, and across a part's curls
+    assert ops.release_height(wire) == cfg.tray_release_height  # nothing seen yet
     ops.capture()
     assert ops.tray_seen is not None
     expected = ops.tray_seen.top + cfg.tray_fill_clearance
     assert cfg.tray_release_lowest < expected < cfg.tray_release_height
-    assert ops.release_height() == pytest.approx(expected)
+    assert ops.release_height(wire) == pytest.approx(expected)
+    # a wide hold, or one whose gap is not known (a re-pick plans before it closes), opens high
+    assert ops.release_height(across) == cfg.tray_release_height
+    assert ops.release_height(None) == cfg.tray_release_height
     floor = cfg.layout.trays[ARM].floor_z
-    assert ops.tray_lowering(ops.drop) == pytest.approx(ops.drop[2, 3] - floor - expected)
+    assert ops.tray_lowering(ops.drop, wire) == pytest.approx(ops.drop[2, 3] - floor - expected)
+    assert ops.tray_lowering(ops.drop) == pytest.approx(ops.drop[2, 3] - floor
+                                                        - cfg.tray_release_height)
+    every = CellOps(driver, OracleJudge(world), dataclasses.replace(cfg, tray_release_low_gap=None),
+                    observe_pose(ARM), drop_pose(ARM))
+    every.capture()
+    assert every.release_height(None) == pytest.approx(expected)
     assert CycleConfig().tray_release_lowest is None  # shipped off
     fixed = CellOps(driver, OracleJudge(world), dataclasses.replace(cfg, tray_release_lowest=None),
                     observe_pose(ARM), drop_pose(ARM))

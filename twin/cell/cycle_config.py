@@ -49,6 +49,12 @@ class CycleConfig:
             wide, and lowered deep it swings over the tray's wall. Lower with no fill known,
             the fingers pushed into the parts already delivered (a 10-part `twin pick` run
             at 0.05 m pushed two out).
+        tray_release_low_gap: with ``tray_release_lowest`` set, only a hold whose fingers
+            closed at most this far apart [m] is lowered over the tray's contents: a part held
+            by a wire (7-17 mm), carried by a delivery by load (planned after the close, so
+            the gap is known); re-picks, plain picks and wider holds open at
+            ``tray_release_height``. None: every release is lowered (the variant measured at
+            0.06 m, where parts held across their curls, 28-40 mm, swung over the wall).
         tray_fill_clearance: the fingertips' height over the tray contents' top at the
             release [m].
         release_rise: straight rise of the open hand after a release into the tray [m]
@@ -79,6 +85,7 @@ class CycleConfig:
     transfer_height: float = 1.17
     tray_release_height: float = 0.10
     tray_release_lowest: float | None = None
+    tray_release_low_gap: float | None = 0.02
     tray_fill_clearance: float = 0.03
     release_rise: float = 0.0
     lines: LineSpeeds = field(default_factory=LineSpeeds)
@@ -102,6 +109,9 @@ class CycleConfig:
         if lowest is not None and not 0 < lowest <= self.tray_release_height:
             raise ValueError(f"tray_release_lowest must be in (0, tray_release_height = "
                              f"{self.tray_release_height}] m, got {lowest}")
+        if self.tray_release_low_gap is not None and not self.tray_release_low_gap > 0:
+            raise ValueError(f"tray_release_low_gap must be > 0 m or None, got "
+                             f"{self.tray_release_low_gap}")
         if not self.tray_fill_clearance >= 0:
             raise ValueError(f"tray_fill_clearance must be >= 0 m, got {self.tray_fill_clearance}")
 

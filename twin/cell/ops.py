@@ -194,12 +194,14 @@ class CellOps:
     def capture(self, *, show: bool = False) -> DepthFrame:
         """A depth frame of the bin camera; ``show`` also gives it to the observers."""
         frame = self.driver.capture()
-        if self.cfg.tray_release_lowest is not None:
-            self.tray_seen = tray_fill(frame, self.cfg.layout.trays[self.cfg.arm])
-            seen = self.tray_seen
+        c = self.cfg
+        if c.tray_release_lowest is not None:
+            self.tray_seen = seen = tray_fill(frame, c.layout.trays[c.arm])
+            low = release_height(seen, clearance=c.tray_fill_clearance,
+                                 lowest=c.tray_release_lowest, highest=c.tray_release_height)
             self.event("output tray: not seen, release high" if seen is None else
                        f"output tray: contents' top {seen.top * 1e3:.0f} mm ({seen.seen:.0%} "
-                       f"seen), release {self.release_height() * 1e3:.0f} mm over its floor")
+                       f"seen), a low release {low * 1e3:.0f} mm over its floor")
         if show:
             for o in self.observers:
                 o.on_frame(frame)
@@ -236,31 +238,45 @@ class CellOps:
                          speed_scale=c.speed_scale, transfer_height=c.transfer_height,
                          lines=c.lines, use_torso=c.use_torso)
 
-    def release_height(self) -> float:
-        """TCP height above the output tray's floor [m] where the hand opens: over the tray's
-        contents as last seen (``CycleConfig.tray_release_lowest``), else
-        ``cfg.tray_release_height``."""
+    def release_height(self, held_gap: float | None = None) -> float:
+        """TCP height above the output tray's floor [m] where the hand opens.
+
+        Over the tray's contents as last seen (``CycleConfig.tray_release_lowest``) when that
+        is set and the hold allows it (``CycleConfig.tray_release_low_gap``: the fingers
+        closed ``held_gap`` [m] apart, at most that; None: the gap is not known); else
+        ``cfg.tray_release_height``.
+        """
         c = self.cfg
-        if c.tray_release_lowest is None:
+        if c.tray_release_lowest is None or not self.low_release_allowed(held_gap):
             return c.tray_release_height
         return release_height(self.tray_seen, clearance=c.tray_fill_clearance,
                               lowest=c.tray_release_lowest, highest=c.tray_release_height)
 
-    def tray_lowering(self, drop: Transform) -> float:
-        """The straight lowering [m] from ``drop`` (a TCP pose over the output tray) to the
-        release height above the tray's floor; 0 when ``drop`` is not above it."""
-        floor = self.cfg.layout.trays[self.cfg.arm].floor_z
-        return max(0.0, float(drop[2, 3]) - floor - self.release_height())
+    def low_release_allowed(self, held_gap: float | None) -> bool:
+        """The hold may be lowered over the tray's contents: ``tray_release_low_gap`` is None
+        (every hold), or the fingers closed ``held_gap`` [m] apart, at most that."""
+        limit = self.cfg.tray_release_low_gap
+        return limit is None or (held_gap is not None and held_gap <= limit)
 
-    def into_tray(self, pick: PickPlan, q_home: npt.NDArray[np.float64]) -> PickPlan:
+    def tray_lowering(self, drop: Transform, held_gap: float | None = None) -> float:
+        """The straight lowering [m] from ``drop`` (a TCP pose over the output tray) to the
+        release height above the tray's floor (``release_height``); 0 when ``drop`` is not
+        above it."""
+        floor = self.cfg.layout.trays[self.cfg.arm].floor_z
+        return max(0.0, float(drop[2, 3]) - floor - self.release_height(held_gap))
+
+    def into_tray(self, pick: PickPlan, q_home: npt.NDArray[np.float64],
+                  held_gap: float | None = None) -> PickPlan:
         """``pick`` (its transfer ending over the output tray) lowered into the tray before
         the release, then a straight rise and the joint move to ``q_home`` (7,) [rad].
+        ``held_gap``: the fingers' measured gap [m] when the hold is known (a delivery by load,
+        planned after the close), else None.
 
         Raises:
             UnreachableError: a line of the place has no IK solution.
         """
         c = self.cfg
-        lower = self.tray_lowering(pick.ik["drop"].world_T_tcp)
+        lower = self.tray_lowering(pick.ik["drop"].world_T_tcp, held_gap)
         return with_place(pick, q_home, c.release_rise, self.limits, lower=lower,
                           speed_scale=c.speed_scale, lines=c.lines, use_torso=c.use_torso)
 

@@ -407,7 +407,7 @@ class VerifiedCycle:
                                  use_torso=c.use_torso)
             # lowered into the tray before it opens, then a straight rise: the part is set
             # down, not dropped, and a ring caught on a finger is not swung away
-            plan = self.ops.into_tray(plan, self.ops.home)
+            plan = self.ops.into_tray(plan, self.ops.home, gap)
             self.ops.check_motion(plan)
         except (UnreachableError, PlanningError) as e:
             self.ops.event(f"load says one part, but the tray is out of reach ({e}): lay down")

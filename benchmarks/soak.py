@@ -69,6 +69,14 @@ from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E4
 from twin.sim.world import TwinWorld  # noqa: E402
 
 
+def repour_needed(outcome: str, failures: int, in_bin: int) -> bool:
+    """The "operator" repours after a cycle with ``outcome``: a fault, a ``no_grasp``, an
+    empty bin (``in_bin`` parts left), or ``failures`` failed cycles in a row (MAX_FAILURES,
+    where ``twin pick`` stops)."""
+    stuck = failures >= MAX_FAILURES and outcome != "no_grasp"
+    return outcome in ("no_grasp", "fault") or in_bin == 0 or stuck
+
+
 def rss_mib() -> float:
     """Resident set size of this process [MiB] (Linux /proc; 0 elsewhere)."""
     try:
@@ -371,7 +379,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
                     rrd.unlink()
             in_bin = int(world.parts_in_bin().sum())
             stuck = failures >= MAX_FAILURES and r.outcome != "no_grasp"
-            if (r.outcome in ("no_grasp", "fault") or in_bin == 0 or stuck) and i < cycles - 1:
+            if repour_needed(r.outcome, failures, in_bin) and i < cycles - 1:
                 fig.operator_repours += int(stuck and r.outcome != "fault" and in_bin > 0)
                 fig.no_grasp_stops += int(r.outcome == "no_grasp" and in_bin > 0)
                 failures = 0

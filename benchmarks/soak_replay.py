@@ -29,7 +29,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from soak import MAX_FAILURES  # noqa: E402
+from soak import repour_needed  # noqa: E402
 
 from twin.cell.cycle import PickCycle  # noqa: E402
 from twin.cell.outcome import CycleResult  # noqa: E402
@@ -88,9 +88,7 @@ def replay(seed: int, method: str, targets: list[int], base: dict[str, object],
                 print("\n".join(lines[-2:]), flush=True)
             escaped |= new
             failures = 0 if r.outcome in SINGLE_OUTCOMES else failures + 1
-            in_bin = int(world.parts_in_bin().sum())
-            stuck = failures >= MAX_FAILURES and r.outcome != "no_grasp"
-            if r.outcome in ("no_grasp", "fault") or in_bin == 0 or stuck:
+            if repour_needed(r.outcome, failures, int(world.parts_in_bin().sum())):
                 failures = 0
                 world.reset(observe_pose_full())
                 make_pile(world, PileConfig(kind=kind, count=count, seed=seed + i + 1))

@@ -4,7 +4,7 @@ import numpy as np
 
 from planner.errors import UnreachableError
 from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
-from planner.verify.free_spot import free_spot, free_spots
+from planner.verify.free_spot import free_spots
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.joints import arm_q7
 from twin.cell.ops import CellOps
@@ -27,7 +27,6 @@ def test_the_cells_come_emptiest_first_and_a_part_raises_its_cell():
     spots = free_spots(frame, bin_.center_xy, bin_.inner_half)
     assert spots.shape[1] == 3 and len(spots) > 20
     assert np.all(np.diff(spots[:, 2]) >= 0)  # the lowest top first
-    np.testing.assert_allclose(free_spot(frame, bin_.center_xy, bin_.inner_half), spots[0])
     assert np.all(np.abs(spots[:, :2] - bin_.center_xy) <= np.asarray(bin_.inner_half) - 0.06)
     under = np.argmin(np.linalg.norm(spots[:, :2] - bin_.center_xy, axis=1))
     assert spots[under, 2] > spots[0, 2] + 0.005  # the part's cell stands out of the floor

@@ -13,13 +13,6 @@ import numpy.typing as npt
 from planner.types import DepthFrame
 
 
-def free_spot(frame: DepthFrame, bin_xy: tuple[float, float], bin_half: tuple[float, float],
-              wall_margin: float = 0.06, cell: float = 0.05) -> npt.NDArray[np.float64]:
-    """World point above the emptiest cell of the bin: (x, y, top z of that cell) [m]
-    (the first of ``free_spots``; the arguments, the errors and the rest are theirs)."""
-    return np.asarray(free_spots(frame, bin_xy, bin_half, wall_margin, cell)[0], dtype=np.float64)
-
-
 def free_spots(frame: DepthFrame, bin_xy: tuple[float, float], bin_half: tuple[float, float],
                wall_margin: float = 0.06, cell: float = 0.05) -> npt.NDArray[np.float64]:
     """World points above the bin's grid cells, the emptiest first: (K, 3) x, y and top z of
@@ -41,7 +34,7 @@ def free_spots(frame: DepthFrame, bin_xy: tuple[float, float], bin_half: tuple[f
         ValueError: the frame has no intrinsics or camera pose, or no valid depth in the bin.
     """
     if frame.intrinsics is None or frame.world_T_cam is None:
-        raise ValueError("free_spot needs a frame with intrinsics and world_T_cam")
+        raise ValueError("free_spots needs a frame with intrinsics and world_T_cam")
     k = frame.intrinsics
     pose = np.asarray(frame.world_T_cam, dtype=np.float64)
     vv, uu = np.nonzero(frame.depth > 0)

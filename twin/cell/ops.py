@@ -197,11 +197,10 @@ class CellOps:
         c = self.cfg
         if c.tray_release_lowest is not None:
             self.tray_seen = seen = tray_fill(frame, c.layout.trays[c.arm])
-            low = release_height(seen, clearance=c.tray_fill_clearance,
-                                 lowest=c.tray_release_lowest, highest=c.tray_release_height)
             self.event("output tray: not seen, release high" if seen is None else
                        f"output tray: contents' top {seen.top * 1e3:.0f} mm ({seen.seen:.0%} "
-                       f"seen), a low release {low * 1e3:.0f} mm over its floor")
+                       f"seen), a low release {self._low_release(c.tray_release_lowest) * 1e3:.0f}"
+                       " mm over its floor")
         if show:
             for o in self.observers:
                 o.on_frame(frame)
@@ -249,8 +248,13 @@ class CellOps:
         c = self.cfg
         if c.tray_release_lowest is None or not self.low_release_allowed(held_gap):
             return c.tray_release_height
-        return release_height(self.tray_seen, clearance=c.tray_fill_clearance,
-                              lowest=c.tray_release_lowest, highest=c.tray_release_height)
+        return self._low_release(c.tray_release_lowest)
+
+    def _low_release(self, lowest: float) -> float:
+        """The release height over the tray's contents as last seen, at least ``lowest`` [m]."""
+        c = self.cfg
+        return release_height(self.tray_seen, clearance=c.tray_fill_clearance, lowest=lowest,
+                              highest=c.tray_release_height)
 
     def low_release_allowed(self, held_gap: float | None) -> bool:
         """The hold may be lowered over the tray's contents: ``tray_release_low_gap`` is None

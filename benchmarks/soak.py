@@ -25,6 +25,10 @@ unchecked ones are deleted unless ``--keep`` (1000 recordings would fill the dis
 * memory: RSS (``/proc/self/status`` VmRSS) sampled after every cycle; growth per 100 cycles
   is the least-squares slope after the first 10 % of cycles (warm-up: caches, the renderer);
 * cycle wall time: median, 95th percentile, maximum (repours not included);
+* throughput in robot time: every cycle's robot time (``CycleResult.sim_s``) over the cycles
+  that delivered one part (as ``twin pick``'s "robot time per part"), parts per hour, grasp
+  tries, and how many single-part cycles had no camera verdict at all (delivered by their
+  weight alone, never laid on the staging spot);
 * the share of checked recordings that verify.
 
 The figures are written to ``<out>/soak.json`` every 10 cycles, so an interrupted run still
@@ -243,6 +247,12 @@ class SoakFigures:
     cycle_s_p95: float = 0.0
     cycle_s_max: float = 0.0
     repour_s_median: float = 0.0
+    robot_s: float = 0.0  # robot time of every cycle [s] (repours take none)
+    singles: int = 0  # cycles that delivered exactly one part (success, success_after_retry)
+    singles_without_camera: int = 0  # of them: no camera verdict in the cycle (by load alone)
+    tries: int = 0  # grasp attempts, retries included
+    robot_s_per_single: float = 0.0
+    parts_per_hour: float = 0.0
     recordings_checked: int = 0
     recordings_verified: int = 0
     verify_failures: list[str] = field(default_factory=list)
@@ -275,6 +285,9 @@ def summarize(fig: SoakFigures, cycle_s: list[float], repour_s: list[float],
         fig.cycle_s_max = round(float(a.max()), 3)
     if repour_s:
         fig.repour_s_median = round(float(np.median(repour_s)), 3)
+    if fig.singles:
+        fig.robot_s_per_single = round(fig.robot_s / fig.singles, 2)
+        fig.parts_per_hour = round(3600.0 / fig.robot_s_per_single, 1)
     if rss:
         fig.rss_end_mib = round(rss[-1], 1)
         skip = len(rss) // 10
@@ -340,6 +353,11 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
         for i in range(cycles):
             r = cycle.run_once(i)
             outcomes[r.outcome] += 1
+            fig.robot_s = round(fig.robot_s + r.sim_s, 3)
+            fig.tries += r.tries
+            if r.outcome in SINGLE_OUTCOMES:
+                fig.singles += 1
+                fig.singles_without_camera += int(r.verdict is None)
             if r.outcome == "fault":
                 fig.faults.append({"cycle": i, "reason": r.reason})
             failures = 0 if r.outcome in SINGLE_OUTCOMES else failures + 1

@@ -21,6 +21,13 @@ def test_soak_few_cycles_are_clean_and_recordings_verify(tmp_path):
     assert fig.escaped_parts == 0
     assert fig.recordings_checked >= 3 and fig.recordings_verified == fig.recordings_checked
     assert fig.cycle_s_max >= fig.cycle_s_median > 0
+    # throughput in robot time: every cycle's robot time over the single-part cycles
+    assert fig.singles == fig.outcomes.get("success", 0) + fig.outcomes.get(
+        "success_after_retry", 0) > 0
+    assert fig.robot_s_per_single == pytest.approx(fig.robot_s / fig.singles, abs=0.01)
+    assert fig.parts_per_hour == pytest.approx(3600 / fig.robot_s_per_single, abs=0.1)
+    assert fig.tries >= fig.singles
+    assert fig.singles_without_camera == fig.singles  # unverified: no camera verdict
     assert fig.piles >= 2, fig.outcomes  # the bin emptied and was repoured
     assert fig.clean and saved["clean"]
     assert sorted(p.name for p in (tmp_path / "soak").glob("*.rrd")) == []  # checked, removed

@@ -74,13 +74,13 @@ def replay(seed: int, method: str, targets: list[int], base: dict[str, object],
             if i in targets:
                 snap = world.snapshot()
                 saved = {k: copy.deepcopy(getattr(cycle.ops, k)) for k in LEARNED_STATE}
-                rng = copy.deepcopy(driver._ft_rng)  # the wrist's noise: the same draws again
+                rng = driver.wrist_noise_state()  # the wrist's noise: the same draws again
                 cycle.ops.cfg = try_cfg
                 lines.append(_line("try ", i, trial, _run(cycle, world, i, escaped)))
                 world.restore(snap)
                 for k, v in saved.items():
                     setattr(cycle.ops, k, v)
-                driver._ft_rng = rng
+                driver.set_wrist_noise_state(rng)
                 cycle.ops.cfg = base_cfg
             r, new = _run(cycle, world, i, escaped)
             if i in targets:

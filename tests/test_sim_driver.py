@@ -97,3 +97,19 @@ def test_move_to_observe_pose_from_off(driver):
     with SimDriver(world) as drv:
         move_to(drv, observe_pose_full())
         assert np.abs(arm_q7(drv.read_joints(), "larm") - observe_pose("larm")).max() < 3e-3
+
+
+def test_the_wrist_noise_state_put_back_draws_the_same_noise_again(driver):
+    """A replay (benchmarks/soak_replay.py) saves and restores the wrist sensor's noise."""
+    state = driver.wrist_noise_state()
+    snap = driver.world.snapshot()
+    first = driver.measure_wrench("larm", 0.05).force
+    driver.world.restore(snap)
+    driver.set_wrist_noise_state(state)
+    again = driver.measure_wrench("larm", 0.05).force
+    assert np.array_equal(first, again)
+    driver.world.restore(snap)
+    other = driver.measure_wrench("larm", 0.05).force  # the generator moved on: new noise
+    assert not np.array_equal(first, other)
+    with pytest.raises(ValueError, match="wrist noise state"):
+        driver.set_wrist_noise_state({"bit_generator": "nonsense"})

@@ -298,3 +298,38 @@ def test_without_a_fault_the_run_goes_on() -> None:
     arm = _arm_cycles(_Cycle([("success", 9.0)]), shared)
     assert arm.run_once(0).outcome == "success"
     assert shared.stop is None and arm.ready() is None
+
+
+def test_the_small_bin_study_layout_is_in_straight_reach_of_one_hand_or_the_other() -> None:
+    """config/cell-both-arms-small-bin.toml claims no cycle need run alone for reach: each
+    point of its bin floor (4 cm grid, 2 cm in from the walls) has a top-down grasp of the
+    left or the right hand at some yaw with the torso straight; the two-arm cell's does not."""
+    from planner.errors import UnreachableError
+
+    def unreached(layout_file: Path) -> int:
+        layout = load_cell_layout(layout_file)
+        b = layout.bin
+        (cx, cy), (hx, hy) = b.center_xy, b.inner_half
+        xs = np.arange(cx - hx + 0.02, cx + hx - 0.019, 0.04)
+        ys = np.arange(cy - hy + 0.02, cy + hy - 0.019, 0.04)
+        missed = 0
+        for x in xs:
+            for y in ys:
+                missed += not any(
+                    _reaches(arm, np.array([x, y, b.floor_z + 0.02]), observe_pose(arm, layout),
+                             UnreachableError)
+                    for arm in ("larm", "rarm"))
+        return missed
+
+    assert unreached(ROOT / "config" / "cell-both-arms-small-bin.toml") == 0
+    assert unreached(BOTH_ARMS_CELL) > 0
+
+
+def _reaches(arm: str, at: np.ndarray, seed: np.ndarray, unreachable: type[Exception]) -> bool:
+    for yaw in (0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4):
+        try:
+            solve_grasp_ik(arm, top_down_grasp_pose(at, yaw), seed, use_torso=False)
+            return True
+        except unreachable:
+            pass
+    return False

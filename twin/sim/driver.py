@@ -79,22 +79,6 @@ class SimDriver:
         self._commands = np.ones(len(JOINT_NAMES), bool)
 
     # ---- lifecycle ----------------------------------------------------------------------
-
-    def wrist_noise_state(self) -> dict[str, Any]:
-        """The wrist force sensor's noise generator state (``numpy`` bit-generator state): a
-        replay that puts it back (``set_wrist_noise_state``) draws the same noise again."""
-        return copy.deepcopy(dict(self._ft_rng.bit_generator.state))
-
-    def set_wrist_noise_state(self, state: dict[str, Any]) -> None:
-        """Put back a state from ``wrist_noise_state``.
-
-        Raises:
-            ValueError: ``state`` is not a state of this driver's generator.
-        """
-        try:
-            self._ft_rng.bit_generator.state = copy.deepcopy(state)
-        except (TypeError, ValueError, KeyError) as e:
-            raise ValueError(f"not a wrist noise state of this driver: {e}") from e
     def connect(self) -> None:
         """Create the camera renderer; the world itself is always there."""
         self._camera = SimDepthCamera(self.world, self.camera_config)
@@ -253,6 +237,22 @@ class SimDriver:
     def has_wrist_sensor(self, arm: Arm) -> bool:
         """Both hands of the twin carry a wrist F/T sensor."""
         return arm in self.world.wrist_ft
+
+    def wrist_noise_state(self) -> dict[str, Any]:
+        """The wrist force sensor's noise generator state (``numpy`` bit-generator state): a
+        replay that puts it back (``set_wrist_noise_state``) draws the same noise again."""
+        return copy.deepcopy(dict(self._ft_rng.bit_generator.state))
+
+    def set_wrist_noise_state(self, state: dict[str, Any]) -> None:
+        """Put back a state from ``wrist_noise_state``.
+
+        Raises:
+            ValueError: ``state`` is not a state of this driver's generator.
+        """
+        try:
+            self._ft_rng.bit_generator.state = copy.deepcopy(state)
+        except (TypeError, ValueError, KeyError) as e:
+            raise ValueError(f"not a wrist noise state of this driver: {e}") from e
 
     def measure_wrench(self, arm: Arm, window: float) -> Wrench:
         """Hold position for ``window`` [s] of sim time and average the wrist sensor over its

@@ -1,10 +1,11 @@
 """Soak test of the twin: N consecutive pick cycles, the pile repoured whenever the bin empties.
 
 Run: python benchmarks/soak.py --cycles 1000 [--parts mixed --count 10 --method topology]
-                               [--no-verify] [--trails]
+                               [--no-verify] [--trails] [--set KEY=JSON ...]
 
 The cycle is the product's default one (as `twin pick`: the camera check at the staging spot
-unless --no-verify).
+unless --no-verify); ``--set`` changes ``CycleConfig`` fields for the whole soak (values in
+JSON, e.g. ``--set tray_release_lowest=0.06``), recorded in the figures as ``settings``.
 
 Every cycle is recorded with the product's RunRecorder (one ``cycle_XXXX.rrd`` each); every
 ``--verify-every``-th recording (and the last one) is checked with ``rerun rrd verify`` and the
@@ -39,6 +40,7 @@ recording that does not verify was seen.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -60,6 +62,7 @@ from planner.grasp.methods import METHODS  # noqa: E402
 from planner.motion.pick import PickPlan  # noqa: E402
 from planner.nextage import ArmName  # noqa: E402
 from planner.types import JointGroup, JointTrajectory  # noqa: E402
+from twin.cell.cycle_config import CycleConfig  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
 from twin.cell.recovery import Recovery  # noqa: E402
@@ -71,6 +74,22 @@ from twin.sim.driver import SimDriver  # noqa: E402
 from twin.sim.oracle import held_parts  # noqa: E402
 from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402
+
+
+def settings(pairs: list[str]) -> dict[str, object]:
+    """``KEY=JSON`` pairs -> a dict of ``CycleConfig`` fields.
+
+    Raises:
+        ValueError: a pair without ``=``, a value that is not JSON, or no such field.
+    """
+    fields = {f.name for f in dataclasses.fields(CycleConfig)}
+    out: dict[str, object] = {}
+    for p in pairs:
+        key, eq, value = p.partition("=")
+        if not eq or key not in fields:
+            raise ValueError(f"{p!r}: expected KEY=JSON with KEY a CycleConfig field")
+        out[key] = json.loads(value)
+    return out
 
 
 def repour_needed(outcome: str, failures: int, in_bin: int) -> bool:
@@ -253,6 +272,7 @@ class SoakFigures:
     tries: int = 0  # grasp attempts, retries included
     robot_s_per_single: float = 0.0
     parts_per_hour: float = 0.0
+    settings: dict[str, object] = field(default_factory=dict)  # CycleConfig fields set
     recordings_checked: int = 0
     recordings_verified: int = 0
     verify_failures: list[str] = field(default_factory=list)
@@ -300,10 +320,12 @@ def summarize(fig: SoakFigures, cycle_s: list[float], repour_s: list[float],
 def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, seed: int = 0,
              method: str = "topology", arm: ArmName = "larm", verify_every: int = 10,
              keep: bool = False, progress: bool = True, verify: bool = True,
-             trails: bool = False) -> SoakFigures:
+             trails: bool = False, cycle_settings: Mapping[str, object] | None = None
+             ) -> SoakFigures:
     """Run the soak; returns (and writes ``out/soak.json``) the figures. ``trails``: also
     write the trail of every cycle where a part escaped, the cycle faulted or it delivered
-    more than one part to ``out/trails.txt`` (``Trail``)."""
+    more than one part to ``out/trails.txt`` (``Trail``). ``cycle_settings``: ``CycleConfig``
+    fields to change (``settings``)."""
     out.mkdir(parents=True, exist_ok=True)
     kind = pile_kind(parts)
     t_start = time.perf_counter()
@@ -349,6 +371,9 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
         cycle = twin_cycle(world, driver, method, arm,
                            observers=(recorder, watch, *((trail,) if trails else ())),
                            verify=verify)
+        if cycle_settings:
+            cycle.ops.cfg = dataclasses.replace(cycle.ops.cfg, **cycle_settings)  # type: ignore[arg-type]
+            fig.settings = dict(cycle_settings)
         failures = 0
         for i in range(cycles):
             r = cycle.run_once(i)
@@ -429,13 +454,19 @@ def main() -> None:
                     help="skip the camera check at the staging spot (default: on, as twin pick)")
     ap.add_argument("--out", type=Path, default=None,
                     help="output folder (default logs/soak-<date>-<time>)")
+    ap.add_argument("--set", dest="settings", nargs="*", default=[], metavar="KEY=JSON",
+                    help="CycleConfig fields for the whole soak, e.g. tray_release_lowest=0.06")
     args = ap.parse_args()
     if args.cycles < 1 or args.verify_every < 1:
         ap.error("--cycles and --verify-every must be >= 1")
+    try:
+        cycle_settings = settings(args.settings)
+    except ValueError as e:
+        ap.error(str(e))
     out = args.out or Path("logs") / time.strftime("soak-%Y%m%d-%H%M%S")
     fig = run_soak(args.cycles, out, parts=args.parts, count=args.count, seed=args.seed,
                    method=args.method, verify_every=args.verify_every, keep=args.keep,
-                   verify=args.verify, trails=args.trails)
+                   verify=args.verify, trails=args.trails, cycle_settings=cycle_settings)
     print(json.dumps(fig.as_json(), indent=2))
     print(f"figures: {out / 'soak.json'}")
     sys.exit(0 if fig.clean else 1)

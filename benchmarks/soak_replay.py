@@ -29,7 +29,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from soak import repour_needed  # noqa: E402
+from soak import repour_needed, settings  # noqa: E402
 
 from twin.cell.cycle import PickCycle  # noqa: E402
 from twin.cell.outcome import CycleResult  # noqa: E402
@@ -45,15 +45,6 @@ ARM = "larm"
 LEARNED_STATE = ("masses", "staging_reference", "last_empty", "tray_seen")
 """What a cycle leaves in ``CellOps`` for the next ones (saved and put back around a try,
 with the twin's state and the wrist sensor's noise generator)."""
-
-
-def settings(pairs: list[str]) -> dict[str, object]:
-    """``KEY=JSON`` pairs -> a dict of ``CycleConfig`` fields."""
-    out: dict[str, object] = {}
-    for p in pairs:
-        key, _, value = p.partition("=")
-        out[key] = json.loads(value)
-    return out
 
 
 def replay(seed: int, method: str, targets: list[int], base: dict[str, object],

@@ -60,3 +60,22 @@ def test_a_trail_tells_each_step_and_where_the_parts_out_of_place_lie(tmp_path):
     assert lines[4].startswith("  lift 1.50 s") and "out of place {0: [0.1, 0.3," in lines[4]
     trail.on_cycle_start(8)
     assert trail.text(8, "fault (x)", set()).splitlines() == ["cycle 8: fault (x), escaped []"]
+
+
+def test_soak_settings_are_cycle_config_fields_in_json():
+    soak = load_benchmark("soak")
+    assert soak.settings(["tray_release_lowest=0.06", "tray_release_low_gap=null"]) == {
+        "tray_release_lowest": 0.06, "tray_release_low_gap": None}
+    for bad in (["tray_release_lowest"], ["no_such_field=1"], ["tray_release_lowest=0,06"]):
+        with pytest.raises(ValueError):
+            soak.settings(bad)
+
+
+def test_a_soak_with_settings_runs_them_and_records_them(tmp_path):
+    soak = load_benchmark("soak")
+    fig = soak.run_soak(2, tmp_path / "soak", parts="c", count=3, seed=1, method="graspability",
+                        verify=False, verify_every=2, progress=False,
+                        cycle_settings={"tray_release_height": 0.09})
+    saved = json.loads((tmp_path / "soak" / "soak.json").read_text())
+    assert saved["settings"] == fig.settings == {"tray_release_height": 0.09}
+    assert fig.cycles_run == 2

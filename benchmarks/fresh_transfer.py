@@ -38,8 +38,13 @@ from planner.grasp.patches import PatchSpec  # noqa: E402
 from planner.grasp.ranker_model import SHIPPED_MODEL, read_model  # noqa: E402
 from twin.learn.dataset import load_dataset  # noqa: E402
 from twin.learn.mlp import FitConfig, fit  # noqa: E402
-from twin.learn.ranker import Samples, model_view, selection_rates  # noqa: E402
-from twin.learn.train import roc_auc  # noqa: E402
+from twin.learn.ranker import (  # noqa: E402
+    Samples,
+    candidate_samples,
+    model_view,
+    selection_rates,
+)
+from twin.learn.train import TrainConfig, roc_auc, train_epoch  # noqa: E402
 
 
 def score(s: Samples, prob: npt.NDArray[np.float64]) -> tuple[float, float, float, float]:
@@ -91,23 +96,22 @@ def mlp_rows(train: list[Path], tests: list[Path], view: tuple[int, int], seeds:
 
 def cnn_arrays(folder: Path) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32],
                                       Samples]:
-    """(64 px patches, (G, height) features, samples for scoring) of ``folder``'s candidates."""
+    """(64 px patches, (G, height) features, samples for scoring) of ``folder``'s
+    graspability candidates, in ``candidate_samples``' order."""
     manifest, a = load_dataset(folder)
+    stored = PatchSpec.from_dict(manifest["patch"])
     keep = a["rank"] >= 0
-    patches = model_view(a["patch"][keep], PatchSpec.from_dict(manifest["patch"]), PatchSpec())
+    patches = model_view(a["patch"][keep], stored, PatchSpec())
     feats = np.stack([a["graspability"][keep], a["height"][keep]], axis=1).astype(np.float32)
-    pile = a["pile_seed"][keep].astype(np.int64)
-    s = Samples(x=np.zeros((int(keep.sum()), 1), np.float32), y=a["label"][keep].astype(float),
-                rank=a["rank"][keep].astype(np.int64), pile=pile,
-                state=pile * 1000 + a["state"][keep].astype(np.int64))
-    return patches.astype(np.float32), feats, s
+    return patches.astype(np.float32), feats, candidate_samples(a, stored)
 
 
 def cnn_row(train: list[Path], tests: list[Path], seeds: int) -> str:
-    """The row of ``--method cnn``'s network, trained as ``twin train`` trains it."""
+    """The row of ``--method cnn``'s network, trained as ``twin train`` trains it (its
+    defaults, every training pile, no validation split)."""
     import torch
 
-    from planner.grasp.learned import CnnConfig, CnnRanker, build_model
+    from planner.grasp.learned import CnnRanker, build_model
 
     parts = [cnn_arrays(f) for f in train]
     x = torch.from_numpy(np.concatenate([p[0] for p in parts]))
@@ -116,25 +120,16 @@ def cnn_row(train: list[Path], tests: list[Path], seeds: int) -> str:
     te = {t: cnn_arrays(t) for t in tests}
     values: dict[Path, list[tuple[float, float, float, float]]] = {t: [] for t in tests}
     for seed in range(seeds):
+        cfg = TrainConfig(seed=seed)
         torch.manual_seed(seed)
         gen = torch.Generator().manual_seed(seed)
-        cfg = CnnConfig()
-        model = build_model(cfg)
-        opt = torch.optim.Adam(model.parameters(), lr=1e-3, weight_decay=1e-4)
+        model = build_model(cfg.cnn)
+        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         loss_fn = torch.nn.BCEWithLogitsLoss()
-        for _ in range(20):
-            model.train()
-            perm = torch.randperm(len(y), generator=gen)
-            for b in range(0, len(y), 32):
-                idx = perm[b:b + 32]
-                turn = torch.rand(len(idx), generator=gen) < 0.5  # the same grasp, jaws swapped
-                xb = torch.where(turn[:, None, None], torch.flip(x[idx], dims=(1, 2)), x[idx])
-                loss = loss_fn(model(xb, f[idx]), y[idx])
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
+        for _ in range(cfg.epochs):
+            train_epoch(model, opt, loss_fn, x, f, y, cfg, gen)
         model.eval()
-        ranker = CnnRanker(model, cfg, PatchSpec())
+        ranker = CnnRanker(model, cfg.cnn, PatchSpec())
         for t, (p, feats, s) in te.items():
             values[t].append(score(s, ranker.predict_patches(p, feats)))
     return ("| CNN of `--method cnn`, 64 px, fitted on the training folders | "

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from drivers.errors import TrajectoryRejectedError
+from planner.errors import UnreachableError
 from planner.layout import load_cell_layout
 from planner.motion.ik import solve_grasp_ik, top_down_grasp_pose
 from planner.motion.trajectory import arm_limits, plan_segment, split_groups
@@ -304,7 +305,6 @@ def test_the_small_bin_study_layout_is_in_straight_reach_of_one_hand_or_the_othe
     """config/cell-both-arms-small-bin.toml claims no cycle need run alone for reach: each
     point of its bin floor (4 cm grid, 2 cm in from the walls) has a top-down grasp of the
     left or the right hand at some yaw with the torso straight; the two-arm cell's does not."""
-    from planner.errors import UnreachableError
 
     def unreached(layout_file: Path) -> int:
         layout = load_cell_layout(layout_file)
@@ -316,8 +316,7 @@ def test_the_small_bin_study_layout_is_in_straight_reach_of_one_hand_or_the_othe
         for x in xs:
             for y in ys:
                 missed += not any(
-                    _reaches(arm, np.array([x, y, b.floor_z + 0.02]), observe_pose(arm, layout),
-                             UnreachableError)
+                    _reaches(arm, np.array([x, y, b.floor_z + 0.02]), observe_pose(arm, layout))
                     for arm in ("larm", "rarm"))
         return missed
 
@@ -325,11 +324,12 @@ def test_the_small_bin_study_layout_is_in_straight_reach_of_one_hand_or_the_othe
     assert unreached(BOTH_ARMS_CELL) > 0
 
 
-def _reaches(arm: str, at: np.ndarray, seed: np.ndarray, unreachable: type[Exception]) -> bool:
+def _reaches(arm: str, at: np.ndarray, seed: np.ndarray) -> bool:
+    """A top-down grasp of ``arm`` at ``at`` has an IK solution at some yaw, torso straight."""
     for yaw in (0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4):
         try:
             solve_grasp_ik(arm, top_down_grasp_pose(at, yaw), seed, use_torso=False)
             return True
-        except unreachable:
+        except UnreachableError:
             pass
     return False

@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -108,6 +109,29 @@ def _accuracy(labels: np.ndarray, prob: np.ndarray) -> float | None:
     return float(np.mean((prob >= 0.5) == labels.astype(bool))) if labels.size else None
 
 
+def train_epoch(model: Any, opt: Any, loss_fn: Any, x: Any, f: Any, y: Any, cfg: TrainConfig,
+                gen: Any) -> float:
+    """One pass of Adam over (n, S, S) patches ``x``, (n, 2) features ``f`` and (n,) labels
+    ``y`` (torch tensors) in a random order drawn from ``gen``, each patch turned by 180 deg
+    at random when ``cfg.augment``; returns the summed loss. Leaves ``model`` in train mode."""
+    torch = import_torch()
+    model.train()
+    perm = torch.randperm(len(y), generator=gen)
+    total = 0.0
+    for b in range(0, len(y), cfg.batch_size):
+        idx = perm[b:b + cfg.batch_size]
+        xb = x[idx]
+        if cfg.augment:
+            turn = torch.rand(len(idx), generator=gen) < 0.5
+            xb = torch.where(turn[:, None, None], torch.flip(xb, dims=(1, 2)), xb)
+        loss = loss_fn(model(xb, f[idx]), y[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        total += float(loss.item()) * len(idx)
+    return total
+
+
 def train(data: Path, out: Path, cfg: TrainConfig = TrainConfig(),
           on_epoch: Callable[[int, dict[str, float | None]], None] | None = None) -> TrainReport:
     """Train on dataset folder ``data``, validate on held-out piles, save the model to ``out``."""
@@ -135,20 +159,7 @@ def train(data: Path, out: Path, cfg: TrainConfig = TrainConfig(),
     y = torch.from_numpy(labels[~is_val])
     history: list[dict[str, float | None]] = []
     for epoch in range(cfg.epochs):
-        model.train()
-        perm = torch.randperm(len(y), generator=gen)
-        total = 0.0
-        for b in range(0, len(y), cfg.batch_size):
-            idx = perm[b:b + cfg.batch_size]
-            xb = x[idx]
-            if cfg.augment:
-                turn = torch.rand(len(idx), generator=gen) < 0.5
-                xb = torch.where(turn[:, None, None], torch.flip(xb, dims=(1, 2)), xb)
-            loss = loss_fn(model(xb, f[idx]), y[idx])
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(idx)
+        total = train_epoch(model, opt, loss_fn, x, f, y, cfg, gen)
         model.eval()
         prob = ranker.predict_patches(a["patch"][is_val], feats[is_val])
         row = {"epoch": epoch + 1, "loss": total / max(1, len(y)),

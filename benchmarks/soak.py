@@ -92,12 +92,16 @@ def settings(pairs: list[str]) -> dict[str, object]:
     return out
 
 
+def stuck(outcome: str, failures: int) -> bool:
+    """``failures`` failed cycles in a row, the last with ``outcome``, reach MAX_FAILURES,
+    where ``twin pick`` stops (a ``no_grasp`` is a stop of its own)."""
+    return failures >= MAX_FAILURES and outcome != "no_grasp"
+
+
 def repour_needed(outcome: str, failures: int, in_bin: int) -> bool:
     """The "operator" repours after a cycle with ``outcome``: a fault, a ``no_grasp``, an
-    empty bin (``in_bin`` parts left), or ``failures`` failed cycles in a row (MAX_FAILURES,
-    where ``twin pick`` stops)."""
-    stuck = failures >= MAX_FAILURES and outcome != "no_grasp"
-    return outcome in ("no_grasp", "fault") or in_bin == 0 or stuck
+    empty bin (``in_bin`` parts left), or ``stuck``."""
+    return outcome in ("no_grasp", "fault") or in_bin == 0 or stuck(outcome, failures)
 
 
 def rss_mib() -> float:
@@ -421,9 +425,9 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
                 elif not keep:
                     rrd.unlink()
             in_bin = int(world.parts_in_bin().sum())
-            stuck = failures >= MAX_FAILURES and r.outcome != "no_grasp"
             if repour_needed(r.outcome, failures, in_bin) and i < cycles - 1:
-                fig.operator_repours += int(stuck and r.outcome != "fault" and in_bin > 0)
+                fig.operator_repours += int(stuck(r.outcome, failures) and r.outcome != "fault"
+                                            and in_bin > 0)
                 fig.no_grasp_stops += int(r.outcome == "no_grasp" and in_bin > 0)
                 failures = 0
                 repour(i + 1)

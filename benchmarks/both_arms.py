@@ -15,6 +15,11 @@ torso, and the robot time per delivered single: the makespan over the singles (o
 of its cycles). Paired per pile: the robot time per single of ``both`` against ``left``, with a
 sign test. Robot time, counts and outcomes are the same on every run of one install; wall
 time is not reported.
+
+``--carry-masses``: each mode's cell keeps the part masses it learned from one pile to the
+next (``twin pick --masses``), as a cell that runs on does; ``--warm-up SEED`` first picks one
+pile of that seed in each mode, unreported, so that the first measured pile starts with learned
+masses too. Without them every pile starts a new cell that learns the masses again.
 """
 
 from __future__ import annotations
@@ -63,7 +68,8 @@ class PileRun:
 
 def run_pile(seed: int, mode: str, args: argparse.Namespace, logs: Path) -> PileRun:
     """Pick one pile in ``mode``; its figures from the run's summary."""
-    cfg = PickRunConfig(method=args.method, preset=args.preset, arm="larm",
+    masses = logs / f"{mode}-masses.json" if args.carry_masses else None
+    cfg = PickRunConfig(masses_file=masses, method=args.method, preset=args.preset, arm="larm",
                         both_arms=mode == "both", cycles=args.cycles, logs=logs / mode,
                         parts=args.parts, count=args.count, seed=seed, noise=args.noise,
                         physics_jitter=args.physics_jitter,
@@ -87,7 +93,10 @@ def table(runs: list[PileRun], args: argparse.Namespace) -> str:
     lines = [f"# python benchmarks/both_arms.py --seeds {args.seeds} --cell {cell} --parts "
              f"{args.parts} --count {args.count} --method {args.method} --preset {args.preset}"
              f"{' --noise' if args.noise else ''}"
-             f"{' --physics-jitter' if args.physics_jitter else ''}", "",
+             f"{' --physics-jitter' if args.physics_jitter else ''}"
+             f"{' --modes ' + ' '.join(args.modes) if list(args.modes) != list(MODES) else ''}"
+             f"{' --carry-masses' if args.carry_masses else ''}"
+             f"{f' --warm-up {args.warm_up}' if args.warm_up is not None else ''}", "",
              "| mode | piles | cycles | delivered singles | robot s per single | parts/h | "
              "operator stops (cycles between) | parts lost (on the floor) | "
              "deliveries of 2+ (Wilson 95 %) | cycles alone |",
@@ -176,17 +185,29 @@ def main() -> None:
     p.add_argument("--noise", action="store_true")
     p.add_argument("--physics-jitter", action="store_true")
     p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES)
+    p.add_argument("--carry-masses", action="store_true",
+                   help="each mode's cell keeps its learned part masses from pile to pile")
+    p.add_argument("--warm-up", type=int, default=None, metavar="SEED",
+                   help="with --carry-masses: first pick one unreported pile of this seed")
     p.add_argument("--logs", type=Path, default=None, help="recordings (default: a temp dir)")
     p.add_argument("--out", type=Path, default=None, help="write the report here too")
     p.add_argument("--compare", type=Path, nargs=2, metavar=("AFTER.md", "BEFORE.md"),
                    help="only pair two written reports pile by pile (sign test); no runs")
     args = p.parse_args()
+    if args.warm_up is not None and (not args.carry_masses
+                                     or args.warm_up in seed_range(args.seeds)):
+        p.error("--warm-up needs --carry-masses and a seed outside --seeds")
     if args.compare:
         print(compare(*args.compare))
         return
     runs: list[PileRun] = []
     with tempfile.TemporaryDirectory(prefix="both-arms-") as tmp:
         logs = args.logs or Path(tmp)
+        if args.warm_up is not None:
+            for mode in args.modes:
+                r = run_pile(args.warm_up, mode, args, logs)
+                print(f"warm-up seed {args.warm_up} {mode}: {r.singles} singles in {r.cycles} "
+                      "cycles (not reported)", file=sys.stderr, flush=True)
         for seed in seed_range(args.seeds):
             for mode in args.modes:
                 runs.append(run_pile(seed, mode, args, logs))

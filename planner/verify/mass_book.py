@@ -160,3 +160,40 @@ class PartMassBook:
                          f"{1e3 * (w[1] - w[0]) / 2:.1f} g ({n} samples)" if w else
                          f"kind {k}: not learned ({n} samples)")
         return "learned part masses: " + "; ".join(parts)
+
+    def as_dict(self) -> dict[str, object]:
+        """The book as JSON-ready data: the nominal masses [kg] it was learned against and
+        each kind's samples [kg] (``from_dict`` reads it back)."""
+        return {"part_masses_kg": [float(m) for m in self.cfg.part_masses],
+                "samples_kg": {str(k): list(s) for k, s in sorted(self.samples.items())}}
+
+    def load(self, data: object) -> None:
+        """Replace the samples by those of ``data`` (``as_dict``'s form).
+
+        Raises:
+            ValueError: ``data`` is malformed, or was learned against other nominal masses
+                (another part set): the message says which, in one line.
+        """
+        if not isinstance(data, dict) or not isinstance(data.get("samples_kg"), dict):
+            raise ValueError("not a learned-masses record (no samples_kg)")
+        nominal = data.get("part_masses_kg")
+        ours = [float(m) for m in self.cfg.part_masses]
+        if (not isinstance(nominal, list) or len(nominal) != len(ours)
+                or not np.allclose(nominal, ours, rtol=1e-6, atol=0.0)):
+            raise ValueError(f"learned for part masses {_grams(nominal)}, this cell's are "
+                             f"{_grams(ours)}: another part set")
+        samples: dict[int, list[float]] = {}
+        for key, values in data["samples_kg"].items():
+            if not (str(key).isdigit() and int(key) < len(ours) and isinstance(values, list)
+                    and all(isinstance(v, (int, float)) and np.isfinite(v) and v > 0
+                            for v in values)):
+                raise ValueError(f"bad samples for kind {key!r}: {values!r}")
+            samples[int(key)] = [float(v) for v in values][-self.recent:]
+        self.samples = samples
+
+
+def _grams(masses: object) -> str:
+    """``masses`` [kg] as a short text in grams (anything else as it is)."""
+    if isinstance(masses, list) and all(isinstance(m, (int, float)) for m in masses):
+        return "(" + ", ".join(f"{1e3 * m:.1f}" for m in masses) + ") g"
+    return repr(masses)

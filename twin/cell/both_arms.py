@@ -19,9 +19,11 @@ from planner.layout import ARMS
 from planner.motion.view_zone import BinViewZone
 from planner.nextage import ArmName
 from planner.presets import preset
+from planner.verify.mass_book import PartMassBook
 from twin.cell.attempts import AttemptLog
 from twin.cell.cycle import PickCycle
 from twin.cell.driver_factories import sim_driver
+from twin.cell.mass_file import save_masses, with_saved_masses
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
 from twin.cell.outcome import CycleResult
@@ -35,7 +37,13 @@ from twin.cell.run import (
     run_picks,
 )
 from twin.cell.run_config import PickRunConfig
-from twin.cell.sim_setup import arm_cycle, finish, pour, refusal
+from twin.cell.sim_setup import (
+    arm_cycle,
+    finish,
+    masses_refusal,
+    pour,
+    refusal,
+)
 from twin.cell.telemetry import RunRecorder
 from twin.sim.camera import CameraConfig
 from twin.sim.lockstep import ArmSimDriver, BinClaim, Lockstep
@@ -217,11 +225,15 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
         refused = refusal(base.capture(), cfg, ARMS, run_dir, **extra)
         if refused is not None:
             return refused
+    refused = masses_refusal(pile, cfg, ARMS, run_dir, **extra)
+    if refused is not None:
+        return refused
     lockstep, claim = Lockstep(world, ARMS), BinClaim()
     zone = BinViewZone.of(cfg.layout)
     shared = SharedRun(cfg.cycles)
     summaries: dict[str, RunSummary] = {}
     drivers: dict[str, ArmSimDriver] = {}
+    books: dict[str, PartMassBook | None] = {}
     errors: list[BaseException] = []
     t_start = float(world.data.time)
 
@@ -239,8 +251,10 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
             attempts = ((AttemptLog(arm_dir, preset(cfg.preset), cfg.method),) if cfg.verify
                         else ())
             with driver:  # its renderer is made (and used) in this thread
-                cycle = arm_cycle(pile, driver, cfg, arm, ranker,
-                                  (recorder, *attempts, *observers), both_arms=True)
+                cycle = with_saved_masses(arm_cycle(pile, driver, cfg, arm, ranker,
+                                                    (recorder, *attempts, *observers),
+                                                    both_arms=True), cfg, arm)
+                books[arm] = cycle.ops.masses
                 cycles = ArmCycles(cycle, driver, shared)
                 summary = run_picks(cycles, cfg.cycles, cfg.max_failures, stop_when=cycles.ready)
             summaries[arm] = summary
@@ -272,6 +286,7 @@ def run_sim_both(cfg: PickRunConfig, ranker: Ranker | None = None,
             t.join()
     if errors and not isinstance(errors[0], KeyboardInterrupt):
         raise errors[0]
+    save_masses(cfg, books)
     summary = merge_summaries(summaries, float(world.data.time) - t_start, shared)
     return finish(run_dir, summary, pile, **extra, method=cfg.method, preset=cfg.preset,
                   arm_of_cycle=shared.arm_of, cycles_alone=shared.alone_cycles,

@@ -29,11 +29,13 @@ from planner.motion.pick import PickPlan
 from planner.nextage import JOINT_BY_NAME
 from planner.presets import preset
 from planner.verify.load import LoadConfig
+from planner.verify.mass_book import PartMassBook
 from twin.cell.attempts import AttemptLog
 from twin.cell.cycle import PickCycle
 from twin.cell.cycle_config import CycleConfig
 from twin.cell.driver_factories import nextage_driver
 from twin.cell.judges import WidthJudge
+from twin.cell.mass_file import read_masses, save_masses, with_saved_masses
 from twin.cell.observer import CycleObserver, CycleObserverBase
 from twin.cell.ops import Ranker
 from twin.cell.outcome import CycleResult
@@ -105,6 +107,9 @@ def _refusal(cfg: PickRunConfig) -> str | None:
         return "--driver nextage needs --host (the robot PC running rosbridge_server)"
     if not (real.camera_dir or real.camera_topic):
         return "--driver nextage needs --camera-topic TOPIC or --camera-dir DIR"
+    load = load_config(cfg)
+    if load is not None and load.learn_masses:  # a masses file of another part set
+        return read_masses(cfg.masses_file, {cfg.arm: PartMassBook(load)})
     return None
 
 
@@ -188,7 +193,9 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
             observe_pose(cfg.arm, cfg.layout), drop_pose(cfg.arm, cfg.layout),
             strategy=strategy_for(cfg.verify), ranker=ranker, motion_check=check,
             observers=(recorder, OutcomeLog(), *attempts, *observers))
-        summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
+        summary = run_picks(with_saved_masses(cycle, cfg, cfg.arm), cfg.cycles,
+                            cfg.max_failures)
+        save_masses(cfg, {cfg.arm: cycle.ops.masses})
     except DriverError as e:  # the move to the observe pose failed: already stopped
         log.error("stopped before the first cycle: %s", e)
         write_summary(run_dir, RunSummary((), f"stopped before the first cycle: {e}"),

@@ -69,6 +69,9 @@ class PickRunConfig:
         learned_masses: with the load check, learn each part kind's mass from the run's own
             single lifts and judge by it where the nominal masses cannot tell one part from
             two (``planner.verify.mass_book``).
+        masses_file: with learned masses, read the masses an earlier run learned from this
+            file at the start (when it exists) and write the run's back at the end
+            (``twin.cell.mass_file``); None: every run learns them again.
         clump_shakes: with the load check, wrist shakes over the bin for a lift that weighs
             more than one part before it is dropped back (``RecoveryConfig.clump_shakes``).
         real: real-cell settings (``driver == "nextage"`` only).
@@ -92,6 +95,7 @@ class PickRunConfig:
     physics_jitter: bool = False
     load_check: bool = True
     learned_masses: bool = True
+    masses_file: Path | None = None
     clump_shakes: int = 0
     real: RealCellConfig = field(default_factory=RealCellConfig)
     layout: CellLayout = field(default_factory=default_cell_layout)

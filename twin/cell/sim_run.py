@@ -8,12 +8,19 @@ from planner.presets import preset
 from twin.cell.attempts import AttemptLog
 from twin.cell.both_arms import run_sim_both
 from twin.cell.driver_factories import sim_driver
+from twin.cell.mass_file import save_masses, with_saved_masses
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
 from twin.cell.poses import observe_pose_full
 from twin.cell.run import RunReport, move_to, new_run_dir, run_picks
 from twin.cell.run_config import PickRunConfig
-from twin.cell.sim_setup import arm_cycle, finish, pour, refusal
+from twin.cell.sim_setup import (
+    arm_cycle,
+    finish,
+    masses_refusal,
+    pour,
+    refusal,
+)
 from twin.cell.telemetry import RunRecorder
 from twin.sim.camera import CameraConfig
 
@@ -28,6 +35,9 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
     run_id, run_dir = new_run_dir(cfg, pile.label, cfg.method, f"s{cfg.seed}")
     extra = {"driver": "sim", "verify": cfg.verify, "cell": cfg.layout.to_dict(),
              "parts": pile.parts}
+    refused = masses_refusal(pile, cfg, (cfg.arm,), run_dir, **extra)
+    if refused is not None:
+        return refused
     recorder = RunRecorder(run_dir, run_id, world, cfg.arm, stream=cfg.stream)
     # the recorder samples every body while the driver steps (lifted parts move too)
     driver = sim_driver(world, CameraConfig(noise=pile.noise, noise_seed=cfg.seed),
@@ -40,6 +50,8 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
             return refused
         attempts = ((AttemptLog(run_dir, preset(cfg.preset), cfg.method),) if cfg.verify
                     else ())  # what `twin learn` learns from
-        cycle = arm_cycle(pile, driver, cfg, cfg.arm, ranker, (recorder, *attempts, *observers))
+        cycle = with_saved_masses(arm_cycle(pile, driver, cfg, cfg.arm, ranker,
+                                            (recorder, *attempts, *observers)), cfg, cfg.arm)
         summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
+    save_masses(cfg, {cfg.arm: cycle.ops.masses})
     return finish(run_dir, summary, pile, **extra, method=cfg.method, preset=cfg.preset)

@@ -1,6 +1,7 @@
 """What every twin pick run does around its cycles, one arm or both: pour the pile, refuse to
-start when the camera check cannot see its areas, build an arm's cycle from the run's
-settings, and write the summary with the pile's physics and where its parts ended."""
+start when the camera check cannot see its areas (or the learned-masses file is of another
+part set), build an arm's cycle from the run's settings, and write the summary with the
+pile's physics and where its parts ended."""
 
 from __future__ import annotations
 
@@ -14,7 +15,10 @@ from drivers.base import CellDriver
 from planner.nextage import ArmName
 from planner.presets import preset
 from planner.types import DepthFrame
+from planner.verify.load import LoadConfig
+from planner.verify.mass_book import PartMassBook
 from twin.cell.cycle import PickCycle
+from twin.cell.mass_file import read_masses
 from twin.cell.observer import CycleObserver
 from twin.cell.ops import Ranker
 from twin.cell.recovery import RecoveryConfig
@@ -77,6 +81,22 @@ def refusal(frame: DepthFrame, cfg: PickRunConfig, arms: Iterable[ArmName], run_
                           **extra)
             return RunReport(summary=None, run_dir=run_dir, exit_code=2)
     return None
+
+
+def masses_refusal(pile: PouredPile, cfg: PickRunConfig, arms: Iterable[ArmName],
+                   run_dir: Path, /, **extra: object) -> RunReport | None:
+    """None when ``cfg.masses_file`` is unset, absent or learned for ``pile``'s part kinds;
+    else the refused run (summary written, exit code 2): nothing moves."""
+    if cfg.masses_file is None or not (cfg.verify and cfg.load_check and cfg.learned_masses):
+        return None
+    nominal = LoadConfig(part_masses=pile.world.nominal_part_masses())
+    books: dict[str, PartMassBook | None] = {arm: PartMassBook(nominal) for arm in arms}
+    problem = read_masses(cfg.masses_file, books)
+    if problem is None:
+        return None
+    log.error("refusing to pick: %s", problem)
+    write_summary(run_dir, RunSummary((), f"refused before the first cycle: {problem}"), **extra)
+    return RunReport(summary=None, run_dir=run_dir, exit_code=2)
 
 
 def arm_cycle(pile: PouredPile, driver: CellDriver, cfg: PickRunConfig, arm: ArmName,

@@ -92,6 +92,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "single lifts and send a lift that weighs one part by it to the tray "
                         "without the camera (default on; start a new run when parts of "
                         "another batch are poured; docs/verify.md)")
+    p.add_argument("--masses", type=Path, default=None, metavar="FILE",
+                   help="with --learned-masses: start from the part masses an earlier run "
+                        "learned, read from FILE (when it exists), and write this run's back "
+                        "to it at the end, so a restarted cell need not learn them again; use "
+                        "another file when parts of another batch are poured (a file learned "
+                        "for other part kinds is refused)")
     p.add_argument("--clump-shakes", type=count_int, default=0, metavar="N",
                    help="with --load-check: shake the wrist over the bin up to N times when a "
                         "lift weighs more than one part, before dropping it back (default 0: "
@@ -233,8 +239,8 @@ def run_config(args: argparse.Namespace) -> PickRunConfig:
                          stream=_stream(args), parts=parts, count=args.count, seed=args.seed,
                          noise=args.noise, verify=args.verify, real=real,
                          physics_jitter=args.physics_jitter, load_check=args.load_check,
-                         learned_masses=args.learned_masses, clump_shakes=args.clump_shakes,
-                         **layout)
+                         learned_masses=args.learned_masses, masses_file=args.masses,
+                         clump_shakes=args.clump_shakes, **layout)
 
 
 class ProgressBar(CycleObserverBase):

@@ -236,3 +236,16 @@ def test_wrong_intrinsics_are_refused_before_the_first_pick(server, frames, tmp_
     (cycle,) = summary["cycles"]
     assert cycle["outcome"] == "fault" and "cell check failed" in cycle["reason"]
     assert "fx 900.0" in cycle["reason"] and not server.dio  # the hand never moved
+
+
+def test_a_masses_file_of_other_parts_is_refused_before_connecting(server, frames, tmp_path,
+                                                                   caplog):
+    masses = tmp_path / "masses.json"
+    masses.write_text(json.dumps({"format": 1, "arms": {"larm": {
+        "kinds": [{"nominal_kg": 0.070, "samples_kg": [0.07, 0.07, 0.07]},
+                  {"nominal_kg": 0.0245, "samples_kg": []}]}}}))
+    with caplog.at_level(logging.ERROR):
+        assert main(pick_args(server.port, frames, tmp_path / "logs", CONFIRM_FLAG,
+                              "--masses", str(masses))) == 2
+    assert "another part set" in caplog.text
+    assert server.connections == 0 and not server.goals

@@ -27,6 +27,7 @@ operator pours parts of another batch (``clear``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -162,38 +163,42 @@ class PartMassBook:
         return "learned part masses: " + "; ".join(parts)
 
     def as_dict(self) -> dict[str, object]:
-        """The book as JSON-ready data: the nominal masses [kg] it was learned against and
-        each kind's samples [kg] (``from_dict`` reads it back)."""
-        return {"part_masses_kg": [float(m) for m in self.cfg.part_masses],
-                "samples_kg": {str(k): list(s) for k, s in sorted(self.samples.items())}}
+        """The book as JSON-ready data: per kind, its nominal mass [kg] and its samples [kg]
+        (``load`` reads it back, matching kinds by their nominal mass, not their order)."""
+        return {"kinds": [{"nominal_kg": float(m), "samples_kg": list(self.samples.get(k, []))}
+                          for k, m in enumerate(self.cfg.part_masses)]}
 
     def load(self, data: object) -> None:
-        """Replace the samples by those of ``data`` (``as_dict``'s form).
+        """Replace the samples by those of ``data`` (``as_dict``'s form). Kinds are matched
+        by their nominal masses (a pile may list its kinds in another order).
 
         Raises:
-            ValueError: ``data`` is malformed, or was learned against other nominal masses
+            ValueError: ``data`` is malformed, or was learned for other nominal masses
                 (another part set): the message says which, in one line.
         """
-        if not isinstance(data, dict) or not isinstance(data.get("samples_kg"), dict):
-            raise ValueError("not a learned-masses record (no samples_kg)")
-        nominal = data.get("part_masses_kg")
+        kinds = data.get("kinds") if isinstance(data, dict) else None
+        if not isinstance(kinds, list) or not all(
+                isinstance(k, dict) and isinstance(k.get("nominal_kg"), (int, float))
+                and isinstance(k.get("samples_kg"), list) for k in kinds):
+            raise ValueError("not a learned-masses record (kinds with nominal_kg, samples_kg)")
+        theirs = [float(k["nominal_kg"]) for k in kinds]
         ours = [float(m) for m in self.cfg.part_masses]
-        if (not isinstance(nominal, list) or len(nominal) != len(ours)
-                or not np.allclose(nominal, ours, rtol=1e-6, atol=0.0)):
-            raise ValueError(f"learned for part masses {_grams(nominal)}, this cell's are "
-                             f"{_grams(ours)}: another part set")
+        match = [[j for j, m in enumerate(theirs) if math.isclose(m, o, rel_tol=1e-6)]
+                 for o in ours]
+        if len(theirs) != len(ours) or any(len(js) != 1 for js in match):
+            raise ValueError(f"learned for part masses {_grams(sorted(theirs))}, this cell's "
+                             f"are {_grams(sorted(ours))}: another part set")
         samples: dict[int, list[float]] = {}
-        for key, values in data["samples_kg"].items():
-            if not (str(key).isdigit() and int(key) < len(ours) and isinstance(values, list)
-                    and all(isinstance(v, (int, float)) and np.isfinite(v) and v > 0
-                            for v in values)):
-                raise ValueError(f"bad samples for kind {key!r}: {values!r}")
-            samples[int(key)] = [float(v) for v in values][-self.recent:]
+        for k, (j,) in enumerate(match):
+            values = kinds[j]["samples_kg"]
+            if not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0
+                       for v in values):
+                raise ValueError(f"bad samples for the {1e3 * ours[k]:.1f} g kind: {values!r}")
+            if values:
+                samples[k] = [float(v) for v in values][-self.recent:]
         self.samples = samples
 
 
-def _grams(masses: object) -> str:
-    """``masses`` [kg] as a short text in grams (anything else as it is)."""
-    if isinstance(masses, list) and all(isinstance(m, (int, float)) for m in masses):
-        return "(" + ", ".join(f"{1e3 * m:.1f}" for m in masses) + ") g"
-    return repr(masses)
+def _grams(masses: list[float]) -> str:
+    """``masses`` [kg] as a short text in grams."""
+    return "(" + ", ".join(f"{1e3 * m:.1f}" for m in masses) + ") g"

@@ -1,5 +1,6 @@
 """``benchmarks/both_arms.py --compare``: two written reports paired pile by pile."""
 
+import pytest
 from benchmark_module import load_benchmark
 
 HEAD = ("| seed | mode | cycles | singles | robot s | s per single | stops | lost | alone | "
@@ -26,3 +27,15 @@ def test_two_reports_pair_by_pile_and_skip_piles_without_a_single(tmp_path):
     assert "faster on 1, slower on 1 of 2 piles" in line and "p = 1.000" in line
     assert mod.compare(after, _report(tmp_path / "other.md", [(9, 10, 1.0)])) == \
         "no pile in common"
+
+
+def test_a_warm_up_needs_carried_masses_and_a_seed_of_its_own(monkeypatch, capsys):
+    mod = load_benchmark("both_arms")
+    for argv in (["--seeds", "1:3", "--warm-up", "0"],
+                 ["--seeds", "1:3", "--carry-masses", "--warm-up", "2"]):
+        monkeypatch.setattr("sys.argv", ["both_arms.py", *argv])
+        with pytest.raises(SystemExit) as e:
+            mod.main()
+        assert e.value.code == 2
+        assert "--warm-up needs --carry-masses and a seed outside --seeds" in \
+            capsys.readouterr().err

@@ -62,6 +62,7 @@ from planner.grasp.methods import METHODS  # noqa: E402
 from planner.motion.pick import PickPlan  # noqa: E402
 from planner.nextage import ArmName  # noqa: E402
 from planner.types import JointGroup, JointTrajectory  # noqa: E402
+from planner.verify.config import VerifyConfig  # noqa: E402
 from twin.cell.cycle_config import CycleConfig  # noqa: E402
 from twin.cell.observer import CycleObserverBase  # noqa: E402
 from twin.cell.poses import observe_pose_full  # noqa: E402
@@ -77,19 +78,32 @@ from twin.sim.world import TwinWorld  # noqa: E402
 
 
 def settings(pairs: list[str]) -> dict[str, object]:
-    """``KEY=JSON`` pairs -> a dict of ``CycleConfig`` fields.
+    """``KEY=JSON`` pairs -> a dict of ``CycleConfig`` fields; ``staging.KEY`` names a field
+    of its camera-check settings (``VerifyConfig``).
 
     Raises:
         ValueError: a pair without ``=``, a value that is not JSON, or no such field.
     """
     fields = {f.name for f in dataclasses.fields(CycleConfig)}
+    staging = {f"staging.{f.name}" for f in dataclasses.fields(VerifyConfig)}
     out: dict[str, object] = {}
     for p in pairs:
         key, eq, value = p.partition("=")
-        if not eq or key not in fields:
-            raise ValueError(f"{p!r}: expected KEY=JSON with KEY a CycleConfig field")
+        if not eq or key not in fields | staging:
+            raise ValueError(f"{p!r}: expected KEY=JSON with KEY a CycleConfig field, or "
+                             "staging.KEY with KEY a VerifyConfig field")
         out[key] = json.loads(value)
     return out
+
+
+def with_settings(cfg: CycleConfig, changes: Mapping[str, object]) -> CycleConfig:
+    """``cfg`` with the ``settings`` ``changes`` made (``staging.KEY`` in its ``staging``)."""
+    top = {k: v for k, v in changes.items() if not k.startswith("staging.")}
+    staging = {k.removeprefix("staging."): v for k, v in changes.items()
+               if k.startswith("staging.")}
+    if staging:
+        top["staging"] = dataclasses.replace(cfg.staging, **staging)  # type: ignore[arg-type]
+    return dataclasses.replace(cfg, **top)  # type: ignore[arg-type]
 
 
 def stuck(outcome: str, failures: int) -> bool:
@@ -376,7 +390,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
                            observers=(recorder, watch, *((trail,) if trails else ())),
                            verify=verify)
         if cycle_settings:
-            cycle.ops.cfg = dataclasses.replace(cycle.ops.cfg, **cycle_settings)  # type: ignore[arg-type]
+            cycle.ops.cfg = with_settings(cycle.ops.cfg, cycle_settings)
             fig.settings = dict(cycle_settings)
         failures = 0
         for i in range(cycles):
@@ -459,7 +473,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None,
                     help="output folder (default logs/soak-<date>-<time>)")
     ap.add_argument("--set", dest="settings", nargs="*", default=[], metavar="KEY=JSON",
-                    help="CycleConfig fields for the whole soak, e.g. tray_release_lowest=0.06")
+                    help="CycleConfig fields for the whole soak, e.g. tray_release_lowest=0.06 "
+                         "(staging.KEY: a VerifyConfig field)")
     args = ap.parse_args()
     if args.cycles < 1 or args.verify_every < 1:
         ap.error("--cycles and --verify-every must be >= 1")

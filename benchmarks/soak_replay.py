@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import json
 import os
 import sys
@@ -29,7 +28,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from soak import repour_needed, settings  # noqa: E402
+from soak import repour_needed, settings, with_settings  # noqa: E402
 
 from twin.cell.cycle import PickCycle  # noqa: E402
 from twin.cell.outcome import CycleResult  # noqa: E402
@@ -56,8 +55,8 @@ def replay(seed: int, method: str, targets: list[int], base: dict[str, object],
     with SimDriver(world) as driver:
         move_to(driver, observe_pose_full())
         cycle = twin_cycle(world, driver, method, ARM, verify=True)
-        base_cfg = dataclasses.replace(cycle.ops.cfg, **base)  # type: ignore[arg-type]
-        try_cfg = dataclasses.replace(cycle.ops.cfg, **trial)  # type: ignore[arg-type]
+        base_cfg = with_settings(cycle.ops.cfg, base)
+        try_cfg = with_settings(cycle.ops.cfg, trial)
         cycle.ops.cfg = base_cfg
         escaped: set[int] = set()
         failures = 0

@@ -66,9 +66,14 @@ def test_soak_settings_are_cycle_config_fields_in_json():
     soak = load_benchmark("soak")
     assert soak.settings(["tray_release_lowest=0.06", "tray_release_low_gap=null"]) == {
         "tray_release_lowest": 0.06, "tray_release_low_gap": None}
-    for bad in (["tray_release_lowest"], ["no_such_field=1"], ["tray_release_lowest=0,06"]):
+    for bad in (["tray_release_lowest"], ["no_such_field=1"], ["tray_release_lowest=0,06"],
+                ["staging.no_such_field=1"], ["load_release_centred=true"]):
         with pytest.raises(ValueError):
             soak.settings(bad)
+    changes = soak.settings(["staging.load_release_centred=true", "release_rise=0.02"])
+    cfg = soak.with_settings(soak.CycleConfig(), changes)
+    assert cfg.staging.load_release_centred and cfg.release_rise == 0.02
+    assert cfg.staging.load_release_max_shift == soak.CycleConfig().staging.load_release_max_shift
 
 
 def test_a_soak_with_settings_runs_them_and_records_them(tmp_path):

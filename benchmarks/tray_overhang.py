@@ -1,7 +1,6 @@
 """How far the parts the hand releases over the output tray reach beyond its walls.
 
-Run: python benchmarks/tray_overhang.py [--cycles 80] [--seed 90000] [--fixed-yaw] [--centred]
-                                        [--out rows.json]
+Run: python benchmarks/tray_overhang.py [--cycles 80] [--seed 90000] [--fixed-yaw] [--out rows.json]
 
 Verified cycles (topology-rerank, left arm) on fresh mixed piles of 10 parts (a new pile every
 10 cycles, or when the bin is empty or a cycle faults). At every opening of the hand over the
@@ -100,11 +99,8 @@ class ReleaseWatch(CycleObserverBase):
         self.held = []
 
 
-def run(cycles: int, seed: int, along_tray: bool, centred: bool = False
-        ) -> list[dict[str, object]]:
-    """The rows of ``cycles`` verified cycles from pile ``seed`` on (``centred``: deliveries
-    by load put the load's centre of mass over the tray's centre,
-    ``VerifyConfig.load_release_centred``)."""
+def run(cycles: int, seed: int, along_tray: bool) -> list[dict[str, object]]:
+    """The rows of ``cycles`` verified cycles from pile ``seed`` on."""
     world, _ = new_pile(PileConfig(kind="mixed", count=10, seed=seed))
     watch = ReleaseWatch(world)
     driver = SimDriver(world)
@@ -113,10 +109,10 @@ def run(cycles: int, seed: int, along_tray: bool, centred: bool = False
         move_to(driver, observe_pose_full())
         cycle = twin_cycle(world, driver, "topology-rerank", "larm", observers=(watch,),
                            verify=True)
-        cfg = cycle.ops.cfg
-        cycle.ops.cfg = replace(cfg, staging=replace(cfg.staging,
-                                                     load_release_along_tray=along_tray,
-                                                     load_release_centred=centred))
+        if not along_tray:
+            cfg = cycle.ops.cfg
+            cycle.ops.cfg = replace(cfg, staging=replace(cfg.staging,
+                                                         load_release_along_tray=False))
         for i in range(cycles):
             first = len(watch.rows)
             r = cycle.run_once(i)
@@ -152,12 +148,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=90000)
     ap.add_argument("--fixed-yaw", action="store_true",
                     help="deliveries by load open with the closing direction along x")
-    ap.add_argument("--centred", action="store_true",
-                    help="deliveries by load put the load's centre of mass over the tray's "
-                         "centre (by the wrist's lever arm)")
     ap.add_argument("--out", type=Path, default=None, help="write the rows as JSON")
     args = ap.parse_args()
-    rows = run(args.cycles, args.seed, not args.fixed_yaw, args.centred)
+    rows = run(args.cycles, args.seed, not args.fixed_yaw)
     if args.out:
         args.out.write_text(json.dumps(rows, indent=1) + "\n")
     print(table(rows))

@@ -101,12 +101,6 @@ class VerifyConfig:
         load_release_along_tray: a delivery by load opens over the output tray with the
             closing direction along the tray's longer side (``planner.verify.tray_fit``);
             False: along world x, as a re-pick does.
-        load_release_centred: a delivery by load moves its release point so that the
-            load's centre of mass, not the fingers, is over the tray's centre: by the lever
-            arm the wrist measured at the top of the lift (``planner.verify.tray_fit``), at
-            most ``load_release_max_shift``. Off by default (measured: README, "The
-            unattended cell, this release").
-        load_release_max_shift: the largest such move [m].
         load_transfer_speed: speed scale (0, 1] of the joint move that carries a load
             delivered by its weight alone from the bin to the tray: the part is carried as it
             was grasped in the pile, often by one wire or across a hook (times the cycle's
@@ -167,8 +161,6 @@ class VerifyConfig:
     lay_along_wall: bool = True
     along_wall_shift: float = 0.012
     load_release_along_tray: bool = True
-    load_release_centred: bool = False
-    load_release_max_shift: float = 0.04
     load_transfer_speed: float = 1.0
     load_max_gap: float | None = None
     tray_drop_lowering: float = 0.10
@@ -213,10 +205,6 @@ class VerifyConfig:
         if not (math.isfinite(self.load_transfer_speed) and 0 < self.load_transfer_speed <= 1):
             raise ValueError(f"load_transfer_speed must be in (0, 1], got "
                              f"{self.load_transfer_speed}")
-        if not (math.isfinite(self.load_release_max_shift)
-                and self.load_release_max_shift >= 0):
-            raise ValueError(f"load_release_max_shift must be >= 0 m, got "
-                             f"{self.load_release_max_shift}")
         if self.load_max_gap is not None and not (math.isfinite(self.load_max_gap)
                                                   and self.load_max_gap > 0):
             raise ValueError(f"load_max_gap must be > 0 m or None, got {self.load_max_gap}")

@@ -53,7 +53,7 @@ from planner.verify.free_spot import free_spots
 from planner.verify.laydown import laydown_yaw, turned_laydown_xy
 from planner.verify.load import LoadReading
 from planner.verify.staging import staging_view
-from planner.verify.tray_fit import centred_release_xy, long_side_yaw
+from planner.verify.tray_fit import long_side_yaw
 from twin.cell.attempt import Attempt
 from twin.cell.hanging import WRIST_PITCH, WRIST_ROLL, PartHangsError
 from twin.cell.joints import arm_q7
@@ -401,11 +401,6 @@ class VerifiedCycle:
             yaw = (long_side_yaw(c.layout.trays[c.arm].inner_half)
                    if self.verify.load_release_along_tray else 0.0)
             drop = top_down_grasp_pose(self.ops.drop[:3, 3].copy(), yaw)
-            if self.verify.load_release_centred and grasped.lever is not None:
-                drop[:2, 3] = centred_release_xy(drop, grasped.lever,
-                                                 self.verify.load_release_max_shift)
-                self.ops.event(f"release moved to ({drop[0, 3]:.3f}, {drop[1, 3]:.3f}) m: "
-                               "the load's centre of mass over the tray's centre")
             plan = plan_transfer(c.arm, arm_q7(self.ops.driver.read_joints(), c.arm),
                                  drop, self.ops.home, self.ops.limits,
                                  speed_scale=c.speed_scale * self.verify.load_transfer_speed,

@@ -67,13 +67,13 @@ def test_soak_settings_are_cycle_config_fields_in_json():
     assert soak.settings(["tray_release_lowest=0.06", "tray_release_low_gap=null"]) == {
         "tray_release_lowest": 0.06, "tray_release_low_gap": None}
     for bad in (["tray_release_lowest"], ["no_such_field=1"], ["tray_release_lowest=0,06"],
-                ["staging.no_such_field=1"], ["load_release_centred=true"]):
+                ["staging.no_such_field=1"], ["load_transfer_speed=0.8"]):
         with pytest.raises(ValueError):
             soak.settings(bad)
-    changes = soak.settings(["staging.load_release_centred=true", "release_rise=0.02"])
+    changes = soak.settings(["staging.load_transfer_speed=0.8", "release_rise=0.02"])
     cfg = soak.with_settings(soak.CycleConfig(), changes)
-    assert cfg.staging.load_release_centred and cfg.release_rise == 0.02
-    assert cfg.staging.load_release_max_shift == soak.CycleConfig().staging.load_release_max_shift
+    assert cfg.staging.load_transfer_speed == 0.8 and cfg.release_rise == 0.02
+    assert cfg.staging.load_max_gap == soak.CycleConfig().staging.load_max_gap
 
 
 def test_a_soak_with_settings_runs_them_and_records_them(tmp_path):

@@ -13,6 +13,14 @@ the camera had just counted (the best yaw along the tray's axes, the TCP moved t
 footprint's box) was tried and dropped: an S-hook grasped across a hook swings and turns in
 the fingers as it is lifted, the rigid-footprint model was wrong, and the shifted release put
 more parts over a wall (9 of 16 against 4 of 32 on the same seeds).
+
+Moving a delivery by load's release back by the lever arm the wrist measured at the top of the
+lift (so that the load's centre of mass, not the fingers, is over the tray's centre; at most
+4 cm) was tried too and dropped: on 80 verified cycles of tuning seed 96100 it put 15 of 39
+C-rings and 20 of 37 S-hooks more than 5 mm over a wall, against 2 of 40 and 11 of 34 without,
+and 8 parts ended outside the tray against 1 (``docs/results/tray-overhang-96100-centred.md``).
+A part carried from the bin swings and turns in the fingers; what the wrist felt at the lift
+no longer says where it hangs at the release.
 """
 
 from __future__ import annotations

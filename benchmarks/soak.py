@@ -70,8 +70,10 @@ from twin.cell.recovery import Recovery  # noqa: E402
 from twin.cell.run import SINGLE_OUTCOMES, move_to  # noqa: E402
 from twin.cell.telemetry import RunRecorder  # noqa: E402
 from twin.cell.twin_wiring import twin_cycle  # noqa: E402
+from twin.sim.camera import CameraConfig  # noqa: E402
 from twin.sim.census import at_staging, escaped_parts, fell_off_table  # noqa: E402
 from twin.sim.driver import SimDriver  # noqa: E402
+from twin.sim.noise import DepthNoiseConfig  # noqa: E402
 from twin.sim.oracle import held_parts  # noqa: E402
 from twin.sim.pile import PileConfig, make_pile, new_pile, pile_kind  # noqa: E402
 from twin.sim.world import TwinWorld  # noqa: E402
@@ -291,6 +293,7 @@ class SoakFigures:
     robot_s_per_single: float = 0.0
     parts_per_hour: float = 0.0
     settings: dict[str, object] = field(default_factory=dict)  # CycleConfig fields set
+    noise: bool = False  # depth sensor noise on every frame
     recordings_checked: int = 0
     recordings_verified: int = 0
     verify_failures: list[str] = field(default_factory=list)
@@ -338,12 +341,13 @@ def summarize(fig: SoakFigures, cycle_s: list[float], repour_s: list[float],
 def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, seed: int = 0,
              method: str = "topology", arm: ArmName = "larm", verify_every: int = 10,
              keep: bool = False, progress: bool = True, verify: bool = True,
-             trails: bool = False, cycle_settings: Mapping[str, object] | None = None
-             ) -> SoakFigures:
+             trails: bool = False, cycle_settings: Mapping[str, object] | None = None,
+             noise: bool = False) -> SoakFigures:
     """Run the soak; returns (and writes ``out/soak.json``) the figures. ``trails``: also
     write the trail of every cycle where a part escaped, the cycle faulted or it delivered
     more than one part to ``out/trails.txt`` (``Trail``). ``cycle_settings``: ``CycleConfig``
-    fields to change (``settings``)."""
+    fields to change (``settings``). ``noise``: the depth sensor noise of ``twin pick --noise``
+    on every frame (seeded by ``seed``)."""
     out.mkdir(parents=True, exist_ok=True)
     kind = pile_kind(parts)
     t_start = time.perf_counter()
@@ -354,7 +358,8 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
     trail_file = out / "trails.txt"
     if trails:
         trail_file.write_text("")
-    driver = SimDriver(world, on_step=recorder.sample_bodies)
+    camera = CameraConfig(noise=DepthNoiseConfig() if noise else None, noise_seed=seed)
+    driver = SimDriver(world, camera, on_step=recorder.sample_bodies)
     fig = SoakFigures(cycles_requested=cycles)
     warnings: Counter[str] = Counter()
     outcomes: Counter[str] = Counter()
@@ -392,6 +397,7 @@ def run_soak(cycles: int, out: Path, *, parts: str = "mixed", count: int = 10, s
         if cycle_settings:
             cycle.ops.cfg = with_settings(cycle.ops.cfg, cycle_settings)
             fig.settings = dict(cycle_settings)
+        fig.noise = noise
         failures = 0
         for i in range(cycles):
             r = cycle.run_once(i)
@@ -468,6 +474,8 @@ def main() -> None:
     ap.add_argument("--trails", action="store_true",
                     help="write each escape's, fault's or two-part delivery's cycle, step by "
                          "step, to trails.txt")
+    ap.add_argument("--noise", action="store_true",
+                    help="depth sensor noise on every frame, as twin pick --noise")
     ap.add_argument("--no-verify", dest="verify", action="store_false",
                     help="skip the camera check at the staging spot (default: on, as twin pick)")
     ap.add_argument("--out", type=Path, default=None,
@@ -485,7 +493,8 @@ def main() -> None:
     out = args.out or Path("logs") / time.strftime("soak-%Y%m%d-%H%M%S")
     fig = run_soak(args.cycles, out, parts=args.parts, count=args.count, seed=args.seed,
                    method=args.method, verify_every=args.verify_every, keep=args.keep,
-                   verify=args.verify, trails=args.trails, cycle_settings=cycle_settings)
+                   verify=args.verify, trails=args.trails, cycle_settings=cycle_settings,
+                   noise=args.noise)
     print(json.dumps(fig.as_json(), indent=2))
     print(f"figures: {out / 'soak.json'}")
     sys.exit(0 if fig.clean else 1)

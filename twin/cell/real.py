@@ -193,9 +193,11 @@ def run_real(cfg: PickRunConfig, ranker: Ranker | None = None,
             observe_pose(cfg.arm, cfg.layout), drop_pose(cfg.arm, cfg.layout),
             strategy=strategy_for(cfg.verify), ranker=ranker, motion_check=check,
             observers=(recorder, OutcomeLog(), *attempts, *observers))
-        summary = run_picks(with_saved_masses(cycle, cfg, cfg.arm), cfg.cycles,
-                            cfg.max_failures)
-        save_masses(cfg, {cfg.arm: cycle.ops.masses})
+        try:  # the masses learned stand even if the run ends in a driver error
+            summary = run_picks(with_saved_masses(cycle, cfg, cfg.arm), cfg.cycles,
+                                cfg.max_failures)
+        finally:
+            save_masses(cfg, {cfg.arm: cycle.ops.masses})
     except DriverError as e:  # the move to the observe pose failed: already stopped
         log.error("stopped before the first cycle: %s", e)
         write_summary(run_dir, RunSummary((), f"stopped before the first cycle: {e}"),

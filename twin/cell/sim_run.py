@@ -52,6 +52,8 @@ def run_sim(cfg: PickRunConfig, ranker: Ranker | None = None,
                     else ())  # what `twin learn` learns from
         cycle = with_saved_masses(arm_cycle(pile, driver, cfg, cfg.arm, ranker,
                                             (recorder, *attempts, *observers)), cfg, cfg.arm)
-        summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
-    save_masses(cfg, {cfg.arm: cycle.ops.masses})
+        try:  # the masses learned stand even if the run ends in an error
+            summary = run_picks(cycle, cfg.cycles, cfg.max_failures)
+        finally:
+            save_masses(cfg, {cfg.arm: cycle.ops.masses})
     return finish(run_dir, summary, pile, **extra, method=cfg.method, preset=cfg.preset)

@@ -89,7 +89,8 @@ def test_bad_settings_are_refused():
         PartMassBook(MIXED, spread=0.3, max_spread=0.3)
 
 
-def _s_hook_alone(learned: bool, max_gap: float | None = None):
+def _s_hook_alone(learned: bool, max_gap: float | None = None,
+                  drop_back_gap: float | None = None):
     """One verified cycle on an S-hook alone in the bin of a mixed cell (nominally "one,
     maybe": two C-rings weigh as much); with ``learned`` the book already holds three
     C-rings and three S-hooks of this batch. Returns the cycle's result and its events."""
@@ -104,10 +105,9 @@ def _s_hook_alone(learned: bool, max_gap: float | None = None):
     driver.connect()
     heard = Heard()
     cycle = twin_cycle(world, driver, "topology-rerank", "larm", verify=True, observers=[heard])
-    if max_gap is not None:
-        cfg = cycle.ops.cfg
-        cycle.ops.cfg = dataclasses.replace(
-            cfg, staging=dataclasses.replace(cfg.staging, load_max_gap=max_gap))
+    cfg = cycle.ops.cfg
+    cycle.ops.cfg = dataclasses.replace(cfg, staging=dataclasses.replace(
+        cfg.staging, load_max_gap=max_gap, load_drop_back_gap=drop_back_gap))
     book = cycle.ops.masses
     assert book is not None
     if learned:
@@ -136,6 +136,17 @@ def test_a_load_held_wider_than_the_gap_limit_is_laid_down_though_surely_one():
     assert result.outcome == "success" and result.delivered == 1, result
     assert any("held across the part, not on a wire; lay down" in e for e in events), events
     assert any(e.startswith("staging check (laid)") for e in events), events
+
+
+def test_a_part_held_wider_than_the_drop_back_gap_goes_back_into_the_bin():
+    """With ``load_drop_back_gap`` set (off by default), every lift of the lone S-hook is
+    wider than a 2 mm limit: each is opened over the bin at the lift, no transfer, and the
+    cycle ends as returned_to_bin after its tries, the part back in the bin."""
+    result, events, _ = _s_hook_alone(True, drop_back_gap=0.002)
+    assert result.outcome == "returned_to_bin" and result.delivered == 0, result
+    assert sum("held across its curls" in e and "wider than 2 mm" in e for e in events) >= 2
+    assert not any(e.startswith("staging check (laid)") for e in events), events
+    assert not any("to the tray" in e for e in events), events
 
 
 def test_the_switch_reaches_the_load_check():

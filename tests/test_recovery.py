@@ -36,6 +36,9 @@ DELIVERED = Observation("delivered")
 DROPPED = (("return_to_bin", "the wrist weighed more than one part: dropped back into the bin "
             "at the lift"), ("fresh_frame", "the pile changed"))
 EMPTY_AT_LIFT = ("retry", "nothing in the hand at the top of the lift (empty grasp)")
+HELD_ACROSS = Observation("held_across")
+ACROSS = (("return_to_bin", "one part, held across its curls: dropped back into the bin at "
+           "the lift"), ("fresh_frame", "the pile changed"))
 
 
 def picking(**kw: object) -> RecoveryState:
@@ -130,10 +133,16 @@ ROWS = [
     # ---- the load check at the top of the lift --------------------------------------------
     ("weighed several: dropped back, fresh frame, next try (no clearing)",
      picking(tries=1, on_frame=1), WEIGHED["several"], "plan", DROPPED, True, True, None, None,
-     picking(tries=1, on_frame=0, several=True)),
+     picking(tries=1, on_frame=0, several=True, returned=True)),
     ("weighed several on the last try: returned_to_bin", picking(tries=3, on_frame=1),
      WEIGHED["several"], "finish", DROPPED, True, True, "returned_to_bin",
      "3 tries without a single part", None),
+    ("one part held across: dropped back, fresh frame, next try; not several",
+     picking(tries=1, on_frame=1), HELD_ACROSS, "plan", ACROSS, True, True, None, None,
+     picking(tries=1, on_frame=0, returned=True)),
+    ("held across on the last try: returned_to_bin (a part went back), not empty_grasp",
+     picking(tries=3, on_frame=1), HELD_ACROSS, "finish", ACROSS, True, True,
+     "returned_to_bin", "3 tries without a single part", None),
     ("weighed nothing: retry on the same frame", picking(tries=1, on_frame=1), WEIGHED["none"],
      "plan", (EMPTY_AT_LIFT,), True, False, None, None, picking(tries=1, on_frame=1)),
     ("weighed nothing, fresh_frame_after tries: fresh frame", picking(tries=2, on_frame=2),
@@ -207,7 +216,7 @@ def test_verdict_of_a_count(count, verdict):
     (clearing(clear_picks=1), NO_GRASP), (repicking(repicks=1), CHOSEN),
     (PICKING, Observation("weighed")), (PICKING, Observation("weighed", verdict="one")),
     (clearing(clear_picks=1), WEIGHED["several"]), (repicking(repicks=1), DELIVERED),
-    (START, DELIVERED)])
+    (START, DELIVERED), (START, HELD_ACROSS), (repicking(repicks=1), HELD_ACROSS)])
 def test_impossible_observations_are_refused(state, obs):
     with pytest.raises(ValueError):
         next_action(state, obs, CFG)

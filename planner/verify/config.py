@@ -112,6 +112,12 @@ class VerifyConfig:
             checked; 0.025 was measured and is off, since in paired soaks it lost more parts
             than it saved (docs/verify.md). Never checked on a hand that does not measure its
             gap.
+        load_drop_back_gap: a bin lift that weighs one part but whose fingers closed wider
+            than this [m] opens over the bin at the top of the lift, as one that weighs
+            several does, and the cycle tries another grasp: held across its curls (S-hooks:
+            26-35 mm) the part slips out of the hand in any transfer, to the tray or to the
+            staging spot. None (default): not checked. Never checked on a hand that does not
+            measure its gap.
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].
         tray_rise: a part re-picked from the staging spot rises straight to this height above
@@ -163,6 +169,7 @@ class VerifyConfig:
     load_release_along_tray: bool = True
     load_transfer_speed: float = 1.0
     load_max_gap: float | None = None
+    load_drop_back_gap: float | None = None
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
     max_height: float = 0.12
@@ -205,6 +212,10 @@ class VerifyConfig:
         if not (math.isfinite(self.load_transfer_speed) and 0 < self.load_transfer_speed <= 1):
             raise ValueError(f"load_transfer_speed must be in (0, 1], got "
                              f"{self.load_transfer_speed}")
+        if self.load_drop_back_gap is not None and not (
+                math.isfinite(self.load_drop_back_gap) and self.load_drop_back_gap > 0):
+            raise ValueError(f"load_drop_back_gap must be > 0 m or None, got "
+                             f"{self.load_drop_back_gap}")
         if self.load_max_gap is not None and not (math.isfinite(self.load_max_gap)
                                                   and self.load_max_gap > 0):
             raise ValueError(f"load_max_gap must be > 0 m or None, got {self.load_max_gap}")

@@ -6,7 +6,8 @@ It touches no driver, no simulator and no file, so every rule is a table row in
 ``tests/test_recovery.py``:
 
 - the tries limit: ``max_tries`` grasp attempts per cycle, then the cycle gives up
-  (``returned_to_bin`` if more than one part was ever counted, else ``empty_grasp``);
+  (``returned_to_bin`` if more than one part was ever counted or a load went back into the
+  bin at the lift, else ``empty_grasp``);
 - the fresh-frame rule: after ``fresh_frame_after`` empty attempts on one bin frame, and after
   parts went back into the bin, the next plan uses the latest capture (failed neighbourhoods
   are forgotten);
@@ -20,7 +21,9 @@ It touches no driver, no simulator and no file, so every rule is a table row in
   at once (no lay-down, nothing to clear; the pile changed, so the next plan uses a fresh
   frame), "none" is an empty grasp caught before the transfer; both count as a try. A load
   that is surely one part (weighed twice) may go straight to the tray ("delivered"): the
-  cycle ends in success with no lay-down.
+  cycle ends in success with no lay-down. One part held across its curls ("held_across",
+  ``VerifyConfig.load_drop_back_gap``) is dropped back at the lift too, and tried again like
+  "several", but it counts no part as several.
 
 The executor is ``twin.cell.verified.VerifiedPicking``; it announces the ``announce`` steps to
 the observers in order, then does what ``kind`` says.
@@ -39,8 +42,8 @@ RecoveryAction = Literal["retry", "return_to_bin", "fresh_frame", "repick", "cle
                          "deliver"]
 Stage = Literal["start", "picking", "clearing", "repicking"]
 ActionKind = Literal["plan", "lay_down", "clear", "repick", "finish"]
-ObservationKind = Literal["checked", "weighed", "delivered", "no_grasp", "unreachable",
-                          "chosen"]
+ObservationKind = Literal["checked", "weighed", "held_across", "delivered", "no_grasp",
+                          "unreachable", "chosen"]
 CANNOT_CLEAR = "the staging spot cannot be cleared: the cell needs an operator"
 # top-down first, then 15 and 30 deg either way about the closing direction
 LEANS = (0.0, math.radians(15), -math.radians(15), math.radians(30), -math.radians(30))
@@ -144,6 +147,8 @@ class RecoveryState:
         tries: grasp attempts from the bin so far (each laid on the staging spot).
         on_frame: attempts planned on the current bin frame.
         several: some check counted more than one part this cycle.
+        returned: a load went back into the bin at the top of a lift this cycle (it weighed
+            several, or one part was held across).
         clear_picks: picks of the current clearing so far.
         repicks: re-pick attempts so far.
         clearing_after: why the current clearing began: "start" (the spot was not empty
@@ -154,6 +159,7 @@ class RecoveryState:
     tries: int = 0
     on_frame: int = 0
     several: bool = False
+    returned: bool = False
     clear_picks: int = 0
     repicks: int = 0
     clearing_after: Literal["start", "several"] = "start"
@@ -166,7 +172,9 @@ class Observation:
     Attributes:
         kind: "checked" (a camera check of the staging spot: ``verdict``), "weighed" (the
             load check at the top of a bin lift said ``verdict`` "none" or "several" and the
-            load went back into the bin; "one" goes on to the lay-down), "delivered" (the
+            load went back into the bin; "one" goes on to the lay-down), "held_across" (the
+            load weighed one part, but the fingers hold it across its curls, where it slips
+            out in a transfer: it went back into the bin at the lift), "delivered" (the
             load weighed surely one part and went straight to the tray), "no_grasp" (the
             bin plan has no grasp: ``reason`` is the planner's), "unreachable" (no candidate
             has a checked plan) or "chosen" (a bin candidate has one).
@@ -217,7 +225,7 @@ def _finish(state: RecoveryState, outcome: str, reason: str | None,
 
 
 def _give_up(state: RecoveryState) -> str:
-    return "returned_to_bin" if state.several else "empty_grasp"
+    return "returned_to_bin" if state.several or state.returned else "empty_grasp"
 
 
 def _clear_several(state: RecoveryState, cfg: RecoveryConfig, *,
@@ -255,6 +263,8 @@ def next_action(state: RecoveryState, observation: Observation,
         raise ValueError(f"a {kind!r} observation needs its verdict")
     if kind == "weighed" and (state.stage != "picking" or verdict == "one"):
         raise ValueError("a load check ends a bin lift early only with 'none' or 'several'")
+    if kind == "held_across" and state.stage != "picking":
+        raise ValueError("only a bin lift is dropped back for a hold across the part")
     if state.stage == "start":
         if kind != "checked":
             raise ValueError(f"the cycle starts with a staging check, not {kind!r}")
@@ -288,9 +298,17 @@ def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Act
         outcome = "success" if state.tries == 1 else "success_after_retry"
         return _finish(state, outcome,
                        f"{DELIVERED_BY_LOAD} (try {state.tries})")
+    if obs.kind == "held_across":
+        return _plan_or_give_up(
+            dataclasses.replace(state, returned=True, on_frame=0), cfg, exclude_last=True,
+            fresh_frame=True, announce=(
+                Recovery("return_to_bin", "one part, held across its curls: dropped back "
+                         "into the bin at the lift"),
+                Recovery("fresh_frame", "the pile changed")))
     if obs.kind == "weighed" and obs.verdict == "several":
         return _plan_or_give_up(
-            dataclasses.replace(state, several=True, on_frame=0), cfg, exclude_last=True,
+            dataclasses.replace(state, several=True, returned=True, on_frame=0), cfg,
+            exclude_last=True,
             fresh_frame=True, announce=(
                 Recovery("return_to_bin", "the wrist weighed more than one part: dropped back "
                          "into the bin at the lift"),

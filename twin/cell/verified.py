@@ -294,6 +294,9 @@ class VerifiedCycle:
         if early is not None:
             self._drop_back(pick, early)
             return Observation("weighed", verdict=early)
+        if self._held_across(grasped):
+            self._drop_back(pick, "one, held across")
+            return Observation("held_across")
         self.ops.run_phases(pick, ("raise",), self.clock)
         if self._deliver_by_load(grasped):
             return Observation("delivered")
@@ -312,6 +315,17 @@ class VerifiedCycle:
         if ((obs.kind == "checked" and obs.verdict == "one")
                 or (obs.kind == "delivered" and not load.learned)):
             self.ops.learn_single(load.payload)
+
+    def _held_across(self, grasped: Grasped) -> bool:
+        """A bin lift that weighs one part with the fingers closed wider than
+        ``VerifyConfig.load_drop_back_gap`` (when set and the gap is measured): held across
+        its curls, it would slip out of the hand in the transfer."""
+        limit, gap = self.verify.load_drop_back_gap, measured_gap(grasped.closed)
+        if limit is None or gap is None or gap <= limit:
+            return False
+        self.ops.event(f"the fingers closed {gap * 1e3:.1f} mm apart, wider than "
+                       f"{limit * 1e3:.0f} mm: the part is held across its curls")
+        return True
 
     def _held_in_part(self, grasped: Grasped) -> bool:
         """A lift off the open staging table that weighs less than any whole part
@@ -417,11 +431,11 @@ class VerifiedCycle:
                          empty=grasped.empty_hand())
         return True
 
-    def _drop_back(self, pick: PickPlan, verdict: Verdict) -> None:
+    def _drop_back(self, pick: PickPlan, why: str) -> None:
         """Open over the bin at the top of the lift (what hangs from the hand falls back where
         it came from), rise empty to the transfer height, go home and capture the changed
-        pile."""
-        self.ops.event(f"load check: {verdict}; the hand opens over the bin at the lift")
+        pile; ``why``: the load check's verdict, or the hold."""
+        self.ops.event(f"load check: {why}; the hand opens over the bin at the lift")
         self.ops.gripper("open", self.clock)
         self.ops.run_phases(pick, ("raise",), self.clock)
         self.clock.add(self.ops.go_home())

@@ -159,13 +159,19 @@ def test_an_isolated_part_is_weighed_as_one(kind):
     r = cycle.run_once(0)
     drv.disconnect()
     loads = [t for t in _texts(events) if t.startswith("wrist load")]
-    assert r.outcome == "success" and r.delivered == 1 and world.parts_in_tray("larm")[0], r
+    # this S-hook's first grasp closes across its curls (28 mm): it goes back into the bin at
+    # the lift (VerifyConfig.load_drop_back_gap), and the next grasp holds it by a wire
+    across = sum(t.startswith("the fingers closed") and "held across its curls" in t
+                 for t in _texts(events))
+    assert across == (1 if kind == "s" else 0), _texts(events)
+    assert r.outcome == ("success" if kind == "c" else "success_after_retry"), r
+    assert r.delivered == 1 and world.parts_in_tray("larm")[0], r
     if kind == "c":
         assert "deliver" in _steps(events) and "no lay-down" in (r.reason or "")
         assert len(loads) == 2 and all("surely" in t for t in loads)
     else:
         assert "repick" in _steps(events) and r.verdict == "one"
-        assert ": one (" in loads[0]
+        assert ": one (" in loads[0] and ": one (" in loads[-1]
 
 
 @pytest.mark.slow

@@ -116,8 +116,9 @@ class VerifyConfig:
             than this [m] opens over the bin at the top of the lift, as one that weighs
             several does, and the cycle tries another grasp: held across its curls (S-hooks:
             26-35 mm) the part slips out of the hand in any transfer, to the tray or to the
-            staging spot. None (default): not checked. Never checked on a hand that does not
-            measure its gap.
+            staging spot (noisy soaks: 12 of 12 parts lost in a transfer by load had closed
+            26.9-37.7 mm apart; README, "The unattended cell, this release"). None: not
+            checked. Never checked on a hand that does not measure its gap.
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].
         tray_rise: a part re-picked from the staging spot rises straight to this height above
@@ -169,7 +170,7 @@ class VerifyConfig:
     load_release_along_tray: bool = True
     load_transfer_speed: float = 1.0
     load_max_gap: float | None = None
-    load_drop_back_gap: float | None = None
+    load_drop_back_gap: float | None = 0.025
     tray_drop_lowering: float = 0.10
     tray_rise: float = 0.15
     max_height: float = 0.12

@@ -317,11 +317,12 @@ class VerifiedCycle:
             self.ops.learn_single(load.payload)
 
     def _held_across(self, grasped: Grasped) -> bool:
-        """A bin lift that weighs one part with the fingers closed wider than
-        ``VerifyConfig.load_drop_back_gap`` (when set and the gap is measured): held across
-        its curls, it would slip out of the hand in the transfer."""
+        """A bin lift weighed as one part (a hand without a wrist sensor lays it down) with
+        the fingers closed wider than ``VerifyConfig.load_drop_back_gap`` (when set and the
+        gap is measured): held across its curls, it would slip out of the hand in the
+        transfer."""
         limit, gap = self.verify.load_drop_back_gap, measured_gap(grasped.closed)
-        if limit is None or gap is None or gap <= limit:
+        if limit is None or gap is None or gap <= limit or grasped.load is None:
             return False
         self.ops.event(f"the fingers closed {gap * 1e3:.1f} mm apart, wider than "
                        f"{limit * 1e3:.0f} mm: the part is held across its curls")

@@ -117,7 +117,8 @@ class VerifyConfig:
             several does, and the cycle tries another grasp: held across its curls (S-hooks:
             26-35 mm) the part slips out of the hand in any transfer, to the tray or to the
             staging spot (noisy soaks: 12 of 12 parts lost in a transfer by load had closed
-            26.9-37.7 mm apart; README, "The unattended cell, this release"). None: not
+            26.9-37.7 mm apart; README, "The unattended cell, this release": learned masses
+            kept between runs, and the noisy cell's losses). None: not
             checked. Never checked on a hand that does not measure its gap.
         tray_drop_lowering: a verified single part is dropped this much lower over the
             output tray than a plain pick drops its parts [m].

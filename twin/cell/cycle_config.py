@@ -43,12 +43,12 @@ class CycleConfig:
             ``tray_fill_clearance`` over the top of the parts already in the tray as the last
             frame showed them (``planner.verify.tray_contents``), between this and
             ``tray_release_height``. Measured at 0.06 and shipped off (README, "The unattended
-            cell, this release"): in two one-arm soaks it kept most rings that bounced out
-            from 0.10 m (3 parts lost in 2 000 cycles against 5), but with both arms 12 parts
-            were lost on 12 noisy piles against 4: a part re-picked across its curls hangs
-            wide, and lowered deep it swings over the tray's wall. Lower with no fill known,
-            the fingers pushed into the parts already delivered (a 10-part `twin pick` run
-            at 0.05 m pushed two out).
+            cell, an earlier release: a release over what the tray holds"): in two one-arm
+            soaks it kept most rings that bounced out from 0.10 m (3 parts lost in 2 000
+            cycles against 5), but with both arms 12 parts were lost on 12 noisy piles
+            against 4: a part re-picked across its curls hangs wide, and lowered deep it
+            swings over the tray's wall. Lower with no fill known, the fingers pushed into
+            the parts already delivered (a 10-part `twin pick` run at 0.05 m pushed two out).
         tray_release_low_gap: with ``tray_release_lowest`` set, only a hold whose fingers
             closed at most this far apart [m] is lowered over the tray's contents: a part held
             by a wire (7-17 mm), carried by a delivery by load (planned after the close, so

@@ -107,7 +107,7 @@ def _refusal(cfg: PickRunConfig) -> str | None:
         return "--driver nextage needs --host (the robot PC running rosbridge_server)"
     if not (real.camera_dir or real.camera_topic):
         return "--driver nextage needs --camera-topic TOPIC or --camera-dir DIR"
-    load = load_config(cfg)
+    load = load_config(cfg) if cfg.masses_file is not None else None
     if load is not None and load.learn_masses:  # a masses file of another part set
         return read_masses(cfg.masses_file, {cfg.arm: PartMassBook(load)})
     return None

@@ -228,6 +228,17 @@ def _give_up(state: RecoveryState) -> str:
     return "returned_to_bin" if state.several or state.returned else "empty_grasp"
 
 
+def _dropped_back(state: RecoveryState, cfg: RecoveryConfig, why: str, *,
+                  several: bool) -> Action:
+    """The load went back into the bin at the top of the lift (``why``): the pile changed,
+    so the next try plans on a fresh frame, away from this grasp."""
+    state = dataclasses.replace(state, several=state.several or several, returned=True,
+                                on_frame=0)
+    return _plan_or_give_up(state, cfg, exclude_last=True, fresh_frame=True, announce=(
+        Recovery("return_to_bin", f"{why}: dropped back into the bin at the lift"),
+        Recovery("fresh_frame", "the pile changed")))
+
+
 def _clear_several(state: RecoveryState, cfg: RecoveryConfig, *,
                    exclude_last: bool = False) -> Action:
     """Clear a spot that holds more than one part into the bin, one more clearing pick (a
@@ -299,20 +310,9 @@ def _picking(state: RecoveryState, obs: Observation, cfg: RecoveryConfig) -> Act
         return _finish(state, outcome,
                        f"{DELIVERED_BY_LOAD} (try {state.tries})")
     if obs.kind == "held_across":
-        return _plan_or_give_up(
-            dataclasses.replace(state, returned=True, on_frame=0), cfg, exclude_last=True,
-            fresh_frame=True, announce=(
-                Recovery("return_to_bin", "one part, held across its curls: dropped back "
-                         "into the bin at the lift"),
-                Recovery("fresh_frame", "the pile changed")))
+        return _dropped_back(state, cfg, "one part, held across its curls", several=False)
     if obs.kind == "weighed" and obs.verdict == "several":
-        return _plan_or_give_up(
-            dataclasses.replace(state, several=True, returned=True, on_frame=0), cfg,
-            exclude_last=True,
-            fresh_frame=True, announce=(
-                Recovery("return_to_bin", "the wrist weighed more than one part: dropped back "
-                         "into the bin at the lift"),
-                Recovery("fresh_frame", "the pile changed")))
+        return _dropped_back(state, cfg, "the wrist weighed more than one part", several=True)
     if obs.verdict == "one":
         return Action(kind="repick", state=dataclasses.replace(state, stage="repicking",
                                                                repicks=1))

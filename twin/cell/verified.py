@@ -94,6 +94,13 @@ def early_verdict(grasped: Grasped) -> Verdict | None:
     return None
 
 
+def closed_wider(grasped: Grasped, limit: float | None) -> bool:
+    """True when the hand measured its gap and the fingers closed wider than ``limit`` [m]
+    (None: no limit): a hold across the part, not on a wire."""
+    gap = measured_gap(grasped.closed)
+    return gap is not None and limit is not None and gap > limit
+
+
 def attempt_verdict(lifted_several: bool, verdict: Verdict | None) -> Verdict:
     """The verdict an attempt record gives its grasp: "several" when its lift weighed
     several (it dragged a neighbour), whatever a shake over the bin then left in the hand;
@@ -322,8 +329,9 @@ class VerifiedCycle:
         gap is measured): held across its curls, it would slip out of the hand in the
         transfer."""
         limit, gap = self.verify.load_drop_back_gap, measured_gap(grasped.closed)
-        if limit is None or gap is None or gap <= limit or grasped.load is None:
+        if grasped.load is None or not closed_wider(grasped, limit):
             return False
+        assert limit is not None and gap is not None
         self.ops.event(f"the fingers closed {gap * 1e3:.1f} mm apart, wider than "
                        f"{limit * 1e3:.0f} mm: the part is held across its curls")
         return True
@@ -401,8 +409,9 @@ class VerifiedCycle:
         if (load_cfg is None or not load_cfg.deliver_sure or grasped.load is None
                 or grasped.tare is None or not grasped.load.sure):
             return False
-        gap, max_gap = measured_gap(grasped.closed), self.verify.load_max_gap
-        if gap is not None and max_gap is not None and gap > max_gap:
+        gap = measured_gap(grasped.closed)
+        if closed_wider(grasped, self.verify.load_max_gap):
+            assert gap is not None
             self.ops.event(f"load says one part, but the fingers closed {gap * 1e3:.1f} mm "
                            "apart: held across the part, not on a wire; lay down")
             return False
